@@ -1,0 +1,48 @@
+"""The exceptions legid raises.
+
+One root, :class:`LegidError`; every subclass carries the data that explains it. Messages say
+what was expected, what was found and what to do, on one line, so that the command-line tools
+can print them as they are.
+"""
+
+from __future__ import annotations
+
+
+class LegidError(Exception):
+    """Root of every error legid raises on purpose."""
+
+
+class UsageError(LegidError):
+    """A command-line option or argument is wrong (exit code 2)."""
+
+
+class RecordingError(LegidError):
+    """A log file cannot be read, or lacks what the analysis needs."""
+
+    def __init__(self, message: str, *, path: str | None = None) -> None:
+        super().__init__(message)
+        self.path = path
+
+
+class SchemaError(RecordingError):
+    """A message, schema or metadata record does not follow the expected layout."""
+
+
+class SignalError(LegidError):
+    """Signals cannot be filtered or differentiated as asked (too short, NaNs, bad rate)."""
+
+
+class ModelError(LegidError):
+    """The robot description cannot be turned into a model, or limbs cannot be found."""
+
+
+class IdentificationError(LegidError):
+    """The data cannot support the identification that was asked for."""
+
+    def __init__(self, message: str, *, parameters: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.parameters = parameters
+
+
+class SimulationError(LegidError):
+    """The recorder's simulation cannot run as configured."""
