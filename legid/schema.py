@@ -49,6 +49,13 @@ META_FEET: Final = "feet"  # JSON object: limb name -> foot link name
 META_FRICTION_MODEL: Final = "friction_model"  # JSON list of the terms, e.g. ["fv", "fc"]
 META_EXCITATION: Final = "excitation"  # JSON description of the excitation
 META_RECORDER_VERSION: Final = "recorder_version"
+# How the log's velocity-type signals (JointState velocity, IMU gyro) relate in time to the
+# positions: "instantaneous" (sampled at the stamp; the default for logs that do not say) or
+# "backward_difference" (the mean over the previous sample interval, i.e. half a sample late: what
+# a semi-implicit-Euler simulator such as PyBullet integrates with, and what many drives report).
+META_VELOCITY_CONVENTION: Final = "velocity_convention"
+VELOCITY_INSTANTANEOUS: Final = "instantaneous"
+VELOCITY_BACKWARD_DIFFERENCE: Final = "backward_difference"
 
 # Metadata record "legid.truth": the simulator's true parameters, every value a JSON string.
 TRUTH_METADATA_NAME: Final = "legid.truth"

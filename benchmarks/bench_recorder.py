@@ -1,0 +1,62 @@
+"""Recorder speed: real-time factor of ``hang`` and ``shake`` (paper16, 1 kHz), and of writing.
+
+Runs side by side in one process, best of ``repeats``: ``simulate`` (PyBullet loop, sensors,
+truth) for ``hang`` and ``shake``, and ``record`` (the same plus the MCAP file). The real-time
+factor is simulated seconds per wall-clock second (target: at least 20x for ``hang``). Also
+prints the time split of one ``hang`` run (PyBullet stepping vs the rest) to show where time goes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from recorder.scenarios import ScenarioConfig, record, simulate
+
+
+def _best(fn: Callable[[], object], repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Measure and print a Markdown section."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="4 s recordings, 2 repeats")
+    args = parser.parse_args(argv)
+    duration = 4.0 if args.quick else 16.0
+    repeats = 2 if args.quick else 3
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for scenario in ("hang", "shake"):
+            config = ScenarioConfig(scenario=scenario, duration_s=duration)
+            sim_time = _best(lambda c=config: simulate(c), repeats)
+            out = Path(tmp) / f"{scenario}.mcap"
+            rec_time = _best(lambda c=config, o=out: record(c, o, force=True), repeats)
+            size_mb = out.stat().st_size / 1e6
+            rows.append((scenario, sim_time, rec_time, size_mb))
+    print("## Recorder (`benchmarks/bench_recorder.py`)\n")
+    print(f"paper16, 16 joints, 1 kHz joints and IMU, {duration:.0f} s simulated, ideal profile, "
+          f"best of {repeats}.\n")
+    print("| scenario | simulate [s] | real-time factor | simulate + write MCAP [s] | "
+          "real-time factor | file [MB] |")
+    print("|---|---|---|---|---|---|")
+    for scenario, sim_time, rec_time, size_mb in rows:
+        print(f"| {scenario} | {sim_time:.2f} | {duration / sim_time:.0f}x | {rec_time:.2f} | "
+              f"{duration / rec_time:.0f}x | {size_mb:.1f} |")
+    hang, shake = rows[0], rows[1]
+    print(f"\nshake / hang simulate time: {shake[1] / hang[1]:.2f} (the moving constraint and "
+          "its stiffer solve); writing adds "
+          f"{(hang[2] - hang[1]) / hang[1] * 100:.0f}% to hang.")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,142 @@
+"""``legid-analyze LOG``: identify every limb's base parameters and report them.
+
+Exit codes: 0 success, 1 bad data (the log, the URDF, the identification), 2 bad usage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from legid import _blas  # noqa: F401  (before numpy)
+from legid.errors import LegidError, UsageError
+from legid.pipeline import FILTERS, METHODS, AnalysisOptions
+from legid.regressors import FrictionModel
+
+EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises instead of exiting, so usage errors get our one-line format."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(f"{message} (see legid-analyze --help)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``legid-analyze`` argument parser."""
+    p = _Parser(
+        prog="legid-analyze",
+        description=(
+            "Identify the base inertial and friction parameters of every limb of a legged robot "
+            "from a ROS 2 / MCAP log (IMU-decoupled limbs; direct, E-B and acceleration-free "
+            "methods), validate them on a held-out part, and report."
+        ),
+    )
+    p.add_argument("log", help="MCAP file, rosbag2 folder or ROS 1 bag")
+    p.add_argument("--limb", action="append", dest="limbs", metavar="NAME",
+                   help="analyze only this limb (repeatable; default: every limb)")
+    p.add_argument("--methods", default="all",
+                   help=f"comma-separated subset of {','.join(METHODS)} (default: all)")
+    p.add_argument("--filter", choices=FILTERS, default="savgol",
+                   help="differentiation filter (default: savgol)")
+    p.add_argument("--urdf", help="robot description to use instead of the one in the log")
+    p.add_argument("--topic", action="append", default=[], metavar="KEY=TOPIC",
+                   help="remap a topic, e.g. --topic imu=/body/imu (repeatable)")
+    p.add_argument("--topics-file", help="TOML file of topic remappings")
+    p.add_argument("--holdout", type=float, default=0.25, metavar="F",
+                   help="fraction at the end of the log kept for validation (default: 0.25)")
+    p.add_argument("--window", type=float, dest="window_s", metavar="SECONDS",
+                   help="integration window of the acceleration-free form")
+    p.add_argument("--friction", default="viscous,coulomb",
+                   help="friction terms: any of viscous,coulomb,offset,armature "
+                        "(default: viscous,coulomb)")
+    p.add_argument("--no-rotation", action="store_true",
+                   help="ablation: ignore the body's rotation (the paper's §2 simplification)")
+    p.add_argument("--no-imu", action="store_true",
+                   help="ablation: ignore the IMU; assume the body fixed and upright")
+    p.add_argument("--json", dest="json_out", metavar="OUT", help="write the results as JSON")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    return p
+
+
+def _friction(text: str) -> FrictionModel:
+    terms = {t.strip() for t in text.split(",") if t.strip()}
+    known = {"viscous", "coulomb", "offset", "armature"}
+    if terms - known:
+        raise UsageError(
+            f"unknown friction term(s) {', '.join(sorted(terms - known))}: "
+            f"expected any of {', '.join(sorted(known))}"
+        )
+    return FrictionModel(**{name: name in terms for name in known})
+
+
+def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
+    """Turn parsed arguments into validated :class:`AnalysisOptions`."""
+    methods = METHODS if args.methods == "all" else tuple(
+        m.strip() for m in args.methods.split(",") if m.strip()
+    )
+    options = AnalysisOptions(
+        limbs=tuple(args.limbs) if args.limbs else None,
+        methods=methods,
+        filter=args.filter,
+        holdout=args.holdout,
+        urdf=args.urdf,
+        topics=tuple(args.topic),
+        topics_file=args.topics_file,
+        friction=_friction(args.friction),
+        rotation=not args.no_rotation,
+        use_imu=not args.no_imu,
+        window_s=args.window_s,
+    )
+    options.validate()
+    return options
+
+
+def run(argv: Sequence[str] | None = None) -> int:
+    """Run ``legid-analyze`` and return its exit code."""
+    debug = "--debug" in (argv if argv is not None else sys.argv[1:])
+    try:
+        args = build_parser().parse_args(argv)
+        options = options_from_args(args)
+        if args.json_out and Path(args.json_out).exists() and not args.force:
+            raise UsageError(f"{args.json_out} exists: choose another path or pass --force")
+        if not Path(args.log).exists():
+            raise UsageError(f"{args.log}: no such file or folder: give the path of a log")
+        from legid.pipeline import analyze
+        from legid.report import format_summary, to_document, write_json
+
+        analysis = analyze(args.log, options)
+        if args.json_out:
+            write_json(to_document(analysis), args.json_out, force=args.force)
+        if not args.quiet:
+            print(format_summary(analysis, color=sys.stdout.isatty()))
+            if args.json_out:
+                print(f"\nresults written to {args.json_out}")
+        return EXIT_OK
+    except UsageError as err:
+        if debug:
+            raise
+        print(f"legid-analyze: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except LegidError as err:
+        if debug:
+            raise
+        print(f"legid-analyze: error: {err}", file=sys.stderr)
+        return EXIT_DATA
+    except KeyboardInterrupt:
+        print("legid-analyze: interrupted", file=sys.stderr)
+        return 130
+
+
+def main() -> None:
+    """Console entry point."""
+    raise SystemExit(run())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,97 @@
+"""The default layout of the ``.rrd``: what matters first, one tab per limb.
+
+- **Overview**: the animated robot, the Markdown summary, every limb's held-out torque RMS.
+- **<limb>** (one tab each, with three sub-tabs):
+  *fits*: per joint, measured vs predicted torque of every method (left) and the residuals
+  (right), the paper's Figs. 3–4; *signals*: raw (grey) and filtered q, q̇, q̈ of the limb's
+  joints;
+  *parameters*: the base-parameter table, the estimates of every method beside the truth, the
+  condition numbers (log10).
+- **IMU & contacts**: gyro, angular acceleration, specific force, true contact forces.
+"""
+
+from __future__ import annotations
+
+import rerun.blueprint as rrb
+
+from legid.diagnostics import paths
+from legid.pipeline import Analysis, LimbAnalysis
+from legid.predictions import TRUTH
+
+
+def default_blueprint(analysis: Analysis, *, has_robot: bool) -> rrb.Blueprint:
+    """The blueprint saved in the ``.rrd`` (the viewer opens on it)."""
+    tabs: list[rrb.Container | rrb.View] = [_overview(analysis, has_robot=has_robot)]
+    tabs += [_limb_tab(name, limb) for name, limb in analysis.limbs.items()]
+    tabs.append(_imu_tab(analysis))
+    return rrb.Blueprint(
+        rrb.Tabs(*tabs, name="legid"),
+        rrb.TimePanel(timeline="time"),
+        collapse_panels=False,
+    )
+
+
+def _overview(analysis: Analysis, *, has_robot: bool) -> rrb.Container:
+    left: list[rrb.Container | rrb.View] = []
+    if has_robot:
+        left.append(rrb.Spatial3DView(origin=paths.ROBOT, name="robot (recorded motion)"))
+    left.append(rrb.Grid(*[
+        rrb.BarChartView(origin=f"validation/{name}", name=f"{name} held-out RMS [N·m]")
+        for name in analysis.limbs
+    ]))
+    return rrb.Horizontal(
+        rrb.Vertical(*left, row_shares=[2, 1] if has_robot else None),
+        rrb.TextDocumentView(origin=paths.SUMMARY, name="summary"),
+        column_shares=[1, 1],
+        name="Overview",
+    )
+
+
+def _limb_tab(name: str, limb: LimbAnalysis) -> rrb.Container:
+    joints = limb.limb.joints
+    fits = rrb.Horizontal(
+        rrb.Vertical(*[
+            rrb.TimeSeriesView(origin=paths.torques(name, j), name=f"{j} torque [N·m]")
+            for j in joints
+        ]),
+        rrb.Vertical(*[
+            rrb.TimeSeriesView(origin=paths.residuals(name, j), name=f"{j} residual [N·m]")
+            for j in joints
+        ]),
+        name="fits",
+    )
+    units = {"q": "[rad]", "dq": "[rad/s]", "ddq": "[rad/s²]"}
+    signals = rrb.Vertical(*[
+        rrb.TimeSeriesView(origin=paths.joint_signals(name, qty), name=f"{name} {qty} {units[qty]}")
+        for qty in paths.QUANTITIES
+    ], name="signals")
+    charts = [rrb.BarChartView(origin=paths.parameters(name, TRUTH), name="truth")] \
+        if limb.true_values is not None else []
+    charts += [rrb.BarChartView(origin=paths.parameters(name, m), name=f"{m} estimates")
+               for m in limb.methods]
+    charts += [rrb.BarChartView(origin=paths.conditioning(name, m), name=f"{m} log10 cond")
+               for m in limb.methods]
+    parameters = rrb.Horizontal(
+        rrb.TextDocumentView(origin=paths.parameter_table(name), name="base parameters"),
+        rrb.Grid(*charts, grid_columns=2),
+        column_shares=[3, 2],
+        name="parameters",
+    )
+    return rrb.Tabs(fits, signals, parameters, name=name)
+
+
+def _imu_tab(analysis: Analysis) -> rrb.Container:
+    views: list[rrb.Container | rrb.View] = []
+    if analysis.recording.imu is not None:
+        views += [
+            rrb.TimeSeriesView(origin=f"{paths.IMU}/angular_velocity", name="gyro ω [rad/s]"),
+            rrb.TimeSeriesView(origin=f"{paths.IMU}/angular_acceleration",
+                               name="angular acceleration ω̇ [rad/s²]"),
+            rrb.TimeSeriesView(origin=f"{paths.IMU}/specific_force",
+                               name="specific force f [m/s²]"),
+        ]
+    views += [rrb.TimeSeriesView(origin=f"contacts/{foot}", name=f"{foot} contact force [N]")
+              for foot in analysis.recording.contacts]
+    if not views:
+        views.append(rrb.TextDocumentView(origin=paths.SUMMARY, name="no IMU, no contacts"))
+    return rrb.Vertical(*views, name="IMU & contacts")

@@ -1,0 +1,56 @@
+"""Static content of the ``.rrd``: base parameters, condition numbers, held-out errors, the
+Markdown summary.
+
+Bar charts hold one value per base parameter (in ``BaseParameters.names`` order), per E-B step
+or per joint. Parameters that a method could not identify (NaN) are drawn as 0 and listed in the
+Markdown table; condition numbers are drawn as log10.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import rerun as rr
+
+from legid.diagnostics import paths
+from legid.diagnostics.style import rgb
+from legid.pipeline import Analysis
+from legid.predictions import TRUTH, series_color
+from legid.summary import markdown_summary, parameter_table
+
+
+def _bars(values: np.ndarray) -> np.ndarray:
+    v = np.asarray(values, dtype=np.float64)
+    return np.where(np.isfinite(v), v, 0.0)
+
+
+def log_parameters(rec: rr.RecordingStream, analysis: Analysis) -> None:
+    """Per limb: truth and every method's estimates (bar charts) and the Markdown table."""
+    for name, limb in analysis.limbs.items():
+        if limb.true_values is not None:
+            rec.log(paths.parameters(name, TRUTH),
+                    rr.BarChart(_bars(limb.true_values), color=rgb(series_color(TRUTH))),
+                    static=True)
+        for method, outcome in limb.methods.items():
+            result = outcome.result
+            rec.log(paths.parameters(name, method),
+                    rr.BarChart(_bars(result.estimates), color=rgb(series_color(method))),
+                    static=True)
+            rec.log(paths.conditioning(name, method),
+                    rr.BarChart(np.log10(np.asarray(result.condition_numbers, dtype=np.float64)),
+                                color=rgb(series_color(method))),
+                    static=True)
+            if outcome.holdout_rms is not None:
+                rec.log(paths.holdout_rms(name, method),
+                        rr.BarChart(_bars(outcome.holdout_rms), color=rgb(series_color(method))),
+                        static=True)
+        rec.log(paths.parameter_table(name),
+                rr.TextDocument(parameter_table(limb), media_type=rr.MediaType.MARKDOWN),
+                static=True)
+
+
+def log_summary(rec: rr.RecordingStream, analysis: Analysis, extra_warnings: Sequence[str]) -> None:
+    """The run's Markdown summary (inputs, options, results, warnings)."""
+    text = markdown_summary(analysis, extra_warnings=extra_warnings)
+    rec.log(paths.SUMMARY, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)

@@ -1,0 +1,81 @@
+"""Entity paths of the ``.rrd``: one function per kind of data, shared by the writer, the
+blueprint and the tests (see ``docs/diagnostics.md`` for the tree)."""
+
+from __future__ import annotations
+
+#: Joint quantities logged per joint, and the variants of each.
+QUANTITIES: tuple[str, ...] = ("q", "dq", "ddq")
+VARIANTS: tuple[str, ...] = ("raw", "filtered")
+
+ROBOT = "robot"
+SUMMARY = "summary"
+EVENTS = "events"
+IMU = "imu"
+
+
+def joint_signal(limb: str, quantity: str, variant: str) -> str:
+    """``joints/<limb>/<q|dq|ddq>/<raw|filtered>``: (N, n) series, one per joint of the limb
+    (named by joint) [rad, rad/s, rad/s²]."""
+    return f"joints/{limb}/{quantity}/{variant}"
+
+
+def joint_signals(limb: str, quantity: str) -> str:
+    """Parent of the raw and filtered series of one quantity (a time-series view's origin)."""
+    return f"joints/{limb}/{quantity}"
+
+
+def torques(limb: str, joint: str) -> str:
+    """``torques/<limb>/<joint>``: (N, 1 + S) series, the measured torque then the S
+    predictions (methods, then ``truth``) [N·m]; the series are named."""
+    return f"torques/{limb}/{joint}"
+
+
+def residuals(limb: str, joint: str) -> str:
+    """``residuals/<limb>/<joint>``: (N, S) measured − predicted torque [N·m], same series
+    order as the predictions of :func:`torques`."""
+    return f"residuals/{limb}/{joint}"
+
+
+def parameters(limb: str, series: str) -> str:
+    """``parameters/<limb>/<method|truth>``: base-parameter values (bar chart, SI)."""
+    return f"parameters/{limb}/{series}"
+
+
+def parameter_table(limb: str) -> str:
+    """``parameters/<limb>/table``: the base-parameter table (Markdown)."""
+    return f"parameters/{limb}/table"
+
+
+def conditioning(limb: str, method: str) -> str:
+    """``conditioning/<limb>/<method>``: log10 of every solve's condition number (bar chart)."""
+    return f"conditioning/{limb}/{method}"
+
+
+def holdout_rms(limb: str, method: str) -> str:
+    """``validation/<limb>/<method>``: held-out torque RMS per joint [N·m] (bar chart)."""
+    return f"validation/{limb}/{method}"
+
+
+def imu(signal: str, variant: str) -> str:
+    """``imu/<angular_velocity|angular_acceleration|specific_force>/<raw|filtered>`` (N, 3)."""
+    return f"imu/{signal}/{variant}"
+
+
+def contact(foot: str, variant: str) -> str:
+    """``contacts/<foot>/<true|estimated>``: contact force (N, 3) [N]."""
+    return f"contacts/{foot}/{variant}"
+
+
+def joint_transform(joint: str) -> str:
+    """``robot/joint_transforms/<joint>``: the animated parent_from_child transform."""
+    return f"{ROBOT}/joint_transforms/{joint}"
+
+
+def skeleton(joint: str) -> str:
+    """``robot/skeleton/<joint>``: segment from the parent link's origin to the joint."""
+    return f"{ROBOT}/skeleton/{joint}"
+
+
+def base_pose() -> str:
+    """``robot/base_pose``: world_from_base when the log carries the body's pose."""
+    return f"{ROBOT}/base_pose"

@@ -1,0 +1,168 @@
+"""The robot in the ``.rrd``: URDF geometry, a kinematic skeleton, and the recorded motion.
+
+Rerun's URDF loader (``rerun.urdf.UrdfTree``) logs the links' visuals and collisions under
+``robot/<robot name>/...`` and the joints' rest transforms as named frames. We animate every
+joint the log measured with ``parent_from_child`` transforms computed by the loader from the raw
+joint positions (``send_columns``, one column per joint), and the body with the log's
+world_from_base poses when it has them. Missing meshes (``package://`` paths, e.g. Unitree's) are
+removed before loading, and a skeleton of line segments (parent link origin -> joint origin)
+keeps the motion visible when a URDF has no usable geometry.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.urdf as rru
+
+from legid.diagnostics import paths
+from legid.diagnostics.style import SKELETON_COLOR, rgb
+from legid.recording import Recording
+
+_MOVABLE = ("revolute", "continuous", "prismatic")
+#: The animation is decimated to at most this rate [Hz]: the viewer draws at display rate, and
+#: every transform row carries two frame names (the file would be 5× larger at 1 kHz).
+ANIMATION_RATE_HZ = 100.0
+SKELETON_RADIUS_M = 0.008
+
+
+def robot_frame(recording: Recording, root_link: str) -> str:
+    """The frame the 3D view is drawn in: the log's world when it has the body's pose."""
+    if recording.base_pose is not None:
+        return recording.base_pose.parent_frame or "world"
+    return root_link
+
+
+def sanitize_urdf(text: str, base_dir: Path | None) -> str:
+    """URDF text that Rerun's loader accepts: meshes that do not resolve to a file are dropped
+    (with their visual/collision element) and only the first ``<material>`` of a visual kept.
+
+    Args:
+        text: URDF XML.
+        base_dir: directory relative mesh paths resolve against (None: only absolute paths).
+    Raises:
+        ET.ParseError: the text is not XML.
+    """
+    root = ET.fromstring(text)
+    for link in root.iter("link"):
+        for kind in ("visual", "collision"):
+            for element in list(link.findall(kind)):
+                mesh = element.find("geometry/mesh")
+                if mesh is not None and not _mesh_exists(mesh.get("filename", ""), base_dir):
+                    link.remove(element)
+                    continue
+                for extra in element.findall("material")[1:]:
+                    element.remove(extra)
+    return ET.tostring(root, encoding="unicode")
+
+
+def _mesh_exists(filename: str, base_dir: Path | None) -> bool:
+    if not filename or filename.startswith("package://"):
+        return False
+    path = Path(filename.removeprefix("file://"))
+    if not path.is_absolute():
+        if base_dir is None:
+            return False
+        path = base_dir / path
+    return path.is_file()
+
+
+def log_robot(
+    rec: rr.RecordingStream, recording: Recording, urdf_path: str | None
+) -> tuple[str | None, list[str]]:
+    """Log the robot, its skeleton and its recorded motion.
+
+    Args:
+        rec: the stream.
+        recording: the log (URDF text, raw joint positions, body poses).
+        urdf_path: the ``--urdf`` file when given (its folder resolves relative meshes), else
+            the log's own description is used.
+    Returns:
+        (the 3D view's frame, or None without a usable URDF; warnings).
+    """
+    warnings: list[str] = []
+    text = Path(urdf_path).read_text() if urdf_path else recording.urdf
+    if text is None:
+        return None, ["no robot description: the 3D view is empty"]
+    base_dir = Path(urdf_path).resolve().parent if urdf_path else None
+    try:
+        clean = sanitize_urdf(text, base_dir)
+    except ET.ParseError as err:
+        return None, [f"the robot description is not XML ({err}): the 3D view is empty"]
+    with tempfile.TemporaryDirectory(prefix="legid-urdf-") as folder:
+        path = Path(folder) / "robot.urdf"
+        path.write_text(clean)
+        try:
+            tree = rru.UrdfTree.from_file_path(path, entity_path_prefix=paths.ROBOT)
+            tree.log_urdf_to_recording(rec)
+        except RuntimeError as err:  # Rerun's URDF parser: unsupported tags, bad geometry
+            return None, [f"Rerun cannot load the URDF ({err}): the 3D view is empty"]
+    root = tree.root_link().name
+    frame = robot_frame(recording, root)
+    rec.log(paths.ROBOT, rr.CoordinateFrame(frame), static=True)
+    _log_skeleton(rec, tree)
+    missing = _animate_joints(rec, tree, recording)
+    if missing:
+        warnings.append(f"joints without data stay at rest in the 3D view: {', '.join(missing)}")
+    _animate_body(rec, recording, frame, root)
+    return frame, warnings
+
+
+def _log_skeleton(rec: rr.RecordingStream, tree: rru.UrdfTree) -> None:
+    for joint in tree.joints():
+        rec.log(
+            paths.skeleton(joint.name),
+            rr.LineStrips3D([[(0.0, 0.0, 0.0), tuple(joint.origin_xyz)]],
+                            radii=SKELETON_RADIUS_M, colors=rgb(SKELETON_COLOR)),
+            rr.CoordinateFrame(joint.parent_link),
+            static=True,
+        )
+
+
+def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Recording) -> list[str]:
+    joints = recording.joints
+    rows = _decimation(joints.t_ns)
+    t_s = (joints.t_ns[rows] - joints.t_ns[0]) * 1e-9
+    index = [rr.TimeColumn("time", duration=t_s)]
+    missing = []
+    for joint in tree.joints():
+        if joint.joint_type not in _MOVABLE:
+            continue
+        if joint.name not in joints.names:
+            missing.append(joint.name)
+            continue
+        values = joints.position[rows, joints.names.index(joint.name)]
+        columns = joint.compute_transform_columns(values.tolist(), clamp=False)
+        rec.send_columns(paths.joint_transform(joint.name), indexes=index, columns=columns)
+    return missing
+
+
+def _animate_body(rec: rr.RecordingStream, recording: Recording, frame: str, root: str) -> None:
+    pose = recording.base_pose
+    if pose is None or frame == root:
+        return
+    rows = _decimation(pose.t_ns)
+    t_s = (pose.t_ns[rows] - recording.joints.t_ns[0]) * 1e-9
+    n = t_s.shape[0]
+    rec.send_columns(
+        paths.base_pose(),
+        indexes=[rr.TimeColumn("time", duration=t_s)],
+        columns=rr.Transform3D.columns(
+            translation=np.asarray(pose.translation, dtype=np.float64)[rows],
+            quaternion=np.asarray(pose.rotation_xyzw, dtype=np.float64)[rows],
+            parent_frame=[frame] * n,
+            child_frame=[root] * n,
+        ),
+    )
+
+
+def _decimation(t_ns: np.ndarray) -> slice:
+    """Every k-th sample so that the rate stays at most :data:`ANIMATION_RATE_HZ`."""
+    if t_ns.shape[0] < 2:
+        return slice(None)
+    rate_hz = 1e9 * (t_ns.shape[0] - 1) / float(t_ns[-1] - t_ns[0])
+    return slice(None, None, max(1, int(rate_hz // ANIMATION_RATE_HZ)))

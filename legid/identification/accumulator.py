@@ -1,0 +1,174 @@
+"""Streaming per-joint thin-QR state of a limb's least-squares problem.
+
+For every joint ``s`` the accumulator keeps the upper-triangular factor ``R_s`` of the augmented
+matrix ``[W_s | y_s]`` (``W_s`` the joint's regressor rows, ``y_s`` its targets), so that for any
+parameter vector ``x``::
+
+    ||W_s x - y_s||² = ||R_s [x; -1]||²
+
+holds exactly: every solve (direct, E-B, any subset of columns, any right-hand-side substitution)
+and every residual is computed from ``R_s`` without the rows, and condition numbers are those of
+``W_s`` itself (no normal equations, so they are not squared).
+
+The rows are also kept as consecutive *batches* (a factor per batch of ``batch_rows`` rows), from
+which :mod:`legid.identification.uncertainty` computes an autocorrelation-robust covariance
+(delete-a-batch jackknife). With ``block_rows=None`` the batch length adapts to the log: it starts
+at 16 rows and doubles (merging neighbouring batches) whenever more than 40 batches exist, so the
+memory is bounded by ``41 · n · (n_b + 1)²`` floats whatever the log length.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from legid.errors import IdentificationError
+
+FloatArray = NDArray[np.float64]
+
+_AUTO_FIRST_BLOCK_ROWS = 16
+_AUTO_MAX_BLOCKS = 40
+
+
+def _triangular(stacked: FloatArray) -> FloatArray:
+    """Batched R factor of ``stacked`` (..., m, k), padded with zero rows to (..., k, k)."""
+    k = stacked.shape[-1]
+    r: FloatArray = np.asarray(np.linalg.qr(stacked, mode="r"))
+    if r.shape[-2] < k:
+        pad = np.zeros((*r.shape[:-2], k - r.shape[-2], k))
+        r = np.concatenate([r, pad], axis=-2)
+    return np.ascontiguousarray(r)
+
+
+def merge_factors(factors: FloatArray) -> FloatArray:
+    """Combine triangular factors (B, n, k, k) of consecutive row sets into one (n, k, k)."""
+    n, k = factors.shape[1], factors.shape[-1]
+    stacked = np.transpose(factors, (1, 0, 2, 3)).reshape(n, -1, k)
+    return _triangular(stacked)
+
+
+class LimbAccumulator:
+    """Per-joint streaming state of ``W_b δ_b = Y`` for one limb.
+
+    Args:
+        n_joints: n, joints of the limb (joint s's equation is row s of every sample).
+        n_params: n_b, base parameters (columns of ``W_b``).
+        block_rows: rows (samples) per batch of the robust covariance. ``None`` adapts it to
+            the log (bounded memory, 20–40 batches); a fixed value keeps ``N / block_rows``
+            batches and should exceed the residuals' correlation length several times.
+    """
+
+    def __init__(self, n_joints: int, n_params: int, *, block_rows: int | None = None) -> None:
+        if n_joints < 1 or n_params < 1:
+            raise IdentificationError(
+                f"a limb needs at least one joint and one parameter, got n_joints={n_joints}, "
+                f"n_params={n_params}; check the regressor's shape"
+            )
+        if block_rows is not None and block_rows < 1:
+            raise IdentificationError(
+                f"block_rows must be a positive number of samples, got {block_rows}; "
+                "pass None to choose it automatically"
+            )
+        self.n_joints = n_joints
+        self.n_params = n_params
+        self._auto = block_rows is None
+        self._block_rows = _AUTO_FIRST_BLOCK_ROWS if block_rows is None else block_rows
+        k = n_params + 1
+        self._blocks: list[FloatArray] = []
+        self._current = np.zeros((n_joints, k, k))
+        self._current_rows = 0
+        self._n_samples = 0
+
+    @property
+    def n_samples(self) -> int:
+        """N, samples added so far (rows per joint)."""
+        return self._n_samples
+
+    @property
+    def block_rows(self) -> int:
+        """Current batch length [samples]."""
+        return self._block_rows
+
+    def add(self, W_b: FloatArray, Y: FloatArray) -> None:
+        """Add a chunk of samples.
+
+        Args:
+            W_b: (N, n, n_b) base-parameter regressor rows, joint s's row is ``W_b[:, s, :]``.
+            Y: (N, n) targets (torques [N·m] or their integrals [N·m·s]).
+        """
+        W = np.asarray(W_b, dtype=np.float64)
+        y = np.asarray(Y, dtype=np.float64)
+        n, p = self.n_joints, self.n_params
+        if W.ndim != 3 or W.shape[1:] != (n, p) or y.shape != (W.shape[0], n):
+            raise IdentificationError(
+                f"expected W_b of shape (N, {n}, {p}) and Y of shape (N, {n}), got "
+                f"{W.shape} and {y.shape}; pass sample-major chunks of one limb"
+            )
+        if not (np.all(np.isfinite(W)) and np.all(np.isfinite(y))):
+            raise IdentificationError(
+                "regressor rows or targets contain NaN or inf; trim or mask the samples "
+                "where the signals are undefined (filter start-up, gaps) before identifying"
+            )
+        N = W.shape[0]
+        if N == 0:
+            return
+        while self._auto and (self._n_samples + N) > _AUTO_MAX_BLOCKS * self._block_rows:
+            self._double_blocks()
+        aug = np.concatenate([np.transpose(W, (1, 0, 2)), y.T[:, :, None]], axis=2)
+        k, size = p + 1, self._block_rows
+        start = 0
+        if self._current_rows > 0:  # top up the open batch
+            start = min(N, size - self._current_rows)
+            self._current = _triangular(np.concatenate([self._current, aug[:, :start]], axis=1))
+            self._current_rows += start
+            if self._current_rows == size:
+                self._blocks.append(self._current)
+                self._current = np.zeros_like(self._current)
+                self._current_rows = 0
+        full = (N - start) // size
+        if full:  # whole batches in one batched factorization
+            rows = aug[:, start : start + full * size].reshape(n, full, size, k)
+            self._blocks.extend(_triangular(np.transpose(rows, (1, 0, 2, 3))))
+            start += full * size
+        if start < N:  # the open batch is empty here
+            self._current = _triangular(aug[:, start:])
+            self._current_rows = N - start
+        self._n_samples += N
+
+    def _double_blocks(self) -> None:
+        """Merge neighbouring batches pairwise; the batch length doubles."""
+        if len(self._blocks) % 2 == 1:
+            last = self._blocks.pop()
+            self._current = merge_factors(np.stack([last, self._current]))
+            self._current_rows += self._block_rows
+        self._blocks = [
+            merge_factors(np.stack(self._blocks[i : i + 2])) for i in range(0, len(self._blocks), 2)
+        ]
+        self._block_rows *= 2
+
+    def batch_factors(self) -> FloatArray:
+        """(K, n, n_b + 1, n_b + 1) factors of consecutive batches of rows.
+
+        A trailing partial batch shorter than half a batch is merged into the previous one.
+        """
+        blocks = list(self._blocks)
+        if self._current_rows > 0:
+            if blocks and self._current_rows < self._block_rows / 2:
+                blocks[-1] = merge_factors(np.stack([blocks[-1], self._current]))
+            else:
+                blocks.append(self._current)
+        if not blocks:
+            raise IdentificationError(
+                "no samples were added to the limb's accumulator; call add() with regressor rows "
+                "before solving"
+            )
+        return np.stack(blocks)
+
+    def triangular_factors(self) -> FloatArray:
+        """(n, n_b + 1, n_b + 1) factor ``R_s`` of ``[W_s | y_s]`` over all rows, per joint."""
+        return merge_factors(self.batch_factors())
+
+    def column_norms(self) -> FloatArray:
+        """(n, n_b) Euclidean norm of every regressor column in every joint's rows."""
+        factors = self.triangular_factors()
+        return np.asarray(np.linalg.norm(factors[:, :, : self.n_params], axis=1))

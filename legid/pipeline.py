@@ -1,0 +1,447 @@
+"""``analyze()``: the analysis stages top to bottom, with no I/O of its own beyond reading the log.
+
+read → condition signals → model → per limb: regressors → base parameters → methods → held-out
+torque prediction. Every figure it returns is computed here from the log; nothing is cached.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from legid import io
+from legid.base_parameters import BaseParameters, compute_base_parameters
+from legid.errors import IdentificationError, ModelError, RecordingError, UsageError
+from legid.identification import LimbAccumulator, MethodResult, predict, solve_direct, solve_eb
+from legid.model import Limb, RobotModel
+from legid.recording import Recording
+from legid.regressors import DEFAULT_WINDOW_S, BaseMotion, FrictionModel, LimbRegressor
+from legid.sample_selection import DEFAULT_MIN_SPEED, moving_samples, segments
+from legid.signals import ConditionedSignals, condition
+
+METHODS: tuple[str, ...] = ("direct", "eb", "eb_accfree", "direct_accfree")
+FILTERS: tuple[str, ...] = ("savgol", "kalman")
+#: Standard gravity [m/s²], the specific force of a body at rest.
+STANDARD_GRAVITY = 9.80665
+#: Rows per regressor chunk: bounds memory on long logs ((chunk, n, p) floats per limb).
+CHUNK_SAMPLES = 4096
+#: Samples used to find the data's own base parameters (evenly spread over the identification part).
+BASE_PARAMETER_SAMPLES = 4000
+#: Spread (RMS about the mean) of the filtered gyro [rad/s] above which the body counts as
+#: rotating, so that parameters excited only by body rotation are sought. Gyro noise of a MEMS IMU
+#: after filtering is ~1e-3 rad/s and biases are constant; a shaken or walking body exceeds 0.1.
+ROTATION_EXCITATION_RAD_S = 0.05
+#: Shortest run of moving samples the acceleration-free form integrates over [s].
+MIN_SEGMENT_S = 0.05
+
+
+@dataclass(frozen=True)
+class AnalysisOptions:
+    """What ``legid-analyze`` was asked to do.
+
+    Attributes:
+        limbs: limbs to analyze (None: all).
+        methods: a subset of :data:`METHODS`.
+        filter: ``"savgol"`` or ``"kalman"``.
+        holdout: fraction of the log, at its end, kept for validation (0 ≤ holdout < 1).
+        urdf: path of a URDF that replaces the one in the log.
+        topics: topic remapping, as ``key=topic`` pairs (see ``legid.io.TopicMap``).
+        topics_file: a TOML file of topic remappings.
+        friction: which friction terms to identify.
+        rotation: decouple with the IMU's rotation (False: the §2 simplification ω = ω̇ = 0).
+        use_imu: decouple with the IMU (False: the body is assumed fixed and upright).
+        window_s: window of the acceleration-free form [s] (None: :data:`DEFAULT_WINDOW_S`).
+        min_speed: samples where a joint of the limb is slower than this [rad/s] are left out
+            (see ``legid.sample_selection``); 0 keeps every sample.
+    """
+
+    limbs: tuple[str, ...] | None = None
+    methods: tuple[str, ...] = METHODS
+    filter: str = "savgol"
+    holdout: float = 0.25
+    urdf: str | None = None
+    topics: tuple[str, ...] = ()
+    topics_file: str | None = None
+    friction: FrictionModel = field(default_factory=FrictionModel)
+    rotation: bool = True
+    use_imu: bool = True
+    window_s: float | None = None
+    min_speed: float = DEFAULT_MIN_SPEED
+
+    def validate(self) -> None:
+        """Raise :class:`UsageError` for options that cannot work."""
+        unknown = [m for m in self.methods if m not in METHODS]
+        if unknown or not self.methods:
+            raise UsageError(
+                f"unknown method(s) {', '.join(unknown) or '(none)'}: expected a subset of "
+                f"{', '.join(METHODS)}"
+            )
+        if self.filter not in FILTERS:
+            raise UsageError(
+                f"unknown filter {self.filter!r}: expected one of {', '.join(FILTERS)}"
+            )
+        if not 0.0 <= self.holdout < 0.9:
+            raise UsageError(f"--holdout must be in [0, 0.9), got {self.holdout}")
+        if self.min_speed < 0:
+            raise UsageError(f"--min-speed must be ≥ 0, got {self.min_speed}")
+        if self.window_s is not None and self.window_s <= 0:
+            raise UsageError(f"--window must be positive, got {self.window_s}")
+
+
+@dataclass(frozen=True)
+class MethodOutcome:
+    """One method's result on one limb, with its held-out torque prediction error.
+
+    Attributes:
+        result: estimates, standard errors, condition numbers, residuals (identification part).
+        holdout_rms: (n,) RMS of measured − predicted torque on the held-out part [N·m], or None
+            when there is no held-out part.
+    """
+
+    result: MethodResult
+    holdout_rms: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class LimbAnalysis:
+    """Everything found about one limb.
+
+    Attributes:
+        limb: the limb (name, joints, links).
+        base: the base parameters found from the data's own regressor.
+        true_values: (n_b,) true base parameters when the log carries the truth, else None.
+        torque_rms: (n,) RMS of the measured torque on the held-out part [N·m] (scale of
+            ``holdout_rms``), or None.
+        methods: method name -> outcome.
+        moving_fraction: share of the log's samples where every joint of the limb moves (the
+            samples identification and validation use; see ``legid.sample_selection``).
+        warnings: what the limb's analysis noticed.
+    """
+
+    limb: Limb
+    base: BaseParameters
+    true_values: np.ndarray | None
+    torque_rms: np.ndarray | None
+    methods: Mapping[str, MethodOutcome]
+    moving_fraction: float = 1.0
+    warnings: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """The answer of :func:`analyze`.
+
+    Attributes:
+        source: the log's path.
+        options: the options used.
+        recording: the log as read.
+        signals: the conditioned signals of the whole log.
+        n_identification: samples used for identification (the first ones).
+        limbs: limb name -> analysis.
+        body_rotates: whether the body's rotation was significant (see :func:`_body_rotates`).
+        warnings: what the reader, the signal stage and the methods noticed.
+    """
+
+    source: str
+    options: AnalysisOptions
+    recording: Recording
+    signals: ConditionedSignals
+    n_identification: int
+    limbs: Mapping[str, LimbAnalysis]
+    body_rotates: bool
+    warnings: tuple[str, ...]
+
+
+def analyze(path: str | os.PathLike[str], options: AnalysisOptions | None = None) -> Analysis:
+    """Identify the base parameters of every limb of the robot in the log at ``path``.
+
+    Raises:
+        RecordingError, ModelError, SignalError, IdentificationError, UsageError: with a one-line
+            message saying what was expected, what was found and what to do.
+    """
+    options = options or AnalysisOptions()
+    options.validate()
+    recording = io.read_recording(path, topics=_topic_map(options))
+    model = _robot_model(recording, options)
+    signals = condition(recording, method=options.filter)
+    n = signals.t_s.shape[0]
+    n_identification = n if options.holdout == 0 else round(n * (1.0 - options.holdout))
+    if n_identification < 10:
+        raise RecordingError(
+            f"only {n_identification} samples remain for identification after trimming and the "
+            f"hold-out: record a longer log or lower --holdout",
+            path=str(path),
+        )
+    limbs = _selected_limbs(model, options)
+    warnings: list[str] = [*recording.warnings, *signals.warnings]
+    body_rotates = _body_rotates(signals, options, n_identification)
+    results: dict[str, LimbAnalysis] = {}
+    for limb in limbs:
+        analysis = _analyze_limb(
+            model, limb, signals, recording, options, n_identification, body_rotates
+        )
+        results[limb.name] = analysis
+        warnings.extend(f"{limb.name}: {w}" for w in analysis.warnings)
+        for name, outcome in analysis.methods.items():
+            warnings.extend(f"{limb.name} {name}: {w}" for w in outcome.result.warnings)
+    return Analysis(
+        source=str(path),
+        options=options,
+        recording=recording,
+        signals=signals,
+        n_identification=n_identification,
+        limbs=results,
+        body_rotates=body_rotates,
+        warnings=tuple(warnings),
+    )
+
+
+def _topic_map(options: AnalysisOptions) -> io.TopicMap | None:
+    if options.topics_file is None and not options.topics:
+        return None
+    if options.topics_file is None:
+        return io.TopicMap.from_pairs(options.topics)
+    from_file = io.TopicMap.from_file(options.topics_file)
+    if not options.topics:
+        return from_file
+    # --topic pairs override the file, key by key.
+    overrides, default = io.TopicMap.from_pairs(options.topics), io.TopicMap()
+    changed = {
+        f.name: getattr(overrides, f.name)
+        for f in dataclasses.fields(io.TopicMap)
+        if getattr(overrides, f.name) != getattr(default, f.name)
+    }
+    return dataclasses.replace(from_file, **changed)
+
+
+def _robot_model(recording: Recording, options: AnalysisOptions) -> RobotModel:
+    if options.urdf is not None:
+        try:
+            urdf = Path(options.urdf).read_text()
+        except OSError as err:
+            raise UsageError(f"cannot read --urdf {options.urdf}: {err.strerror}") from err
+    elif recording.urdf is not None:
+        urdf = recording.urdf
+    else:
+        raise ModelError(
+            f"{recording.source} carries no robot description (no robot.urdf attachment, no "
+            f"/robot_description message): pass --urdf PATH"
+        )
+    imu_link = recording.imu.frame_id if recording.imu is not None else None
+    limb_table = recording.metadata.get("limbs")
+    limbs = _parse_limbs(limb_table) if limb_table else None
+    model = RobotModel.from_urdf(urdf, imu_link=imu_link or None, limbs=limbs)
+    missing = [j for limb in model.limbs for j in limb.joints if j not in recording.joints.names]
+    if missing:
+        raise RecordingError(
+            f"the log's joint states have no data for joint(s) {', '.join(missing)} of the URDF; "
+            f"the log has {', '.join(recording.joints.names)}: pass the matching --urdf",
+            path=recording.source,
+        )
+    return model
+
+
+def _parse_limbs(text: str) -> dict[str, list[str]] | None:
+    import json
+
+    try:
+        table = json.loads(text)
+    except json.JSONDecodeError:
+        return None
+    if not isinstance(table, dict):
+        return None
+    return {str(k): [str(j) for j in v] for k, v in table.items()}
+
+
+def _selected_limbs(model: RobotModel, options: AnalysisOptions) -> tuple[Limb, ...]:
+    if options.limbs is None:
+        return model.limbs
+    known = {limb.name: limb for limb in model.limbs}
+    unknown = [name for name in options.limbs if name not in known]
+    if unknown:
+        raise UsageError(
+            f"unknown limb(s) {', '.join(unknown)}: the robot's limbs are {', '.join(known)}"
+        )
+    return tuple(known[name] for name in options.limbs)
+
+
+def _base_motion(
+    signals: ConditionedSignals,
+    options: AnalysisOptions,
+    rows: slice | np.ndarray,
+    model: RobotModel,
+) -> BaseMotion:
+    """The body's motion at ``rows`` from the IMU, or a fixed upright body without one."""
+    n = signals.t_s[rows].shape[0]
+    if not options.use_imu or signals.omega is None:
+        # Body at rest and upright: the specific force is +g along the base's z, in IMU axes.
+        up_in_imu = model.imu_rotation_in_base.T @ np.array([0.0, 0.0, STANDARD_GRAVITY])
+        return BaseMotion.fixed(n, specific_force=up_in_imu)
+    assert signals.omega_dot is not None and signals.specific_force is not None
+    return BaseMotion(
+        angular_velocity=signals.omega[rows],
+        angular_acceleration=signals.omega_dot[rows],
+        specific_force=signals.specific_force[rows],
+    )
+
+
+def _chunks(start: int, stop: int, size: int = CHUNK_SAMPLES) -> Iterator[slice]:
+    for begin in range(start, stop, size):
+        yield slice(begin, min(begin + size, stop))
+
+
+def _analyze_limb(
+    model: RobotModel,
+    limb: Limb,
+    signals: ConditionedSignals,
+    recording: Recording,
+    options: AnalysisOptions,
+    n_identification: int,
+    body_rotates: bool,
+) -> LimbAnalysis:
+    regressor = LimbRegressor(
+        model, limb.name, friction=options.friction, rotation=options.rotation
+    )
+    columns = [signals.joint_names.index(j) for j in limb.joints]
+    q, dq, ddq, tau = (x[:, columns] for x in (signals.q, signals.dq, signals.ddq, signals.tau))
+    n_total = q.shape[0]
+    rate_hz = 1.0 / float(np.median(np.diff(signals.t_s)))
+    margin = int(np.ceil(_filter_support_s(signals) * rate_hz))
+    moving = moving_samples(dq, min_speed=options.min_speed, margin=margin)
+    warnings: list[str] = []
+
+    def id_rows(rows: slice | np.ndarray) -> np.ndarray:
+        return regressor.inverse_dynamics(
+            q[rows], dq[rows], ddq[rows], _base_motion(signals, options, rows, model)
+        )
+
+    ident_rows = np.nonzero(moving[:n_identification])[0]
+    if ident_rows.size < 10 * len(limb.joints):
+        raise IdentificationError(
+            f"limb {limb.name}: only {ident_rows.size} of {n_identification} samples have every "
+            f"joint moving faster than {options.min_speed} rad/s: the log does not excite the "
+            f"limb; record a richer motion or lower --min-speed"
+        )
+    kept = ident_rows.size / n_identification
+    if kept < 0.3:
+        warnings.append(
+            f"only {100 * kept:.0f}% of the identification samples have every joint moving "
+            f"(|q̇| ≥ {options.min_speed} rad/s)"
+        )
+    stride = max(1, ident_rows.size // BASE_PARAMETER_SAMPLES)
+    sample = ident_rows[::stride]
+    structure_motion = _base_motion(signals, options, sample, model)
+    if not body_rotates:
+        # Gyro noise and bias alone would make rotation-only parameters look identifiable, with
+        # condition numbers of 1e5: find the structure without the (insignificant) rotation.
+        zeros = np.zeros_like(structure_motion.angular_velocity)
+        structure_motion = BaseMotion(zeros, zeros, structure_motion.specific_force)
+    W_sample = regressor.inverse_dynamics(q[sample], dq[sample], ddq[sample], structure_motion)
+    base = compute_base_parameters(
+        W_sample.reshape(-1, W_sample.shape[-1]),
+        regressor.parameter_names,
+        regressor.link_of_parameter,
+    )
+    true_values = None
+    if recording.truth is not None:
+        true_values = base.values(regressor.true_parameters(recording.truth))
+
+    wanted = set(options.methods)
+    n_joints = len(limb.joints)
+    outcomes: dict[str, MethodOutcome] = {}
+    if wanted & {"direct", "eb"}:
+        acc = LimbAccumulator(n_joints, len(base.names))
+        for rows in _chunks(0, n_identification):
+            keep = moving[rows]
+            if keep.any():
+                acc.add(base.reduce(id_rows(rows)[keep]), tau[rows][keep])
+        if "direct" in wanted:
+            outcomes["direct"] = _outcome(solve_direct(acc, base.names, method="direct"))
+        if "eb" in wanted:
+            outcomes["eb"] = _outcome(solve_eb(acc, base.names, base.link, method="eb"))
+    if wanted & {"eb_accfree", "direct_accfree"}:
+        acc = LimbAccumulator(n_joints, len(base.names))
+        window_s = options.window_s or DEFAULT_WINDOW_S
+        min_length = max(3, round(MIN_SEGMENT_S * rate_hz))
+        for segment in segments(moving[:n_identification], min_length=min_length):
+            for _, K_rows, Y_rows in regressor.iter_acceleration_free(
+                signals.t_s[segment], q[segment], dq[segment], tau[segment],
+                _base_motion(signals, options, segment, model),
+                window_s=window_s, chunk=CHUNK_SAMPLES,
+            ):
+                acc.add(base.reduce(K_rows), Y_rows)
+        if "direct_accfree" in wanted:
+            outcomes["direct_accfree"] = _outcome(
+                solve_direct(acc, base.names, method="direct_accfree")
+            )
+        if "eb_accfree" in wanted:
+            outcomes["eb_accfree"] = _outcome(
+                solve_eb(acc, base.names, base.link, method="eb_accfree")
+            )
+
+    torque_rms = None
+    if n_identification < n_total:
+        holdout = np.arange(n_identification, n_total)[moving[n_identification:]]
+        if holdout.size == 0:
+            warnings.append("no held-out sample has every joint moving: no validation")
+        else:
+            torque_rms = np.sqrt(np.mean(tau[holdout] ** 2, axis=0))
+            W_hold = np.concatenate(
+                [base.reduce(id_rows(holdout[i:i + CHUNK_SAMPLES]))
+                 for i in range(0, holdout.size, CHUNK_SAMPLES)]
+            )
+            for name, outcome in outcomes.items():
+                error = tau[holdout] - predict(W_hold, outcome.result.fitted_parameters)
+                outcomes[name] = MethodOutcome(outcome.result, np.sqrt(np.mean(error**2, axis=0)))
+    ordered = {m: outcomes[m] for m in METHODS if m in outcomes}
+    return LimbAnalysis(
+        limb, base, true_values, torque_rms, ordered,
+        moving_fraction=float(moving.mean()), warnings=tuple(warnings),
+    )
+
+
+def _body_rotates(signals: ConditionedSignals, options: AnalysisOptions, n: int) -> bool:
+    """Whether the body's rotation during identification is more than gyro noise and bias."""
+    if not options.use_imu or not options.rotation or signals.omega is None:
+        return False
+    omega = signals.omega[:n]
+    spread = float(np.sqrt(np.mean(np.sum((omega - omega.mean(axis=0)) ** 2, axis=1))))
+    return spread > ROTATION_EXCITATION_RAD_S
+
+
+def _filter_support_s(signals: ConditionedSignals) -> float:
+    """Half the time support of the differentiation filter [s]: how far a jump spreads."""
+    settings = signals.settings
+    if settings.method == "savgol" and settings.window_s is not None:
+        return 0.5 * settings.window_s
+    if settings.bandwidth_hz:
+        return 1.0 / settings.bandwidth_hz
+    return 0.02
+
+
+def _outcome(result: MethodResult) -> MethodOutcome:
+    return MethodOutcome(result, None)
+
+
+def require_methods(names: Sequence[str]) -> tuple[str, ...]:
+    """Parse a ``--methods`` list (``all`` or comma-separated names)."""
+    if list(names) == ["all"]:
+        return METHODS
+    return tuple(names)
+
+
+__all__ = [
+    "FILTERS",
+    "METHODS",
+    "Analysis",
+    "AnalysisOptions",
+    "IdentificationError",
+    "LimbAnalysis",
+    "MethodOutcome",
+    "analyze",
+]

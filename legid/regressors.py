@@ -1,0 +1,489 @@
+"""Decoupled limb regressors: the inverse-dynamics form and the acceleration-free form.
+
+Decoupling (paper §2). Each limb is a serial chain on the base body. Its joint equations involve
+the base only through the base's angular velocity ω, angular acceleration ω̇ and the specific
+force f = Rᵀ(p̈ − g) at the base origin; the rest of the robot drops out exactly. We evaluate
+them on a pinocchio free-flyer model reduced to the limb (the other limbs locked), with gravity
+zero, base velocity (0, ω) and base acceleration (f, ω̇), all in the base frame (Galilean
+invariance makes the base's linear velocity irrelevant). The IMU measures at its own point and
+in its own frame, so f is moved to the base origin,
+``a_origin = a_imu − ω̇×r − ω×(ω×r)``, after rotating every vector into the base frame.
+
+Inverse-dynamics form (Eq. 2/7 and friction Eq. 22): ``H(q, q̇, q̈) δ = τ`` with, per joint k,
+the friction columns q̇_k (fv), sgn(q̇_k) (fc), 1 (fo) and q̈_k (rotor inertia ia).
+
+Acceleration-free form (Eq. 16/17). With T the kinetic energy (base translation removed) and V'
+the potential of the specific force, ``d/dt (M ν)_limb − ∂L/∂q = τ − friction`` for L = T − V',
+ν = (0, ω, q̇). Integrated from the start t0 of a window to t:
+``(Mν)(t) − (Mν)(t0) − ∫ ∂L/∂q dt + ∫ friction dt = ∫ τ dt``, which has no q̈. The integrals of
+the regressor, of the friction columns and of τ use the same rule (trapezoidal on the sample
+stamps); ∫ q̇ dt = Δq, ∫ 1 dt = Δt and ∫ q̈ dt = Δq̇ are used exactly.
+
+Standard parameter vector of a limb: per link base to tip, its 10 inertial parameters
+(pinocchio's order, about the joint frame), then its joint's enabled friction terms in the order
+fv, fc, fo, ia.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from legid.errors import ModelError, SignalError
+from legid.model import RobotModel
+from legid.schema import (
+    INERTIAL_PARAMETER_SUFFIXES,
+    inertial_parameter_name,
+    joint_parameter_name,
+)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+DEFAULT_CHUNK = 4096
+# Acceleration-free window [s]: measured in benchmarks/bench_regressors.py (docs/model.md):
+# ≤ 0.1 s loses accuracy, the condition number grows with the window beyond 0.5 s.
+DEFAULT_WINDOW_S = 1.0
+# Step of the 4th-order central difference of the kinetic energy in q [rad or m]: truncation
+# error ~ h⁴/30 ≈ 3e-14 and round-off ~ eps/h ≈ 2e-13, relative to the kinetic energy.
+_FD_STEP = 1e-3
+_FD_OFFSETS = (-2.0, -1.0, 1.0, 2.0)
+_FD_WEIGHTS = (1.0 / 12.0, -8.0 / 12.0, 8.0 / 12.0, -1.0 / 12.0)
+
+
+@dataclass(frozen=True)
+class FrictionModel:
+    """Which per-joint terms extend the parameter vector (Eq. 22, plus rotor inertia).
+
+    Attributes:
+        viscous: f_v q̇ [N·m·s/rad]; coulomb: f_c sgn(q̇) [N·m]; offset: f_o [N·m];
+        armature: rotor (reflected) inertia i_a q̈ [kg·m²].
+    """
+
+    viscous: bool = True
+    coulomb: bool = True
+    offset: bool = False
+    armature: bool = False
+
+    @property
+    def terms(self) -> tuple[str, ...]:
+        """The enabled suffixes, in parameter order (a subset of ``fv, fc, fo, ia``)."""
+        flags = (("fv", self.viscous), ("fc", self.coulomb), ("fo", self.offset),
+                 ("ia", self.armature))
+        return tuple(name for name, on in flags if on)
+
+    @classmethod
+    def from_terms(cls, terms: tuple[str, ...] | list[str]) -> FrictionModel:
+        """From suffixes such as ``["fv", "fc"]`` (the recording's ``friction_model``)."""
+        unknown = set(terms) - {"fv", "fc", "fo", "ia"}
+        if unknown:
+            raise ModelError(f"unknown friction terms {sorted(unknown)}; expected fv, fc, fo, ia")
+        return cls("fv" in terms, "fc" in terms, "fo" in terms, "ia" in terms)
+
+
+@dataclass(frozen=True)
+class BaseMotion:
+    """The base's motion as the IMU measures it, in the IMU frame.
+
+    Attributes:
+        angular_velocity: (N, 3) gyro ω [rad/s].
+        angular_acceleration: (N, 3) ω̇ [rad/s²].
+        specific_force: (N, 3) accelerometer f = Rᵀ(p̈ − g) [m/s²] (+9.81 up at rest).
+    """
+
+    angular_velocity: FloatArray
+    angular_acceleration: FloatArray
+    specific_force: FloatArray
+
+    def __post_init__(self) -> None:
+        shapes = {a.shape for a in (self.angular_velocity, self.angular_acceleration,
+                                    self.specific_force)}
+        f = self.specific_force
+        if len(shapes) != 1 or np.ndim(f) != 2 or f.shape[1] != 3:
+            raise SignalError(
+                f"base motion arrays must all be (N, 3); found shapes {sorted(shapes)}"
+            )
+
+    def __len__(self) -> int:
+        return int(self.specific_force.shape[0])
+
+    @classmethod
+    def fixed(cls, n: int, specific_force: ArrayLike = (0.0, 0.0, 9.81)) -> BaseMotion:
+        """A base at rest for ``n`` samples, with a constant specific force [m/s²]."""
+        f = np.broadcast_to(np.asarray(specific_force, dtype=np.float64), (n, 3)).copy()
+        return cls(np.zeros((n, 3)), np.zeros((n, 3)), f)
+
+    def take(self, index: slice | NDArray[np.intp]) -> BaseMotion:
+        """The samples at ``index`` (a slice or index array)."""
+        return BaseMotion(self.angular_velocity[index], self.angular_acceleration[index],
+                          self.specific_force[index])
+
+
+def window_boundaries(t_s: ArrayLike, window_s: float) -> NDArray[np.intp]:
+    """Sample indices where acceleration-free windows start, plus the last sample.
+
+    Window w spans samples ``b[w] .. b[w+1]`` (consecutive windows share their boundary sample),
+    each at least ``window_s`` long except possibly the last.
+
+    Args:
+        t_s: (N,) sample times [s], increasing.
+        window_s: window length [s], > 0.
+    Returns:
+        (W + 1,) boundaries, b[0] = 0 and b[-1] = N − 1.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    if t.ndim != 1 or t.size < 2:
+        raise SignalError(f"expected at least 2 sample times, found shape {t.shape}")
+    if not np.all(np.diff(t) > 0):
+        raise SignalError("sample times must increase strictly; resample the signals first")
+    if not window_s > 0:
+        raise SignalError(f"window length must be > 0 s, found {window_s}")
+    bounds = [0]
+    while bounds[-1] < t.size - 1:
+        nxt = int(np.searchsorted(t, t[bounds[-1]] + window_s * (1 - 1e-9), side="left"))
+        bounds.append(min(max(nxt, bounds[-1] + 1), t.size - 1))
+    return np.asarray(bounds, dtype=np.intp)
+
+
+class LimbRegressor:
+    """Regressors of one limb's joint equations on a moving base (paper §2–§3.3).
+
+    Attributes:
+        limb: the :class:`legid.model.Limb`.
+        friction: the friction model.
+        rotation: False to ignore ω and ω̇ (the paper's §2 simplification).
+        parameter_names: (p,) standard parameter names, in vector order.
+        link_of_parameter: (p,) 1-based link index of each parameter (joint k <-> link k).
+    """
+
+    def __init__(
+        self,
+        model: RobotModel,
+        limb: str,
+        *,
+        friction: FrictionModel | None = None,
+        rotation: bool = True,
+    ) -> None:
+        self.model = model
+        self.limb = model.limb(limb)
+        self.friction = friction if friction is not None else FrictionModel()
+        self.rotation = rotation
+        full = model.free_flyer_model()
+        lock = [full.getJointId(name) for name in model.joint_names
+                if name not in self.limb.joints]
+        try:
+            reduced = pin.buildReducedModel(full, lock, pin.neutral(full))
+        except (RuntimeError, ValueError) as err:  # pragma: no cover - pinocchio internals
+            raise ModelError(f"cannot reduce the model to limb {limb!r}: {err}") from err
+        reduced.gravity = pin.Motion.Zero()
+        self._pin = reduced
+        self._data = reduced.createData()
+        ids = [reduced.getJointId(name) for name in self.limb.joints]
+        self._rows = np.array([reduced.joints[j].idx_v for j in ids], dtype=np.intp)
+        self._inertial_cols = np.concatenate([10 * (j - 1) + np.arange(10) for j in ids])
+        self._idx_q = [reduced.joints[j].idx_q for j in ids]
+        self._continuous = [reduced.joints[j].nq == 2 for j in ids]
+        n = len(ids)
+        self.n_joints = n
+        terms = self.friction.terms
+        names: list[str] = []
+        links: list[int] = []
+        for k, (joint, link) in enumerate(zip(self.limb.joints, self.limb.links, strict=True)):
+            names += [inertial_parameter_name(link, s) for s in INERTIAL_PARAMETER_SUFFIXES]
+            names += [joint_parameter_name(joint, s) for s in terms]
+            links += [k + 1] * (10 + len(terms))
+        self.parameter_names: tuple[str, ...] = tuple(names)
+        self.link_of_parameter: IntArray = np.asarray(links, dtype=np.int64)
+        per_link = 10 + len(terms)
+        self._inertial_index = np.concatenate(
+            [k * per_link + np.arange(10) for k in range(n)]
+        )
+        self._term_index = {
+            term: np.array([k * per_link + 10 + i for k in range(n)], dtype=np.intp)
+            for i, term in enumerate(terms)
+        }
+        self._imu_rotation = model.imu_rotation_in_base
+        self._imu_position = model.imu_position_in_base
+
+    @property
+    def reduced_model(self) -> pin.Model:
+        """The pinocchio free-flyer model reduced to this limb (gravity 0) the calls use."""
+        return self._pin
+
+    @property
+    def n_parameters(self) -> int:
+        """p, the length of the standard parameter vector."""
+        return len(self.parameter_names)
+
+    # ------------------------------------------------------------------ inputs
+    def _check(self, name: str, x: ArrayLike, n_samples: int | None = None) -> FloatArray:
+        a = np.asarray(x, dtype=np.float64)
+        if a.ndim != 2 or a.shape[1] != self.n_joints or (
+            n_samples is not None and a.shape[0] != n_samples
+        ):
+            want = f"({n_samples if n_samples is not None else 'N'}, {self.n_joints})"
+            raise SignalError(
+                f"limb {self.limb.name}: expected {name} of shape {want} in the joint order "
+                f"{self.limb.joints}, found {a.shape}"
+            )
+        return a
+
+    def _configurations(self, q: FloatArray) -> FloatArray:
+        """(N, nq) pinocchio configurations: base at identity, limb joints from angles."""
+        out = np.zeros((q.shape[0], self._pin.nq))
+        out[:, 6] = 1.0
+        for k, (iq, cont) in enumerate(zip(self._idx_q, self._continuous, strict=True)):
+            if cont:
+                out[:, iq], out[:, iq + 1] = np.cos(q[:, k]), np.sin(q[:, k])
+            else:
+                out[:, iq] = q[:, k]
+        return out
+
+    def base_in_base_frame(self, base: BaseMotion) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(ω, ω̇, a_origin), each (N, 3), in the base frame; a_origin is the specific force at
+        the base origin [m/s²]. ω and ω̇ are zero when ``rotation`` is False."""
+        rot = self._imu_rotation
+        f = base.specific_force @ rot.T
+        if not self.rotation:
+            zeros = np.zeros_like(f)
+            return zeros, zeros.copy(), f
+        w = base.angular_velocity @ rot.T
+        dw = base.angular_acceleration @ rot.T
+        r = np.broadcast_to(self._imu_position, f.shape)
+        a_origin = f - np.cross(dw, r) - np.cross(w, np.cross(w, r))
+        return w, dw, a_origin
+
+    def _velocity(self, w: FloatArray, dq: FloatArray) -> FloatArray:
+        v = np.zeros((dq.shape[0], self._pin.nv))
+        v[:, 3:6] = w
+        v[:, self._rows] = dq
+        return v
+
+    def _acceleration(self, a_lin: FloatArray, dw: FloatArray, ddq: FloatArray) -> FloatArray:
+        a = np.zeros((ddq.shape[0], self._pin.nv))
+        a[:, 0:3] = a_lin
+        a[:, 3:6] = dw
+        a[:, self._rows] = ddq
+        return a
+
+    def _torque_rows(self, qp: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
+        """(N, n, 10 n) inertial regressor rows of the limb joints."""
+        model, data = self._pin, self._data
+        full = np.empty((qp.shape[0], self._pin.nv, 10 * (model.njoints - 1)))
+        for i in range(qp.shape[0]):
+            full[i] = pin.computeJointTorqueRegressor(model, data, qp[i], v[i], a[i])
+        return full[:, self._rows][:, :, self._inertial_cols]
+
+    def _assemble(self, inertial: FloatArray, columns: Mapping[str, FloatArray]) -> FloatArray:
+        """Place (N, n, 10n) inertial rows and per-joint (N, n) friction columns in (N, n, p)."""
+        n_samples = inertial.shape[0]
+        out = np.zeros((n_samples, self.n_joints, self.n_parameters))
+        out[:, :, self._inertial_index] = inertial
+        diag = np.arange(self.n_joints)
+        for term, index in self._term_index.items():
+            if term in columns:
+                out[:, diag, index] = columns[term]
+        return out
+
+    # ------------------------------------------------------------------ forms
+    def inverse_dynamics(
+        self, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike, base: BaseMotion
+    ) -> FloatArray:
+        """Inverse-dynamics regressor H with ``H @ δ = τ``.
+
+        Args:
+            q, dq, ddq: (N, n) joint positions [rad], velocities [rad/s], accelerations
+                [rad/s²], in the limb's joint order.
+            base: N samples of base motion (IMU frame).
+        Returns:
+            (N, n, p) regressor rows.
+        """
+        q_ = self._check("q", q)
+        n = q_.shape[0]
+        dq_, ddq_ = self._check("dq", dq, n), self._check("ddq", ddq, n)
+        self._check_base(base, n)
+        w, dw, a0 = self.base_in_base_frame(base)
+        inertial = self._torque_rows(self._configurations(q_), self._velocity(w, dq_),
+                                     self._acceleration(a0, dw, ddq_))
+        columns = {"fv": dq_, "fc": np.sign(dq_), "fo": np.ones_like(dq_), "ia": ddq_}
+        return self._assemble(inertial, columns)
+
+    def momentum(self, q: ArrayLike, dq: ArrayLike, base: BaseMotion) -> FloatArray:
+        """Generalized-momentum regressor: rows of ``(M ν)_limb`` with ν = (0, ω, q̇).
+
+        Returns (N, n, p); the ``ia`` column is q̇ (rotor momentum), other friction columns 0.
+        """
+        q_ = self._check("q", q)
+        n = q_.shape[0]
+        dq_ = self._check("dq", dq, n)
+        self._check_base(base, n)
+        w, _, _ = self.base_in_base_frame(base)
+        zero_v = np.zeros((n, self._pin.nv))
+        nu = self._velocity(w, dq_)
+        inertial = self._torque_rows(self._configurations(q_), zero_v, nu)
+        return self._assemble(inertial, {"ia": dq_})
+
+    def lagrangian_gradient(self, q: ArrayLike, dq: ArrayLike, base: BaseMotion) -> FloatArray:
+        """Regressor of ∂L/∂q = ∂T/∂q − ∂V'/∂q (= Cᵀν − G), no acceleration needed.
+
+        ∂T/∂q is a 4th-order central difference of pinocchio's kinetic-energy regressor in each
+        limb coordinate; ∂V'/∂q is the static regressor under the specific force at the origin.
+
+        Returns (N, n, p); friction columns are 0.
+        """
+        q_ = self._check("q", q)
+        n = q_.shape[0]
+        dq_ = self._check("dq", dq, n)
+        self._check_base(base, n)
+        w, _, a0 = self.base_in_base_frame(base)
+        model, data = self._pin, self._data
+        nu = self._velocity(w, dq_)
+        zero = np.zeros((n, self._pin.nv))
+        gravity = self._torque_rows(self._configurations(q_), zero,
+                                    self._acceleration(a0, np.zeros_like(a0), np.zeros_like(q_)))
+        stencil = []
+        for k in range(self.n_joints):
+            for offset in _FD_OFFSETS:
+                shifted = q_.copy()
+                shifted[:, k] += offset * _FD_STEP
+                stencil.append(self._configurations(shifted))
+        n_cols = 10 * (model.njoints - 1)
+        energy = np.empty((len(stencil), n, n_cols))
+        for i in range(n):
+            for s, qs in enumerate(stencil):
+                energy[s, i] = pin.computeKineticEnergyRegressor(model, data, qs[i], nu[i])
+        weights = np.asarray(_FD_WEIGHTS) / _FD_STEP
+        energy = energy.reshape(self.n_joints, len(_FD_OFFSETS), n, n_cols)
+        d_energy = np.einsum("s,ksnc->nkc", weights, energy)[:, :, self._inertial_cols]
+        return self._assemble(d_energy - gravity, {})
+
+    def acceleration_free(
+        self,
+        t_s: ArrayLike,
+        q: ArrayLike,
+        dq: ArrayLike,
+        tau: ArrayLike,
+        base: BaseMotion,
+        *,
+        window_s: float,
+    ) -> tuple[FloatArray, FloatArray]:
+        """Integrated acceleration-free rows ``K δ = ∫τ dt`` on windows (Eq. 17).
+
+        Args:
+            t_s: (N,) sample times [s].
+            q, dq, tau: (N, n) joint positions [rad], velocities [rad/s], torques [N·m].
+            base: N samples of base motion (IMU frame).
+            window_s: window length [s]; t0 is reset at every window start
+                (:func:`window_boundaries`).
+        Returns:
+            K (N − 1, n, p) and ∫τ (N − 1, n) [N·m·s]; row r belongs to sample r + 1, integrated
+            from the start of its window.
+        """
+        parts = list(self.iter_acceleration_free(t_s, q, dq, tau, base, window_s=window_s))
+        return (np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]))
+
+    # ------------------------------------------------------------------ streaming
+    def iter_inverse_dynamics(
+        self,
+        q: ArrayLike,
+        dq: ArrayLike,
+        ddq: ArrayLike,
+        base: BaseMotion,
+        *,
+        chunk: int = DEFAULT_CHUNK,
+    ) -> Iterator[tuple[slice, FloatArray]]:
+        """Yield (sample slice, (len, n, p) rows) of :meth:`inverse_dynamics` in chunks."""
+        q_ = self._check("q", q)
+        n = q_.shape[0]
+        dq_, ddq_ = self._check("dq", dq, n), self._check("ddq", ddq, n)
+        self._check_base(base, n)
+        for start in range(0, n, max(int(chunk), 1)):
+            s = slice(start, min(start + int(chunk), n))
+            yield s, self.inverse_dynamics(q_[s], dq_[s], ddq_[s], base.take(s))
+
+    def iter_acceleration_free(
+        self,
+        t_s: ArrayLike,
+        q: ArrayLike,
+        dq: ArrayLike,
+        tau: ArrayLike,
+        base: BaseMotion,
+        *,
+        window_s: float,
+        chunk: int = DEFAULT_CHUNK,
+    ) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
+        """Yield (row slice, K, ∫τ) of :meth:`acceleration_free`, whole windows per chunk."""
+        t = np.asarray(t_s, dtype=np.float64)
+        q_ = self._check("q", q)
+        n = q_.shape[0]
+        dq_, tau_ = self._check("dq", dq, n), self._check("tau", tau, n)
+        self._check_base(base, n)
+        if t.shape != (n,):
+            raise SignalError(f"expected {n} sample times, found shape {t.shape}")
+        bounds = window_boundaries(t, window_s)
+        w = 0
+        while w < len(bounds) - 1:
+            last = w + 1  # at least one window; add whole windows up to ``chunk`` samples
+            while last < len(bounds) - 1 and bounds[last + 1] - bounds[w] <= chunk:
+                last += 1
+            s = slice(int(bounds[w]), int(bounds[last]) + 1)
+            k_rows, y_rows = self._integrate(
+                t[s], q_[s], dq_[s], tau_[s], base.take(s), bounds[w:last + 1] - bounds[w]
+            )
+            yield slice(int(bounds[w]), int(bounds[last])), k_rows, y_rows
+            w = last
+
+    def _integrate(
+        self,
+        t: FloatArray,
+        q: FloatArray,
+        dq: FloatArray,
+        tau: FloatArray,
+        base: BaseMotion,
+        bounds: NDArray[np.intp],
+    ) -> tuple[FloatArray, FloatArray]:
+        """Acceleration-free rows of consecutive windows of one chunk (bounds local)."""
+        momentum = self.momentum(q, dq, base)
+        integrand = -self.lagrangian_gradient(q, dq, base)
+        sgn = np.sign(dq)
+        if "fc" in self._term_index:
+            integrand[:, np.arange(self.n_joints), self._term_index["fc"]] = sgn
+        half_dt = 0.5 * np.diff(t)
+        k_steps = half_dt[:, None, None] * (integrand[1:] + integrand[:-1])
+        y_steps = half_dt[:, None] * (tau[1:] + tau[:-1])
+        k_rows = np.empty_like(k_steps)
+        y_rows = np.empty_like(y_steps)
+        diag = np.arange(self.n_joints)
+        for b0, b1 in itertools.pairwise(bounds):
+            rows = slice(int(b0), int(b1))
+            samples = slice(int(b0) + 1, int(b1) + 1)
+            k_rows[rows] = np.cumsum(k_steps[rows], axis=0) + momentum[samples] - momentum[b0]
+            y_rows[rows] = np.cumsum(y_steps[rows], axis=0)
+            if "fv" in self._term_index:
+                k_rows[rows][:, diag, self._term_index["fv"]] = q[samples] - q[b0]
+            if "fo" in self._term_index:
+                k_rows[rows][:, diag, self._term_index["fo"]] = (t[samples] - t[b0])[:, None]
+        return k_rows, y_rows
+
+    # ------------------------------------------------------------------ parameters
+    def true_parameters(self, truth: Mapping[str, float] | None = None) -> FloatArray:
+        """(p,) the standard parameter vector from ``truth`` (default: the URDF's values)."""
+        source = truth if truth is not None else self.model.standard_parameters()
+        missing = [name for name in self.parameter_names if name not in source]
+        if missing:
+            raise ModelError(
+                f"limb {self.limb.name}: true values lack {len(missing)} parameters "
+                f"(first: {missing[:3]}); expected every name of parameter_names"
+            )
+        return np.array([float(source[name]) for name in self.parameter_names])
+
+    def _check_base(self, base: BaseMotion, n: int) -> None:
+        if len(base) != n:
+            raise SignalError(
+                f"limb {self.limb.name}: expected {n} base-motion samples, found {len(base)}"
+            )

@@ -1,0 +1,234 @@
+"""What ``legid-analyze`` shows and saves: the terminal summary and the JSON document.
+
+The JSON layout is documented in ``docs/json-output.md``; bump :data:`SCHEMA_VERSION` on any
+change that is not an addition.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from legid import __version__
+from legid.errors import UsageError
+from legid.pipeline import Analysis, LimbAnalysis
+
+SCHEMA_VERSION = 1
+EXPRESSION_WIDTH = 44
+
+
+def to_document(analysis: Analysis) -> dict[str, Any]:
+    """The JSON-ready document of an analysis (see ``docs/json-output.md``)."""
+    rec = analysis.recording
+    meta = dict(rec.metadata)
+    options = analysis.options
+    n = analysis.signals.t_s.shape[0]
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "legid_version": __version__,
+        "source": Path(analysis.source).name,
+        "recording": {
+            "robot": meta.get("robot"),
+            "scenario": meta.get("scenario"),
+            "sensor_profile": meta.get("sensor_profile"),
+            "seed": meta.get("seed"),
+            "joints": list(rec.joints.names),
+            "has_imu": rec.imu is not None,
+            "has_truth": rec.truth is not None,
+        },
+        "options": {
+            "methods": list(options.methods),
+            "filter": options.filter,
+            "holdout": options.holdout,
+            "rotation": options.rotation,
+            "use_imu": options.use_imu,
+            "friction": _friction_terms(analysis),
+            "window_s": options.window_s,
+        },
+        "signals": {
+            "n_samples": int(n),
+            "n_identification": int(analysis.n_identification),
+            "n_holdout": int(n - analysis.n_identification),
+            "duration_s": float(analysis.signals.t_s[-1] - analysis.signals.t_s[0]) if n else 0.0,
+        },
+        "limbs": {name: _limb_document(limb) for name, limb in analysis.limbs.items()},
+        "warnings": list(analysis.warnings),
+    }
+
+
+def _friction_terms(analysis: Analysis) -> list[str]:
+    friction = analysis.options.friction
+    names = ("viscous", "coulomb", "offset", "armature")
+    return [name for name in names if getattr(friction, name)]
+
+
+def _floats(values: np.ndarray | Sequence[float] | None) -> list[float | None] | None:
+    if values is None:
+        return None
+    return [None if not math.isfinite(float(v)) else float(v) for v in np.asarray(values).ravel()]
+
+
+def _limb_document(limb: LimbAnalysis) -> dict[str, Any]:
+    base = limb.base
+    expressions = base.expressions()
+    truth = limb.true_values
+    parameters = [
+        {
+            "name": base.names[i],
+            "expression": expressions[i],
+            "link": int(base.link[i]),
+            "true": None if truth is None else float(truth[i]),
+        }
+        for i in range(len(base.names))
+    ]
+    methods: dict[str, Any] = {}
+    for name, outcome in limb.methods.items():
+        result = outcome.result
+        entry: dict[str, Any] = {
+            "estimates": _floats(result.estimates),
+            "std_errors": _floats(result.std_errors),
+            "condition_numbers": _floats(result.condition_numbers),
+            "residual_rms": _floats(result.residual_rms),
+            "holdout_rms": _floats(outcome.holdout_rms),
+            "identifiable": [bool(x) for x in np.asarray(result.identifiable)],
+            "warnings": list(result.warnings),
+        }
+        if truth is not None:
+            error = np.asarray(result.estimates) - truth
+            entry["abs_error"] = _floats(error)
+        if outcome.holdout_rms is not None and limb.torque_rms is not None:
+            entry["holdout_relative"] = _floats(outcome.holdout_rms / limb.torque_rms)
+        methods[name] = entry
+    return {
+        "joints": list(limb.limb.joints),
+        "links": list(limb.limb.links),
+        "base_parameters": parameters,
+        "unidentifiable": list(base.unidentifiable),
+        "torque_rms_holdout": _floats(limb.torque_rms),
+        "methods": methods,
+    }
+
+
+def write_json(document: dict[str, Any], path: str | os.PathLike[str], *, force: bool) -> None:
+    """Write ``document`` to ``path`` atomically; refuse an existing file unless ``force``."""
+    write_text_atomic(json.dumps(document, indent=2) + "\n", path, force=force)
+
+
+def write_text_atomic(text: str, path: str | os.PathLike[str], *, force: bool) -> None:
+    """Write ``text`` through a temporary file and a rename, so no half-written file remains."""
+    target = Path(path)
+    if target.exists() and not force:
+        raise UsageError(f"{target} exists: choose another path or pass --force to overwrite it")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# --- terminal ------------------------------------------------------------------------------
+
+
+def _fmt(value: float | None, width: int = 9) -> str:
+    if value is None or not math.isfinite(value):
+        return "-".rjust(width)
+    if value != 0 and (abs(value) >= 1e4 or abs(value) < 1e-3):
+        return f"{value:.2e}".rjust(width)
+    return f"{value:.4f}".rjust(width)
+
+
+def _clip(text: str, width: int) -> str:
+    return text if len(text) <= width else text[: width - 1] + "…"
+
+
+def format_summary(analysis: Analysis, *, color: bool = False) -> str:
+    """The text a person reads at a glance: per limb, a Table III, conditions, held-out errors."""
+    lines: list[str] = []
+    sig = analysis.signals
+    n = sig.t_s.shape[0]
+    meta = analysis.recording.metadata
+    lines.append(
+        f"legid {__version__}: {Path(analysis.source).name}"
+        + (f" (robot {meta['robot']}, scenario {meta.get('scenario', '?')},"
+           f" sensors {meta.get('sensor_profile', '?')})" if "robot" in meta else "")
+    )
+    lines.append(
+        f"{n} samples, {analysis.n_identification} identified, "
+        f"{n - analysis.n_identification} held out; filter {analysis.options.filter}; "
+        f"decoupling {'IMU' if analysis.options.use_imu else 'none (body fixed)'}"
+        f"{'' if analysis.options.rotation else ', no rotation'}"
+    )
+    for limb in analysis.limbs.values():
+        lines.append("")
+        lines.extend(_limb_lines(limb, color=color))
+    if analysis.warnings:
+        lines.append("")
+        lines.append("warnings:")
+        lines.extend(f"  - {w}" for w in analysis.warnings)
+    return "\n".join(lines)
+
+
+def _limb_lines(limb: LimbAnalysis, *, color: bool) -> list[str]:
+    base = limb.base
+    methods = list(limb.methods)
+    truth = limb.true_values
+    lines = [
+        f"limb {limb.limb.name}: joints {', '.join(limb.limb.joints)}; "
+        f"{len(base.names)} base parameters"
+        + (f"; not identifiable: {', '.join(base.unidentifiable)}" if base.unidentifiable
+           and len(base.unidentifiable) <= 6 else
+           f"; {len(base.unidentifiable)} standard parameters enter no base parameter"
+           if base.unidentifiable else "")
+    ]
+    header = f"  {'param':6} {'link':>4}  {'expression':{EXPRESSION_WIDTH}} {'true':>9}"
+    for m in methods:
+        header += f"  {m:>19} "
+    lines.append(header)
+    expressions = base.expressions()
+    bold, reset = ("\x1b[1m", "\x1b[0m") if color else ("", "")
+    for i, name in enumerate(base.names):
+        expression = _clip(expressions[i], EXPRESSION_WIDTH).ljust(EXPRESSION_WIDTH)
+        true_cell = _fmt(None if truth is None else float(truth[i]))
+        row = f"  {name:6} {int(base.link[i]):>4}  {expression} {true_cell}"
+        best = None
+        if truth is not None and methods:
+            errors = [abs(float(limb.methods[m].result.estimates[i]) - truth[i]) for m in methods]
+            best = int(np.argmin(errors))
+        for k, m in enumerate(methods):
+            result = limb.methods[m].result
+            cell = f"{_fmt(float(result.estimates[i]))} ±{_fmt(float(result.std_errors[i]), 8)}"
+            if best == k and color:
+                cell = f"{bold}{cell}{reset} "
+            else:
+                cell += "*" if best == k else " "
+            row += f"  {cell}"
+        lines.append(row)
+    if truth is not None and not color:
+        lines.append("  (* closest to the truth)")
+    lines.append("  condition numbers:")
+    for m in methods:
+        conds = ", ".join(f"{c:.4g}" for c in limb.methods[m].result.condition_numbers)
+        lines.append(f"    {m:15} {conds}")
+    if limb.torque_rms is not None:
+        lines.append("  held-out torque RMS error [N·m] (% of the joint's torque RMS):")
+        for j, joint in enumerate(limb.limb.joints):
+            row = f"    {joint:15} torque RMS {limb.torque_rms[j]:8.3f}"
+            for m in methods:
+                hold = limb.methods[m].holdout_rms
+                if hold is None:
+                    continue
+                pct = 100.0 * hold[j] / limb.torque_rms[j] if limb.torque_rms[j] > 0 else math.nan
+                row += f"  {m} {hold[j]:.4f} ({pct:.2f}%)"
+            lines.append(row)
+    return lines

@@ -1,0 +1,51 @@
+"""Which samples the identification uses: those where every joint of the limb is moving.
+
+At |q̇| ≈ 0 the Coulomb term f_c·sgn(q̇) is undefined: a real joint sticks, a simulated one with
+an explicit sign chatters (the velocity flips sign every step and the acceleration jumps by
+2·f_c/I each time). No differentiation filter can follow those jumps, and their error spreads over
+the filter's support. So, as is usual in friction identification, samples where any joint of the
+limb is slower than ``min_speed`` are left out, together with ``margin`` samples on both sides
+(the filter's half-support). See ``docs/methods.md``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+BoolArray = NDArray[np.bool_]
+
+#: Default speed below which a joint counts as stopped [rad/s].
+DEFAULT_MIN_SPEED = 0.02
+
+
+def moving_samples(dq: NDArray[np.float64], *, min_speed: float, margin: int) -> BoolArray:
+    """(N,) True where every joint moves faster than ``min_speed`` [rad/s], ``margin`` samples
+    away from any slower sample.
+
+    Args:
+        dq: (N, n) joint velocities [rad/s] (filtered).
+        min_speed: threshold [rad/s]; 0 keeps every sample.
+        margin: samples dropped on each side of a slow sample (≥ 0).
+    """
+    if min_speed <= 0:
+        return np.ones(dq.shape[0], dtype=bool)
+    slow = (np.abs(dq) < min_speed).any(axis=1)
+    if margin > 0 and slow.any():
+        # Dilate the slow set by ``margin`` with a running count of slow samples.
+        counts = np.concatenate(([0], np.cumsum(slow)))
+        n = slow.shape[0]
+        lo = np.clip(np.arange(n) - margin, 0, n)
+        hi = np.clip(np.arange(n) + margin + 1, 0, n)
+        slow = np.asarray((counts[hi] - counts[lo]) > 0)
+    return np.logical_not(slow)
+
+
+def segments(mask: BoolArray, *, min_length: int = 2) -> list[slice]:
+    """Maximal runs of True in ``mask`` that are at least ``min_length`` long, as slices."""
+    padded = np.concatenate(([False], mask, [False])).astype(np.int8)
+    edges = np.diff(padded)
+    starts = np.nonzero(edges == 1)[0]
+    stops = np.nonzero(edges == -1)[0]
+    pairs = zip(starts, stops, strict=True)
+    return [slice(int(a), int(b)) for a, b in pairs if b - a >= min_length]

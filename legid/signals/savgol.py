@@ -1,0 +1,126 @@
+"""Savitzky–Golay differentiation: local polynomial fits over a centred window.
+
+The kernel is symmetric (even for the value and second derivative, odd for the first), so the
+filter is zero-phase. Edges use scipy's ``mode="interp"`` (a polynomial fit to the first and
+last windows); those samples are noisier and ``condition`` trims half a window at each end.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.signal import fftconvolve
+
+from legid.errors import SignalError
+
+FloatArray = NDArray[np.float64]
+
+# Frequency grid used to locate the −6 dB point of a kernel (points over [0, Nyquist]).
+_RESPONSE_GRID = 4096
+
+
+def window_samples(window_s: float, rate_hz: float, polyorder: int) -> int:
+    """Window length [samples] for ``window_s`` [s]: odd, at least ``polyorder + 2``."""
+    n = round(window_s * rate_hz)
+    n = max(n, polyorder + 2)
+    return n if n % 2 == 1 else n + 1
+
+
+def _fit_operator(window: int, polyorder: int) -> tuple[FloatArray, FloatArray]:
+    """Abscissae u (W,) in [−1, 1] and the least-squares operator (p+1, W): coefficients = P·x.
+
+    The abscissae are scaled to [−1, 1] so that the Vandermonde matrix stays well conditioned
+    for long windows (scipy's ``savgol_coeffs`` uses raw sample indices and loses all precision
+    for windows of a few hundred samples at order 7).
+    """
+    half = window // 2
+    u = (np.arange(window) - half) / max(half, 1)
+    vander = u[:, None] ** np.arange(polyorder + 1)
+    return u, np.asarray(np.linalg.pinv(vander), dtype=np.float64)
+
+
+def _evaluation(u: FloatArray, polyorder: int, deriv: int) -> FloatArray:
+    """(K, p+1) matrix evaluating the ``deriv``-th u-derivative of a polynomial at ``u`` (K,)."""
+    out = np.zeros((u.shape[0], polyorder + 1))
+    for i in range(deriv, polyorder + 1):
+        out[:, i] = math.perm(i, deriv) * u ** (i - deriv)
+    return out
+
+
+def kernel(window: int, polyorder: int, deriv: int, rate_hz: float) -> FloatArray:
+    """(W,) weights w: ``deriv``-th derivative estimate ``y[k] = Σ_m w[m]·x[k − W//2 + m]``."""
+    _u, fit = _fit_operator(window, polyorder)
+    scale = (max(window // 2, 1) / rate_hz) ** deriv  # du/dt = 1 / (half · dt)
+    return np.asarray(_evaluation(np.zeros(1), polyorder, deriv) @ fit, dtype=np.float64)[0] / scale
+
+
+def derivatives(
+    x: FloatArray, rate_hz: float, window: int, polyorder: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Value, first and second derivative of ``x`` (N, C) along axis 0, each (N, C).
+
+    Interior samples use the centred kernel; the first and last ``W//2`` samples evaluate the
+    polynomial fitted to the first and last window (scipy's ``mode="interp"``).
+    """
+    n = x.shape[0]
+    if window > n:
+        raise SignalError(
+            f"Savitzky–Golay window of {window} samples needs at least that many samples, "
+            f"found {n}; use a longer recording or a shorter window_s"
+        )
+    half = window // 2
+    u, fit = _fit_operator(window, polyorder)
+    out: list[FloatArray] = []
+    for d in (0, 1, 2):
+        scale = (max(half, 1) / rate_hz) ** d
+        w = kernel(window, polyorder, d, rate_hz)
+        y = np.empty_like(x)
+        # Correlation with w == convolution with w reversed.
+        y[half : n - half] = fftconvolve(x, w[::-1, None], mode="valid", axes=0)
+        head = _evaluation(u[:half], polyorder, d) @ fit / scale
+        tail = _evaluation(u[window - half :], polyorder, d) @ fit / scale
+        y[:half] = head @ x[:window]
+        y[n - half :] = tail @ x[n - window :]
+        out.append(y)
+    return out[0], out[1], out[2]
+
+
+def response(window: int, polyorder: int, f_hz: FloatArray, rate_hz: float) -> FloatArray:
+    """Smoothing (derivative order 0) frequency response at ``f_hz`` (K,); real (zero phase)."""
+    h = kernel(window, polyorder, 0, rate_hz)
+    m = np.arange(window) - window // 2
+    return np.asarray(np.cos(2.0 * np.pi * np.outer(f_hz, m) / rate_hz) @ h, dtype=np.float64)
+
+
+def cutoff_hz(window: int, polyorder: int, rate_hz: float) -> float:
+    """First frequency [Hz] where the smoothing response falls to 1/2 (−6 dB)."""
+    f = np.linspace(0.0, 0.5 * rate_hz, _RESPONSE_GRID)
+    h = response(window, polyorder, f, rate_hz)
+    below = np.flatnonzero(h <= 0.5)
+    if below.size == 0:
+        return 0.5 * rate_hz
+    i = int(below[0])
+    # Linear interpolation between the last grid point above 1/2 and the first below.
+    f0, f1, h0, h1 = f[i - 1], f[i], h[i - 1], h[i]
+    return float(f0 + (h0 - 0.5) * (f1 - f0) / (h0 - h1))
+
+
+def window_for_cutoff(cutoff_hz_: float, rate_hz: float, polyorder: int) -> int:
+    """Smallest odd window [samples] whose −6 dB frequency is at or below ``cutoff_hz_``."""
+    lo = polyorder + 2 if polyorder % 2 == 1 else polyorder + 3  # odd, > polyorder
+    if cutoff_hz(lo, polyorder, rate_hz) <= cutoff_hz_:
+        return lo
+    # The −6 dB frequency scales about as 1/window: bracket, then bisect over odd lengths.
+    hi = lo
+    while cutoff_hz(hi, polyorder, rate_hz) > cutoff_hz_:
+        hi = 2 * hi + 1
+    while hi - lo > 2:
+        mid = (lo + hi) // 2
+        mid += 1 - mid % 2
+        if cutoff_hz(mid, polyorder, rate_hz) > cutoff_hz_:
+            lo = mid
+        else:
+            hi = mid
+    return hi

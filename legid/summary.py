@@ -1,0 +1,141 @@
+"""A Markdown summary of an analysis: inputs, options, results tables, warnings.
+
+Shared by the ``.rrd`` (:mod:`legid.diagnostics`, shown in a text view) and the static report
+(:mod:`legid.plots`, the head of ``report.md``). Numbers are printed with 4 significant digits
+(display only); units are in the column headers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from legid.pipeline import Analysis, LimbAnalysis
+
+
+def markdown_summary(
+    analysis: Analysis, *, heading_level: int = 1, extra_warnings: Sequence[str] = ()
+) -> str:
+    """The whole summary: run facts, per-limb results and base-parameter tables, warnings
+    (the analysis's, then ``extra_warnings`` from the writer of the summary)."""
+    h = "#" * heading_level
+    parts = [f"{h} legid analysis of `{Path(analysis.source).name}`", run_table(analysis)]
+    parts.append(f"{h}# Results per limb and method")
+    parts.append(results_table(analysis))
+    for name, limb in analysis.limbs.items():
+        parts.append(f"{h}# Base parameters of {name}")
+        parts.append(parameter_table(limb))
+    parts.append(f"{h}# Warnings")
+    warnings = [*analysis.warnings, *extra_warnings]
+    parts.append("\n".join(f"- {w}" for w in warnings) if warnings else "none")
+    return "\n\n".join(parts) + "\n"
+
+
+def run_table(analysis: Analysis) -> str:
+    """Inputs and options as a two-column table."""
+    rec, sig, opt = analysis.recording, analysis.signals, analysis.options
+    meta = rec.metadata
+    n = sig.t_s.shape[0]
+    duration = float(sig.t_s[-1] - sig.t_s[0]) if n > 1 else 0.0
+    settings = sig.settings
+    filt: str = settings.method
+    if settings.method == "savgol" and settings.window_s is not None:
+        filt += f" (window {1e3 * settings.window_s:.4g} ms, order {settings.polyorder})"
+    elif settings.method == "kalman":
+        filt += f" ({settings.model} model)"
+    if settings.bandwidth_hz:
+        filt += f", bandwidth {settings.bandwidth_hz:.3g} Hz"
+    friction = opt.friction.terms
+    rows = [
+        ("log", f"`{analysis.source}`"),
+        ("robot / scenario / profile / seed", " / ".join(
+            meta.get(k, "?") for k in ("robot", "scenario", "sensor_profile", "seed"))),
+        ("samples", f"{n} at {sig.rate_hz:.5g} Hz ({duration:.4g} s): "
+                    f"{analysis.n_identification} identification, "
+                    f"{n - analysis.n_identification} held out"),
+        ("IMU", f"`{sig.imu_frame_id}`" if sig.imu_frame_id else "none (body assumed fixed)"),
+        ("decoupling", ("IMU" if opt.use_imu else "none (fixed upright body)")
+         + ("" if opt.rotation else ", rotation ignored")),
+        ("filter", filt),
+        ("friction terms", ", ".join(friction) or "none"),
+        ("methods", ", ".join(opt.methods)),
+        ("truth in the log", "yes" if rec.truth is not None else "no"),
+        ("contacts in the log", ", ".join(rec.contacts) or "none"),
+    ]
+    return _table(("", ""), rows)
+
+
+def results_table(analysis: Analysis) -> str:
+    """Per limb and method: condition numbers, residual and held-out torque RMS, truth error."""
+    header = ("limb", "method", "base params", "max cond", "residual RMS [N·m]",
+              "held-out RMS [N·m]", "held-out / torque RMS", "max |est − true|/σ")
+    rows: list[Sequence[str]] = []
+    for name, limb in analysis.limbs.items():
+        for method, outcome in limb.methods.items():
+            r = outcome.result
+            rel = "-"
+            if outcome.holdout_rms is not None and limb.torque_rms is not None:
+                rel = _num(float(np.max(outcome.holdout_rms / limb.torque_rms)))
+            rows.append((
+                name, method, str(len(r.names)),
+                _num(max(r.condition_numbers, default=math.nan)),
+                _num(float(np.max(r.residual_rms))),
+                _num(float(np.max(outcome.holdout_rms))) if outcome.holdout_rms is not None
+                else "-",
+                rel,
+                _num(max_sigma_error(limb, method)),
+            ))
+    return _table(header, rows) + (
+        "\n\nRMS values are the largest over the limb's joints; σ is the method's own standard "
+        "error. Condition numbers are those of the unscaled least-squares matrices (one for "
+        "direct, the largest E-B step)."
+    )
+
+
+def parameter_table(limb: LimbAnalysis) -> str:
+    """Each base parameter: link, expression, truth, and every method's estimate ± σ."""
+    methods = list(limb.methods)
+    header = ("name", "link", "expression", "true", *methods)
+    expressions = limb.base.expressions()
+    rows: list[Sequence[str]] = []
+    for i, name in enumerate(limb.base.names):
+        truth = _num(float(limb.true_values[i])) if limb.true_values is not None else "-"
+        estimates = []
+        for method in methods:
+            r = limb.methods[method].result
+            estimates.append(f"{_num(float(r.estimates[i]))} ± {_num(float(r.std_errors[i]))}")
+        rows.append((name, str(int(limb.base.link[i])), f"`{expressions[i]}`", truth,
+                     *estimates))
+    return _table(header, rows)
+
+
+def max_sigma_error(limb: LimbAnalysis, method: str) -> float:
+    """Largest |estimate − truth| / σ over the identifiable base parameters (NaN without truth)."""
+    if limb.true_values is None:
+        return math.nan
+    r = limb.methods[method].result
+    ok = r.identifiable & np.isfinite(r.std_errors) & (r.std_errors > 0)
+    if not ok.any():
+        return math.nan
+    return float(np.max(np.abs(r.estimates[ok] - limb.true_values[ok]) / r.std_errors[ok]))
+
+
+def _num(value: float) -> str:
+    if not math.isfinite(value):
+        return "-"
+    return f"{value:.4g}"
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
+    def line(cells: Sequence[str]) -> str:
+        return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+    lines = [line(header), "|" + "|".join("---" for _ in header) + "|"]
+    lines += [line(r) for r in rows]
+    return "\n".join(lines)
+
+
+__all__ = ["markdown_summary", "max_sigma_error", "parameter_table", "results_table", "run_table"]

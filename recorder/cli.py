@@ -1,0 +1,143 @@
+"""``legid-record``: simulate a scenario and write a ROS 2 MCAP log with ground truth.
+
+Exit codes: 0 success, 1 the simulation or the file failed, 2 bad usage. Errors are one line
+on stderr (add ``--debug`` for the traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from legid.errors import LegidError, UsageError
+from recorder.scenarios import EXCITATIONS, SCENARIOS, ScenarioConfig, ShakeMotion, record
+from recorder.sensors import PROFILES
+
+_DESCRIPTION = "Simulate a legged robot in PyBullet and write a ROS 2 MCAP log with its truth."
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises instead of printing usage and exiting."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(f"{message}; see legid-record --help")
+
+
+def _floats3(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z numbers, got {text!r}") from err
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"expected 3 comma-separated numbers, got {text!r}")
+    return (values[0], values[1], values[2])
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser."""
+    parser = _Parser(prog="legid-record", description=_DESCRIPTION)
+    parser.add_argument("--scenario", choices=SCENARIOS, default="hang",
+                        help="hang: body welded, feet free (paper §4); shake: body follows a "
+                        "prescribed 6-DoF motion (default: hang)")
+    parser.add_argument("--profile", choices=sorted(PROFILES), default="ideal",
+                        help="sensor profile (default: ideal); see docs/sensors.md")
+    parser.add_argument("--seed", type=int, default=1, help="random seed (default: 1)")
+    parser.add_argument("--duration", type=float, default=4.0, help="[s] (default: 4)")
+    parser.add_argument("--joint-rate", type=float, default=1000.0,
+                        help="[Hz] joint rate = simulation rate (default: 1000)")
+    parser.add_argument("--imu-rate", type=float, default=1000.0,
+                        help="[Hz] IMU rate, must divide the joint rate (default: 1000)")
+    parser.add_argument("--excitation", choices=EXCITATIONS, default="auto",
+                        help="auto: Table II torques for paper16, Fourier trajectories for "
+                        "--urdf robots (default: auto)")
+    parser.add_argument("--sinusoids", metavar="KEY=a,w,b;...",
+                        help="torques a*sin(w t)+b per joint name or suffix, for "
+                        "--excitation sinusoids, e.g. 'HAA=6,3.1416,0;HFE=6,3.1416,7.5;...'")
+    parser.add_argument("--urdf", type=Path, help="record this robot instead of paper16")
+    parser.add_argument("--fv", type=float, default=1.0,
+                        help="[N·m·s/rad] viscous friction on every joint (default: 1)")
+    parser.add_argument("--fc", type=float, default=1.0,
+                        help="[N·m] Coulomb friction on every joint (default: 1)")
+    parser.add_argument("--fo", type=float, default=0.0,
+                        help="[N·m] friction offset on every joint (default: 0)")
+    parser.add_argument("--shake-translation", type=_floats3, metavar="X,Y,Z",
+                        help="[m] shake amplitudes (default: 0.02,0.02,0.03)")
+    parser.add_argument("--shake-translation-hz", type=_floats3, metavar="X,Y,Z",
+                        help="[Hz] (default: 0.7,0.9,1.1)")
+    parser.add_argument("--shake-rotation", type=_floats3, metavar="R,P,Y",
+                        help="[rad] roll, pitch, yaw amplitudes (default: 0.05,0.06,0.04)")
+    parser.add_argument("--shake-rotation-hz", type=_floats3, metavar="R,P,Y",
+                        help="[Hz] (default: 0.6,0.8,0.5)")
+    parser.add_argument("--out", type=Path, required=True, help="the .mcap file to write")
+    parser.add_argument("--force", action="store_true", help="overwrite an existing --out")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    return parser
+
+
+def _config(args: argparse.Namespace) -> ScenarioConfig:
+    default = ShakeMotion()
+    shake = ShakeMotion(
+        translation_m=args.shake_translation or default.translation_m,
+        translation_hz=args.shake_translation_hz or default.translation_hz,
+        rotation_rad=args.shake_rotation or default.rotation_rad,
+        rotation_hz=args.shake_rotation_hz or default.rotation_hz,
+    )
+    return ScenarioConfig(
+        scenario=args.scenario, profile=args.profile, seed=args.seed,
+        duration_s=args.duration, joint_rate_hz=args.joint_rate, imu_rate_hz=args.imu_rate,
+        excitation=args.excitation, sinusoids=args.sinusoids, urdf=args.urdf,
+        fv=args.fv, fc=args.fc, fo=args.fo, shake=shake,
+    )
+
+
+class _ProgressBar:
+    """A one-line progress bar on stderr, shown only on a terminal and for runs over 1 s."""
+
+    def __init__(self, enabled: bool) -> None:
+        self._enabled = enabled and sys.stderr.isatty()
+        self._start = time.monotonic()
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self._enabled or time.monotonic() - self._start < 1.0:
+            return
+        width = 30
+        filled = int(width * done / max(total, 1))
+        sys.stderr.write(f"\rsimulating [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit code."""
+    debug = "--debug" in (sys.argv[1:] if argv is None else argv)
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        config = _config(args)
+        out: Path = args.out
+        if out.exists() and not args.force:
+            raise UsageError(f"{out} already exists; choose another --out or pass --force")
+        result = record(config, out, force=args.force, progress=_ProgressBar(not args.quiet))
+    except UsageError as err:
+        if debug:
+            raise
+        print(f"legid-record: error: {err}", file=sys.stderr)
+        return 2
+    except LegidError as err:
+        if debug:
+            raise
+        print(f"legid-record: error: {err}", file=sys.stderr)
+        return 1
+    n = result.joints.t_ns.size
+    print(f"wrote {out} ({n} joint samples, {len(result.joints.names)} joints, "
+          f"scenario {config.scenario}, profile {config.profile}, seed {config.seed})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,307 @@
+"""Write a recording as a ROS 2 MCAP file that follows the log contract (``legid.schema``).
+
+The only module that writes MCAP. Messages are serialized in bulk with the vectorized CDR
+layouts of :mod:`legid.io.cdr` (checked byte for byte against rosbags in the tests), interleaved
+in stamp order with ``log_time = publish_time = header.stamp``, and stored in zstd chunks. The
+file is written beside the target and renamed, so a failure never leaves a partial log.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+from numpy.typing import NDArray
+from rosbags.typesys import Stores, get_typestore
+
+from legid import schema
+from legid.errors import RecordingError
+from legid.io import cdr
+from legid.recording import ImuSamples, JointSamples, PoseSamples, WrenchSamples
+
+__all__ = ["write_mcap"]
+
+_LIBRARY = "legid-record"
+_CHUNK_SIZE = 4 * 1024 * 1024  # [bytes] fewer, larger zstd chunks: faster to write and read
+
+
+def _qos(durability: int) -> str:
+    """rosbag2's YAML ``offered_qos_profiles``: keep-last, reliable, ``durability`` (1 = transient
+    local, 2 = volatile), infinite deadline/lifespan/lease as rmw reports them."""
+    infinite = "\n    sec: 2147483647\n    nsec: 4294967295"
+    return (
+        "- history: 1\n  depth: 1\n  reliability: 1\n"
+        f"  durability: {durability}\n  deadline:{infinite}\n  lifespan:{infinite}\n"
+        f"  liveliness: 1\n  liveliness_lease_duration:{infinite}\n"
+        "  avoid_ros_namespace_conventions: false"
+    )
+
+
+_QOS_VOLATILE = _qos(2)
+_QOS_TRANSIENT_LOCAL = _qos(1)
+
+
+@dataclass(frozen=True)
+class _Stream:
+    """One channel's messages, already serialized: ``payloads`` (N, size) with stamps (N,)."""
+
+    topic: str
+    msgtype: str
+    t_ns: NDArray[np.int64]
+    payloads: NDArray[np.uint8]
+    qos: str = _QOS_VOLATILE
+
+
+def write_mcap(
+    path: str | os.PathLike[str],
+    *,
+    joints: JointSamples,
+    imu: ImuSamples | None,
+    urdf: str,
+    metadata: Mapping[str, str],
+    truth: Mapping[str, str] | None = None,
+    contacts: Mapping[str, WrenchSamples] | None = None,
+    commanded: JointSamples | None = None,
+    base_pose: PoseSamples | None = None,
+    force: bool = False,
+) -> None:
+    """Write a log-contract MCAP file.
+
+    Args:
+        path: the ``.mcap`` file to create.
+        joints: measured joint states -> ``/joint_states``.
+        imu: IMU samples -> ``/imu/data`` (``header.frame_id`` = the IMU link), or None.
+        urdf: robot description -> ``/robot_description`` (transient local) and attachment
+            ``robot.urdf``.
+        metadata: the ``legid`` metadata record (string values).
+        truth: the ``legid.truth`` metadata record (JSON strings), when known.
+        contacts: foot name -> contact wrench -> ``/contacts/<foot>``.
+        commanded: commanded joint torques -> ``/commands/joint_torque``.
+        base_pose: world_from_base poses -> ``/tf``.
+        force: replace an existing file.
+
+    Raises:
+        RecordingError: the target exists (without ``force``), an array has the wrong shape,
+            or the file cannot be written.
+    """
+    target = Path(path)
+    if target.exists() and not force:
+        raise RecordingError(
+            f"{target} already exists; choose another path or pass force=True (--force)",
+            path=str(target),
+        )
+    streams = _streams(
+        joints=joints,
+        imu=imu,
+        urdf=urdf,
+        contacts=contacts or {},
+        commanded=commanded,
+        base_pose=base_pose,
+    )
+    records = {schema.METADATA_NAME: dict(metadata)}
+    if truth is not None:
+        records[schema.TRUTH_METADATA_NAME] = dict(truth)
+    for name, record in records.items():
+        bad = [key for key, value in record.items() if not isinstance(value, str)]
+        if bad:
+            raise RecordingError(
+                f"metadata record {name!r} needs string values; {bad[:3]} are not: "
+                "encode them as JSON strings",
+                path=str(target),
+            )
+
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as stream:
+            _write(stream, streams, urdf=urdf, records=records)
+        os.chmod(tmp_name, 0o644)  # mkstemp creates 0600; a log is meant to be shared
+        os.replace(tmp_name, target)
+    except OSError as err:
+        raise RecordingError(f"cannot write {target}: {err}", path=str(target)) from err
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp_name)
+
+
+def _write(
+    stream: object, streams: list[_Stream], *, urdf: str, records: Mapping[str, dict[str, str]]
+) -> None:
+    typestore = get_typestore(Stores.ROS2_HUMBLE)
+    writer = Writer(stream, chunk_size=_CHUNK_SIZE, compression=CompressionType.ZSTD)  # type: ignore[arg-type]
+    writer.start(profile=schema.MCAP_PROFILE, library=_LIBRARY)
+    schema_ids: dict[str, int] = {}
+    channel_ids: list[int] = []
+    for s in streams:
+        if s.msgtype not in schema_ids:
+            text, _ = typestore.generate_msgdef(s.msgtype, ros_version=2)
+            schema_ids[s.msgtype] = writer.register_schema(
+                name=s.msgtype, encoding=schema.SCHEMA_ENCODING, data=text.encode()
+            )
+        channel_ids.append(
+            writer.register_channel(
+                topic=s.topic,
+                message_encoding=schema.MESSAGE_ENCODING,
+                schema_id=schema_ids[s.msgtype],
+                metadata={"offered_qos_profiles": s.qos},
+            )
+        )
+
+    # Interleave every stream in stamp order (stable: ties keep the stream order).
+    stamps = np.concatenate([s.t_ns for s in streams])
+    which = np.concatenate([np.full(len(s.t_ns), k, dtype=np.int64) for k, s in enumerate(streams)])
+    rows = np.concatenate([np.arange(len(s.t_ns), dtype=np.int64) for s in streams])
+    order = np.argsort(stamps, kind="stable")
+    blobs = [s.payloads.tobytes() for s in streams]
+    sizes = [s.payloads.shape[1] for s in streams]
+    add = writer.add_message
+    for t, k, i in zip(
+        stamps[order].tolist(), which[order].tolist(), rows[order].tolist(), strict=True
+    ):
+        size = sizes[k]
+        add(
+            channel_ids[k],
+            log_time=t,
+            data=blobs[k][i * size : (i + 1) * size],
+            publish_time=t,
+            sequence=i,
+        )
+
+    log_start = int(stamps.min()) if len(stamps) else 0
+    writer.add_attachment(
+        log_time=log_start,
+        create_time=log_start,
+        name=schema.URDF_ATTACHMENT_NAME,
+        media_type=schema.URDF_MEDIA_TYPE,
+        data=urdf.encode(),
+    )
+    for name, record in records.items():
+        writer.add_metadata(name, record)
+    writer.finish()
+
+
+def _streams(
+    *,
+    joints: JointSamples,
+    imu: ImuSamples | None,
+    urdf: str,
+    contacts: Mapping[str, WrenchSamples],
+    commanded: JointSamples | None,
+    base_pose: PoseSamples | None,
+) -> list[_Stream]:
+    t0 = int(joints.t_ns[0]) if len(joints.t_ns) else 0
+    streams = [
+        _string_stream(schema.ROBOT_DESCRIPTION_TOPIC, urdf, t0),
+        _joint_stream(schema.JOINT_STATES_TOPIC, joints),
+    ]
+    if imu is not None:
+        streams.append(_imu_stream(imu))
+    for foot, wrench in contacts.items():
+        streams.append(_wrench_stream(schema.CONTACT_TOPIC_PREFIX + foot, wrench))
+    if commanded is not None:
+        streams.append(_joint_stream(schema.COMMANDED_TORQUE_TOPIC, commanded))
+    if base_pose is not None:
+        streams.append(_tf_stream(base_pose))
+    return streams
+
+
+def _stamps(what: str, t_ns: NDArray[np.int64]) -> NDArray[np.int64]:
+    t = np.asarray(t_ns)
+    if t.ndim != 1 or not np.issubdtype(t.dtype, np.integer):
+        raise RecordingError(f"{what}: expected (N,) integer stamps [ns], got {t.dtype} {t.shape}")
+    if len(t) and int(t.min()) < 0:
+        raise RecordingError(f"{what}: stamps must be >= 0 ns, found {int(t.min())}")
+    return t.astype(np.int64)
+
+
+def _columns(
+    what: str, array: NDArray[np.float64] | None, n: int, width: int
+) -> NDArray[np.float64] | None:
+    if array is None:
+        return None
+    a = np.asarray(array, dtype=np.float64)
+    if a.shape != (n, width):
+        raise RecordingError(f"{what}: expected shape ({n}, {width}), got {a.shape}")
+    return a
+
+
+def _required(what: str, array: NDArray[np.float64], n: int, width: int) -> NDArray[np.float64]:
+    a = _columns(what, array, n, width)
+    assert a is not None
+    return a
+
+
+def _joint_stream(topic: str, joints: JointSamples) -> _Stream:
+    t = _stamps(topic, joints.t_ns)
+    n, width = len(t), len(joints.names)
+    values = {
+        cdr.POSITION: _columns(f"{topic} position", joints.position, n, width),
+        cdr.VELOCITY: _columns(f"{topic} velocity", joints.velocity, n, width),
+        cdr.EFFORT: _columns(f"{topic} effort", joints.effort, n, width),
+    }
+    present = {k: v for k, v in values.items() if v is not None}
+    layout = cdr.joint_state_layout(
+        "", joints.names, *(width if k in present else 0 for k in values)
+    )
+    return _Stream(topic, schema.JOINT_STATE_TYPE, t, layout.pack(t, present))
+
+
+def _imu_stream(imu: ImuSamples) -> _Stream:
+    topic = schema.IMU_TOPIC
+    t = _stamps(topic, imu.t_ns)
+    n = len(t)
+    values: dict[str, NDArray[np.float64]] = {
+        cdr.ANGULAR_VELOCITY: _required(f"{topic} angular_velocity", imu.angular_velocity, n, 3),
+        cdr.LINEAR_ACCELERATION: _required(
+            f"{topic} linear_acceleration", imu.linear_acceleration, n, 3
+        ),
+    }
+    orientation = _columns(f"{topic} orientation_xyzw", imu.orientation_xyzw, n, 4)
+    if orientation is None:
+        # REP 145: orientation_covariance[0] = -1 says "no orientation estimate".
+        no_estimate = np.zeros((n, 9))
+        no_estimate[:, 0] = -1.0
+        values[cdr.ORIENTATION_COV] = no_estimate
+    else:
+        values[cdr.ORIENTATION] = orientation
+    layout = cdr.imu_layout(imu.frame_id)
+    return _Stream(topic, schema.IMU_TYPE, t, layout.pack(t, values))
+
+
+def _wrench_stream(topic: str, wrench: WrenchSamples) -> _Stream:
+    t = _stamps(topic, wrench.t_ns)
+    values = {
+        cdr.FORCE: _required(f"{topic} force", wrench.force, len(t), 3),
+        cdr.TORQUE: _required(f"{topic} torque", wrench.torque, len(t), 3),
+    }
+    layout = cdr.wrench_stamped_layout(wrench.frame_id)
+    return _Stream(topic, schema.WRENCH_STAMPED_TYPE, t, layout.pack(t, values))
+
+
+def _tf_stream(pose: PoseSamples) -> _Stream:
+    topic = schema.TF_TOPIC
+    t = _stamps(topic, pose.t_ns)
+    values = {
+        cdr.TRANSLATION: _required(f"{topic} translation", pose.translation, len(t), 3),
+        cdr.ROTATION: _required(f"{topic} rotation_xyzw", pose.rotation_xyzw, len(t), 4),
+    }
+    layout = cdr.tf_message_layout(pose.parent_frame, pose.child_frame)
+    return _Stream(topic, schema.TF_MESSAGE_TYPE, t, layout.pack(t, values))
+
+
+def _string_stream(topic: str, text: str, t_ns: int) -> _Stream:
+    layout = cdr.LayoutBuilder().string(text).build()
+    payload = np.frombuffer(layout.template, dtype=np.uint8)[None, :].copy()
+    return _Stream(
+        topic,
+        schema.STRING_TYPE,
+        np.array([t_ns], dtype=np.int64),
+        payload,
+        qos=_QOS_TRANSIENT_LOCAL,
+    )

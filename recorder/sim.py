@@ -1,0 +1,386 @@
+"""PyBullet behind a small interface; the only module of the project that imports pybullet.
+
+The physics conventions the analyzer relies on are enforced here:
+
+- one ``step()`` is one semi-implicit Euler step of ``dt``: ``v[k+1] = v[k] + dt·a[k]`` with
+  ``a[k]`` the forward dynamics at ``(q[k], v[k], τ[k])``, then ``q[k+1] = q[k] + dt·v[k+1]``;
+- PyBullet's own link and joint damping are 0 and the default velocity motors are disabled, so
+  the only joint torques are the ones given to :meth:`Simulation.step`;
+- base states are reported for the URDF base *link* frame, not PyBullet's centre-of-mass /
+  principal-axes frame (see ``shared/field-notes.md``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from legid.errors import ModelError, SimulationError
+
+FloatArray = NDArray[np.float64]
+
+GRAVITY = 9.81  # [m/s²] along -z of the world
+PIN_ERP = 0.8  # error reduction of the base constraint (PyBullet's default 0.2 lags)
+PIN_SOLVER_ITERATIONS = 100  # constraint solver iterations per step (default 50)
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence C-level stdout and stderr (pybullet prints its build time and URDF warnings)."""
+    saved: list[tuple[int, int]] = []
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(AttributeError, ValueError):
+            stream.flush()
+    try:
+        for fd in (1, 2):
+            saved.append((fd, os.dup(fd)))
+    except OSError:  # no such descriptor: nothing to silence
+        pass
+    with open(os.devnull, "w") as devnull:
+        for fd, _ in saved:
+            os.dup2(devnull.fileno(), fd)
+        try:
+            yield
+        finally:
+            for fd, copy in saved:
+                os.dup2(copy, fd)
+                os.close(copy)
+
+
+with _quiet_stdout():
+    import pybullet as pb
+
+
+def strip_unresolved_meshes(urdf_text: str, base_dir: Path | None = None) -> str:
+    """Prepare a URDF for PyBullet without changing its dynamics as pinocchio reads them.
+
+    Mesh paths become absolute; ``<visual>``/``<collision>`` elements whose mesh is missing are
+    removed (dynamics need no meshes, and PyBullet refuses some files whose meshes are missing);
+    ``package://`` and relative paths are resolved against ``base_dir`` (the URDF's folder).
+    A non-root link without ``<inertial>`` gets an explicit zero one: the URDF (and pinocchio)
+    mean massless, PyBullet would otherwise give it 1 kg and a unit inertia.
+    """
+    try:
+        root = ET.fromstring(urdf_text)
+    except ET.ParseError as err:
+        raise ModelError(f"URDF is not valid XML ({err}); pass a well-formed URDF file") from err
+    children = {el.get("link") for el in root.iter("child")}
+    for link in root.iter("link"):
+        if link.find("inertial") is None and link.get("name") in children:
+            inertial = ET.SubElement(link, "inertial")
+            ET.SubElement(inertial, "mass", value="0")
+            ET.SubElement(
+                inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0"
+            )
+        for tag in ("visual", "collision"):
+            for element in list(link.findall(tag)):
+                mesh = element.find("geometry/mesh")
+                if mesh is None:
+                    continue
+                found = _resolve_mesh(mesh.get("filename", ""), base_dir)
+                if found is None:
+                    link.remove(element)
+                else:
+                    mesh.set("filename", str(found))
+    return ET.tostring(root, encoding="unicode")
+
+
+def _resolve_mesh(filename: str, base_dir: Path | None) -> Path | None:
+    if filename.startswith("file://"):
+        filename = filename[len("file://") :]
+    elif filename.startswith("package://"):
+        filename = re.sub(r"^package://[^/]+/", "", filename)
+    path = Path(filename)
+    if path.is_absolute():
+        return path if path.is_file() else None
+    if base_dir is not None and (base_dir / path).is_file():
+        return (base_dir / path).resolve()
+    return None
+
+
+@dataclass(frozen=True)
+class BaseState:
+    """Pose and velocity of the URDF base link frame in the world, one row per sample.
+
+    Attributes:
+        position: (N, 3) origin of the link frame [m].
+        rotation_xyzw: (N, 4) world_from_base quaternions.
+        world_from_base: (N, 3, 3) rotation matrices.
+        linear_velocity: (N, 3) velocity of the link origin [m/s].
+        angular_velocity: (N, 3) [rad/s].
+        com_position: (N, 3) the base body's centre of mass [m].
+        com_velocity: (N, 3) its velocity [m/s], the quantity PyBullet integrates.
+    """
+
+    position: FloatArray
+    rotation_xyzw: FloatArray
+    world_from_base: FloatArray
+    linear_velocity: FloatArray
+    angular_velocity: FloatArray
+    com_position: FloatArray
+    com_velocity: FloatArray
+
+
+class Simulation:
+    """One robot in its own headless PyBullet world.
+
+    Args:
+        urdf_text: the robot description (meshes not needed).
+        dt: step [s].
+        fixed_base: weld the base link to the world (``hang``); otherwise it floats.
+        base_position: (3,) initial position of the base link origin [m].
+        base_rotation_xyzw: (4,) initial world_from_base quaternion.
+        urdf_dir: folder to resolve relative mesh paths against (they are dropped if missing).
+    """
+
+    def __init__(
+        self,
+        urdf_text: str,
+        *,
+        dt: float,
+        fixed_base: bool,
+        base_position: Sequence[float] | FloatArray = (0.0, 0.0, 1.5),
+        base_rotation_xyzw: Sequence[float] | FloatArray = (0.0, 0.0, 0.0, 1.0),
+        urdf_dir: Path | None = None,
+    ) -> None:
+        if not dt > 0.0:
+            raise SimulationError(f"time step must be > 0 s, got {dt}; pass a positive rate")
+        self.dt = float(dt)
+        self._client = pb.connect(pb.DIRECT)
+        if self._client < 0:
+            raise SimulationError(
+                "cannot start a PyBullet DIRECT client; check the pybullet install"
+            )
+        self._pin: int | None = None
+        text = strip_unresolved_meshes(urdf_text, urdf_dir)
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "robot.urdf"
+            path.write_text(text, encoding="utf-8")
+            try:
+                with _quiet_stdout():
+                    self._robot = pb.loadURDF(
+                        str(path),
+                        basePosition=list(base_position),
+                        baseOrientation=list(base_rotation_xyzw),
+                        useFixedBase=fixed_base,
+                        flags=pb.URDF_USE_INERTIA_FROM_FILE,
+                        physicsClientId=self._client,
+                    )
+            except pb.error as err:
+                self.close()
+                raise ModelError(
+                    f"PyBullet cannot load the URDF ({err}); check its links and joints"
+                ) from err
+        pb.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=self._client)
+        pb.setTimeStep(self.dt, physicsClientId=self._client)
+        pb.setPhysicsEngineParameter(numSubSteps=0, physicsClientId=self._client)
+        self._setup_joints()
+        info = pb.getDynamicsInfo(self._robot, -1, physicsClientId=self._client)
+        self._com_in_base = np.array(info[3], dtype=np.float64)
+        self._inertial_rot = quat_to_matrix(np.array(info[4], dtype=np.float64))
+
+    def _setup_joints(self) -> None:
+        client, robot = self._client, self._robot
+        names: list[str] = []
+        indices: list[int] = []
+        lower: list[float] = []
+        upper: list[float] = []
+        for index in range(pb.getNumJoints(robot, physicsClientId=client)):
+            info = pb.getJointInfo(robot, index, physicsClientId=client)
+            pb.changeDynamics(
+                robot, index, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                physicsClientId=client,
+            )
+            if info[2] in (pb.JOINT_REVOLUTE, pb.JOINT_PRISMATIC):
+                names.append(info[1].decode())
+                indices.append(index)
+                lower.append(float(info[8]))
+                upper.append(float(info[9]))
+        pb.changeDynamics(robot, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=client)
+        self.joint_names: tuple[str, ...] = tuple(names)
+        self._indices = indices
+        self.lower = np.array(lower, dtype=np.float64)
+        self.upper = np.array(upper, dtype=np.float64)
+        if indices:
+            pb.setJointMotorControlArray(
+                robot, indices, pb.VELOCITY_CONTROL, forces=[0.0] * len(indices),
+                physicsClientId=client,
+            )
+
+    def link_names(self) -> dict[str, int]:
+        """Child link name -> PyBullet link index, for every joint."""
+        out = {}
+        for index in range(pb.getNumJoints(self._robot, physicsClientId=self._client)):
+            info = pb.getJointInfo(self._robot, index, physicsClientId=self._client)
+            out[info[12].decode()] = index
+        return out
+
+    def reset_joints(self, position: FloatArray, velocity: FloatArray | None = None) -> None:
+        """Set joint positions (J,) [rad] and velocities (J,) [rad/s] in ``joint_names`` order."""
+        velocity = np.zeros_like(position) if velocity is None else velocity
+        for index, q, v in zip(self._indices, position, velocity, strict=True):
+            pb.resetJointState(
+                self._robot, index, float(q), float(v), physicsClientId=self._client
+            )
+
+    def joint_state(self) -> tuple[FloatArray, FloatArray]:
+        """(J,) positions [rad] and (J,) velocities [rad/s]."""
+        states = pb.getJointStates(self._robot, self._indices, physicsClientId=self._client)
+        q = np.array([s[0] for s in states], dtype=np.float64)
+        v = np.array([s[1] for s in states], dtype=np.float64)
+        return q, v
+
+    def step(self, torque: FloatArray) -> None:
+        """Apply the net joint torques (J,) [N·m] for one step and advance by ``dt``."""
+        pb.setJointMotorControlArray(
+            self._robot, self._indices, pb.TORQUE_CONTROL, forces=torque.tolist(),
+            physicsClientId=self._client,
+        )
+        pb.stepSimulation(physicsClientId=self._client)
+
+    def gravity_torque(self, position: FloatArray) -> FloatArray:
+        """(J,) joint torques [N·m] that hold a fixed-base robot still at ``position`` (J,)."""
+        zeros = np.zeros_like(position)
+        return self.inverse_dynamics(position, zeros, zeros)
+
+    def inverse_dynamics(
+        self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray
+    ) -> FloatArray:
+        """(J,) joint torques [N·m] of a fixed-base robot (no friction) at the given (J,) state."""
+        try:
+            tau = pb.calculateInverseDynamics(
+                self._robot, position.tolist(), velocity.tolist(), acceleration.tolist(),
+                physicsClientId=self._client,
+            )
+        except pb.error as err:
+            raise SimulationError(
+                f"PyBullet inverse dynamics failed ({err}); it needs a fixed-base robot"
+            ) from err
+        return np.array(tau, dtype=np.float64)
+
+    def mass_matrix(self, position: FloatArray) -> FloatArray:
+        """(J, J) joint-space mass matrix [kg·m²] of a fixed-base robot at ``position``."""
+        m = pb.calculateMassMatrix(self._robot, position.tolist(), physicsClientId=self._client)
+        return np.array(m, dtype=np.float64)
+
+    def base_sample(self) -> tuple[float, ...]:
+        """PyBullet's raw base state, 13 numbers: COM position, inertial-frame quaternion
+        (x, y, z, w), COM velocity, angular velocity; convert rows with :meth:`base_states`."""
+        p_com, q_in = pb.getBasePositionAndOrientation(self._robot, physicsClientId=self._client)
+        v_com, omega = pb.getBaseVelocity(self._robot, physicsClientId=self._client)
+        return (*p_com, *q_in, *v_com, *omega)
+
+    def base_states(self, samples: FloatArray) -> BaseState:
+        """The URDF base link's states from (N, 13) :meth:`base_sample` rows (vectorized)."""
+        p_com = samples[:, 0:3]
+        q_inertial = samples[:, 3:7]
+        v_com = samples[:, 7:10]
+        w = samples[:, 10:13]
+        # R_link = R_inertial · R_localᵀ, i.e. q_link = q_inertial ⊗ q_local⁻¹.
+        q_local_inv = matrix_to_quat_xyzw(self._inertial_rot.T)
+        q_link = quat_multiply(q_inertial, np.broadcast_to(q_local_inv, q_inertial.shape))
+        q_link /= np.linalg.norm(q_link, axis=1, keepdims=True)
+        q_link *= np.where(q_link[:, 3:4] < 0, -1.0, 1.0)
+        rot = quat_to_matrix(q_link)
+        position = p_com - rot @ self._com_in_base
+        velocity = v_com + np.cross(w, position - p_com)
+        return BaseState(position, q_link, rot, velocity, w, p_com, v_com)
+
+    def pin_base(self, position: FloatArray, world_from_base: FloatArray, max_force: float) -> None:
+        """Hold the base link at a pose with a fixed constraint; move it with :meth:`move_pin`."""
+        # The constraint's parent frame is given in PyBullet's inertial frame of the base.
+        origin_in_inertial = self._inertial_rot.T @ (-self._com_in_base)
+        self._pin = pb.createConstraint(
+            self._robot, -1, -1, -1, pb.JOINT_FIXED, [0.0, 0.0, 0.0],
+            parentFramePosition=origin_in_inertial.tolist(),
+            childFramePosition=position.tolist(),
+            parentFrameOrientation=matrix_to_quat_xyzw(self._inertial_rot.T).tolist(),
+            childFrameOrientation=matrix_to_quat_xyzw(world_from_base).tolist(),
+            physicsClientId=self._client,
+        )
+        pb.changeConstraint(self._pin, maxForce=max_force, physicsClientId=self._client)
+        # A stiff constraint solve: tracking error 0.08 mm instead of 1.3 mm (docs/recorder.md).
+        pb.setPhysicsEngineParameter(
+            erp=PIN_ERP, numSolverIterations=PIN_SOLVER_ITERATIONS, physicsClientId=self._client
+        )
+
+    def move_pin(self, position: FloatArray, world_from_base: FloatArray, max_force: float) -> None:
+        """Move the target of the base constraint (call :meth:`pin_base` first)."""
+        if self._pin is None:
+            raise SimulationError("move_pin called before pin_base; pin the base first")
+        pb.changeConstraint(
+            self._pin, jointChildPivot=position.tolist(),
+            jointChildFrameOrientation=matrix_to_quat_xyzw(world_from_base).tolist(),
+            maxForce=max_force, physicsClientId=self._client,
+        )
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (idempotent)."""
+        if self._client >= 0:
+            with contextlib.suppress(pb.error):
+                pb.disconnect(physicsClientId=self._client)
+            self._client = -1
+
+    def __enter__(self) -> Simulation:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def quat_to_matrix(xyzw: FloatArray) -> FloatArray:
+    """(..., 3, 3) rotation matrices of (..., 4) quaternions (x, y, z, w)."""
+    q = xyzw / np.linalg.norm(xyzw, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    rows = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+
+
+def quat_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Hamilton product a ⊗ b of (..., 4) quaternions (x, y, z, w)."""
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
+def matrix_to_quat_xyzw(rot: FloatArray) -> FloatArray:
+    """(x, y, z, w) with w >= 0 of a rotation matrix (Shepperd's method)."""
+    m = rot
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s]
+    out = np.array(q, dtype=np.float64)
+    out /= np.linalg.norm(out)
+    return out if out[3] >= 0 else -out

@@ -1,0 +1,223 @@
+"""The .rrd read back: every limb and joint has its entities, with as many samples as the
+analysis and the analysis's own values; writes are atomic; odd URDFs still load."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import rerun.urdf as rru
+from rerun.chunk import RrdReader
+
+from legid.diagnostics import default_rrd_path, paths, write_rrd
+from legid.diagnostics.robot import sanitize_urdf
+from legid.errors import UsageError
+from legid.pipeline import Analysis, AnalysisOptions, analyze
+from legid.predictions import TRUTH
+from legid.recording import WrenchSamples
+from recorder.scenarios import ScenarioConfig, record
+
+EXTERNAL = Path(__file__).resolve().parents[2] / "shared" / "external"
+#: Scalars are stored as float64 and read back bit for bit; the time column as int64 ns, so a
+#: time in seconds round-trips to the nanosecond.
+TIME_TOL_S = 1e-9
+
+
+@pytest.fixture(scope="module")
+def analysis(tmp_path_factory: pytest.TempPathFactory) -> Analysis:
+    log = tmp_path_factory.mktemp("log") / "hang.mcap"
+    record(ScenarioConfig(scenario="hang", duration_s=1.0, seed=3), log)
+    return analyze(log, AnalysisOptions())
+
+
+@pytest.fixture(scope="module")
+def rrd(analysis: Analysis, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("rrd") / "hang.rrd"
+    write_rrd(analysis, out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def chunks(rrd: Path) -> dict[str, list[pa.RecordBatch]]:
+    """Entity path (no leading slash) -> record batches of its chunks, in file order."""
+    out: dict[str, list[pa.RecordBatch]] = {}
+    for chunk in RrdReader(rrd).stream().collect().stream():
+        out.setdefault(chunk.entity_path.lstrip("/"), []).append(chunk.to_record_batch())
+    return out
+
+
+def _column(chunks: dict[str, list[pa.RecordBatch]], entity: str, name: str) -> list[object]:
+    values: list[object] = []
+    for batch in chunks[entity]:
+        if name in batch.schema.names:
+            values += batch.column(name).to_pylist()
+    return values
+
+
+def _scalars(chunks: dict[str, list[pa.RecordBatch]], entity: str) -> np.ndarray:
+    """(rows, series) of a time series entity."""
+    return np.asarray(_column(chunks, entity, "Scalars:scalars"), dtype=np.float64)
+
+
+def _times_s(chunks: dict[str, list[pa.RecordBatch]], entity: str) -> np.ndarray:
+    return np.array([t.total_seconds() for t in _column(chunks, entity, "time")])
+
+
+def test_every_limb_and_joint_has_its_entities(
+    analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
+) -> None:
+    expected = {paths.SUMMARY, paths.EVENTS}
+    for name, limb in analysis.limbs.items():
+        for joint in limb.limb.joints:
+            expected |= {paths.torques(name, joint), paths.residuals(name, joint),
+                         paths.joint_transform(joint)}
+        for qty in paths.QUANTITIES:
+            expected |= {paths.joint_signal(name, qty, v) for v in paths.VARIANTS}
+        for method in limb.methods:
+            expected |= {paths.parameters(name, method), paths.conditioning(name, method),
+                         paths.holdout_rms(name, method)}
+        expected |= {paths.parameters(name, TRUTH), paths.parameter_table(name)}
+    expected |= {paths.imu(s, "filtered") for s in
+                 ("angular_velocity", "angular_acceleration", "specific_force")}
+    missing = sorted(expected - set(chunks))
+    assert not missing, missing
+
+
+def test_series_have_as_many_samples_as_the_analysis(
+    analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
+) -> None:
+    n, n_raw = analysis.signals.t_s.shape[0], analysis.recording.joints.t_ns.shape[0]
+    for name, limb in analysis.limbs.items():
+        n_series = len(limb.methods) + 1  # methods + truth
+        for joint in limb.limb.joints:
+            assert _scalars(chunks, paths.torques(name, joint)).shape == (n, 1 + n_series)
+            assert _scalars(chunks, paths.residuals(name, joint)).shape == (n, n_series)
+        for qty in paths.QUANTITIES:
+            shape = _scalars(chunks, paths.joint_signal(name, qty, "filtered")).shape
+            assert shape == (n, len(limb.limb.joints))
+            assert _scalars(chunks, paths.joint_signal(name, qty, "raw")).shape[0] == n_raw
+
+
+def test_values_are_the_analysis_arrays(
+    analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
+) -> None:
+    sig, raw = analysis.signals, analysis.recording.joints
+    name, limb = next(iter(analysis.limbs.items()))
+    joint = limb.limb.joints[-1]
+    col, col_raw = sig.joint_names.index(joint), raw.names.index(joint)
+    k = limb.limb.joints.index(joint)
+
+    torques = _scalars(chunks, paths.torques(name, joint))
+    np.testing.assert_array_equal(torques[:, 0], sig.tau[:, col])
+    np.testing.assert_allclose(_times_s(chunks, paths.torques(name, joint)), sig.t_s,
+                               rtol=0, atol=TIME_TOL_S)
+    filtered_q = _scalars(chunks, paths.joint_signal(name, "q", "filtered"))
+    np.testing.assert_array_equal(filtered_q[:, k], sig.q[:, col])
+    raw_q = _scalars(chunks, paths.joint_signal(name, "q", "raw"))
+    np.testing.assert_array_equal(raw_q[:, k], raw.position[:, col_raw])
+    gyro = _scalars(chunks, paths.imu("angular_velocity", "filtered"))
+    assert sig.omega is not None
+    np.testing.assert_array_equal(gyro, sig.omega)
+
+    for method, outcome in limb.methods.items():
+        bars = np.asarray(_column(chunks, paths.parameters(name, method),
+                                  "BarChart:values")[0][0]["buffer"], dtype=np.float64)
+        estimates = outcome.result.estimates
+        ok = np.isfinite(estimates)
+        np.testing.assert_array_equal(bars[ok], estimates[ok])
+        # Residual = measured − prediction, logged as its own column.
+        s = 1 + list(limb.methods).index(method)
+        residual = _scalars(chunks, paths.residuals(name, joint))[:, s - 1]
+        np.testing.assert_allclose(residual, torques[:, 0] - torques[:, s], rtol=0, atol=1e-12)
+
+
+def test_truth_prediction_follows_the_measured_torque(
+    analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
+) -> None:
+    # Physics: on an ideal simulated log, W_b(q, q̇, q̈, IMU) · δ_b,true is the motor torque.
+    # What remains is differentiation error and Coulomb stiction at velocity reversals, so the
+    # median residual (not the RMS) is compared with the torque's RMS: 1% is 20–100× above
+    # the median filter error measured on these logs and far below a wrong model (≥ 10%).
+    for name, limb in analysis.limbs.items():
+        for joint in limb.limb.joints:
+            torques = _scalars(chunks, paths.torques(name, joint))
+            measured, truth = torques[:, 0], torques[:, -1]
+            scale = np.sqrt(np.mean(measured**2))
+            assert np.median(np.abs(measured - truth)) < 0.01 * scale, (name, joint)
+
+
+def test_robot_is_animated_with_the_recorded_joints(
+    analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
+) -> None:
+    joint = analysis.recording.joints.names[1]
+    child = _column(chunks, paths.joint_transform(joint), "Transform3D:child_frame")
+    quats = np.asarray(_column(chunks, paths.joint_transform(joint), "Transform3D:quaternion"),
+                       dtype=np.float64).reshape(-1, 4)
+    assert len(child) == quats.shape[0] > 10
+    # Joint motion changes the joint's rotation: the quaternions are not all the rest pose.
+    assert np.ptp(quats, axis=0).max() > 1e-3
+    assert any(p.startswith(f"{paths.ROBOT}/") and "visual" in p for p in chunks)
+
+
+def test_rerun_verifies_the_file(rrd: Path) -> None:
+    exe = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
+    if exe is None:
+        pytest.skip("the rerun CLI is not installed")
+    done = subprocess.run([exe, "rrd", "verify", str(rrd)], capture_output=True, text=True,
+                          timeout=120, env={**os.environ, "RERUN_ANALYTICS": "0"})
+    assert done.returncode == 0, done.stderr
+
+
+def test_existing_output_is_refused_then_replaced_with_force(
+    analysis: Analysis, tmp_path: Path
+) -> None:
+    out = tmp_path / "a.rrd"
+    out.write_bytes(b"keep")
+    with pytest.raises(UsageError, match="exists"):
+        write_rrd(analysis, out)
+    assert out.read_bytes() == b"keep"
+    small = dataclasses.replace(analysis, limbs=dict(list(analysis.limbs.items())[:1]))
+    write_rrd(small, out, force=True)
+    assert out.stat().st_size > 1000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.rrd"]  # no temporary left
+
+
+def test_contacts_are_logged_when_the_log_has_them(analysis: Analysis, tmp_path: Path) -> None:
+    t_ns = analysis.recording.joints.t_ns[::10]
+    force = np.column_stack([np.sin(t_ns * 1e-9), np.cos(t_ns * 1e-9), 50.0 + 0 * t_ns])
+    wrench = WrenchSamples(t_ns=t_ns, frame_id="world", force=force, torque=0 * force)
+    recording = dataclasses.replace(analysis.recording, contacts={"LF_FOOT": wrench})
+    limbs = dict(list(analysis.limbs.items())[:1])
+    out = tmp_path / "c.rrd"
+    write_rrd(dataclasses.replace(analysis, recording=recording, limbs=limbs), out)
+    got: dict[str, list[pa.RecordBatch]] = {}
+    for chunk in RrdReader(out).stream().collect().stream():
+        got.setdefault(chunk.entity_path.lstrip("/"), []).append(chunk.to_record_batch())
+    np.testing.assert_array_equal(_scalars(got, paths.contact("LF_FOOT", "true")), force)
+
+
+def test_default_path_is_beside_the_json(tmp_path: Path) -> None:
+    assert default_rrd_path("logs/run.mcap", tmp_path / "out.json") == tmp_path / "out.rrd"
+    assert default_rrd_path("logs/run.mcap") == Path("run.rrd")
+
+
+@pytest.mark.parametrize("name", ["go2_description.urdf", "aliengo.urdf", "b2w_description.urdf"])
+def test_unitree_urdfs_without_meshes_load_after_sanitizing(name: str, tmp_path: Path) -> None:
+    source = EXTERNAL / "unitree-urdfs" / name
+    if not source.exists():
+        pytest.skip("shared/external/unitree-urdfs is not available")
+    text = source.read_text()
+    clean = tmp_path / "robot.urdf"
+    clean.write_text(sanitize_urdf(text, base_dir=None))
+    tree = rru.UrdfTree.from_file_path(clean)
+    n_joints = len(ET.fromstring(text).findall("joint"))
+    assert len(tree.joints()) == n_joints  # no joint lost with the meshes
+    assert "mesh" not in clean.read_text()

@@ -1,0 +1,48 @@
+"""Torque predictions on the whole log agree with physics and with the analysis's own fit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from legid.pipeline import Analysis, AnalysisOptions, analyze
+from legid.predictions import TRUTH, predict_torques
+from recorder.scenarios import ScenarioConfig, record
+
+#: Median |τ − τ̂| relative to the torque RMS. The residual of the truth on filtered signals is
+#: differentiation error (≈1e-4 of the RMS away from velocity reversals, where Coulomb stiction
+#: is outside the model); 1% separates that from any wrong column or parameter order (≥ 10%).
+MEDIAN_REL_TOL = 0.01
+
+
+@pytest.fixture(scope="module")
+def analysis(tmp_path_factory: pytest.TempPathFactory) -> Analysis:
+    log = tmp_path_factory.mktemp("log") / "hang.mcap"
+    record(ScenarioConfig(scenario="hang", duration_s=1.0, seed=5), log)
+    return analyze(log, AnalysisOptions(limbs=("LF",), methods=("direct", "eb")))
+
+
+def test_shapes_and_parts(analysis: Analysis) -> None:
+    pred = predict_torques(analysis, chunk=97)  # chunks that do not divide N
+    lf = pred["LF"]
+    n = analysis.signals.t_s.shape[0]
+    assert set(lf.predicted) == {"direct", "eb", TRUTH}
+    for values in lf.predicted.values():
+        assert values.shape == (n, 4) and np.isfinite(values).all()
+    assert lf.part("identification") == slice(0, analysis.n_identification)
+    assert lf.rms("direct", "holdout").shape == (4,)
+
+
+def test_truth_and_direct_fit_reproduce_the_simulated_torque(analysis: Analysis) -> None:
+    lf = predict_torques(analysis)["LF"]
+    scale = np.sqrt(np.mean(lf.measured**2, axis=0))
+    for series in (TRUTH, "direct"):
+        median = np.median(np.abs(lf.residual(series)), axis=0)
+        assert (median < MEDIAN_REL_TOL * scale).all(), (series, median / scale)
+
+
+def test_chunking_does_not_change_the_result(analysis: Analysis) -> None:
+    a = predict_torques(analysis, chunk=64)["LF"].predicted["direct"]
+    b = predict_torques(analysis, chunk=100_000)["LF"].predicted["direct"]
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
