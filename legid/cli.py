@@ -12,8 +12,9 @@ from pathlib import Path
 
 from legid import _blas  # noqa: F401  (before numpy)
 from legid.errors import LegidError, UsageError
-from legid.pipeline import FILTERS, METHODS, AnalysisOptions
+from legid.pipeline import FILTERS, METHODS, VELOCITY_CONVENTIONS, AnalysisOptions
 from legid.regressors import FrictionModel
+from legid.sample_selection import DEFAULT_MIN_SPEED
 
 EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
 
@@ -53,11 +54,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--friction", default="viscous,coulomb",
                    help="friction terms: any of viscous,coulomb,offset,armature "
                         "(default: viscous,coulomb)")
+    p.add_argument("--velocity", choices=VELOCITY_CONVENTIONS, default="auto",
+                   help="how the log's velocities (joints, gyro) relate in time to positions: "
+                        "auto (the log's metadata, else instantaneous), instantaneous, or "
+                        "backward_difference (half a sample late, as PyBullet and many drives)")
+    p.add_argument("--min-speed", type=float, default=DEFAULT_MIN_SPEED, metavar="RAD_S",
+                   help="leave out samples where a joint of the limb is slower than this "
+                        f"(Coulomb friction is undefined at rest; default {DEFAULT_MIN_SPEED})")
     p.add_argument("--no-rotation", action="store_true",
                    help="ablation: ignore the body's rotation (the paper's §2 simplification)")
     p.add_argument("--no-imu", action="store_true",
                    help="ablation: ignore the IMU; assume the body fixed and upright")
     p.add_argument("--json", dest="json_out", metavar="OUT", help="write the results as JSON")
+    p.add_argument("--rrd", metavar="OUT.rrd",
+                   help="write the diagnostics for the Rerun viewer (default with --json: "
+                        "beside it, OUT.rrd; open with `rerun OUT.rrd`)")
+    p.add_argument("--no-rrd", action="store_true", help="do not write the .rrd")
+    p.add_argument("--report", metavar="DIR",
+                   help="write a static report (Markdown + PNG figures; needs matplotlib, the "
+                        "'report' extra) into DIR")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -92,9 +107,24 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
         rotation=not args.no_rotation,
         use_imu=not args.no_imu,
         window_s=args.window_s,
+        min_speed=args.min_speed,
+        velocity=args.velocity,
     )
     options.validate()
     return options
+
+
+def _rrd_path(args: argparse.Namespace) -> str | None:
+    """The .rrd to write: --rrd, else beside --json, else none; --no-rrd wins."""
+    if args.no_rrd:
+        return None
+    if args.rrd:
+        return str(args.rrd)
+    if args.json_out:
+        from legid.diagnostics import default_rrd_path
+
+        return str(default_rrd_path(args.log, args.json_out))
+    return None
 
 
 def run(argv: Sequence[str] | None = None) -> int:
@@ -103,20 +133,40 @@ def run(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         options = options_from_args(args)
-        if args.json_out and Path(args.json_out).exists() and not args.force:
-            raise UsageError(f"{args.json_out} exists: choose another path or pass --force")
+        rrd_out = _rrd_path(args)
+        for out in (args.json_out, rrd_out):
+            if out and Path(out).exists() and not args.force:
+                raise UsageError(f"{out} exists: choose another path or pass --force")
         if not Path(args.log).exists():
             raise UsageError(f"{args.log}: no such file or folder: give the path of a log")
         from legid.pipeline import analyze
         from legid.report import format_summary, to_document, write_json
 
         analysis = analyze(args.log, options)
+        written: list[str] = []
         if args.json_out:
             write_json(to_document(analysis), args.json_out, force=args.force)
+            written.append(f"results: {args.json_out}")
+        if rrd_out or args.report:
+            from legid.predictions import predict_torques
+
+            predictions = predict_torques(analysis)
+            if rrd_out:
+                from legid.diagnostics import write_rrd
+
+                write_rrd(analysis, rrd_out, force=args.force, predictions=predictions)
+                written.append(f"diagnostics: {rrd_out} (open with `rerun {rrd_out}`)")
+            if args.report:
+                from legid.plots import write_report
+
+                page = write_report(
+                    analysis, args.report, force=args.force, predictions=predictions
+                )
+                written.append(f"report: {page}")
         if not args.quiet:
             print(format_summary(analysis, color=sys.stdout.isatty()))
-            if args.json_out:
-                print(f"\nresults written to {args.json_out}")
+            if written:
+                print("\n" + "\n".join(written))
         return EXIT_OK
     except UsageError as err:
         if debug:

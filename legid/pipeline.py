@@ -22,10 +22,18 @@ from legid.model import Limb, RobotModel
 from legid.recording import Recording
 from legid.regressors import DEFAULT_WINDOW_S, BaseMotion, FrictionModel, LimbRegressor
 from legid.sample_selection import DEFAULT_MIN_SPEED, moving_samples, segments
-from legid.signals import ConditionedSignals, condition
+from legid.schema import (
+    META_VELOCITY_CONVENTION,
+    VELOCITY_BACKWARD_DIFFERENCE,
+    VELOCITY_INSTANTANEOUS,
+)
+from legid.signals import ConditionedSignals, FilterSettings, condition
 
 METHODS: tuple[str, ...] = ("direct", "eb", "eb_accfree", "direct_accfree")
 FILTERS: tuple[str, ...] = ("savgol", "kalman")
+VELOCITY_CONVENTIONS: tuple[str, ...] = (
+    "auto", VELOCITY_INSTANTANEOUS, VELOCITY_BACKWARD_DIFFERENCE,
+)
 #: Standard gravity [m/s²], the specific force of a body at rest.
 STANDARD_GRAVITY = 9.80665
 #: Rows per regressor chunk: bounds memory on long logs ((chunk, n, p) floats per limb).
@@ -56,6 +64,11 @@ class AnalysisOptions:
         rotation: decouple with the IMU's rotation (False: the §2 simplification ω = ω̇ = 0).
         use_imu: decouple with the IMU (False: the body is assumed fixed and upright).
         window_s: window of the acceleration-free form [s] (None: :data:`DEFAULT_WINDOW_S`).
+        velocity: the log's velocity convention, ``"auto"`` (from its metadata, else
+            instantaneous), ``"instantaneous"`` or ``"backward_difference"`` (see
+            ``legid.signals.condition``).
+        filter_settings: explicit filter settings for every stream (None: chosen by the
+            bandwidth rule of ``legid.signals``).
         min_speed: samples where a joint of the limb is slower than this [rad/s] are left out
             (see ``legid.sample_selection``); 0 keeps every sample.
     """
@@ -72,6 +85,8 @@ class AnalysisOptions:
     use_imu: bool = True
     window_s: float | None = None
     min_speed: float = DEFAULT_MIN_SPEED
+    velocity: str = "auto"
+    filter_settings: FilterSettings | None = None
 
     def validate(self) -> None:
         """Raise :class:`UsageError` for options that cannot work."""
@@ -87,6 +102,11 @@ class AnalysisOptions:
             )
         if not 0.0 <= self.holdout < 0.9:
             raise UsageError(f"--holdout must be in [0, 0.9), got {self.holdout}")
+        if self.velocity not in VELOCITY_CONVENTIONS:
+            raise UsageError(
+                f"unknown velocity convention {self.velocity!r}: expected one of "
+                f"{', '.join(VELOCITY_CONVENTIONS)}"
+            )
         if self.min_speed < 0:
             raise UsageError(f"--min-speed must be ≥ 0, got {self.min_speed}")
         if self.window_s is not None and self.window_s <= 0:
@@ -140,6 +160,7 @@ class Analysis:
         source: the log's path.
         options: the options used.
         recording: the log as read.
+        model: the robot model the analysis used.
         signals: the conditioned signals of the whole log.
         n_identification: samples used for identification (the first ones).
         limbs: limb name -> analysis.
@@ -150,6 +171,7 @@ class Analysis:
     source: str
     options: AnalysisOptions
     recording: Recording
+    model: RobotModel
     signals: ConditionedSignals
     n_identification: int
     limbs: Mapping[str, LimbAnalysis]
@@ -168,7 +190,13 @@ def analyze(path: str | os.PathLike[str], options: AnalysisOptions | None = None
     options.validate()
     recording = io.read_recording(path, topics=_topic_map(options))
     model = _robot_model(recording, options)
-    signals = condition(recording, method=options.filter)
+    velocity_convention = _velocity_convention(recording, options)
+    signals = condition(
+        recording,
+        method=options.filter,
+        settings=options.filter_settings,
+        velocity_convention=velocity_convention,
+    )
     n = signals.t_s.shape[0]
     n_identification = n if options.holdout == 0 else round(n * (1.0 - options.holdout))
     if n_identification < 10:
@@ -183,7 +211,8 @@ def analyze(path: str | os.PathLike[str], options: AnalysisOptions | None = None
     results: dict[str, LimbAnalysis] = {}
     for limb in limbs:
         analysis = _analyze_limb(
-            model, limb, signals, recording, options, n_identification, body_rotates
+            model, limb, signals, recording, options, n_identification, body_rotates,
+            velocity_convention == VELOCITY_BACKWARD_DIFFERENCE,
         )
         results[limb.name] = analysis
         warnings.extend(f"{limb.name}: {w}" for w in analysis.warnings)
@@ -193,12 +222,19 @@ def analyze(path: str | os.PathLike[str], options: AnalysisOptions | None = None
         source=str(path),
         options=options,
         recording=recording,
+        model=model,
         signals=signals,
         n_identification=n_identification,
         limbs=results,
         body_rotates=body_rotates,
         warnings=tuple(warnings),
     )
+
+
+def _velocity_convention(recording: Recording, options: AnalysisOptions) -> str:
+    if options.velocity != "auto":
+        return options.velocity
+    return recording.metadata.get(META_VELOCITY_CONVENTION, VELOCITY_INSTANTANEOUS)
 
 
 def _topic_map(options: AnalysisOptions) -> io.TopicMap | None:
@@ -270,13 +306,14 @@ def _selected_limbs(model: RobotModel, options: AnalysisOptions) -> tuple[Limb, 
     return tuple(known[name] for name in options.limbs)
 
 
-def _base_motion(
+def base_motion(
     signals: ConditionedSignals,
     options: AnalysisOptions,
     rows: slice | np.ndarray,
     model: RobotModel,
 ) -> BaseMotion:
-    """The body's motion at ``rows`` from the IMU, or a fixed upright body without one."""
+    """The body's motion at ``rows`` as the analysis uses it: from the IMU, or a fixed upright
+    body (``use_imu=False`` or no IMU)."""
     n = signals.t_s[rows].shape[0]
     if not options.use_imu or signals.omega is None:
         # Body at rest and upright: the specific force is +g along the base's z, in IMU axes.
@@ -303,6 +340,7 @@ def _analyze_limb(
     options: AnalysisOptions,
     n_identification: int,
     body_rotates: bool,
+    backward_velocity: bool,
 ) -> LimbAnalysis:
     regressor = LimbRegressor(
         model, limb.name, friction=options.friction, rotation=options.rotation
@@ -317,7 +355,7 @@ def _analyze_limb(
 
     def id_rows(rows: slice | np.ndarray) -> np.ndarray:
         return regressor.inverse_dynamics(
-            q[rows], dq[rows], ddq[rows], _base_motion(signals, options, rows, model)
+            q[rows], dq[rows], ddq[rows], base_motion(signals, options, rows, model)
         )
 
     ident_rows = np.nonzero(moving[:n_identification])[0]
@@ -335,7 +373,7 @@ def _analyze_limb(
         )
     stride = max(1, ident_rows.size // BASE_PARAMETER_SAMPLES)
     sample = ident_rows[::stride]
-    structure_motion = _base_motion(signals, options, sample, model)
+    structure_motion = base_motion(signals, options, sample, model)
     if not body_rotates:
         # Gyro noise and bias alone would make rotation-only parameters look identifiable, with
         # condition numbers of 1e5: find the structure without the (insignificant) rotation.
@@ -368,10 +406,13 @@ def _analyze_limb(
         acc = LimbAccumulator(n_joints, len(base.names))
         window_s = options.window_s or DEFAULT_WINDOW_S
         min_length = max(3, round(MIN_SEGMENT_S * rate_hz))
+        # The momentum form is a continuous-time identity: it takes the velocity at the stamp,
+        # half a sample after a backward-difference velocity.
+        dq_now = dq + 0.5 / rate_hz * ddq if backward_velocity else dq
         for segment in segments(moving[:n_identification], min_length=min_length):
             for _, K_rows, Y_rows in regressor.iter_acceleration_free(
-                signals.t_s[segment], q[segment], dq[segment], tau[segment],
-                _base_motion(signals, options, segment, model),
+                signals.t_s[segment], q[segment], dq_now[segment], tau[segment],
+                base_motion(signals, options, segment, model),
                 window_s=window_s, chunk=CHUNK_SAMPLES,
             ):
                 acc.add(base.reduce(K_rows), Y_rows)
@@ -444,4 +485,5 @@ __all__ = [
     "LimbAnalysis",
     "MethodOutcome",
     "analyze",
+    "base_motion",
 ]

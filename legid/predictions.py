@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from legid.errors import IdentificationError
 from legid.identification import predict
-from legid.pipeline import CHUNK_SAMPLES, Analysis, _base_motion, _robot_model
+from legid.pipeline import CHUNK_SAMPLES, Analysis, base_motion
 from legid.regressors import LimbRegressor
 
 FloatArray = NDArray[np.float64]
@@ -101,7 +101,7 @@ def predict_torques(
         limb name -> :class:`LimbPredictions`, in the analysis's limb order.
     """
     signals, options = analysis.signals, analysis.options
-    model = _robot_model(analysis.recording, options)
+    model = analysis.model
     n_total = signals.t_s.shape[0]
     out: dict[str, LimbPredictions] = {}
     for name, limb in analysis.limbs.items():
@@ -115,7 +115,7 @@ def predict_torques(
             )
         columns = [signals.joint_names.index(j) for j in limb.limb.joints]
         q, dq, ddq, tau = (x[:, columns] for x in (signals.q, signals.dq, signals.ddq, signals.tau))
-        base = _base_motion(signals, options, slice(0, n_total), model)
+        base = base_motion(signals, options, slice(0, n_total), model)
         parameters: dict[str, FloatArray] = {
             method: outcome.result.fitted_parameters for method, outcome in limb.methods.items()
         }

@@ -89,9 +89,13 @@ def test_estimates_refuse_short_or_nan_signals() -> None:
 
 
 def test_noise_std_of_quantized_slow_motion() -> None:
-    # Logged to 1e-4 rad, a 0.2 Hz motion moves ~0.1 step per sample: most 4th differences are
-    # exactly 0 and the MAD collapses; the quantization error is uniform, σ = step/√12 (Widrow),
-    # and white enough over many steps that the RMS form recovers it within 15 %.
+    # Logged to 1e-4 rad, a 0.01 rad, 0.2 Hz motion moves ≤ 0.13 step per sample: most 4th
+    # differences are exactly 0 and the MAD collapses to 0 (which would put the floor at 0 and
+    # the cutoff at its maximum). The quantization error, σ = step/√12 (Widrow), is then a slow
+    # sawtooth rather than white, so its white part is smaller: the RMS form must give a σ of
+    # that order.
     step = 1e-4
-    x = np.round(0.5 * np.sin(2 * np.pi * 0.2 * T) / step) * step
-    assert estimate_noise_std(x)[0] == pytest.approx(step / np.sqrt(12), rel=0.15)
+    x = np.round(0.01 * np.sin(2 * np.pi * 0.2 * T) / step) * step
+    d4 = np.diff(x, 4)
+    assert np.median(np.abs(d4)) == 0.0  # the case the fallback exists for
+    assert 0.3 <= estimate_noise_std(x)[0] / (step / np.sqrt(12)) <= 2.0

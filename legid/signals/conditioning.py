@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from legid.errors import SignalError
 from legid.recording import ImuSamples, JointSamples, Recording
+from legid.schema import VELOCITY_BACKWARD_DIFFERENCE, VELOCITY_INSTANTANEOUS
 from legid.signals._checks import check_finite
 from legid.signals.bandwidth import estimate_bandwidth, estimate_noise_std, settings_for_bandwidth
 from legid.signals.differentiation import differentiate, smooth
@@ -203,6 +204,20 @@ def _choose(
     )
 
 
+def _half_sample_later(x: FloatArray) -> FloatArray:
+    """x at t + dt/2 by linear interpolation (the last sample is kept; edges are trimmed)."""
+    y = x.copy()
+    y[:-1] = 0.5 * (x[:-1] + x[1:])
+    return y
+
+
+def _half_sample_earlier(x: FloatArray) -> FloatArray:
+    """x at t − dt/2 by linear interpolation (the first sample is kept; edges are trimmed)."""
+    y = x.copy()
+    y[1:] = 0.5 * (x[1:] + x[:-1])
+    return y
+
+
 def condition(
     recording: Recording,
     *,
@@ -211,6 +226,7 @@ def condition(
     decimate: int = 1,
     trim_s: float | None = None,
     use_measured_velocity: bool = False,
+    velocity_convention: str = VELOCITY_INSTANTANEOUS,
 ) -> ConditionedSignals:
     """Filter and differentiate a recording's joints, torques and IMU on the joint clock.
 
@@ -224,6 +240,14 @@ def condition(
         trim_s: time [s] dropped at each edge; None uses ``settings.trim_samples``.
         use_measured_velocity: take q̇ from the log's velocities (filtered) and q̈ as their
             filtered derivative, instead of differentiating q.
+        velocity_convention: how the log's velocity-type signals relate in time to positions
+            (``legid.schema.META_VELOCITY_CONVENTION``). ``"instantaneous"``: sampled at the
+            stamp. ``"backward_difference"``: the mean over the previous interval, half a sample
+            late, as a semi-implicit-Euler simulator (PyBullet) integrates and many drives
+            report; then q̇ is the log's velocity (filtered; or q's derivative half a sample
+            earlier when the log has none), q̈ the second derivative of q at the stamp, ω the
+            gyro as logged and ω̇ the gyro's derivative half a sample later, so that every
+            signal is the one the dynamics used at that sample (see ``docs/signals.md``).
 
     Raises:
         SignalError: too short, NaNs, non-monotonic stamps, long gaps, no torques, no overlap
@@ -267,8 +291,7 @@ def condition(
 
     check_finite(q, "joint positions")
     check_finite(tau, "joint torques")
-    if use_measured_velocity:
-        assert velocity is not None
+    if velocity is not None and (use_measured_velocity or velocity_convention != "instantaneous"):
         check_finite(np.asarray(velocity), "joint velocities")
 
     imu_settings: FilterSettings | None
@@ -288,8 +311,21 @@ def condition(
             "longer recording, a shorter filter or a smaller trim_s"
         )
 
+    if velocity_convention not in (VELOCITY_INSTANTANEOUS, VELOCITY_BACKWARD_DIFFERENCE):
+        raise SignalError(
+            f"unknown velocity convention {velocity_convention!r}: expected "
+            f"{VELOCITY_INSTANTANEOUS!r} or {VELOCITY_BACKWARD_DIFFERENCE!r}"
+        )
+    backward = velocity_convention == VELOCITY_BACKWARD_DIFFERENCE
     qd = differentiate(q, rate, settings)
-    if use_measured_velocity:
+    if backward:
+        # q̈ at the stamp is the forward difference of backward-difference velocities.
+        ddq = qd.second
+        dq = (
+            smooth(np.asarray(velocity, dtype=np.float64), rate, settings)
+            if velocity is not None else _half_sample_earlier(qd.first)
+        )
+    elif use_measured_velocity:
         assert velocity is not None
         vd = differentiate(velocity, rate, settings)
         dq, ddq = vd.value, vd.first
@@ -300,6 +336,8 @@ def condition(
     if gyro is not None and accel is not None and imu_settings is not None:
         wd = differentiate(gyro, rate, imu_settings)
         omega, omega_dot = wd.value, wd.first
+        if backward:
+            omega_dot = _half_sample_later(omega_dot)
         force = smooth(accel, rate, imu_settings)
 
     rows = slice(n_trim, n - n_trim, decimate)
