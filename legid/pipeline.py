@@ -406,12 +406,16 @@ def _analyze_limb(
         acc = LimbAccumulator(n_joints, len(base.names))
         window_s = options.window_s or DEFAULT_WINDOW_S
         min_length = max(3, round(MIN_SEGMENT_S * rate_hz))
-        # The momentum form is a continuous-time identity: it takes the velocity at the stamp,
-        # half a sample after a backward-difference velocity.
-        dq_now = dq + 0.5 / rate_hz * ddq if backward_velocity else dq
+        # Backward-difference velocities (PyBullet, many drives): the momentum form discretized
+        # as the integrator does (exact); instantaneous ones: the momentum form of Eq. (16) with
+        # the trapezoid rule. See docs/methods.md.
+        rows_of = (
+            regressor.iter_discrete_momentum if backward_velocity
+            else regressor.iter_acceleration_free
+        )
         for segment in segments(moving[:n_identification], min_length=min_length):
-            for _, K_rows, Y_rows in regressor.iter_acceleration_free(
-                signals.t_s[segment], q[segment], dq_now[segment], tau[segment],
+            for _, K_rows, Y_rows in rows_of(
+                signals.t_s[segment], q[segment], dq[segment], tau[segment],
                 base_motion(signals, options, segment, model),
                 window_s=window_s, chunk=CHUNK_SAMPLES,
             ):

@@ -438,6 +438,63 @@ class LimbRegressor:
             yield slice(int(bounds[w]), int(bounds[last])), k_rows, y_rows
             w = last
 
+    def iter_discrete_momentum(
+        self,
+        t_s: ArrayLike,
+        q: ArrayLike,
+        dq: ArrayLike,
+        tau: ArrayLike,
+        base: BaseMotion,
+        *,
+        window_s: float,
+        chunk: int = DEFAULT_CHUNK,
+    ) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
+        """The acceleration-free form discretized for backward-difference velocities.
+
+        Eq. (16) before the integration by parts reads ∫M(q) dq̇ + ∫(C q̇ + G + friction) dt =
+        ∫τ dt: a Stieltjes integral in q̇ that needs velocity increments, never a differentiated
+        signal, and whose noise telescopes (Σ M_k (e_{k+1} − e_k) stays O(e), not O(e/dt)). With
+        the left-point rule it is exactly what a semi-implicit-Euler integrator (PyBullet)
+        satisfies sample by sample, where the momentum form of :meth:`iter_acceleration_free`
+        closes only to O(dt): row r of a window starting at sample a is
+        K_r = Σ_{k=a}^{r−1} dt_k · H(q_k, q̇_k, Δq̇_k/dt_k; ω_k, Δω_k/dt_k, f_k) and
+        Y_r = Σ_{k=a}^{r−1} dt_k · τ_k.
+
+        Args and yields: as :meth:`iter_acceleration_free` (``dq`` and the gyro are the
+        backward-difference velocities; ``base.angular_acceleration`` is not used).
+        """
+        t = np.asarray(t_s, dtype=np.float64)
+        q_ = self._check("q", q)
+        n = q_.shape[0]
+        dq_, tau_ = self._check("dq", dq, n), self._check("tau", tau, n)
+        self._check_base(base, n)
+        if t.shape != (n,):
+            raise SignalError(f"expected {n} sample times, found shape {t.shape}")
+        bounds = window_boundaries(t, window_s)
+        w = 0
+        while w < len(bounds) - 1:
+            last = w + 1
+            while last < len(bounds) - 1 and bounds[last + 1] - bounds[w] <= chunk:
+                last += 1
+            start, stop = int(bounds[w]), int(bounds[last])
+            k = slice(start, stop)  # the terms: samples start .. stop-1
+            dt = np.diff(t[start:stop + 1])
+            ddq_fwd = np.diff(dq_[start:stop + 1], axis=0) / dt[:, None]
+            omega = base.angular_velocity[start:stop + 1]
+            step_base = BaseMotion(
+                omega[:-1], np.diff(omega, axis=0) / dt[:, None], base.specific_force[k]
+            )
+            terms = dt[:, None, None] * self.inverse_dynamics(q_[k], dq_[k], ddq_fwd, step_base)
+            torques = dt[:, None] * tau_[k]
+            k_rows = np.empty_like(terms)
+            y_rows = np.empty_like(torques)
+            for b0, b1 in zip(bounds[w:last], bounds[w + 1:last + 1], strict=True):
+                rows = slice(int(b0) - start, int(b1) - start)
+                k_rows[rows] = np.cumsum(terms[rows], axis=0)
+                y_rows[rows] = np.cumsum(torques[rows], axis=0)
+            yield slice(start, stop), k_rows, y_rows
+            w = last
+
     def _integrate(
         self,
         t: FloatArray,
@@ -469,6 +526,73 @@ class LimbRegressor:
             if "fo" in self._term_index:
                 k_rows[rows][:, diag, self._term_index["fo"]] = (t[samples] - t[b0])[:, None]
         return k_rows, y_rows
+
+    # ------------------------------------------------------------------ foot kinematics
+    def _foot_frame(self) -> int:
+        model = self._pin
+        name = self.limb.foot
+        if not model.existFrame(name):
+            raise ModelError(
+                f"limb {self.limb.name}: pinocchio has no frame for foot link {name!r}; check the "
+                "URDF link names"
+            )
+        return int(model.getFrameId(name))
+
+    def _foot_points(self, n: int, point: ArrayLike) -> FloatArray:
+        p = np.asarray(point, dtype=np.float64)
+        if p.shape == (3,):
+            return np.broadcast_to(p, (n, 3))
+        if p.shape == (n, 3):
+            return p
+        raise SignalError(
+            f"limb {self.limb.name}: expected a foot point of shape (3,) or ({n}, 3), "
+            f"found {p.shape}"
+        )
+
+    def foot_kinematics(
+        self, q: ArrayLike, point: ArrayLike = (0.0, 0.0, 0.0)
+    ) -> tuple[FloatArray, FloatArray]:
+        """Position and translational Jacobian of a point fixed to the foot, in the base frame.
+
+        Args:
+            q: (N, n) joint positions [rad], the limb's joint order.
+            point: (3,) or (N, 3) the point in the foot link's frame [m] (e.g. the contact
+                point of a spherical foot); default the foot frame origin.
+        Returns:
+            position (N, 3) [m] and Jacobian (N, 3, n) [m/rad] with ṗ = J q̇, both in the base
+            frame (the base at rest: the limb's own contribution).
+        """
+        q_ = self._check("q", q)
+        n = q_.shape[0]
+        points = self._foot_points(n, point)
+        model, data = self._pin, self._data
+        frame = self._foot_frame()
+        qp = self._configurations(q_)
+        position = np.empty((n, 3))
+        jacobian = np.empty((n, 3, self.n_joints))
+        for i in range(n):
+            pin.forwardKinematics(model, data, qp[i])
+            placement = pin.updateFramePlacement(model, data, frame)
+            full = pin.computeFrameJacobian(
+                model, data, qp[i], frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )[:, self._rows]
+            offset = placement.rotation @ points[i]
+            position[i] = placement.translation + offset
+            # v_point = v_origin + ω × r = J_lin q̇ − [r]× J_ang q̇.
+            jacobian[i] = full[:3] - np.cross(offset[:, None], full[3:], axis=0)
+        return position, jacobian
+
+    def foot_rotation(self, q: ArrayLike) -> FloatArray:
+        """(N, 3, 3) base_from_foot rotations of the foot link at the (N, n) positions ``q``."""
+        q_ = self._check("q", q)
+        model, data = self._pin, self._data
+        frame = self._foot_frame()
+        qp = self._configurations(q_)
+        out = np.empty((q_.shape[0], 3, 3))
+        for i in range(q_.shape[0]):
+            pin.forwardKinematics(model, data, qp[i])
+            out[i] = pin.updateFramePlacement(model, data, frame).rotation
+        return out
 
     # ------------------------------------------------------------------ parameters
     def true_parameters(self, truth: Mapping[str, float] | None = None) -> FloatArray:

@@ -324,6 +324,58 @@ class Simulation:
             maxForce=max_force, physicsClientId=self._client,
         )
 
+    def add_ground(self, *, lateral_friction: float) -> None:
+        """Add a static ground plane z = 0 (normal +z) with the given friction coefficient [-]."""
+        client = self._client
+        shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
+        self._ground = pb.createMultiBody(
+            baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=client
+        )
+        pb.changeDynamics(
+            self._ground, -1, lateralFriction=lateral_friction, restitution=0.0,
+            physicsClientId=client,
+        )
+
+    def set_link_friction(self, link_index: int, lateral_friction: float) -> None:
+        """Set the lateral friction coefficient [-] of one link's collision shapes."""
+        pb.changeDynamics(
+            self._robot, link_index, lateralFriction=lateral_friction, restitution=0.0,
+            physicsClientId=self._client,
+        )
+
+    def total_mass(self) -> float:
+        """Mass of the whole robot [kg] as PyBullet simulates it."""
+        client, robot = self._client, self._robot
+        links = range(-1, pb.getNumJoints(robot, physicsClientId=client))
+        return float(sum(pb.getDynamicsInfo(robot, i, physicsClientId=client)[0] for i in links))
+
+    def contact_wrench(self, link_index: int) -> tuple[FloatArray, FloatArray]:
+        """The ground's wrench on one link during the last step, in the world frame.
+
+        Sums every contact point c of the link: ``F = c[9] n − c[10] t1 − c[12] t2`` with
+        ``n = c[7]``, ``t1 = c[11]``, ``t2 = c[13]`` (shared/field-notes.md).
+
+        Returns:
+            force (3,) [N] and torque (3,) [N·m] about the link's URDF frame origin.
+        """
+        client = self._client
+        force = np.zeros(3)
+        torque = np.zeros(3)
+        points = pb.getContactPoints(
+            bodyA=self._robot, linkIndexA=link_index, physicsClientId=client
+        )
+        if not points:
+            return force, torque
+        origin = np.array(
+            pb.getLinkState(self._robot, link_index, physicsClientId=client)[4], dtype=np.float64
+        )
+        for c in points:
+            f = (c[9] * np.asarray(c[7]) - c[10] * np.asarray(c[11])
+                 - c[12] * np.asarray(c[13]))
+            force += f
+            torque += np.cross(np.asarray(c[5]) - origin, f)
+        return force, torque
+
     def close(self) -> None:
         """Disconnect the PyBullet client (idempotent)."""
         if self._client >= 0:

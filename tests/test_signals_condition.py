@@ -81,9 +81,9 @@ def test_condition_recovers_analytic_derivatives(method: str) -> None:
     sig = condition(rec, method=method)
     rows = (sig.t_ns // 1_000_000).astype(int)  # joint sample index of every output row
     assert sig.imu_settings is not None
-    n_trim = max(sig.settings.trim_samples(RATE_HZ), sig.imu_settings.trim_samples(RATE_HZ))
+    n_trim = sig.settings.trim_samples(RATE_HZ)
     # The joint clock is cut to the IMU span (first stamp 0.3 ms, last ≈ N − 5 samples), then
-    # the edges are trimmed.
+    # the edges are trimmed by the joint filter's trim (the IMU filter's edges are fitted).
     assert rows[0] == 1 + n_trim
     assert sig.q.shape == sig.ddq.shape == sig.tau.shape == (rows.shape[0], 3)
     assert np.array_equal(np.diff(rows), np.ones(rows.shape[0] - 1, dtype=int))

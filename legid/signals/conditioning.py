@@ -15,7 +15,7 @@ Order of operations:
    filter turns the gyro into ω, ω̇ and smooths the specific force. Both are zero-phase and
    pass their bands unattenuated (the cutoff is κ times the band), so both sides of
    H(q, q̇, q̈, ω, ω̇, f)·δ = τ carry the same delay (none) and attenuation.
-5. Edge trimming (``settings.trim_samples``) and optional decimation.
+5. Edge trimming (the joint filter's ``settings.trim_samples``) and optional decimation.
 """
 
 from __future__ import annotations
@@ -299,9 +299,12 @@ def condition(
         settings, imu_settings = _choose(q, rate, imu, method, warnings)
     else:
         imu_settings = None if imu is None else settings
+    # The joint filter sets the trim. The IMU filter can be far longer (a body at rest has no
+    # gyro band, so its window is as long as the log allows); its edge samples come from the
+    # polynomials fitted to the first and last windows (Savitzky–Golay) or the smoother's own
+    # edges, which is accurate for the slow signals such a long window is chosen for, so the
+    # IMU does not make the analysis lose the ends of the log.
     n_trim = settings.trim_samples(rate)
-    if imu_settings is not None:
-        n_trim = max(n_trim, imu_settings.trim_samples(rate))
     if trim_s is not None:
         n_trim = math.ceil(trim_s * rate)
     n = t_ns.shape[0]

@@ -94,10 +94,26 @@ def response(window: int, polyorder: int, f_hz: FloatArray, rate_hz: float) -> F
     return np.asarray(np.cos(2.0 * np.pi * np.outer(f_hz, m) / rate_hz) @ h, dtype=np.float64)
 
 
+def _grid_response(window: int, polyorder: int) -> FloatArray:
+    """Smoothing response on ``np.linspace(0, Nyquist, _RESPONSE_GRID)``, by one real FFT.
+
+    The kernel is symmetric, so its response is real: placing tap m at index m mod L of a
+    length-L buffer, with L = 2·(grid − 1), makes the DFT bins the grid frequencies exactly.
+    """
+    length = 2 * (_RESPONSE_GRID - 1)
+    if window > length:  # too long to place without wrapping: evaluate the cosine sum
+        return response(window, polyorder, np.linspace(0.0, 0.5, _RESPONSE_GRID), 1.0)
+    h = kernel(window, polyorder, 0, 1.0)
+    buffer = np.zeros(length)
+    m = np.arange(window) - window // 2
+    buffer[m % length] = h
+    return np.asarray(np.fft.rfft(buffer).real, dtype=np.float64)
+
+
 def cutoff_hz(window: int, polyorder: int, rate_hz: float) -> float:
     """First frequency [Hz] where the smoothing response falls to 1/2 (−6 dB)."""
     f = np.linspace(0.0, 0.5 * rate_hz, _RESPONSE_GRID)
-    h = response(window, polyorder, f, rate_hz)
+    h = _grid_response(window, polyorder)
     below = np.flatnonzero(h <= 0.5)
     if below.size == 0:
         return 0.5 * rate_hz

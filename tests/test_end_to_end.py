@@ -1,0 +1,84 @@
+"""End to end: `legid-record` writes a log, `legid-analyze` identifies it and writes JSON + .rrd.
+
+The expected values come from the recording's own truth (the simulator's parameters).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from legid.cli import EXIT_DATA, run
+
+REQUIRED_METHOD_KEYS = {
+    "estimates", "std_errors", "condition_numbers", "residual_rms", "holdout_rms",
+}
+
+
+@pytest.fixture(scope="module")
+def hang_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("e2e") / "hang.mcap"
+    cmd = [
+        sys.executable, "-m", "recorder.cli", "--scenario", "hang", "--profile", "ideal",
+        "--seed", "3", "--duration", "4", "--out", str(out),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_record_then_analyze_writes_the_documented_json_and_rrd(
+    hang_log: Path, tmp_path: Path
+) -> None:
+    json_out = tmp_path / "out.json"
+    code = run([str(hang_log), "--limb", "LF", "--json", str(json_out), "--quiet"])
+    assert code == 0
+    document = json.loads(json_out.read_text())
+    assert document["schema_version"] == 1
+    limb = document["limbs"]["LF"]
+    assert limb["joints"] == ["LF_HAA", "LF_HFE", "LF_KFE", "LF_AFE"]
+    parameters = limb["base_parameters"]
+    assert len(parameters) == 32  # Table I: 24 inertial + 8 friction with the body fixed
+    assert {p["link"] for p in parameters} == {1, 2, 3, 4}
+    assert set(limb["methods"]) == {"direct", "eb", "eb_accfree", "direct_accfree"}
+    for method in limb["methods"].values():
+        assert set(method) >= REQUIRED_METHOD_KEYS
+        assert len(method["estimates"]) == len(parameters)
+        assert len(method["holdout_rms"]) == 4
+    # Ideal sensors, the paper's 4 s experiment: the inverse-dynamics methods recover the
+    # simulator's truth within the issue's max(1 %, 1e-3) (met with a margin of ≥ 1.5× on the
+    # shipped recording; a 3 s log misses the weakest parameter, b03, by 2×).
+    truth = np.array([p["true"] for p in parameters])
+    tolerance = np.maximum(0.01 * np.abs(truth), 1e-3)
+    for name in ("direct", "eb"):
+        error = np.abs(np.array(limb["methods"][name]["estimates"]) - truth)
+        worst = int(np.argmax(error / tolerance))
+        assert np.all(error <= tolerance), (name, parameters[worst], error[worst])
+    rrd = json_out.with_suffix(".rrd")
+    assert rrd.exists() and rrd.stat().st_size > 10_000
+
+
+def test_analyze_refuses_a_file_that_is_not_a_log(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bogus = tmp_path / "notes.mcap"
+    bogus.write_text("these are not the droids you are looking for\n")
+    out = tmp_path / "out.json"
+    assert run([str(bogus), "--json", str(out)]) == EXIT_DATA
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("legid-analyze: error: ")
+    assert not out.exists() and not out.with_suffix(".rrd").exists()
+
+
+def test_analyze_names_the_missing_topic(
+    hang_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = run([str(hang_log), "--topic", "joints=/no/such/topic", "--quiet"])
+    assert code == EXIT_DATA
+    err = capsys.readouterr().err
+    assert "/no/such/topic" in err and "/joint_states" in err
