@@ -150,6 +150,18 @@ def window_boundaries(t_s: ArrayLike, window_s: float) -> NDArray[np.intp]:
     return np.asarray(bounds, dtype=np.intp)
 
 
+def _window_groups(bounds: NDArray[np.intp], chunk: int) -> Iterator[tuple[int, int]]:
+    """Consecutive runs of whole windows ``(first, last)`` (indices into ``bounds``) spanning at
+    most ``chunk`` samples each (at least one window), so a chunk never cuts a window."""
+    w = 0
+    while w < len(bounds) - 1:
+        last = w + 1
+        while last < len(bounds) - 1 and bounds[last + 1] - bounds[w] <= chunk:
+            last += 1
+        yield w, last
+        w = last
+
+
 class LimbRegressor:
     """Regressors of one limb's joint equations on a moving base (paper §2–§3.3).
 
@@ -426,17 +438,12 @@ class LimbRegressor:
         if t.shape != (n,):
             raise SignalError(f"expected {n} sample times, found shape {t.shape}")
         bounds = window_boundaries(t, window_s)
-        w = 0
-        while w < len(bounds) - 1:
-            last = w + 1  # at least one window; add whole windows up to ``chunk`` samples
-            while last < len(bounds) - 1 and bounds[last + 1] - bounds[w] <= chunk:
-                last += 1
+        for w, last in _window_groups(bounds, chunk):
             s = slice(int(bounds[w]), int(bounds[last]) + 1)
             k_rows, y_rows = self._integrate(
                 t[s], q_[s], dq_[s], tau_[s], base.take(s), bounds[w:last + 1] - bounds[w]
             )
             yield slice(int(bounds[w]), int(bounds[last])), k_rows, y_rows
-            w = last
 
     def iter_discrete_momentum(
         self,
@@ -471,11 +478,7 @@ class LimbRegressor:
         if t.shape != (n,):
             raise SignalError(f"expected {n} sample times, found shape {t.shape}")
         bounds = window_boundaries(t, window_s)
-        w = 0
-        while w < len(bounds) - 1:
-            last = w + 1
-            while last < len(bounds) - 1 and bounds[last + 1] - bounds[w] <= chunk:
-                last += 1
+        for w, last in _window_groups(bounds, chunk):
             start, stop = int(bounds[w]), int(bounds[last])
             k = slice(start, stop)  # the terms: samples start .. stop-1
             dt = np.diff(t[start:stop + 1])
@@ -493,7 +496,6 @@ class LimbRegressor:
                 k_rows[rows] = np.cumsum(terms[rows], axis=0)
                 y_rows[rows] = np.cumsum(torques[rows], axis=0)
             yield slice(start, stop), k_rows, y_rows
-            w = last
 
     def _integrate(
         self,
@@ -550,49 +552,45 @@ class LimbRegressor:
         )
 
     def foot_kinematics(
-        self, q: ArrayLike, point: ArrayLike = (0.0, 0.0, 0.0)
+        self,
+        q: ArrayLike,
+        point: ArrayLike = (0.0, 0.0, 0.0),
+        *,
+        offset_in_base: ArrayLike | None = None,
     ) -> tuple[FloatArray, FloatArray]:
-        """Position and translational Jacobian of a point fixed to the foot, in the base frame.
+        """Position and translational Jacobian of a point of the foot, in the base frame.
+
+        The point is ``R_foot · point + offset_in_base`` from the foot frame origin: e.g. for a
+        spherical foot of centre c and radius r, ``point = c`` and ``offset_in_base = −r·up``
+        (up in the base frame) give the contact point. The Jacobian is that of the foot's
+        material point there (the one the ground force acts on), with the base at rest.
 
         Args:
             q: (N, n) joint positions [rad], the limb's joint order.
-            point: (3,) or (N, 3) the point in the foot link's frame [m] (e.g. the contact
-                point of a spherical foot); default the foot frame origin.
+            point: (3,) or (N, 3) in the foot link's frame [m]; default the frame origin.
+            offset_in_base: (3,) or (N, 3) added in the base frame [m]; default none.
         Returns:
-            position (N, 3) [m] and Jacobian (N, 3, n) [m/rad] with ṗ = J q̇, both in the base
-            frame (the base at rest: the limb's own contribution).
+            position (N, 3) [m] and Jacobian (N, 3, n) [m/rad] with ṗ = J q̇, in the base frame.
         """
         q_ = self._check("q", q)
         n = q_.shape[0]
         points = self._foot_points(n, point)
+        offsets = self._foot_points(n, (0.0, 0.0, 0.0) if offset_in_base is None
+                                    else offset_in_base)
         model, data = self._pin, self._data
         frame = self._foot_frame()
         qp = self._configurations(q_)
         position = np.empty((n, 3))
         jacobian = np.empty((n, 3, self.n_joints))
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for i in range(n):
-            pin.forwardKinematics(model, data, qp[i])
-            placement = pin.updateFramePlacement(model, data, frame)
-            full = pin.computeFrameJacobian(
-                model, data, qp[i], frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-            )[:, self._rows]
-            offset = placement.rotation @ points[i]
+            full = pin.computeFrameJacobian(model, data, qp[i], frame, world)[:, self._rows]
+            placement = data.oMf[frame]
+            offset = placement.rotation @ points[i] + offsets[i]
             position[i] = placement.translation + offset
             # v_point = v_origin + ω × r = J_lin q̇ − [r]× J_ang q̇.
             jacobian[i] = full[:3] - np.cross(offset[:, None], full[3:], axis=0)
         return position, jacobian
-
-    def foot_rotation(self, q: ArrayLike) -> FloatArray:
-        """(N, 3, 3) base_from_foot rotations of the foot link at the (N, n) positions ``q``."""
-        q_ = self._check("q", q)
-        model, data = self._pin, self._data
-        frame = self._foot_frame()
-        qp = self._configurations(q_)
-        out = np.empty((q_.shape[0], 3, 3))
-        for i in range(q_.shape[0]):
-            pin.forwardKinematics(model, data, qp[i])
-            out[i] = pin.updateFramePlacement(model, data, frame).rotation
-        return out
 
     # ------------------------------------------------------------------ parameters
     def true_parameters(self, truth: Mapping[str, float] | None = None) -> FloatArray:

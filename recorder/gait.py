@@ -40,10 +40,11 @@ from legid.regressors import BaseMotion, FrictionModel, LimbRegressor
 FloatArray = NDArray[np.float64]
 
 GRAVITY = 9.81  # [m/s²]
-_IK_ITERATIONS = 3
+_IK_ITERATIONS = 1  # per control step, warm-started: differential IK
 _IK_DAMPING = 1e-3  # [m] damped least squares
 _LIMIT_MARGIN = 0.02  # [rad] IK targets stay this far inside the joint limits
 _WEIGHT_BLEND = 0.15  # share of a stance phase over which a leg takes or gives its load
+_STABILITY_MARGIN = 0.25  # spectral radius allowed for dt·M⁻¹K_d and dt²·M⁻¹K_p (2 and 4: unstable)
 
 
 @dataclass(frozen=True)
@@ -96,10 +97,6 @@ class FootSphere:
     center: FloatArray
     radius: float
 
-    def contact_point(self, base_from_foot: FloatArray, up_in_base: FloatArray) -> FloatArray:
-        """(3,) the lowest point of the sphere, in the foot frame, for the given orientation."""
-        return np.asarray(self.center - self.radius * (base_from_foot.T @ up_in_base))
-
 
 def parse_stand_pose(text: str, names: Sequence[str]) -> dict[str, float]:
     """``"KEY=rad;..."`` (joint names or name suffixes such as ``KFE``) -> joint name -> [rad]."""
@@ -120,6 +117,12 @@ def parse_stand_pose(text: str, names: Sequence[str]) -> dict[str, float]:
     return values
 
 
+def _sqrtm(a: FloatArray) -> FloatArray:
+    """Square root of a symmetric positive definite matrix."""
+    w, v = np.linalg.eigh(a)
+    return np.asarray((v * np.sqrt(np.clip(w, 0.0, None))) @ v.T)
+
+
 class _Leg:
     """One leg: its columns, kinematics, gait phase offset and nominal foot position."""
 
@@ -138,9 +141,9 @@ class _Leg:
 
     def contact(self, q: FloatArray, up_in_base: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(3,) contact point and (3, n) its Jacobian in the base frame at leg angles q (n,)."""
-        rot = self.regressor.foot_rotation(q[None])[0]
-        point = self.sphere.contact_point(rot, up_in_base)
-        p, jac = self.regressor.foot_kinematics(q[None], point)
+        p, jac = self.regressor.foot_kinematics(
+            q[None], self.sphere.center, offset_in_base=-self.sphere.radius * up_in_base
+        )
         return p[0], jac[0]
 
     def gravity(self, q: FloatArray, up_in_base: FloatArray) -> FloatArray:
@@ -259,21 +262,26 @@ class TrotController:
         return kp, kd
 
     def limit_gains(self, mass_matrix: FloatArray) -> None:
-        """Bound the gains by the stability of semi-implicit Euler for a free (swing) leg.
+        """Bound the gains by the stability of semi-implicit Euler.
 
-        Explicit joint damping is stable when the eigenvalues of dt·M⁻¹K_d stay below 2; with
-        ``kd_j ≤ 1 / (n dt (M⁻¹)_jj)`` on an n-joint leg their sum (the trace) is at most 1.
-        The stiffness is bounded likewise, ``kp_j ≤ 1 / (n dt² (M⁻¹)_jj)`` (ω dt ≤ 1).
+        Explicit joint stiffness and damping are stable when the eigenvalues of dt²·M⁻¹K_p and
+        dt·M⁻¹K_d stay below 2 (and 4); M⁻¹ is taken with the base free and the feet in the
+        air (the smallest effective inertias). The largest contributors are lowered until both
+        spectral radii are at most 1.
 
         Args:
-            mass_matrix: (J, J) fixed-base joint-space mass matrix at the standing pose [kg·m²].
+            mass_matrix: (6 + J, 6 + J) floating-base mass matrix at the standing pose (base
+                coordinates first) [kg, kg·m, kg·m²].
         """
-        inverse = np.diag(np.linalg.inv(mass_matrix))
-        for leg in self.legs:
-            cols = leg.columns
-            bound = 1.0 / (leg.n * self.dt * inverse[cols])
-            self.kd[cols] = np.minimum(self.kd[cols], bound)
-            self.kp[cols] = np.minimum(self.kp[cols], bound / self.dt)
+        inverse = np.linalg.inv(mass_matrix)[6:, 6:]
+        sqrt_inv = _sqrtm(inverse)
+        for gains, scale in ((self.kd, self.dt), (self.kp, self.dt**2)):
+            for _ in range(500):
+                scaled = scale * sqrt_inv @ np.diag(gains) @ sqrt_inv
+                if float(np.max(np.linalg.eigvalsh(scaled))) <= _STABILITY_MARGIN:
+                    break
+                worst = int(np.argmax(gains * np.diag(inverse)))
+                gains[worst] *= 0.9
 
     # ------------------------------------------------------------------ kinematics
     def _ik_step(

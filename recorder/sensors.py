@@ -10,7 +10,7 @@ so that a seed gives the same bytes every time.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -119,7 +119,7 @@ _DEG = np.pi / 180.0
 _G = 9.80665  # [m/s²] standard gravity, the unit of datasheet "g"
 
 # Sources and reasoning for every number: docs/sensors.md.
-PROFILES: dict[str, SensorProfile] = {
+_PROFILES: dict[str, SensorProfile] = {
     "ideal": SensorProfile("ideal"),
     # A BMI088-class MEMS IMU after the usual calibration (at-rest gyro bias estimate, six-position
     # accelerometer calibration): datasheet noise densities, residual biases.
@@ -133,16 +133,13 @@ PROFILES: dict[str, SensorProfile] = {
         accel_noise_density=175e-6 * _G,
         accel_bias=1e-3 * _G,
     ),
+}
+PROFILES: dict[str, SensorProfile] = {
+    **_PROFILES,
     # The same IMU straight out of the box: the datasheet's typical zero-rate and zero-g offsets.
-    "realistic-uncalibrated": SensorProfile(
-        "realistic-uncalibrated",
-        encoder_bits=19,
-        velocity_from_encoder=True,
-        torque_noise=0.05,
-        gyro_noise_density=0.014 * _DEG,
-        gyro_bias=1.0 * _DEG,
-        accel_noise_density=175e-6 * _G,
-        accel_bias=20e-3 * _G,
+    "realistic-uncalibrated": replace(
+        _PROFILES["realistic"], name="realistic-uncalibrated",
+        gyro_bias=1.0 * _DEG, accel_bias=20e-3 * _G,
     ),
 }
 
