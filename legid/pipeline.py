@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -208,12 +208,13 @@ def analyze(path: str | os.PathLike[str], options: AnalysisOptions | None = None
     limbs = _selected_limbs(model, options)
     warnings: list[str] = [*recording.warnings, *signals.warnings]
     body_rotates = _body_rotates(signals, options, n_identification)
+    run = _Run(
+        model, signals, recording, options, n_identification, body_rotates,
+        backward_velocity=velocity_convention == VELOCITY_BACKWARD_DIFFERENCE,
+    )
     results: dict[str, LimbAnalysis] = {}
     for limb in limbs:
-        analysis = _analyze_limb(
-            model, limb, signals, recording, options, n_identification, body_rotates,
-            velocity_convention == VELOCITY_BACKWARD_DIFFERENCE,
-        )
+        analysis = _analyze_limb(run, limb)
         results[limb.name] = analysis
         warnings.extend(f"{limb.name}: {w}" for w in analysis.warnings)
         for name, outcome in analysis.methods.items():
@@ -332,122 +333,183 @@ def _chunks(start: int, stop: int, size: int = CHUNK_SAMPLES) -> Iterator[slice]
         yield slice(begin, min(begin + size, stop))
 
 
-def _analyze_limb(
-    model: RobotModel,
-    limb: Limb,
-    signals: ConditionedSignals,
-    recording: Recording,
-    options: AnalysisOptions,
-    n_identification: int,
-    body_rotates: bool,
-    backward_velocity: bool,
-) -> LimbAnalysis:
+@dataclass(frozen=True)
+class _Run:
+    """What every limb's analysis shares."""
+
+    model: RobotModel
+    signals: ConditionedSignals
+    recording: Recording
+    options: AnalysisOptions
+    n_identification: int
+    body_rotates: bool
+    backward_velocity: bool
+
+    @property
+    def rate_hz(self) -> float:
+        return 1.0 / float(np.median(np.diff(self.signals.t_s)))
+
+
+@dataclass(frozen=True)
+class _LimbData:
+    """One limb's signals and regressor (the limb's columns of the conditioned signals)."""
+
+    regressor: LimbRegressor
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    tau: np.ndarray
+    moving: np.ndarray  # (N,) bool: samples the identification and validation use
+
+    def inverse_dynamics(self, run: _Run, rows: slice | np.ndarray) -> np.ndarray:
+        """(len(rows), n, p) inverse-dynamics rows with the run's base motion."""
+        motion = base_motion(run.signals, run.options, rows, run.model)
+        return self.regressor.inverse_dynamics(self.q[rows], self.dq[rows], self.ddq[rows], motion)
+
+
+def _analyze_limb(run: _Run, limb: Limb) -> LimbAnalysis:
+    options = run.options
     regressor = LimbRegressor(
-        model, limb.name, friction=options.friction, rotation=options.rotation
+        run.model, limb.name, friction=options.friction, rotation=options.rotation
     )
+    signals = run.signals
     columns = [signals.joint_names.index(j) for j in limb.joints]
     q, dq, ddq, tau = (x[:, columns] for x in (signals.q, signals.dq, signals.ddq, signals.tau))
-    n_total = q.shape[0]
-    rate_hz = 1.0 / float(np.median(np.diff(signals.t_s)))
-    margin = int(np.ceil(_filter_support_s(signals) * rate_hz))
-    moving = moving_samples(dq, min_speed=options.min_speed, margin=margin)
+    margin = int(np.ceil(_filter_support_s(signals) * run.rate_hz))
+    data = _LimbData(
+        regressor, q, dq, ddq, tau,
+        moving_samples(dq, min_speed=options.min_speed, margin=margin),
+    )
     warnings: list[str] = []
+    base = _base_structure(run, limb, data, warnings)
+    true_values = None
+    if run.recording.truth is not None:
+        true_values = base.values(regressor.true_parameters(run.recording.truth))
+    results = {
+        **_inverse_dynamics_methods(run, data, base),
+        **_acceleration_free_methods(run, data, base),
+    }
+    torque_rms, holdout = _validate(run, data, base, results, warnings)
+    outcomes = {m: MethodOutcome(results[m], holdout.get(m)) for m in METHODS if m in results}
+    return LimbAnalysis(
+        limb, base, true_values, torque_rms, outcomes,
+        moving_fraction=float(data.moving.mean()), warnings=tuple(warnings),
+    )
 
-    def id_rows(rows: slice | np.ndarray) -> np.ndarray:
-        return regressor.inverse_dynamics(
-            q[rows], dq[rows], ddq[rows], base_motion(signals, options, rows, model)
-        )
 
-    ident_rows = np.nonzero(moving[:n_identification])[0]
+def _base_structure(
+    run: _Run, limb: Limb, data: _LimbData, warnings: list[str]
+) -> BaseParameters:
+    """The base parameters of the limb, from the identification samples' own regressor."""
+    ident_rows = np.nonzero(data.moving[: run.n_identification])[0]
     if ident_rows.size < 10 * len(limb.joints):
         raise IdentificationError(
-            f"limb {limb.name}: only {ident_rows.size} of {n_identification} samples have every "
-            f"joint moving faster than {options.min_speed} rad/s: the log does not excite the "
-            f"limb; record a richer motion or lower --min-speed"
+            f"limb {limb.name}: only {ident_rows.size} of {run.n_identification} samples have "
+            f"every joint moving faster than {run.options.min_speed} rad/s: the log does not "
+            f"excite the limb; record a richer motion or lower --min-speed"
         )
-    kept = ident_rows.size / n_identification
+    kept = ident_rows.size / run.n_identification
     if kept < 0.3:
         warnings.append(
             f"only {100 * kept:.0f}% of the identification samples have every joint moving "
-            f"(|q̇| ≥ {options.min_speed} rad/s)"
+            f"(|q̇| ≥ {run.options.min_speed} rad/s)"
         )
-    stride = max(1, ident_rows.size // BASE_PARAMETER_SAMPLES)
-    sample = ident_rows[::stride]
-    structure_motion = base_motion(signals, options, sample, model)
-    if not body_rotates:
+    sample = ident_rows[:: max(1, ident_rows.size // BASE_PARAMETER_SAMPLES)]
+    motion = base_motion(run.signals, run.options, sample, run.model)
+    if not run.body_rotates:
         # Gyro noise and bias alone would make rotation-only parameters look identifiable, with
         # condition numbers of 1e5: find the structure without the (insignificant) rotation.
-        zeros = np.zeros_like(structure_motion.angular_velocity)
-        structure_motion = BaseMotion(zeros, zeros, structure_motion.specific_force)
-    W_sample = regressor.inverse_dynamics(q[sample], dq[sample], ddq[sample], structure_motion)
-    base = compute_base_parameters(
-        W_sample.reshape(-1, W_sample.shape[-1]),
-        regressor.parameter_names,
-        regressor.link_of_parameter,
+        zeros = np.zeros_like(motion.angular_velocity)
+        motion = BaseMotion(zeros, zeros, motion.specific_force)
+    W = data.regressor.inverse_dynamics(data.q[sample], data.dq[sample], data.ddq[sample], motion)
+    return compute_base_parameters(
+        W.reshape(-1, W.shape[-1]),
+        data.regressor.parameter_names,
+        data.regressor.link_of_parameter,
     )
-    true_values = None
-    if recording.truth is not None:
-        true_values = base.values(regressor.true_parameters(recording.truth))
 
-    wanted = set(options.methods)
-    n_joints = len(limb.joints)
-    outcomes: dict[str, MethodOutcome] = {}
-    if wanted & {"direct", "eb"}:
-        acc = LimbAccumulator(n_joints, len(base.names))
-        for rows in _chunks(0, n_identification):
-            keep = moving[rows]
-            if keep.any():
-                acc.add(base.reduce(id_rows(rows)[keep]), tau[rows][keep])
-        if "direct" in wanted:
-            outcomes["direct"] = _outcome(solve_direct(acc, base.names, method="direct"))
-        if "eb" in wanted:
-            outcomes["eb"] = _outcome(solve_eb(acc, base.names, base.link, method="eb"))
-    if wanted & {"eb_accfree", "direct_accfree"}:
-        acc = LimbAccumulator(n_joints, len(base.names))
-        window_s = options.window_s or DEFAULT_WINDOW_S
-        min_length = max(3, round(MIN_SEGMENT_S * rate_hz))
-        # Backward-difference velocities (PyBullet, many drives): the momentum form discretized
-        # as the integrator does (exact); instantaneous ones: the momentum form of Eq. (16) with
-        # the trapezoid rule. See docs/methods.md.
-        rows_of = (
-            regressor.iter_discrete_momentum if backward_velocity
-            else regressor.iter_acceleration_free
-        )
-        for segment in segments(moving[:n_identification], min_length=min_length):
-            for _, K_rows, Y_rows in rows_of(
-                signals.t_s[segment], q[segment], dq[segment], tau[segment],
-                base_motion(signals, options, segment, model),
-                window_s=window_s, chunk=CHUNK_SAMPLES,
-            ):
-                acc.add(base.reduce(K_rows), Y_rows)
-        if "direct_accfree" in wanted:
-            outcomes["direct_accfree"] = _outcome(
-                solve_direct(acc, base.names, method="direct_accfree")
-            )
-        if "eb_accfree" in wanted:
-            outcomes["eb_accfree"] = _outcome(
-                solve_eb(acc, base.names, base.link, method="eb_accfree")
-            )
 
-    torque_rms = None
-    if n_identification < n_total:
-        holdout = np.arange(n_identification, n_total)[moving[n_identification:]]
-        if holdout.size == 0:
-            warnings.append("no held-out sample has every joint moving: no validation")
-        else:
-            torque_rms = np.sqrt(np.mean(tau[holdout] ** 2, axis=0))
-            W_hold = np.concatenate(
-                [base.reduce(id_rows(holdout[i:i + CHUNK_SAMPLES]))
-                 for i in range(0, holdout.size, CHUNK_SAMPLES)]
-            )
-            for name, outcome in outcomes.items():
-                error = tau[holdout] - predict(W_hold, outcome.result.fitted_parameters)
-                outcomes[name] = MethodOutcome(outcome.result, np.sqrt(np.mean(error**2, axis=0)))
-    ordered = {m: outcomes[m] for m in METHODS if m in outcomes}
-    return LimbAnalysis(
-        limb, base, true_values, torque_rms, ordered,
-        moving_fraction=float(moving.mean()), warnings=tuple(warnings),
+def _solve(
+    acc: LimbAccumulator, base: BaseParameters, wanted: set[str], direct: str, eb: str
+) -> dict[str, MethodResult]:
+    out: dict[str, MethodResult] = {}
+    if direct in wanted:
+        out[direct] = solve_direct(acc, base.names, method=direct)
+    if eb in wanted:
+        out[eb] = solve_eb(acc, base.names, base.link, method=eb)
+    return out
+
+
+def _inverse_dynamics_methods(
+    run: _Run, data: _LimbData, base: BaseParameters
+) -> dict[str, MethodResult]:
+    """``direct`` and ``eb`` on the inverse-dynamics rows of the moving identification samples."""
+    wanted = set(run.options.methods) & {"direct", "eb"}
+    if not wanted:
+        return {}
+    acc = LimbAccumulator(data.q.shape[1], len(base.names))
+    for rows in _chunks(0, run.n_identification):
+        keep = data.moving[rows]
+        if keep.any():
+            acc.add(base.reduce(data.inverse_dynamics(run, rows)[keep]), data.tau[rows][keep])
+    return _solve(acc, base, wanted, "direct", "eb")
+
+
+def _acceleration_free_methods(
+    run: _Run, data: _LimbData, base: BaseParameters
+) -> dict[str, MethodResult]:
+    """``direct_accfree`` and ``eb_accfree`` on windows within runs of moving samples."""
+    wanted = set(run.options.methods) & {"direct_accfree", "eb_accfree"}
+    if not wanted:
+        return {}
+    acc = LimbAccumulator(data.q.shape[1], len(base.names))
+    # Backward-difference velocities (PyBullet, many drives): the momentum form discretized as
+    # the integrator does (exact); instantaneous ones: the momentum form of Eq. (16) with the
+    # trapezoid rule. See docs/methods.md.
+    rows_of = (
+        data.regressor.iter_discrete_momentum if run.backward_velocity
+        else data.regressor.iter_acceleration_free
     )
+    t_s = run.signals.t_s
+    min_length = max(3, round(MIN_SEGMENT_S * run.rate_hz))
+    for seg in segments(data.moving[: run.n_identification], min_length=min_length):
+        motion = base_motion(run.signals, run.options, seg, run.model)
+        for _, K_rows, Y_rows in rows_of(
+            t_s[seg], data.q[seg], data.dq[seg], data.tau[seg], motion,
+            window_s=run.options.window_s or DEFAULT_WINDOW_S, chunk=CHUNK_SAMPLES,
+        ):
+            acc.add(base.reduce(K_rows), Y_rows)
+    return _solve(acc, base, wanted, "direct_accfree", "eb_accfree")
+
+
+def _validate(
+    run: _Run,
+    data: _LimbData,
+    base: BaseParameters,
+    results: Mapping[str, MethodResult],
+    warnings: list[str],
+) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
+    """Torque RMS of the held-out moving samples and each method's RMS prediction error there.
+
+    Every method predicts with the inverse-dynamics form, so all compare on the same torques.
+    """
+    n_total = data.q.shape[0]
+    if run.n_identification >= n_total:
+        return None, {}
+    holdout = np.arange(run.n_identification, n_total)[data.moving[run.n_identification:]]
+    if holdout.size == 0:
+        warnings.append("no held-out sample has every joint moving: no validation")
+        return None, {}
+    torque_rms = np.sqrt(np.mean(data.tau[holdout] ** 2, axis=0))
+    W_hold = np.concatenate([
+        base.reduce(data.inverse_dynamics(run, holdout[i:i + CHUNK_SAMPLES]))
+        for i in range(0, holdout.size, CHUNK_SAMPLES)
+    ])
+    errors = {}
+    for name, result in results.items():
+        error = data.tau[holdout] - predict(W_hold, result.fitted_parameters)
+        errors[name] = np.sqrt(np.mean(error**2, axis=0))
+    return torque_rms, errors
 
 
 def _body_rotates(signals: ConditionedSignals, options: AnalysisOptions, n: int) -> bool:
@@ -469,23 +531,11 @@ def _filter_support_s(signals: ConditionedSignals) -> float:
     return 0.02
 
 
-def _outcome(result: MethodResult) -> MethodOutcome:
-    return MethodOutcome(result, None)
-
-
-def require_methods(names: Sequence[str]) -> tuple[str, ...]:
-    """Parse a ``--methods`` list (``all`` or comma-separated names)."""
-    if list(names) == ["all"]:
-        return METHODS
-    return tuple(names)
-
-
 __all__ = [
     "FILTERS",
     "METHODS",
     "Analysis",
     "AnalysisOptions",
-    "IdentificationError",
     "LimbAnalysis",
     "MethodOutcome",
     "analyze",
