@@ -9,10 +9,15 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from legid import _blas  # noqa: F401  (before numpy)
 from legid.errors import LegidError, UsageError
 from legid.pipeline import FILTERS, METHODS, VELOCITY_CONVENTIONS, AnalysisOptions
+
+if TYPE_CHECKING:
+    from legid.contact_forces import FootForces
+    from legid.pipeline import Analysis
 from legid.regressors import FrictionModel
 from legid.sample_selection import DEFAULT_MIN_SPEED
 
@@ -39,8 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("log", help="MCAP file, rosbag2 folder or ROS 1 bag")
     p.add_argument("--limb", action="append", dest="limbs", metavar="NAME",
                    help="analyze only this limb (repeatable; default: every limb)")
-    p.add_argument("--methods", default="all",
-                   help=f"comma-separated subset of {','.join(METHODS)} (default: all)")
+    p.add_argument("--methods", default=None,
+                   help=f"comma-separated subset of {','.join(METHODS)}, or 'none' (default: "
+                        "all; 'none' with --params)")
     p.add_argument("--filter", choices=FILTERS, default="savgol",
                    help="differentiation filter (default: savgol)")
     p.add_argument("--urdf", help="robot description to use instead of the one in the log")
@@ -65,6 +71,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ablation: ignore the body's rotation (the paper's §2 simplification)")
     p.add_argument("--no-imu", action="store_true",
                    help="ablation: ignore the IMU; assume the body fixed and upright")
+    p.add_argument("--params", metavar="FILE.json",
+                   help="estimate foot contact forces with the base parameters of a previous "
+                        "legid-analyze --json (e.g. of a hang log); no identification unless "
+                        "--methods is given")
+    p.add_argument("--contact-method", default="eb", choices=METHODS,
+                   help="whose estimates give the contact forces (default: eb)")
+    p.add_argument("--contact-cutoff", type=float, default=None, metavar="HZ",
+                   help="low-pass cutoff of the contact forces (default: 10 Hz)")
     p.add_argument("--json", dest="json_out", metavar="OUT", help="write the results as JSON")
     p.add_argument("--rrd", metavar="OUT.rrd",
                    help="write the diagnostics for the Rerun viewer (default with --json: "
@@ -92,9 +106,16 @@ def _friction(text: str) -> FrictionModel:
 
 def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
     """Turn parsed arguments into validated :class:`AnalysisOptions`."""
-    methods = METHODS if args.methods == "all" else tuple(
-        m.strip() for m in args.methods.split(",") if m.strip()
-    )
+    if args.methods is None:
+        methods = () if args.params else METHODS
+    elif args.methods in ("all", "none"):
+        methods = METHODS if args.methods == "all" else ()
+    else:
+        methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+        if not methods:
+            raise UsageError("--methods is empty: give method names, 'all' or 'none'")
+    if not methods and not args.params:
+        raise UsageError("--methods none needs --params FILE.json (there is nothing else to do)")
     options = AnalysisOptions(
         limbs=tuple(args.limbs) if args.limbs else None,
         methods=methods,
@@ -112,6 +133,23 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
     )
     options.validate()
     return options
+
+
+def _contact_forces(analysis: Analysis, args: argparse.Namespace) -> dict[str, FootForces] | None:
+    """Foot contact forces: with --params, or with the log's own identification when the log has
+    true contact wrenches to compare with."""
+    from legid.contact_forces import DEFAULT_CUTOFF_HZ, estimate_contact_forces, load_parameters
+
+    if args.params:
+        parameters = load_parameters(args.params, method=args.contact_method)
+    elif analysis.recording.contacts and args.contact_method in analysis.options.methods:
+        parameters = None
+    else:
+        return None
+    cutoff = DEFAULT_CUTOFF_HZ if args.contact_cutoff is None else args.contact_cutoff
+    return estimate_contact_forces(
+        analysis, parameters, method=args.contact_method, cutoff_hz=cutoff
+    )
 
 
 def _rrd_path(args: argparse.Namespace) -> str | None:
@@ -143,9 +181,11 @@ def run(argv: Sequence[str] | None = None) -> int:
         from legid.report import format_summary, to_document, write_json
 
         analysis = analyze(args.log, options)
+        forces = _contact_forces(analysis, args)
         written: list[str] = []
         if args.json_out:
-            write_json(to_document(analysis), args.json_out, force=args.force)
+            document = to_document(analysis, contact_forces=forces)
+            write_json(document, args.json_out, force=args.force)
             written.append(f"results: {args.json_out}")
         if rrd_out or args.report:
             from legid.predictions import predict_torques
@@ -154,17 +194,19 @@ def run(argv: Sequence[str] | None = None) -> int:
             if rrd_out:
                 from legid.diagnostics import write_rrd
 
-                write_rrd(analysis, rrd_out, force=args.force, predictions=predictions)
+                write_rrd(analysis, rrd_out, force=args.force, predictions=predictions,
+                          contact_forces=forces)
                 written.append(f"diagnostics: {rrd_out} (open with `rerun {rrd_out}`)")
             if args.report:
                 from legid.plots import write_report
 
                 page = write_report(
-                    analysis, args.report, force=args.force, predictions=predictions
+                    analysis, args.report, force=args.force, predictions=predictions,
+                    contact_forces=forces,
                 )
                 written.append(f"report: {page}")
         if not args.quiet:
-            print(format_summary(analysis, color=sys.stdout.isatty()))
+            print(format_summary(analysis, color=sys.stdout.isatty(), contact_forces=forces))
             if written:
                 print("\n" + "\n".join(written))
         return EXIT_OK

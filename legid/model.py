@@ -56,6 +56,15 @@ class Limb:
 
 
 @dataclass(frozen=True)
+class FootSphere:
+    """A spherical foot: ``center`` (3,) in the foot link frame [m] and ``radius`` [m] (0: a
+    point foot). Its ground contact point is ``center − radius·up``."""
+
+    center: FloatArray
+    radius: float
+
+
+@dataclass(frozen=True)
 class _UrdfJoint:
     name: str
     kind: str
@@ -205,6 +214,32 @@ class RobotModel:
         if joint not in self._urdf_joints:
             raise ModelError(f"no joint {joint!r} in the URDF; joints: {self.joint_names}")
         return self._urdf_joints[joint].child
+
+    def foot_sphere(self, limb: str) -> FootSphere:
+        """The collision sphere of a limb's foot link (a point foot at its origin if none).
+
+        When the foot has several sphere collisions, the lowest one at the zero pose (largest
+        downward extent along the foot frame's −z) is taken.
+        """
+        foot = self.limb(limb).foot
+        root = ET.fromstring(self.urdf)
+        best: FootSphere | None = None
+        for link in root.findall("link"):
+            if link.get("name") != foot:
+                continue
+            for collision in link.findall("collision"):
+                sphere = collision.find("geometry/sphere")
+                if sphere is None:
+                    continue
+                origin = collision.find("origin")
+                xyz = (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()
+                center = np.array([float(v) for v in xyz], dtype=np.float64)
+                candidate = FootSphere(center, float(sphere.get("radius", "0")))
+                if best is None or candidate.center[2] - candidate.radius < (
+                    best.center[2] - best.radius
+                ):
+                    best = candidate
+        return best if best is not None else FootSphere(np.zeros(3), 0.0)
 
     def free_flyer_model(self) -> pin.Model:
         """The pinocchio model with a free-flyer root joint (nq = 7 + ..., nv = 6 + ...)."""

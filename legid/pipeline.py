@@ -54,7 +54,8 @@ class AnalysisOptions:
 
     Attributes:
         limbs: limbs to analyze (None: all).
-        methods: a subset of :data:`METHODS`.
+        methods: a subset of :data:`METHODS`; empty: no identification (read, condition and
+            model only, e.g. to apply parameters identified on another log).
         filter: ``"savgol"`` or ``"kalman"``.
         holdout: fraction of the log, at its end, kept for validation (0 ≤ holdout < 1).
         urdf: path of a URDF that replaces the one in the log.
@@ -91,9 +92,9 @@ class AnalysisOptions:
     def validate(self) -> None:
         """Raise :class:`UsageError` for options that cannot work."""
         unknown = [m for m in self.methods if m not in METHODS]
-        if unknown or not self.methods:
+        if unknown:
             raise UsageError(
-                f"unknown method(s) {', '.join(unknown) or '(none)'}: expected a subset of "
+                f"unknown method(s) {', '.join(unknown)}: expected a subset of "
                 f"{', '.join(METHODS)}"
             )
         if self.filter not in FILTERS:
@@ -197,15 +198,15 @@ def analyze(path: str | os.PathLike[str], options: AnalysisOptions | None = None
         settings=options.filter_settings,
         velocity_convention=velocity_convention,
     )
+    limbs = _selected_limbs(model, options)  # unknown --limb names fail before any work
     n = signals.t_s.shape[0]
     n_identification = n if options.holdout == 0 else round(n * (1.0 - options.holdout))
-    if n_identification < 10:
+    if n_identification < 10 and options.methods:
         raise RecordingError(
             f"only {n_identification} samples remain for identification after trimming and the "
             f"hold-out: record a longer log or lower --holdout",
             path=str(path),
         )
-    limbs = _selected_limbs(model, options)
     warnings: list[str] = [*recording.warnings, *signals.warnings]
     body_rotates = _body_rotates(signals, options, n_identification)
     run = _Run(
@@ -213,7 +214,7 @@ def analyze(path: str | os.PathLike[str], options: AnalysisOptions | None = None
         backward_velocity=velocity_convention == VELOCITY_BACKWARD_DIFFERENCE,
     )
     results: dict[str, LimbAnalysis] = {}
-    for limb in limbs:
+    for limb in limbs if options.methods else ():
         analysis = _analyze_limb(run, limb)
         results[limb.name] = analysis
         warnings.extend(f"{limb.name}: {w}" for w in analysis.warnings)

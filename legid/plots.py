@@ -33,6 +33,8 @@ from legid.summary import markdown_summary
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+    from legid.contact_forces import FootForces
+
 REPORT_NAME = "report.md"
 DPI = 110
 #: At most this many samples per drawn line: a figure cannot show more, and Agg stays fast.
@@ -46,6 +48,7 @@ def write_report(
     *,
     force: bool = False,
     predictions: Mapping[str, LimbPredictions] | None = None,
+    contact_forces: Mapping[str, FootForces] | None = None,
 ) -> Path:
     """Write ``report.md`` and its PNG figures into ``directory``; return the page's path.
 
@@ -58,6 +61,7 @@ def write_report(
         directory: the report folder to create.
         force: replace an existing report folder.
         predictions: torques from :func:`legid.predictions.predict_torques` (computed when None).
+        contact_forces: estimated foot contact forces to plot against the truth (Fig. 5).
     Raises:
         UsageError: matplotlib is missing, or the folder exists (see ``force``).
     """
@@ -75,7 +79,8 @@ def write_report(
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     try:
-        figures = _draw_all(analysis, predicted, staging, figure_cls, canvas_cls)
+        figures = _draw_all(analysis, predicted, staging, figure_cls, canvas_cls,
+                            contact_forces or {})
         page = _page(analysis, figures)
         (staging / REPORT_NAME).write_text(page, encoding="utf-8")
         os.chmod(staging, 0o755)  # mkdtemp creates 0700; a report is meant to be shared
@@ -115,6 +120,7 @@ def _draw_all(
     folder: Path,
     figure_cls: Any,
     canvas_cls: Any,
+    contact_forces: Mapping[str, FootForces],
 ) -> dict[str, list[tuple[str, str]]]:
     """Draw every figure; return section -> [(caption, file name)]."""
     sections: dict[str, list[tuple[str, str]]] = {"fits": [], "parameters": [], "signals": [],
@@ -138,7 +144,28 @@ def _draw_all(
     if analysis.recording.contacts:
         _save(_contact_figure(figure_cls, analysis), canvas_cls, folder / "contacts.png")
         sections["contacts"].append(("true foot contact forces", "contacts.png"))
+    if contact_forces:
+        _save(_contact_estimate_figure(figure_cls, contact_forces), canvas_cls,
+              folder / "contact_forces.png")
+        sections["contacts"].append(
+            ("vertical contact force: estimated from the identified dynamics vs true (Fig. 5)",
+             "contact_forces.png"))
     return sections
+
+
+def _contact_estimate_figure(figure_cls: Any, forces: Mapping[str, FootForces]) -> Figure:
+    fig = figure_cls(figsize=(10, 1.8 * len(forces) + 0.6), layout="constrained")
+    axes = fig.subplots(len(forces), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, (foot, f) in zip(axes, forces.items(), strict=True):
+        if f.truth is not None:
+            ax.plot(f.t_s, f.truth[:, 2], color="black", lw=1.2, label="true (low-pass)")
+        ax.plot(f.t_s, f.estimated[:, 2], color=series_color("eb"), lw=1.0,
+                ls="-.", label="estimated")
+        ax.set_ylabel(f"{foot}\nf_z [N]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=2)
+    axes[-1].set_xlabel("time [s]")
+    return fig
 
 
 def _torque_figure(figure_cls: Any, pred: LimbPredictions) -> Figure:

@@ -589,7 +589,9 @@ class LimbRegressor:
             offset = placement.rotation @ points[i] + offsets[i]
             position[i] = placement.translation + offset
             # v_point = v_origin + ω × r = J_lin q̇ − [r]× J_ang q̇.
-            jacobian[i] = full[:3] - np.cross(offset[:, None], full[3:], axis=0)
+            x, y, z = offset
+            skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+            jacobian[i] = full[:3] - skew @ full[3:]
         return position, jacobian
 
     # ------------------------------------------------------------------ parameters

@@ -10,9 +10,9 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -20,12 +20,18 @@ from legid import __version__
 from legid.errors import UsageError
 from legid.pipeline import Analysis, LimbAnalysis
 
+if TYPE_CHECKING:
+    from legid.contact_forces import FootForces
+
 SCHEMA_VERSION = 1
 EXPRESSION_WIDTH = 44
 
 
-def to_document(analysis: Analysis) -> dict[str, Any]:
-    """The JSON-ready document of an analysis (see ``docs/json-output.md``)."""
+def to_document(
+    analysis: Analysis, *, contact_forces: Mapping[str, FootForces] | None = None
+) -> dict[str, Any]:
+    """The JSON-ready document of an analysis (see ``docs/json-output.md``), with the foot
+    contact-force errors of :func:`legid.contact_forces.estimate_contact_forces` if given."""
     rec = analysis.recording
     meta = dict(rec.metadata)
     options = analysis.options
@@ -59,6 +65,8 @@ def to_document(analysis: Analysis) -> dict[str, Any]:
             "duration_s": float(analysis.signals.t_s[-1] - analysis.signals.t_s[0]) if n else 0.0,
         },
         "limbs": {name: _limb_document(limb) for name, limb in analysis.limbs.items()},
+        **({"contact_forces": {foot: f.summary() for foot, f in contact_forces.items()}}
+           if contact_forces else {}),
         "warnings": list(analysis.warnings),
     }
 
@@ -84,6 +92,7 @@ def _limb_document(limb: LimbAnalysis) -> dict[str, Any]:
             "name": base.names[i],
             "expression": expressions[i],
             "link": int(base.link[i]),
+            "leading": base.standard_names[int(base.independent[i])],
             "true": None if truth is None else float(truth[i]),
         }
         for i in range(len(base.names))
@@ -155,8 +164,14 @@ def _clip(text: str, width: int) -> str:
     return text if len(text) <= width else text[: width - 1] + "…"
 
 
-def format_summary(analysis: Analysis, *, color: bool = False) -> str:
-    """The text a person reads at a glance: per limb, a Table III, conditions, held-out errors."""
+def format_summary(
+    analysis: Analysis,
+    *,
+    color: bool = False,
+    contact_forces: Mapping[str, FootForces] | None = None,
+) -> str:
+    """The text a person reads at a glance: per limb, a Table III, conditions, held-out errors,
+    and the foot contact-force errors when given."""
     lines: list[str] = []
     sig = analysis.signals
     n = sig.t_s.shape[0]
@@ -166,20 +181,47 @@ def format_summary(analysis: Analysis, *, color: bool = False) -> str:
         + (f" (robot {meta['robot']}, scenario {meta.get('scenario', '?')},"
            f" sensors {meta.get('sensor_profile', '?')})" if "robot" in meta else "")
     )
+    split = (
+        f"{analysis.n_identification} identified, {n - analysis.n_identification} held out"
+        if analysis.options.methods else "no identification"
+    )
     lines.append(
-        f"{n} samples, {analysis.n_identification} identified, "
-        f"{n - analysis.n_identification} held out; filter {analysis.options.filter}; "
+        f"{n} samples, {split}; filter {analysis.options.filter}; "
         f"decoupling {'IMU' if analysis.options.use_imu else 'none (body fixed)'}"
         f"{'' if analysis.options.rotation else ', no rotation'}"
     )
     for limb in analysis.limbs.values():
         lines.append("")
         lines.extend(_limb_lines(limb, color=color))
+    if contact_forces:
+        lines.append("")
+        lines.extend(_contact_lines(contact_forces))
     if analysis.warnings:
         lines.append("")
         lines.append("warnings:")
         lines.extend(f"  - {w}" for w in analysis.warnings)
     return "\n".join(lines)
+
+
+def _contact_lines(contact_forces: Mapping[str, FootForces]) -> list[str]:
+    first = next(iter(contact_forces.values()))
+    lines = [
+        f"foot contact forces from the identified dynamics (low-pass {first.cutoff_hz:g} Hz), "
+        "RMS error against the truth [N]:",
+        f"  {'foot':12} {'vertical':>9} {'3-D':>9} {'stance':>9} {'swing':>9} {'truth RMS':>10}",
+    ]
+    for foot, forces in contact_forces.items():
+        all_, stance, swing = (forces.errors(p) for p in ("all", "stance", "swing"))
+
+        def cell(x: float | None) -> str:
+            return "-".rjust(9) if x is None else f"{x:9.2f}"
+
+        lines.append(
+            f"  {foot:12} {cell(all_['rms_error_vertical'])} {cell(all_['rms_error_3d'])} "
+            f"{cell(stance['rms_error_vertical'])} {cell(swing['rms_error_vertical'])} "
+            f"{cell(all_['truth_rms']):>10}"
+        )
+    return lines
 
 
 def _limb_lines(limb: LimbAnalysis, *, color: bool) -> list[str]:

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from legid.errors import LegidError, UsageError
+from recorder.gait import TrotParameters
 from recorder.scenarios import EXCITATIONS, SCENARIOS, ScenarioConfig, ShakeMotion, record
 from recorder.sensors import PROFILES
 
@@ -41,9 +42,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="legid-record", description=_DESCRIPTION)
     parser.add_argument("--scenario", choices=SCENARIOS, default="hang",
                         help="hang: body welded, feet free (paper §4); shake: body follows a "
-                        "prescribed 6-DoF motion (default: hang)")
-    parser.add_argument("--profile", choices=sorted(PROFILES), default="ideal",
-                        help="sensor profile (default: ideal); see docs/sensors.md")
+                        "prescribed 6-DoF motion; trot: the robot stands on flat ground and "
+                        "trots (default: hang)")
+    parser.add_argument("--profile", choices=sorted(PROFILES), default=None,
+                        help="sensor profile (default: realistic for trot, ideal otherwise); "
+                        "see docs/sensors.md")
     parser.add_argument("--seed", type=int, default=1, help="random seed (default: 1)")
     parser.add_argument("--duration", type=float, default=4.0, help="[s] (default: 4)")
     parser.add_argument("--joint-rate", type=float, default=1000.0,
@@ -71,6 +74,23 @@ def build_parser() -> argparse.ArgumentParser:
                         help="[rad] roll, pitch, yaw amplitudes (default: 0.05,0.06,0.04)")
     parser.add_argument("--shake-rotation-hz", type=_floats3, metavar="R,P,Y",
                         help="[Hz] (default: 0.6,0.8,0.5)")
+    trot = TrotParameters()
+    parser.add_argument("--trot-period", type=float, default=trot.period_s,
+                        help=f"[s] gait cycle of trot (default: {trot.period_s})")
+    parser.add_argument("--trot-duty", type=float, default=trot.duty,
+                        help=f"stance share of the cycle, in (0.5, 1) (default: {trot.duty})")
+    parser.add_argument("--trot-speed", type=float, default=trot.speed_m_s,
+                        help=f"[m/s] forward speed (default: {trot.speed_m_s})")
+    parser.add_argument("--trot-step-height", type=float, default=trot.step_height_m,
+                        help=f"[m] swing lift (default: {trot.step_height_m})")
+    parser.add_argument("--stand-time", type=float, default=trot.stand_s,
+                        help=f"[s] standing before the gait starts (default: {trot.stand_s})")
+    parser.add_argument("--stand-height", type=float, default=trot.height_fraction,
+                        help="standing base height as a share of the straight legs' length "
+                        f"(default: {trot.height_fraction})")
+    parser.add_argument("--stand-pose", metavar="KEY=rad;...",
+                        help="standing angles per joint name or suffix, fixed instead of found "
+                        "by inverse kinematics, e.g. 'KFE=-1.2;AFE=0.9'")
     parser.add_argument("--out", type=Path, required=True, help="the .mcap file to write")
     parser.add_argument("--force", action="store_true", help="overwrite an existing --out")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -86,11 +106,19 @@ def _config(args: argparse.Namespace) -> ScenarioConfig:
         rotation_rad=args.shake_rotation or default.rotation_rad,
         rotation_hz=args.shake_rotation_hz or default.rotation_hz,
     )
+    trot = TrotParameters(
+        period_s=args.trot_period, duty=args.trot_duty, speed_m_s=args.trot_speed,
+        step_height_m=args.trot_step_height, stand_s=args.stand_time,
+        height_fraction=args.stand_height,
+    )
+    trot.validate()
+    profile = args.profile or ("realistic" if args.scenario == "trot" else "ideal")
     return ScenarioConfig(
-        scenario=args.scenario, profile=args.profile, seed=args.seed,
+        scenario=args.scenario, profile=profile, seed=args.seed,
         duration_s=args.duration, joint_rate_hz=args.joint_rate, imu_rate_hz=args.imu_rate,
         excitation=args.excitation, sinusoids=args.sinusoids, urdf=args.urdf,
-        fv=args.fv, fc=args.fc, fo=args.fo, shake=shake,
+        fv=args.fv, fc=args.fc, fo=args.fo, shake=shake, trot=trot,
+        stand_pose=args.stand_pose,
     )
 
 

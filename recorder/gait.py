@@ -11,8 +11,9 @@ Structure (one control step, every simulation step):
 2. **Foot trajectories** in a *heading frame* (origin at the base link, z up, x along the base's
    heading): a stance foot slides back at the commanded speed, a swing foot comes forward on a
    cycloid with a raised-cosine lift of ``step_height_m``; the touchdown point gets the Raibert
-   correction ``k_v (v − v_cmd)`` from the base's velocity. The targets are rotated into the base
-   frame with the base's actual roll and pitch, so that the stance legs level the body.
+   correction ``k_v (v − v_cmd)`` from the base's velocity. The targets are used in the base
+   frame as if the base were level, so that the stance legs hold it parallel to the ground
+   (rotating them by the actual roll and pitch would leave the attitude unrestrained).
 3. **Joint-level feedback + feed-forward.** Damped least-squares inverse kinematics of each leg
    (on legid's own foot kinematics, the contact point of a spherical foot), a null-space pull
    towards the standing posture for redundant legs; then
@@ -34,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from legid.errors import SimulationError, UsageError
-from legid.model import RobotModel
+from legid.model import FootSphere, RobotModel
 from legid.regressors import BaseMotion, FrictionModel, LimbRegressor
 
 FloatArray = NDArray[np.float64]
@@ -90,14 +91,6 @@ class TrotParameters:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
-@dataclass(frozen=True)
-class FootSphere:
-    """A spherical foot: centre in the foot link frame [m] and radius [m] (0: a point foot)."""
-
-    center: FloatArray
-    radius: float
-
-
 def parse_stand_pose(text: str, names: Sequence[str]) -> dict[str, float]:
     """``"KEY=rad;..."`` (joint names or name suffixes such as ``KFE``) -> joint name -> [rad]."""
     values: dict[str, float] = {}
@@ -133,7 +126,9 @@ class _Leg:
         self.name = name
         self.columns = columns
         self.sphere = sphere
-        self.regressor = LimbRegressor(model, name, friction=FrictionModel(False, False))
+        self.regressor = LimbRegressor(
+            model, name, friction=FrictionModel(False, False), rotation=False
+        )
         self.parameters = self.regressor.true_parameters(true_parameters)
         self.n = len(columns)
         self.phase_offset = 0.0
@@ -160,10 +155,8 @@ class TrotController:
     Args:
         model: the robot model (limbs, feet, kinematics).
         joint_names: (J,) the simulator's joint order, the order of every array.
-        spheres: limb name -> its foot sphere.
         true_parameters: the robot's standard parameters by name (gravity feed-forward).
         total_mass: [kg]. lower, upper: (J,) joint limits [rad] (upper ≤ lower: none).
-        mass_diagonal: (J,) joint-space mass-matrix diagonal at the standing pose [kg·m²].
         dt: control period = simulation step [s].
         friction: (fv, fc, fo) joint friction the feed-forward compensates.
         parameters: gait timing and size.
@@ -176,7 +169,6 @@ class TrotController:
         model: RobotModel,
         joint_names: Sequence[str],
         *,
-        spheres: Mapping[str, FootSphere],
         true_parameters: Mapping[str, float],
         total_mass: float,
         lower: FloatArray,
@@ -197,7 +189,7 @@ class TrotController:
         self.upper = np.where(limited, upper - _LIMIT_MARGIN, np.inf)
         self.legs = [
             _Leg(model, limb.name, [self.names.index(j) for j in limb.joints],
-                 spheres[limb.name], true_parameters)
+                 model.foot_sphere(limb.name), true_parameters)
             for limb in model.limbs
         ]
         if len(self.legs) != 4:
@@ -212,8 +204,9 @@ class TrotController:
     # ------------------------------------------------------------------ set-up
     def _seed(self) -> FloatArray:
         """Middle of each limited joint's range, 0 for unlimited joints."""
-        mid = 0.5 * (self.lower + self.upper)
-        return np.where(np.isfinite(mid), mid, 0.0)
+        limited = np.isfinite(self.lower) & np.isfinite(self.upper)
+        mid = 0.5 * (np.where(limited, self.lower, 0.0) + np.where(limited, self.upper, 0.0))
+        return np.asarray(mid)
 
     def _standing(self, fixed: Mapping[str, float]) -> tuple[FloatArray, float]:
         """Standing posture (J,) [rad] and base height [m]: feet below their neutral points."""
@@ -273,7 +266,7 @@ class TrotController:
             mass_matrix: (6 + J, 6 + J) floating-base mass matrix at the standing pose (base
                 coordinates first) [kg, kg·m, kg·m²].
         """
-        inverse = np.linalg.inv(mass_matrix)[6:, 6:]
+        inverse = np.asarray(np.linalg.inv(mass_matrix)[6:, 6:], dtype=np.float64)
         sqrt_inv = _sqrtm(inverse)
         for gains, scale in ((self.kd, self.dt), (self.kp, self.dt**2)):
             for _ in range(500):
@@ -403,4 +396,4 @@ class TrotController:
         }
 
 
-__all__ = ["FootSphere", "TrotController", "TrotParameters", "parse_stand_pose"]
+__all__ = ["TrotController", "TrotParameters", "parse_stand_pose"]

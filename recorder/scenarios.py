@@ -1,9 +1,11 @@
-"""Scenarios ``hang`` and ``shake``: simulate, measure, and describe a recording (no file I/O).
+"""Scenarios ``hang``, ``shake`` and ``trot``: simulate, measure and describe a recording.
 
 ``hang`` (paper §4): the body is lifted and welded to the world, the feet hang free, every joint
 is driven by its excitation. ``shake``: the same, but the body follows a prescribed smooth 6-DoF
 motion (a floating base held by a fixed constraint whose target moves every step), the case in
-which IMU decoupling matters. The IMU is always computed from the body's actual simulated motion.
+which IMU decoupling matters. ``trot``: the floating robot stands on a ground plane and trots
+(``recorder.gait``); the ground's wrench on every foot is recorded as ``/contacts/<foot>``. The
+IMU is always computed from the body's actual simulated motion.
 
 Per step k (``dt = 1 / joint_rate_hz``): read (q_k, v_k), choose the motor torque τ_k, apply the
 net torque ``τ_k − fv·v_k − fc·sgn(v_k) − fo``, step. ``effort`` records τ_k, the torque the
@@ -26,22 +28,25 @@ from numpy.typing import NDArray
 from legid import schema
 from legid.errors import SimulationError, UsageError
 from legid.model import RobotModel
-from legid.recording import ImuSamples, JointSamples, PoseSamples
+from legid.recording import ImuSamples, JointSamples, PoseSamples, WrenchSamples
 from recorder import excitation as exc
 from recorder import sensors
-from recorder.sim import Simulation, strip_unresolved_meshes
+from recorder.gait import TrotController, TrotParameters, parse_stand_pose
+from recorder.sim import BaseState, Simulation, strip_unresolved_meshes
 from recorder.truth import true_parameters, truth_record
 
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
 
 PAPER16_URDF = Path(__file__).resolve().parent / "robots" / "paper16.urdf"
-SCENARIOS = ("hang", "shake")
+SCENARIOS = ("hang", "shake", "trot")
 EXCITATIONS = ("auto", "table2", "sinusoids", "multisine", "fourier")
 MULTISINE_FREQUENCIES_HZ = (0.25, 0.5, 0.75, 1.0)  # [Hz] around Table II's 0.5 Hz
 PIN_MAX_FORCE = 1.0e6  # [N] the shake constraint must never saturate
 CONTROL_BANDWIDTH_HZ = 8.0  # [Hz] joint PD for trajectory excitations
 CONTROL_DAMPING = 1.0  # critical damping of the joint PD
+GROUND_CLEARANCE_M = 0.001  # [m] the trot starts with the feet this high above the ground
+FALLEN_HEIGHT_FRACTION = 0.6  # a trot whose base sinks below this share of its height fell
 
 
 @dataclass(frozen=True)
@@ -85,7 +90,8 @@ class ScenarioConfig:
     """Everything that defines a recording (shared by the CLI).
 
     Attributes:
-        scenario: ``hang`` or ``shake``. profile: sensor profile (``ideal``, ``realistic``).
+        scenario: ``hang``, ``shake`` or ``trot``.
+        profile: sensor profile (``ideal``, ``realistic``).
         seed: seeds every random draw. duration_s: [s].
         joint_rate_hz: joint sampling rate = simulation rate [Hz].
         imu_rate_hz: IMU rate [Hz]; must divide ``joint_rate_hz``.
@@ -96,6 +102,9 @@ class ScenarioConfig:
         fv, fc, fo: friction on every joint [N·m·s/rad, N·m, N·m].
         base_height_m: height of the base link origin [m].
         shake: the prescribed body motion of ``shake``.
+        trot: gait timing and size of ``trot`` (``recorder.gait.TrotParameters``).
+        stand_pose: ``"KEY=rad;..."`` standing angles for ``trot`` (None: found by inverse
+            kinematics with the feet below their zero-pose points).
     """
 
     scenario: str = "hang"
@@ -112,6 +121,8 @@ class ScenarioConfig:
     fo: float = 0.0
     base_height_m: float = 1.5
     shake: ShakeMotion = field(default_factory=ShakeMotion)
+    trot: TrotParameters = field(default_factory=TrotParameters)
+    stand_pose: str | None = None
 
 
 @dataclass(frozen=True)
@@ -151,6 +162,7 @@ class SimulationResult:
     metadata: dict[str, str]
     truth: dict[str, str]
     parameters: dict[str, float]
+    contacts: dict[str, WrenchSamples] = field(default_factory=dict)
 
 
 Progress = Callable[[int, int], None]
@@ -171,7 +183,81 @@ def simulate(config: ScenarioConfig, *, progress: Progress | None = None) -> Sim
     n = round(config.duration_s * config.joint_rate_hz)
     stride = round(config.joint_rate_hz / config.imu_rate_hz)
     rng = np.random.default_rng(config.seed)
+    if config.scenario == "trot":
+        run = _run_trot(config, model, urdf_text, urdf_dir, n, dt, progress)
+    else:
+        run = _run_attached(config, urdf_text, urdf_dir, n, dt, rng, progress)
+    names, q, dq, tau = run.names, run.q, run.dq, run.tau
+    _check_limits(names, q, run.lower, run.upper)
+    j = len(names)
+    fv, fc, fo = (np.full(j, value) for value in (config.fv, config.fc, config.fo))
 
+    ddq = np.diff(dq, axis=0) / dt
+    imu_link = model.imu_link or model.base_link
+    states = run.states
+    truth_imu = sensors.ideal_imu(
+        states, dt, imu_position_in_base=model.imu_position_in_base,
+        base_from_imu=model.imu_rotation_in_base,
+    )
+    t_ns = (np.arange(n, dtype=np.int64) * round(dt * 1e9)).astype(np.int64)
+    q_m, dq_m, tau_m = sensors.measure_joints(q[:n], dq[:n], tau, prof, rng, dt)
+    imu_rows = np.arange(0, n, stride)
+    gyro, accel = sensors.measure_imu(
+        truth_imu.omega[imu_rows], truth_imu.specific_force[imu_rows], prof, rng,
+        config.imu_rate_hz,
+    )
+    joints = JointSamples(t_ns, names, q_m, dq_m, tau_m)
+    commanded = JointSamples(t_ns, names, q[:n].copy(), dq[:n].copy(), tau.copy())
+    imu = ImuSamples(t_ns[imu_rows], imu_link, truth_imu.orientation_xyzw[imu_rows], gyro, accel)
+    base_pose = PoseSamples(
+        t_ns, "world", model.base_link,
+        states.position[:n].copy(),
+        states.rotation_xyzw[:n].copy(),
+    )
+    contacts = {
+        foot: WrenchSamples(t_ns, "world", force, torque)
+        for foot, (force, torque) in run.contacts.items()
+    }
+    parameters = true_parameters(model, names, fv=fv, fc=fc, fo=fo)
+    metadata = _metadata(config, model, robot_name, run.drive)
+    return SimulationResult(
+        joints=joints, imu=imu, commanded=commanded, base_pose=base_pose,
+        q=q[:n].copy(), dq=dq[:n].copy(), ddq=ddq, tau=tau,
+        omega=truth_imu.omega, omega_dot=truth_imu.omega_dot,
+        specific_force=truth_imu.specific_force,
+        prescribed_position=run.target_position, prescribed_rotation=run.target_rotation,
+        urdf=urdf_text, metadata=metadata, truth=truth_record(parameters),
+        parameters=parameters, contacts=contacts,
+    )
+
+
+@dataclass(frozen=True)
+class _Run:
+    """The raw outcome of a scenario's simulation loop (N steps, N + 1 states)."""
+
+    names: tuple[str, ...]
+    q: FloatArray  # (N + 1, J)
+    dq: FloatArray  # (N + 1, J)
+    tau: FloatArray  # (N, J)
+    states: BaseState  # N + 1 rows
+    target_position: FloatArray  # (N, 3)
+    target_rotation: FloatArray  # (N, 3, 3)
+    lower: FloatArray
+    upper: FloatArray
+    drive: dict[str, Any]
+    contacts: dict[str, tuple[FloatArray, FloatArray]]  # foot -> (N, 3) force, (N, 3) torque
+
+
+def _run_attached(
+    config: ScenarioConfig,
+    urdf_text: str,
+    urdf_dir: Path | None,
+    n: int,
+    dt: float,
+    rng: np.random.Generator,
+    progress: Progress | None,
+) -> _Run:
+    """``hang`` and ``shake``: the body welded or moved by a constraint, the feet free."""
     origin = np.array([0.0, 0.0, config.base_height_m])
     fixed = config.scenario == "hang"
     with Simulation(urdf_text, dt=dt, fixed_base=True, base_position=origin,
@@ -213,40 +299,84 @@ def simulate(config: ScenarioConfig, *, progress: Progress | None = None) -> Sim
                 progress(k + 1, n)
         lower, upper = sim.lower, sim.upper
         states = sim.base_states(base_rows)
-    _check_limits(names, q, lower, upper)
+    return _Run(names, q, dq, tau, states, target_p, target_r, lower, upper,
+                drive.describe(), {})
 
-    ddq = np.diff(dq, axis=0) / dt
-    imu_link = model.imu_link or model.base_link
-    truth_imu = sensors.ideal_imu(
-        states, dt, imu_position_in_base=model.imu_position_in_base,
-        base_from_imu=model.imu_rotation_in_base,
+
+def _run_trot(
+    config: ScenarioConfig,
+    model: RobotModel,
+    urdf_text: str,
+    urdf_dir: Path | None,
+    n: int,
+    dt: float,
+    progress: Progress | None,
+) -> _Run:
+    """``trot``: the floating robot on flat ground, driven by :class:`TrotController`."""
+    with Simulation(urdf_text, dt=dt, fixed_base=False, base_position=(0.0, 0.0, 10.0),
+                    urdf_dir=urdf_dir) as probe:
+        names = probe.joint_names
+        mass = probe.total_mass()
+        lower, upper = probe.lower, probe.upper
+    j = len(names)
+    fv, fc, fo = (np.full(j, value) for value in (config.fv, config.fc, config.fo))
+    stand = parse_stand_pose(config.stand_pose, names) if config.stand_pose else None
+    controller = TrotController(
+        model, names,
+        true_parameters=true_parameters(model, names, fv=fv, fc=fc, fo=fo),
+        total_mass=mass, lower=lower, upper=upper, dt=dt,
+        friction=(config.fv, config.fc, config.fo), parameters=config.trot,
+        stand_pose=stand,
     )
-    t_ns = (np.arange(n, dtype=np.int64) * round(dt * 1e9)).astype(np.int64)
-    q_m, dq_m, tau_m = sensors.measure_joints(q[:n], dq[:n], tau, prof, rng, dt)
-    imu_rows = np.arange(0, n, stride)
-    gyro, accel = sensors.measure_imu(
-        truth_imu.omega[imu_rows], truth_imu.specific_force[imu_rows], prof, rng,
-        config.imu_rate_hz,
-    )
-    joints = JointSamples(t_ns, names, q_m, dq_m, tau_m)
-    commanded = JointSamples(t_ns, names, q[:n].copy(), dq[:n].copy(), tau.copy())
-    imu = ImuSamples(t_ns[imu_rows], imu_link, truth_imu.orientation_xyzw[imu_rows], gyro, accel)
-    base_pose = PoseSamples(
-        t_ns, "world", model.base_link,
-        states.position[:n].copy(),
-        states.rotation_xyzw[:n].copy(),
-    )
-    parameters = true_parameters(model, names, fv=fv, fc=fc, fo=fo)
-    metadata = _metadata(config, model, robot_name, drive.describe())
-    return SimulationResult(
-        joints=joints, imu=imu, commanded=commanded, base_pose=base_pose,
-        q=q[:n].copy(), dq=dq[:n].copy(), ddq=ddq, tau=tau,
-        omega=truth_imu.omega, omega_dot=truth_imu.omega_dot,
-        specific_force=truth_imu.specific_force,
-        prescribed_position=target_p, prescribed_rotation=target_r,
-        urdf=urdf_text, metadata=metadata, truth=truth_record(parameters),
-        parameters=parameters,
-    )
+    origin = np.array([0.0, 0.0, controller.height + GROUND_CLEARANCE_M])
+    q = np.empty((n + 1, j))
+    dq = np.empty((n + 1, j))
+    tau = np.empty((n, j))
+    base_rows = np.empty((n + 1, 13))
+    feet = [limb.foot for limb in model.limbs]
+    force = {foot: np.zeros((n, 3)) for foot in feet}
+    torque = {foot: np.zeros((n, 3)) for foot in feet}
+    with Simulation(urdf_text, dt=dt, fixed_base=False, base_position=origin,
+                    urdf_dir=urdf_dir) as sim:
+        sim.add_ground(lateral_friction=config.trot.foot_friction)
+        links = sim.link_names()
+        missing = [foot for foot in feet if foot not in links]
+        if missing:
+            raise SimulationError(
+                f"foot link(s) {missing} are not PyBullet links (merged fixed links?); expected "
+                "each limb's foot to be a URDF link below a joint"
+            )
+        for foot in feet:
+            sim.set_link_friction(links[foot], config.trot.foot_friction)
+        sim.reset_joints(controller.q_stand)
+        controller.limit_gains(sim.mass_matrix(controller.q_stand))
+        for k in range(n + 1):
+            q[k], dq[k] = sim.joint_state()
+            base_rows[k] = sim.base_sample()
+            if k == n:
+                break
+            state = sim.base_states(base_rows[k:k + 1])
+            if state.position[0, 2] < FALLEN_HEIGHT_FRACTION * controller.height:
+                raise SimulationError(
+                    f"the robot fell at t = {k * dt:.2f} s (base at {state.position[0, 2]:.3f} "
+                    f"m, standing height {controller.height:.3f} m); try a slower --trot-speed, "
+                    "a longer --trot-period or another --stand-pose"
+                )
+            tau[k] = controller.torque(
+                k * dt, q[k], dq[k], state.world_from_base[0], state.linear_velocity[0]
+            )
+            sim.step(tau[k] - fv * dq[k] - fc * np.sign(dq[k]) - fo)
+            for foot in feet:
+                force[foot][k], torque[foot][k] = sim.contact_wrench(links[foot])
+            if progress is not None and (k % 500 == 0 or k == n - 1):
+                progress(k + 1, n)
+        states = sim.base_states(base_rows)
+    contacts = {foot: (force[foot], torque[foot]) for foot in feet}
+    drive = controller.describe()
+    drive["contacts"] = ("ground wrench on each foot in the world frame, torque about the foot "
+                         "link origin; sample k is the contact during step k → k + 1")
+    return _Run(names, q, dq, tau, states, states.position[:n].copy(),
+                states.world_from_base[:n].copy(), lower, upper, drive, contacts)
 
 
 def record(
@@ -266,7 +396,7 @@ def record(
     measured_differs = not sensors.profile(config.profile).is_ideal
     write_mcap(
         target, joints=result.joints, imu=result.imu, urdf=result.urdf,
-        metadata=result.metadata, truth=result.truth,
+        metadata=result.metadata, truth=result.truth, contacts=result.contacts or None,
         commanded=result.commanded if measured_differs else None,
         base_pose=result.base_pose, force=force,
     )

@@ -352,8 +352,11 @@ class Simulation:
     def contact_wrench(self, link_index: int) -> tuple[FloatArray, FloatArray]:
         """The ground's wrench on one link during the last step, in the world frame.
 
-        Sums every contact point c of the link: ``F = c[9] n − c[10] t1 − c[12] t2`` with
-        ``n = c[7]``, ``t1 = c[11]``, ``t2 = c[13]`` (shared/field-notes.md).
+        Sums every contact point c of the link: ``F = c[9] n + c[10] t1 + c[12] t2`` with
+        ``n = c[7]`` (the normal on the ground, pointing at the robot), ``t1 = c[11]``,
+        ``t2 = c[13]``. The field notes subtract the friction terms; the momentum balance of a
+        trot (Σ∫F dt = m Δċ + m g T, ``tests/test_trot.py``) holds with them added and fails
+        with them subtracted (PyBullet 3.2.7, the robot as body A).
 
         Returns:
             force (3,) [N] and torque (3,) [N·m] about the link's URDF frame origin.
@@ -370,8 +373,8 @@ class Simulation:
             pb.getLinkState(self._robot, link_index, physicsClientId=client)[4], dtype=np.float64
         )
         for c in points:
-            f = (c[9] * np.asarray(c[7]) - c[10] * np.asarray(c[11])
-                 - c[12] * np.asarray(c[13]))
+            f = (c[9] * np.asarray(c[7]) + c[10] * np.asarray(c[11])
+                 + c[12] * np.asarray(c[13]))
             force += f
             torque += np.cross(np.asarray(c[5]) - origin, f)
         return force, torque

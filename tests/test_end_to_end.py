@@ -82,3 +82,30 @@ def test_analyze_names_the_missing_topic(
     assert code == EXIT_DATA
     err = capsys.readouterr().err
     assert "/no/such/topic" in err and "/joint_states" in err
+
+
+def test_contact_forces_from_parameters_of_another_log(
+    hang_log: Path, tmp_path: Path
+) -> None:
+    params = tmp_path / "hang.json"
+    assert run([str(hang_log), "--json", str(params), "--no-rrd", "--quiet"]) == 0
+    trot = tmp_path / "trot.mcap"
+    cmd = [
+        sys.executable, "-m", "recorder.cli", "--scenario", "trot", "--profile", "ideal",
+        "--duration", "2.5", "--seed", "1", "--out", str(trot),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "trot.json"
+    code = run([str(trot), "--params", str(params), "--json", str(out), "--no-rrd", "--quiet"])
+    assert code == 0
+    document = json.loads(out.read_text())
+    assert document["limbs"] == {}  # --params without --methods: no identification
+    forces = document["contact_forces"]
+    assert set(forces) == {"LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"}
+    share = 136.68 * 9.80665 / 4
+    for foot in forces.values():
+        assert {"rms_error_vertical", "rms_error_3d", "truth_rms"} <= set(foot)
+        # The target: vertical RMS error ≤ 5 % of the foot's share of the weight
+        # (ideal sensors here; the benchmark measures realistic ones).
+        assert foot["rms_error_vertical"] <= 0.05 * share

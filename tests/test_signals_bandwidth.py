@@ -55,7 +55,17 @@ def test_pure_noise_has_no_bandwidth_and_gets_the_lowest_cutoff() -> None:
     assert np.isnan(estimate_bandwidth(x, RATE_HZ)).all()
     s = choose_settings(x, RATE_HZ, method="kalman")
     assert s.bandwidth_hz == 0.0
-    assert s.cutoff_hz(RATE_HZ) == pytest.approx(2 * RATE_HZ / bw._segment_length(N), rel=1e-9)
+    lowest = max(bw.MIN_CUTOFF_HZ, 2 * RATE_HZ / bw._segment_length(N))
+    assert s.cutoff_hz(RATE_HZ) == pytest.approx(lowest, rel=1e-9)
+
+
+def test_a_static_signal_of_a_long_log_gets_a_bounded_window() -> None:
+    # 10 minutes of gyro noise: the window must not grow with the log (it did, to 212 s).
+    x = 1e-3 * np.random.default_rng(4).standard_normal((600_000, 1))
+    s = choose_settings(x, RATE_HZ, method="savgol", deriv=1)
+    # Odd window lengths put the −6 dB point within ~1/W below the asked cutoff.
+    assert s.cutoff_hz(RATE_HZ) >= bw.MIN_CUTOFF_HZ * (1 - 2.0 / s.window_samples(RATE_HZ))
+    assert s.window_s is not None and s.window_s < 5.0
 
 
 @pytest.mark.parametrize("method", ["savgol", "kalman"])

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import rerun as rr
@@ -21,6 +22,9 @@ from numpy.typing import NDArray
 from legid.diagnostics import paths
 from legid.diagnostics.style import AXIS_COLORS, JOINT_COLORS, MEASURED_COLOR, RAW_COLOR, rgb
 from legid.pipeline import Analysis
+
+if TYPE_CHECKING:
+    from legid.contact_forces import FootForces
 from legid.predictions import LimbPredictions, series_color
 
 FloatArray = NDArray[np.float64]
@@ -107,12 +111,23 @@ def log_imu(rec: rr.RecordingStream, analysis: Analysis) -> None:
             _send(rec, paths.imu(signal, "filtered"), sig.t_s, values, axes, AXIS_COLORS)
 
 
-def log_contacts(rec: rr.RecordingStream, analysis: Analysis) -> None:
-    """The simulator's true contact force of every foot that has one [N]."""
+def log_contacts(
+    rec: rr.RecordingStream,
+    analysis: Analysis,
+    estimated: Mapping[str, FootForces] | None = None,
+) -> None:
+    """The simulator's true contact force of every foot that has one [N], and the forces
+    estimated from the identified dynamics (with the truth low-passed the same way: Fig. 5)."""
     t0 = analysis.recording.joints.t_ns[0]
     for foot, wrench in analysis.recording.contacts.items():
         _send(rec, paths.contact(foot, "true"), (wrench.t_ns - t0) * 1e-9, wrench.force,
               ("fx", "fy", "fz"), AXIS_COLORS)
+    for foot, forces in (estimated or {}).items():
+        _send(rec, paths.contact(foot, "estimated"), forces.t_s, forces.estimated,
+              ("fx", "fy", "fz"), AXIS_COLORS)
+        if forces.truth is not None:
+            _send(rec, paths.contact(foot, "true_lowpass"), forces.t_s, forces.truth,
+                  ("fx", "fy", "fz"), AXIS_COLORS)
 
 
 def log_holdout_marker(rec: rr.RecordingStream, analysis: Analysis) -> None:

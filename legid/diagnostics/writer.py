@@ -7,6 +7,7 @@ import os
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import rerun as rr
 
@@ -22,6 +23,9 @@ from legid.diagnostics.series import (
 )
 from legid.errors import UsageError
 from legid.pipeline import Analysis
+
+if TYPE_CHECKING:
+    from legid.contact_forces import FootForces
 from legid.predictions import LimbPredictions, predict_torques
 
 APPLICATION_ID = "legid"
@@ -43,6 +47,7 @@ def write_rrd(
     *,
     force: bool = False,
     predictions: Mapping[str, LimbPredictions] | None = None,
+    contact_forces: Mapping[str, FootForces] | None = None,
 ) -> None:
     """Write the analysis as a Rerun recording, opened with ``rerun PATH``.
 
@@ -52,6 +57,8 @@ def write_rrd(
         force: replace an existing file.
         predictions: torques from :func:`legid.predictions.predict_torques`, to share them with
             the static report (computed here when None).
+        contact_forces: foot contact forces estimated from the identified dynamics
+            (:func:`legid.contact_forces.estimate_contact_forces`), logged beside the truth.
     Raises:
         UsageError: ``path`` exists and ``force`` is False, or the folder is not writable.
     """
@@ -70,7 +77,7 @@ def write_rrd(
                          ) from err
     os.close(fd)
     try:
-        _write(analysis, predicted, tmp_name)
+        _write(analysis, predicted, tmp_name, contact_forces or {})
         os.chmod(tmp_name, 0o644)  # mkstemp creates 0600; an .rrd is meant to be shared
         os.replace(tmp_name, target)
     finally:
@@ -78,7 +85,12 @@ def write_rrd(
             os.unlink(tmp_name)
 
 
-def _write(analysis: Analysis, predictions: Mapping[str, LimbPredictions], file: str) -> None:
+def _write(
+    analysis: Analysis,
+    predictions: Mapping[str, LimbPredictions],
+    file: str,
+    contact_forces: Mapping[str, FootForces],
+) -> None:
     rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
     try:
         rec.save(file)
@@ -91,7 +103,7 @@ def _write(analysis: Analysis, predictions: Mapping[str, LimbPredictions], file:
         log_torques(rec, predictions)
         log_joint_signals(rec, analysis)
         log_imu(rec, analysis)
-        log_contacts(rec, analysis)
+        log_contacts(rec, analysis, contact_forces)
         rec.flush()
     finally:
         rec.disconnect()

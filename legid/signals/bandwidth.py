@@ -41,6 +41,11 @@ MIN_SAMPLES = 64
 # The cutoff is kept at or below this fraction of the sample rate (filters need a few samples
 # per period) and at or above two PSD bins (the lowest frequency the PSD resolves).
 MAX_CUTOFF_FRACTION = 0.2
+# Lowest cutoff [Hz] ever chosen. A signal with no band above its noise (the gyro of a body at
+# rest) would otherwise get a window as long as the log: 212 s for a 10-minute log, with a cost
+# that grew with the window's square. 1 Hz keeps the windows of order 7 under ~3 s and the
+# angular-acceleration noise of a MEMS gyro below 1e-3 rad/s².
+MIN_CUTOFF_HZ = 1.0
 DEFAULT_POLYORDER = 7
 DEFAULT_KALMAN_MODEL: KalmanModel = "cj"
 
@@ -126,12 +131,15 @@ def settings_for_bandwidth(
     or the method's ``CUTOFF_FACTOR``.
 
     ``noise_std`` [unit] becomes the Kalman measurement noise (the gains depend only on the
-    cutoff); ``duration_s`` bounds the lowest cutoff to two PSD bins of that duration.
+    cutoff); the cutoff is at least :data:`MIN_CUTOFF_HZ`, and ``duration_s`` bounds it to two PSD
+    bins of that duration.
     """
     rate = check_rate(rate_hz)
-    lowest = 0.0
+    lowest = MIN_CUTOFF_HZ
     if duration_s is not None:
-        lowest = 2.0 * rate / _segment_length(max(int(duration_s * rate), MIN_SAMPLES))
+        lowest = max(
+            lowest, 2.0 * rate / _segment_length(max(int(duration_s * rate), MIN_SAMPLES))
+        )
     if method not in CUTOFF_FACTOR:
         raise SignalError(f"filter method must be 'savgol' or 'kalman', got {method!r}")
     kappa = CUTOFF_FACTOR[method] if cutoff_factor is None else cutoff_factor

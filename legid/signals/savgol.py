@@ -72,6 +72,10 @@ def derivatives(
         )
     half = window // 2
     u, fit = _fit_operator(window, polyorder)
+    # Fit the edge polynomials once, then evaluate them: (p+1, C) coefficients, never a
+    # (W/2, W) operator (1.8 GB for the window of a long log's static gyro).
+    coef_head = fit @ x[:window]
+    coef_tail = fit @ x[n - window :]
     out: list[FloatArray] = []
     for d in (0, 1, 2):
         scale = (max(half, 1) / rate_hz) ** d
@@ -79,10 +83,8 @@ def derivatives(
         y = np.empty_like(x)
         # Correlation with w == convolution with w reversed.
         y[half : n - half] = fftconvolve(x, w[::-1, None], mode="valid", axes=0)
-        head = _evaluation(u[:half], polyorder, d) @ fit / scale
-        tail = _evaluation(u[window - half :], polyorder, d) @ fit / scale
-        y[:half] = head @ x[:window]
-        y[n - half :] = tail @ x[n - window :]
+        y[:half] = _evaluation(u[:half], polyorder, d) @ coef_head / scale
+        y[n - half :] = _evaluation(u[window - half :], polyorder, d) @ coef_tail / scale
         out.append(y)
     return out[0], out[1], out[2]
 
@@ -98,16 +100,17 @@ def _grid_response(window: int, polyorder: int) -> FloatArray:
     """Smoothing response on ``np.linspace(0, Nyquist, _RESPONSE_GRID)``, by one real FFT.
 
     The kernel is symmetric, so its response is real: placing tap m at index m mod L of a
-    length-L buffer, with L = 2·(grid − 1), makes the DFT bins the grid frequencies exactly.
+    length-L buffer, with L a multiple of 2·(grid − 1) no shorter than the kernel, makes every
+    (L / (2·(grid − 1)))-th DFT bin a grid frequency, exactly.
     """
     length = 2 * (_RESPONSE_GRID - 1)
-    if window > length:  # too long to place without wrapping: evaluate the cosine sum
-        return response(window, polyorder, np.linspace(0.0, 0.5, _RESPONSE_GRID), 1.0)
+    factor = -(-window // length)  # a longer DFT whose every factor-th bin is a grid point
+    big = factor * length
     h = kernel(window, polyorder, 0, 1.0)
-    buffer = np.zeros(length)
+    buffer = np.zeros(big)
     m = np.arange(window) - window // 2
-    buffer[m % length] = h
-    return np.asarray(np.fft.rfft(buffer).real, dtype=np.float64)
+    buffer[m % big] = h
+    return np.asarray(np.fft.rfft(buffer).real[::factor], dtype=np.float64)
 
 
 def cutoff_hz(window: int, polyorder: int, rate_hz: float) -> float:

@@ -1,0 +1,126 @@
+"""Scale of ``legid-analyze``: a 1-minute and a 10-minute 16-joint 1 kHz ``realistic`` hang log.
+
+Both logs are recorded into a temporary folder with ``recorder.scenarios.record`` (seed 1), then
+each is analyzed by ``legid-analyze LOG --json OUT --no-rrd --quiet`` (every limb, every
+method) in its own child process, which reports its own wall time and peak resident memory
+(``resource.getrusage(RUSAGE_SELF).ru_maxrss``). Targets (issue 5): time ratio ≤ 12× for 10×
+the duration, peak memory < 2 GB.
+
+The child runs under an address-space limit (``RLIMIT_AS``, :data:`MEMORY_LIMIT_GIB`) so that
+a run that would need far more memory than the target fails fast with ``MemoryError`` instead
+of exhausting a shared machine; such a run is reported as failed, with the limit.
+
+``--quick``: 10 s and 100 s logs instead of 60 s and 600 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from recorder.scenarios import ScenarioConfig, record
+
+#: Address-space limit of each analysis child [GiB]: 4× the 2 GB target, below the machine's RAM.
+MEMORY_LIMIT_GIB = 8.0
+TARGET_RATIO = 12.0
+TARGET_PEAK_GB = 2.0
+
+
+def _worker(log: str, out: str, limit_gib: float) -> int:
+    """Child: analyze ``log`` with the CLI and print {"wall_s", "peak_rss_gb", "rc", "error"}."""
+    limit = int(limit_gib * 2**30)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    from legid.cli import run
+
+    start = time.perf_counter()
+    error = None
+    try:
+        rc = run([log, "--json", out, "--no-rrd", "--force", "--quiet"])
+    except MemoryError:
+        rc, error = 1, f"MemoryError under a {limit_gib:g} GiB address-space limit"
+    wall = time.perf_counter() - start
+    peak_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9  # KiB on Linux
+    print(json.dumps({"wall_s": wall, "peak_rss_gb": peak_gb, "rc": rc, "error": error}))
+    return 0
+
+
+def _analyze_in_child(log: Path, out: Path) -> dict[str, Any]:
+    cmd = [sys.executable, "-m", "benchmarks.bench_scale", "--worker", str(log), str(out),
+           str(MEMORY_LIMIT_GIB)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False,
+                          cwd=Path(__file__).resolve().parents[1])
+    lines = proc.stdout.strip().splitlines()
+    if proc.returncode != 0 or not lines:
+        return {"wall_s": float("nan"), "peak_rss_gb": float("nan"), "rc": proc.returncode,
+                "error": (proc.stderr.strip().splitlines() or ["(no output)"])[-1]}
+    result: dict[str, Any] = json.loads(lines[-1])
+    if result["rc"] != 0 and result["error"] is None:
+        result["error"] = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_scale",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="10 s and 100 s logs")
+    parser.add_argument("--worker", nargs=3, metavar=("LOG", "OUT", "LIMIT_GIB"),
+                        help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.worker:
+        return _worker(args.worker[0], args.worker[1], float(args.worker[2]))
+    durations = (10.0, 100.0) if args.quick else (60.0, 600.0)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="legid-bench-scale-") as tmp:
+        for duration in durations:
+            log = Path(tmp) / f"hang_realistic_{duration:g}s.mcap"
+            start = time.perf_counter()
+            record(ScenarioConfig(scenario="hang", profile="realistic", seed=1,
+                                  duration_s=duration), log)
+            record_s = time.perf_counter() - start
+            print(f"recorded {log.name} in {record_s:.0f} s", file=sys.stderr, flush=True)
+            result = _analyze_in_child(log, Path(tmp) / f"{log.stem}.json")
+            print(f"analyzed {log.name}: {result}", file=sys.stderr, flush=True)
+            rows.append((duration, log.stat().st_size / 1e6, record_s, result))
+    lines = [
+        "## Scale: `legid-analyze` on long `realistic` hang logs (16 joints, 1 kHz)",
+        "",
+        f"`python -m benchmarks.bench_scale{' --quick' if args.quick else ''}`; each analysis "
+        "(`legid-analyze LOG --json OUT --no-rrd`, every limb and method) in its own process "
+        f"under a {MEMORY_LIMIT_GIB:g} GiB address-space limit.",
+        "",
+        "| log | file [MB] | record [s] | analyze [s] | peak RSS [GB] | result |",
+        "|---|---|---|---|---|---|",
+    ]
+    for duration, size, record_s, r in rows:
+        status = "ok" if r["rc"] == 0 else f"failed: {r['error']}"
+        lines.append(f"| {duration:g} s | {size:.0f} | {record_s:.0f} | "
+                     f"{float(r['wall_s']):.1f} | {float(r['peak_rss_gb']):.2f} | {status} |")
+    (_, _, _, short), (_, _, _, long) = rows
+    ratio = float(long["wall_s"]) / float(short["wall_s"])
+    peak = max(float(short["peak_rss_gb"]), float(long["peak_rss_gb"]))
+    ok = short["rc"] == 0 and long["rc"] == 0
+    lines += [
+        "",
+        f"Time ratio for {durations[1] / durations[0]:g}× the duration: "
+        + (f"{ratio:.1f}× (target ≤ {TARGET_RATIO:g}×: "
+           f"{'met' if ratio <= TARGET_RATIO else 'missed'})" if ok
+           else "not measured (a run failed)")
+        + "; peak memory: "
+        + (f"{peak:.2f} GB (target < {TARGET_PEAK_GB:g} GB: "
+           f"{'met' if peak < TARGET_PEAK_GB else 'missed'})" if ok
+           else f"over the {MEMORY_LIMIT_GIB:g} GiB limit (target < {TARGET_PEAK_GB:g} GB: missed)")
+        + ".",
+    ]
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

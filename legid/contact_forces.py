@@ -1,0 +1,415 @@
+"""Foot contact forces from identified limb dynamics, with no force sensor (paper §4, Fig. 5).
+
+Each limb's decoupled equations (paper §2) hold on a walking robot too, with the ground's force
+F on the foot as the only unmodelled term: ``H(q, q̇, q̈, ω, ω̇, f) δ = τ + Jᵀ F``, where J is the
+translational Jacobian of the foot's contact point in the base frame. With the identified base
+parameters, the joint-space residual ``r = H_b δ̂_b − τ`` is ``Jᵀ F``; a 3-joint leg gives F by
+solving the 3×3 system, a 4-joint leg a least-squares F, ``F = (J Jᵀ)⁻¹ J r``. F is rotated into
+the world with the IMU's orientation (``world_from_base = world_from_imu · base_from_imuᵀ``; the
+identity when the IMU is not used), and low-pass filtered — zero-phase Butterworth, the same
+filter on the simulator's ground truth — as the paper does before comparing.
+
+Every sample is estimated (the analysis's moving-sample selection is for identification only);
+the regressor is evaluated here in chunks, as :mod:`legid.predictions` does for torques.
+
+Parameters come from the analysis itself (``analysis.limbs[limb].methods[method]``) or from
+another log's ``legid-analyze --json`` file (:func:`load_parameters`). A base-parameter set found
+on another log is applied through a standard vector consistent with it: each base parameter's
+value on its leading standard parameter, every other standard parameter 0. That reproduces
+``W δ`` exactly for every direction the other log identified; directions only this log excites
+(e.g. rotation-only terms of a hang identification used on a walk) contribute nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import signal as sps
+
+from legid.errors import IdentificationError, RecordingError
+from legid.model import Limb
+from legid.pipeline import CHUNK_SAMPLES, Analysis, base_motion
+from legid.recording import ImuSamples, WrenchSamples
+from legid.regressors import LimbRegressor
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+#: Low-pass cutoff of estimate and truth [Hz]: six times the trot's 1.7 Hz step frequency keeps
+#: the load transfer between legs, and lies below the impact transients the 1 kHz contact solver
+#: produces (which no joint-torque model reproduces sample by sample). docs/contact-forces.md
+#: gives the error for other cutoffs.
+DEFAULT_CUTOFF_HZ = 10.0
+#: Order of the Butterworth low-pass (applied forwards and backwards: zero phase, order 4).
+FILTER_ORDER = 2
+#: A foot is in stance where its unfiltered true vertical force exceeds this share of its weight
+#: share m g / n_feet: above the solver's contact noise, far below any supporting load.
+STANCE_THRESHOLD_SHARE = 0.02
+#: Samples this close to either end of the log are left out of the error figures [s]: the
+#: zero-phase filter's edge transient lasts a few 1/cutoff, and a simulated log starts with the
+#: feet landing (a 1 ms impact no low-pass can follow).
+EDGE_S = 0.25
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z0-9_]+)+")
+
+
+@dataclass(frozen=True)
+class LimbParameters:
+    """Identified base parameters of one limb, as another log's JSON gives them.
+
+    Attributes:
+        names: (n_b,) base-parameter names (``b01``...).
+        terms: (n_b,) for each, the standard parameter names its expression contains.
+        values: (n_b,) estimates [SI]; 0 where the file has null.
+        leading: (n_b,) the standard parameter that leads each base parameter, when the file
+            says (else None: taken as the term that comes first in the regressor's order).
+    """
+
+    names: tuple[str, ...]
+    terms: tuple[tuple[str, ...], ...]
+    values: FloatArray
+    leading: tuple[str, ...] | None = None
+
+    def standard_vector(self, standard_names: tuple[str, ...]) -> FloatArray:
+        """(p,) a standard parameter vector consistent with these base parameters."""
+        index = {name: i for i, name in enumerate(standard_names)}
+        out = np.zeros(len(standard_names))
+        for k, name in enumerate(self.names):
+            if self.leading is not None:
+                lead = self.leading[k]
+            else:
+                known = [t for t in self.terms[k] if t in index]
+                if not known:
+                    raise IdentificationError(
+                        f"base parameter {name}: none of its terms {self.terms[k][:3]} is a "
+                        f"parameter of this limb; load parameters identified on the same robot"
+                    )
+                lead = min(known, key=index.__getitem__)
+            if lead not in index:
+                raise IdentificationError(
+                    f"base parameter {name} leads with {lead!r}, not a parameter of this limb; "
+                    "load parameters identified on the same robot with the same friction model"
+                )
+            out[index[lead]] = self.values[k]
+        return out
+
+
+def load_parameters(
+    json_path: str | os.PathLike[str], *, method: str = "eb"
+) -> dict[str, LimbParameters]:
+    """Limb name -> base parameters of ``method`` from a ``legid-analyze --json`` file."""
+    try:
+        with open(json_path, encoding="utf-8") as handle:
+            document = json.load(handle)
+    except (OSError, json.JSONDecodeError) as err:
+        raise RecordingError(
+            f"cannot read parameters from {json_path} ({err}); pass a legid-analyze --json file",
+            path=str(json_path),
+        ) from err
+    limbs = document.get("limbs") if isinstance(document, dict) else None
+    if not isinstance(limbs, dict) or not limbs:
+        raise RecordingError(
+            f"{json_path} has no 'limbs' object; expected a legid-analyze --json file",
+            path=str(json_path),
+        )
+    out: dict[str, LimbParameters] = {}
+    for limb, entry in limbs.items():
+        methods = entry.get("methods", {})
+        if method not in methods:
+            raise RecordingError(
+                f"{json_path}: limb {limb} has no method {method!r} (it has "
+                f"{', '.join(methods) or 'none'}); pick one of those",
+                path=str(json_path),
+            )
+        base = entry["base_parameters"]
+        estimates = methods[method]["estimates"]
+        if len(estimates) != len(base):
+            raise RecordingError(
+                f"{json_path}: limb {limb} has {len(base)} base parameters but {len(estimates)} "
+                f"{method} estimates; the file is inconsistent",
+                path=str(json_path),
+            )
+        leading = tuple(str(b["leading"]) for b in base) if all("leading" in b for b in base) \
+            else None
+        out[str(limb)] = LimbParameters(
+            names=tuple(str(b["name"]) for b in base),
+            terms=tuple(tuple(_NAME.findall(str(b["expression"]))) for b in base),
+            values=np.array([0.0 if v is None else float(v) for v in estimates]),
+            leading=leading,
+        )
+    return out
+
+
+@dataclass(frozen=True)
+class FootForces:
+    """Estimated (and true) contact force of one foot on the analysis clock, world frame.
+
+    Attributes:
+        limb: the limb; foot: its foot link (the ``/contacts/<foot>`` name).
+        t_s: (N,) [s]. estimated: (N, 3) low-pass filtered estimate [N].
+        truth: (N, 3) the simulator's force, low-pass filtered the same way [N], or None.
+        stance: (N,) True where the foot is on the ground (from the unfiltered truth; from the
+            estimate when there is no truth).
+        cutoff_hz: the low-pass cutoff [Hz].
+        evaluated: (N,) the samples the error figures use (all but :data:`EDGE_S` at each end).
+    """
+
+    limb: str
+    foot: str
+    t_s: FloatArray
+    estimated: FloatArray
+    truth: FloatArray | None
+    stance: BoolArray
+    cutoff_hz: float
+    evaluated: BoolArray
+
+    def errors(self, part: str = "all") -> dict[str, float | None]:
+        """RMS errors [N] on ``"all"``, ``"stance"`` or ``"swing"`` samples: vertical, 3-D,
+        and the RMS of the true vertical force (None without truth or samples)."""
+        phase = {"all": np.ones_like(self.stance), "stance": self.stance,
+                 "swing": ~self.stance}.get(part)
+        if phase is None:
+            raise ValueError(f"part must be 'all', 'stance' or 'swing', got {part!r}")
+        rows = phase & self.evaluated
+        if self.truth is None or not rows.any():
+            return {"rms_error_vertical": None, "rms_error_3d": None, "truth_rms": None}
+        error = self.estimated[rows] - self.truth[rows]
+        return {
+            "rms_error_vertical": float(np.sqrt(np.mean(error[:, 2] ** 2))),
+            "rms_error_3d": float(np.sqrt(np.mean(np.sum(error**2, axis=1)))),
+            "truth_rms": float(np.sqrt(np.mean(self.truth[rows, 2] ** 2))),
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready: the errors on all samples, plus ``stance`` and ``swing`` blocks."""
+        out: dict[str, Any] = dict(self.errors("all"))
+        out["stance"] = self.errors("stance")
+        out["swing"] = self.errors("swing")
+        out["stance_fraction"] = float(self.stance[self.evaluated].mean())
+        out["cutoff_hz"] = self.cutoff_hz
+        return out
+
+
+def estimate_contact_forces(
+    analysis: Analysis,
+    parameters: Mapping[str, LimbParameters] | None = None,
+    *,
+    method: str = "eb",
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+    chunk: int = CHUNK_SAMPLES,
+) -> dict[str, FootForces]:
+    """Contact force of every analysed limb's foot, from its decoupled dynamics.
+
+    Args:
+        analysis: what :func:`legid.pipeline.analyze` returned (its signals, model, options).
+        parameters: limb -> base parameters from another log (:func:`load_parameters`); None
+            uses the analysis's own ``method`` estimates.
+        method: which method's estimates to use when ``parameters`` is None.
+        cutoff_hz: low-pass cutoff of estimate and truth [Hz] (≤ 0: no filter).
+        chunk: samples per regressor evaluation (memory bound).
+    Returns:
+        foot link name -> :class:`FootForces`, in the analysis's limb order.
+    """
+    signals, options, model = analysis.signals, analysis.options, analysis.model
+    n_total = signals.t_s.shape[0]
+    use_imu = options.use_imu and signals.omega is not None
+    world_from_base = _world_from_base(analysis) if use_imu else np.broadcast_to(
+        np.eye(3), (n_total, 3, 3))
+    up_in_base = world_from_base[:, 2, :]  # row 2 of R = Rᵀ ẑ
+    base = base_motion(signals, options, slice(0, n_total), model)
+    mass = _total_mass(analysis)
+    t = signals.t_s
+    evaluated = (t - t[0] >= EDGE_S) & (t[-1] - t >= EDGE_S)
+    out: dict[str, FootForces] = {}
+    for limb in _limbs(analysis):
+        name = limb.name
+        regressor = LimbRegressor(model, name, friction=options.friction,
+                                  rotation=options.rotation)
+        standard = _standard_parameters(analysis, name, regressor, parameters, method)
+        columns = [signals.joint_names.index(j) for j in limb.joints]
+        q, dq, ddq, tau = (x[:, columns] for x in (signals.q, signals.dq, signals.ddq, signals.tau))
+        predicted = np.empty_like(tau)
+        for rows, W in regressor.iter_inverse_dynamics(q, dq, ddq, base, chunk=chunk):
+            predicted[rows] = W @ standard
+        sphere = model.foot_sphere(name)
+        _, jac = regressor.foot_kinematics(
+            q, sphere.center, offset_in_base=-sphere.radius * up_in_base
+        )
+        force_base = solve_foot_force(jac, predicted - tau)
+        force = np.einsum("nij,nj->ni", world_from_base, force_base)
+        foot = limb.foot
+        truth_raw = _truth(analysis.recording.contacts.get(foot), signals.t_ns)
+        share = mass * 9.80665 / max(len(analysis.model.limbs), 1)
+        if truth_raw is not None:
+            stance = truth_raw[:, 2] > STANCE_THRESHOLD_SHARE * share
+        else:
+            stance = np.asarray(lowpass(force, signals.rate_hz, cutoff_hz)[:, 2]
+                                > 0.25 * share)
+        out[foot] = FootForces(
+            limb=name,
+            foot=foot,
+            t_s=signals.t_s,
+            estimated=lowpass(force, signals.rate_hz, cutoff_hz),
+            truth=None if truth_raw is None else lowpass(truth_raw, signals.rate_hz, cutoff_hz),
+            stance=stance,
+            cutoff_hz=cutoff_hz,
+            evaluated=evaluated,
+        )
+    return out
+
+
+def _limbs(analysis: Analysis) -> list[Limb]:
+    """The analysed limbs; without identification (``methods=()``), the selected ones."""
+    if analysis.limbs:
+        return [limb.limb for limb in analysis.limbs.values()]
+    wanted = analysis.options.limbs
+    return [limb for limb in analysis.model.limbs if wanted is None or limb.name in wanted]
+
+
+def solve_foot_force(jacobian: FloatArray, residual: FloatArray) -> FloatArray:
+    """(N, 3) force F with ``Jᵀ F = r`` in the least-squares sense, per sample.
+
+    Args:
+        jacobian: (N, 3, n) contact-point Jacobians [m/rad]; n ≥ 3.
+        residual: (N, n) joint-space residual ``H δ − τ`` [N·m].
+    """
+    jjt = np.einsum("nij,nkj->nik", jacobian, jacobian)
+    rhs = np.einsum("nij,nj->ni", jacobian, residual)
+    try:
+        return np.asarray(np.linalg.solve(jjt, rhs[..., None])[..., 0])
+    except np.linalg.LinAlgError as err:
+        raise IdentificationError(
+            "a foot Jacobian is singular (a straight leg?): the contact force is not determined "
+            "at every sample; check the limb definitions and foot link"
+        ) from err
+
+
+def lowpass(x: FloatArray, rate_hz: float, cutoff_hz: float) -> FloatArray:
+    """Zero-phase Butterworth low-pass of (N, ...) samples along time (a copy if cutoff ≤ 0)."""
+    if cutoff_hz <= 0:
+        return np.array(x, dtype=np.float64)
+    nyquist = 0.5 * rate_hz
+    if cutoff_hz >= nyquist:
+        raise IdentificationError(
+            f"contact-force cutoff {cutoff_hz} Hz is not below the Nyquist frequency "
+            f"{nyquist} Hz; pass a lower cutoff"
+        )
+    sos = sps.butter(FILTER_ORDER, cutoff_hz / nyquist, output="sos")
+    return np.asarray(sps.sosfiltfilt(sos, x, axis=0))
+
+
+def _standard_parameters(
+    analysis: Analysis,
+    limb: str,
+    regressor: LimbRegressor,
+    parameters: Mapping[str, LimbParameters] | None,
+    method: str,
+) -> FloatArray:
+    if parameters is not None:
+        if limb not in parameters:
+            raise IdentificationError(
+                f"the loaded parameters have no limb {limb} (they have "
+                f"{', '.join(parameters)}); load a file of the same robot"
+            )
+        return parameters[limb].standard_vector(regressor.parameter_names)
+    if limb not in analysis.limbs:
+        raise IdentificationError(
+            f"limb {limb} was not identified in this analysis: pass parameters identified on "
+            f"another log (legid-analyze --params FILE.json)"
+        )
+    outcome = analysis.limbs[limb].methods.get(method)
+    if outcome is None:
+        raise IdentificationError(
+            f"limb {limb}: the analysis ran no method {method!r} (it ran "
+            f"{', '.join(analysis.limbs[limb].methods)}); pick one of those"
+        )
+    base = analysis.limbs[limb].base
+    vector = np.zeros(regressor.n_parameters)
+    vector[base.independent] = outcome.result.fitted_parameters
+    return vector
+
+
+def _world_from_base(analysis: Analysis) -> FloatArray:
+    """(N, 3, 3) world_from_base on the analysis clock, from the IMU's orientation."""
+    imu: ImuSamples | None = analysis.recording.imu
+    n = analysis.signals.t_ns.shape[0]
+    if imu is None or imu.orientation_xyzw is None:
+        return np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+    index = np.clip(np.searchsorted(imu.t_ns, analysis.signals.t_ns), 0, imu.t_ns.size - 1)
+    previous = np.clip(index - 1, 0, imu.t_ns.size - 1)
+    closer = np.abs(imu.t_ns[previous] - analysis.signals.t_ns) < np.abs(
+        imu.t_ns[index] - analysis.signals.t_ns)
+    index = np.where(closer, previous, index)
+    world_from_imu = _quat_to_matrix(imu.orientation_xyzw[index])
+    return np.asarray(world_from_imu @ analysis.model.imu_rotation_in_base.T)
+
+
+def _quat_to_matrix(xyzw: FloatArray) -> FloatArray:
+    q = xyzw / np.linalg.norm(xyzw, axis=-1, keepdims=True)
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], axis=-2)
+
+
+def _truth(wrench: WrenchSamples | None, t_ns: NDArray[np.int64]) -> FloatArray | None:
+    """(N, 3) the true force [N] at the analysis stamps (linear interpolation), or None."""
+    if wrench is None or wrench.t_ns.size == 0:
+        return None
+    t = (t_ns - wrench.t_ns[0]).astype(np.float64)
+    source = (wrench.t_ns - wrench.t_ns[0]).astype(np.float64)
+    return np.stack([np.interp(t, source, wrench.force[:, i]) for i in range(3)], axis=1)
+
+
+def _total_mass(analysis: Analysis) -> float:
+    """Mass of the robot [kg] from its URDF model (the base body included)."""
+    model = analysis.model.free_flyer_model()
+    return float(sum(inertia.mass for inertia in model.inertias))
+
+
+
+
+def parameters_from_analysis(
+    analysis: Analysis, *, method: str = "eb"
+) -> dict[str, LimbParameters]:
+    """Limb name -> ``method``'s base parameters of an analysis, as :func:`load_parameters`
+    would read them back from its JSON (to apply one log's identification to another log)."""
+    out: dict[str, LimbParameters] = {}
+    for name, limb in analysis.limbs.items():
+        if method not in limb.methods:
+            raise IdentificationError(
+                f"limb {name}: the analysis ran no method {method!r}; pick one of "
+                f"{', '.join(limb.methods)}"
+            )
+        base = limb.base
+        terms = tuple(
+            tuple(base.standard_names[j] for j in np.flatnonzero(row)) for row in base.combination
+        )
+        out[name] = LimbParameters(
+            names=base.names,
+            terms=terms,
+            values=np.asarray(limb.methods[method].result.fitted_parameters, dtype=np.float64),
+            leading=tuple(base.standard_names[i] for i in base.independent),
+        )
+    return out
+
+
+__all__ = [
+    "DEFAULT_CUTOFF_HZ",
+    "EDGE_S",
+    "FootForces",
+    "LimbParameters",
+    "estimate_contact_forces",
+    "load_parameters",
+    "lowpass",
+    "parameters_from_analysis",
+    "solve_foot_force",
+]
