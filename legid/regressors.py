@@ -418,6 +418,19 @@ class LimbRegressor:
             s = slice(start, min(start + int(chunk), n))
             yield s, self.inverse_dynamics(q_[s], dq_[s], ddq_[s], base.take(s))
 
+    def _integration_inputs(
+        self, t_s: ArrayLike, q: ArrayLike, dq: ArrayLike, tau: ArrayLike, base: BaseMotion
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Checked (N,) times and (N, n) q, q̇, τ of the acceleration-free forms."""
+        t = np.asarray(t_s, dtype=np.float64)
+        q_ = self._check("q", q)
+        n = q_.shape[0]
+        dq_, tau_ = self._check("dq", dq, n), self._check("tau", tau, n)
+        self._check_base(base, n)
+        if t.shape != (n,):
+            raise SignalError(f"expected {n} sample times, found shape {t.shape}")
+        return t, q_, dq_, tau_
+
     def iter_acceleration_free(
         self,
         t_s: ArrayLike,
@@ -430,13 +443,7 @@ class LimbRegressor:
         chunk: int = DEFAULT_CHUNK,
     ) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
         """Yield (row slice, K, ∫τ) of :meth:`acceleration_free`, whole windows per chunk."""
-        t = np.asarray(t_s, dtype=np.float64)
-        q_ = self._check("q", q)
-        n = q_.shape[0]
-        dq_, tau_ = self._check("dq", dq, n), self._check("tau", tau, n)
-        self._check_base(base, n)
-        if t.shape != (n,):
-            raise SignalError(f"expected {n} sample times, found shape {t.shape}")
+        t, q_, dq_, tau_ = self._integration_inputs(t_s, q, dq, tau, base)
         bounds = window_boundaries(t, window_s)
         for w, last in _window_groups(bounds, chunk):
             s = slice(int(bounds[w]), int(bounds[last]) + 1)
@@ -470,13 +477,7 @@ class LimbRegressor:
         Args and yields: as :meth:`iter_acceleration_free` (``dq`` and the gyro are the
         backward-difference velocities; ``base.angular_acceleration`` is not used).
         """
-        t = np.asarray(t_s, dtype=np.float64)
-        q_ = self._check("q", q)
-        n = q_.shape[0]
-        dq_, tau_ = self._check("dq", dq, n), self._check("tau", tau, n)
-        self._check_base(base, n)
-        if t.shape != (n,):
-            raise SignalError(f"expected {n} sample times, found shape {t.shape}")
+        t, q_, dq_, tau_ = self._integration_inputs(t_s, q, dq, tau, base)
         bounds = window_boundaries(t, window_s)
         for w, last in _window_groups(bounds, chunk):
             start, stop = int(bounds[w]), int(bounds[last])
