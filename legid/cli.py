@@ -75,6 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="estimate foot contact forces with the base parameters of a previous "
                         "legid-analyze --json (e.g. of a hang log); no identification unless "
                         "--methods is given")
+    p.add_argument("--identify-swing", action="store_true",
+                   help="with --params: also identify every limb from the swing phases of this "
+                        "(walking) log, found where the contact force estimated with --params "
+                        "is ~0")
     p.add_argument("--contact-method", default="eb", choices=METHODS,
                    help="whose estimates give the contact forces (default: eb)")
     p.add_argument("--contact-cutoff", type=float, default=None, metavar="HZ",
@@ -152,6 +156,23 @@ def _contact_forces(analysis: Analysis, args: argparse.Namespace) -> dict[str, F
     )
 
 
+def _identify_swing(
+    args: argparse.Namespace, options: AnalysisOptions, forces: dict[str, FootForces] | None
+) -> Analysis:
+    """Re-analyze the log identifying each limb on its swing phases only."""
+    import dataclasses
+
+    from legid.contact_forces import swing_windows
+    from legid.pipeline import analyze
+
+    if forces is None:
+        raise UsageError("--identify-swing needs --params FILE.json to find the swing phases")
+    methods = options.methods or METHODS
+    windows = swing_windows(forces)
+    swing = dataclasses.replace(options, methods=methods, sample_windows=windows)
+    return analyze(args.log, swing)
+
+
 def _rrd_path(args: argparse.Namespace) -> str | None:
     """The .rrd to write: --rrd, else beside --json, else none; --no-rrd wins."""
     if args.no_rrd:
@@ -182,6 +203,8 @@ def run(argv: Sequence[str] | None = None) -> int:
 
         analysis = analyze(args.log, options)
         forces = _contact_forces(analysis, args)
+        if args.identify_swing:
+            analysis = _identify_swing(args, options, forces)
         written: list[str] = []
         if args.json_out:
             document = to_document(analysis, contact_forces=forces)

@@ -38,6 +38,7 @@ from legid.model import Limb
 from legid.pipeline import CHUNK_SAMPLES, Analysis, base_motion
 from legid.recording import ImuSamples, WrenchSamples
 from legid.regressors import LimbRegressor
+from legid.sample_selection import windows_of
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -158,6 +159,7 @@ class FootForces:
             estimate when there is no truth).
         cutoff_hz: the low-pass cutoff [Hz].
         evaluated: (N,) the samples the error figures use (all but :data:`EDGE_S` at each end).
+        weight_share: the robot's weight divided by its number of feet [N].
     """
 
     limb: str
@@ -168,6 +170,7 @@ class FootForces:
     stance: BoolArray
     cutoff_hz: float
     evaluated: BoolArray
+    weight_share: float = 0.0
 
     def errors(self, part: str = "all") -> dict[str, float | None]:
         """RMS errors [N] on ``"all"``, ``"stance"`` or ``"swing"`` samples: vertical, 3-D,
@@ -260,7 +263,40 @@ def estimate_contact_forces(
             stance=stance,
             cutoff_hz=cutoff_hz,
             evaluated=evaluated,
+            weight_share=share,
         )
+    return out
+
+
+#: Swing: the estimated vertical force stays below this share of the foot's weight share.
+SWING_THRESHOLD_SHARE = 0.02
+#: Swing windows are shrunk by this much at both ends [s], so that samples the contact's onset
+#: and release reach through the filters are left out.
+SWING_MARGIN_S = 0.05
+#: Shortest swing window kept [s].
+SWING_MIN_S = 0.05
+
+
+def swing_windows(
+    forces: Mapping[str, FootForces],
+    *,
+    threshold_share: float = SWING_THRESHOLD_SHARE,
+    margin_s: float = SWING_MARGIN_S,
+    min_s: float = SWING_MIN_S,
+) -> dict[str, tuple[tuple[float, float], ...]]:
+    """Limb -> the contact-free time intervals [s] of its foot, from the *estimated* force.
+
+    A sample is in swing when the estimated vertical force is below ``threshold_share`` of the
+    foot's share of the robot's weight; runs of such samples are shrunk by ``margin_s`` at both
+    ends (the low-pass filter smears the contact's onset and release) and kept when at least
+    ``min_s`` long. No force sensor is used: the estimate comes from the limb's dynamics
+    identified on another log. Pass the result as ``AnalysisOptions.sample_windows``.
+    """
+    out: dict[str, tuple[tuple[float, float], ...]] = {}
+    for forces_of_foot in forces.values():
+        f = forces_of_foot
+        swing = (f.estimated[:, 2] < threshold_share * f.weight_share) & f.evaluated
+        out[f.limb] = windows_of(f.t_s, swing, shrink_s=margin_s, min_s=min_s)
     return out
 
 
@@ -412,4 +448,5 @@ __all__ = [
     "lowpass",
     "parameters_from_analysis",
     "solve_foot_force",
+    "swing_windows",
 ]

@@ -21,7 +21,7 @@ from legid.identification import LimbAccumulator, MethodResult, predict, solve_d
 from legid.model import Limb, RobotModel
 from legid.recording import Recording
 from legid.regressors import DEFAULT_WINDOW_S, BaseMotion, FrictionModel, LimbRegressor
-from legid.sample_selection import DEFAULT_MIN_SPEED, moving_samples, segments
+from legid.sample_selection import DEFAULT_MIN_SPEED, inside_windows, moving_samples, segments
 from legid.schema import (
     META_VELOCITY_CONVENTION,
     VELOCITY_BACKWARD_DIFFERENCE,
@@ -70,6 +70,10 @@ class AnalysisOptions:
             ``legid.signals.condition``).
         filter_settings: explicit filter settings for every stream (None: chosen by the
             bandwidth rule of ``legid.signals``).
+        sample_windows: limb -> time intervals ``(start_s, stop_s)`` (seconds since the log's
+            first joint stamp) that identification and validation may use, e.g. the swing
+            phases of a walking log (``legid.contact_forces.swing_windows``); limbs not named
+            use every moving sample.
         min_speed: samples where a joint of the limb is slower than this [rad/s] are left out
             (see ``legid.sample_selection``); 0 keeps every sample.
     """
@@ -88,6 +92,7 @@ class AnalysisOptions:
     min_speed: float = DEFAULT_MIN_SPEED
     velocity: str = "auto"
     filter_settings: FilterSettings | None = None
+    sample_windows: Mapping[str, tuple[tuple[float, float], ...]] | None = None
 
     def validate(self) -> None:
         """Raise :class:`UsageError` for options that cannot work."""
@@ -377,10 +382,10 @@ def _analyze_limb(run: _Run, limb: Limb) -> LimbAnalysis:
     columns = [signals.joint_names.index(j) for j in limb.joints]
     q, dq, ddq, tau = (x[:, columns] for x in (signals.q, signals.dq, signals.ddq, signals.tau))
     margin = int(np.ceil(_filter_support_s(signals) * run.rate_hz))
-    data = _LimbData(
-        regressor, q, dq, ddq, tau,
-        moving_samples(dq, min_speed=options.min_speed, margin=margin),
-    )
+    usable = moving_samples(dq, min_speed=options.min_speed, margin=margin)
+    if options.sample_windows is not None and limb.name in options.sample_windows:
+        usable &= inside_windows(signals.t_s, options.sample_windows[limb.name])
+    data = _LimbData(regressor, q, dq, ddq, tau, usable)
     warnings: list[str] = []
     base = _base_structure(run, limb, data, warnings)
     true_values = None

@@ -49,3 +49,26 @@ def segments(mask: BoolArray, *, min_length: int = 2) -> list[slice]:
     stops = np.nonzero(edges == -1)[0]
     pairs = zip(starts, stops, strict=True)
     return [slice(int(a), int(b)) for a, b in pairs if b - a >= min_length]
+
+
+def inside_windows(
+    t_s: NDArray[np.float64], windows: tuple[tuple[float, float], ...]
+) -> BoolArray:
+    """(N,) True where ``t_s`` [s] lies in one of the ``(start, stop)`` intervals [s]."""
+    mask = np.zeros(t_s.shape[0], dtype=bool)
+    for start, stop in windows:
+        mask |= (t_s >= start) & (t_s <= stop)
+    return mask
+
+
+def windows_of(
+    t_s: NDArray[np.float64], mask: BoolArray, *, shrink_s: float = 0.0, min_s: float = 0.0
+) -> tuple[tuple[float, float], ...]:
+    """The runs of True in ``mask`` as ``(start, stop)`` intervals [s] of ``t_s``, each shrunk
+    by ``shrink_s`` at both ends and kept when at least ``min_s`` long."""
+    out = []
+    for run in segments(mask, min_length=1):
+        start, stop = float(t_s[run.start]) + shrink_s, float(t_s[run.stop - 1]) - shrink_s
+        if stop - start >= min_s:
+            out.append((start, stop))
+    return tuple(out)

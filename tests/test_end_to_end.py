@@ -84,18 +84,25 @@ def test_analyze_names_the_missing_topic(
     assert "/no/such/topic" in err and "/joint_states" in err
 
 
-def test_contact_forces_from_parameters_of_another_log(
-    hang_log: Path, tmp_path: Path
-) -> None:
-    params = tmp_path / "hang.json"
+@pytest.fixture(scope="module")
+def trot_and_params(hang_log: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    folder = tmp_path_factory.mktemp("trot")
+    params = folder / "hang.json"
     assert run([str(hang_log), "--json", str(params), "--no-rrd", "--quiet"]) == 0
-    trot = tmp_path / "trot.mcap"
+    trot = folder / "trot.mcap"
     cmd = [
         sys.executable, "-m", "recorder.cli", "--scenario", "trot", "--profile", "ideal",
-        "--duration", "2.5", "--seed", "1", "--out", str(trot),
+        "--duration", "4", "--seed", "1", "--out", str(trot),
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
+    return trot, params
+
+
+def test_contact_forces_from_parameters_of_another_log(
+    trot_and_params: tuple[Path, Path], tmp_path: Path
+) -> None:
+    trot, params = trot_and_params
     out = tmp_path / "trot.json"
     code = run([str(trot), "--params", str(params), "--json", str(out), "--no-rrd", "--quiet"])
     assert code == 0
@@ -109,3 +116,21 @@ def test_contact_forces_from_parameters_of_another_log(
         # The target: vertical RMS error ≤ 5 % of the foot's share of the weight
         # (ideal sensors here; the benchmark measures realistic ones).
         assert foot["rms_error_vertical"] <= 0.05 * share
+
+
+def test_identification_from_the_swing_phases_of_a_walking_log(
+    trot_and_params: tuple[Path, Path], tmp_path: Path
+) -> None:
+    trot, params = trot_and_params
+    out = tmp_path / "swing.json"
+    code = run([str(trot), "--params", str(params), "--identify-swing", "--limb", "LF",
+                "--methods", "direct_accfree", "--json", str(out), "--no-rrd", "--quiet"])
+    assert code == 0
+    limb = json.loads(out.read_text())["limbs"]["LF"]
+    truth = np.array([p["true"] for p in limb["base_parameters"]])
+    estimate = np.array(limb["methods"]["direct_accfree"]["estimates"])
+    # Ideal sensors: the discrete momentum form is exact for PyBullet's integrator, so the
+    # swing phases alone (a moving, impacted body) give the truth; 1 % of the value or of 0.01
+    # (parameters that are ~0) bounds the remaining filter error, measured at ≤ 0.1 %.
+    relative = np.abs(estimate - truth) / np.maximum(np.abs(truth), 1e-2)
+    assert np.median(relative) < 0.01
