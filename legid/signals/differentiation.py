@@ -51,4 +51,13 @@ def differentiate(x: ArrayLike, rate_hz: float, settings: FilterSettings) -> Der
 
 def smooth(x: ArrayLike, rate_hz: float, settings: FilterSettings) -> FloatArray:
     """The same filter as :func:`differentiate`, derivative order 0; output shaped like ``x``."""
-    return differentiate(x, rate_hz, settings).value
+    if settings.method != "savgol":
+        return differentiate(x, rate_hz, settings).value
+    a, was_1d = as_channels(x)
+    rate = check_rate(rate_hz)
+    check_finite(a)
+    check_length(a.shape[0], _min_samples(settings, rate))
+    (value,) = savgol.derivatives(
+        a, rate, settings.window_samples(rate), settings.polyorder, orders=(0,)
+    )
+    return value[:, 0] if was_1d else value

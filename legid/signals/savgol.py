@@ -57,12 +57,13 @@ def kernel(window: int, polyorder: int, deriv: int, rate_hz: float) -> FloatArra
 
 
 def derivatives(
-    x: FloatArray, rate_hz: float, window: int, polyorder: int
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Value, first and second derivative of ``x`` (N, C) along axis 0, each (N, C).
+    x: FloatArray, rate_hz: float, window: int, polyorder: int, orders: tuple[int, ...] = (0, 1, 2)
+) -> tuple[FloatArray, ...]:
+    """The ``orders``-th derivatives of ``x`` (N, C) along axis 0, each (N, C), in that order.
 
     Interior samples use the centred kernel; the first and last ``W//2`` samples evaluate the
-    polynomial fitted to the first and last window (scipy's ``mode="interp"``).
+    polynomial fitted to the first and last window (scipy's ``mode="interp"``). Only the asked
+    orders are computed (smoothing alone needs one array, not three).
     """
     n = x.shape[0]
     if window > n:
@@ -77,7 +78,7 @@ def derivatives(
     coef_head = fit @ x[:window]
     coef_tail = fit @ x[n - window :]
     out: list[FloatArray] = []
-    for d in (0, 1, 2):
+    for d in orders:
         scale = (max(half, 1) / rate_hz) ** d
         w = kernel(window, polyorder, d, rate_hz)
         y = np.empty_like(x)
@@ -86,7 +87,7 @@ def derivatives(
         y[:half] = _evaluation(u[:half], polyorder, d) @ coef_head / scale
         y[n - half :] = _evaluation(u[window - half :], polyorder, d) @ coef_tail / scale
         out.append(y)
-    return out[0], out[1], out[2]
+    return tuple(out)
 
 
 def response(window: int, polyorder: int, f_hz: FloatArray, rate_hz: float) -> FloatArray:
