@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rerun.chunk import RrdReader
 
 from legid.cli import EXIT_DATA, run
 
@@ -104,9 +105,16 @@ def test_contact_forces_from_parameters_of_another_log(
 ) -> None:
     trot, params = trot_and_params
     out = tmp_path / "trot.json"
-    code = run([str(trot), "--params", str(params), "--json", str(out), "--no-rrd", "--quiet"])
+    code = run([str(trot), "--params", str(params), "--json", str(out), "--quiet"])
     assert code == 0
     document = json.loads(out.read_text())
+    # The .rrd beside the JSON has every foot's estimated force beside the truth (Fig. 5).
+    entities = {
+        chunk.entity_path.lstrip("/")
+        for chunk in RrdReader(out.with_suffix(".rrd")).stream().collect().stream()
+    }
+    for foot in ("LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"):
+        assert {f"contacts/{foot}/estimated", f"contacts/{foot}/true"} <= entities
     assert document["limbs"] == {}  # --params without --methods: no identification
     forces = document["contact_forces"]
     assert set(forces) == {"LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"}
