@@ -36,6 +36,18 @@ def _machine() -> str:
     )
 
 
+def _nested(section: str) -> str:
+    """A benchmark's Markdown one heading level down, under the page's own title."""
+    lines = section.splitlines()
+    in_code = False
+    for i, line in enumerate(lines):
+        if line.startswith("```"):
+            in_code = not in_code
+        elif not in_code and line.startswith("#"):
+            lines[i] = "#" + line
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks")
     mode = parser.add_mutually_exclusive_group()
@@ -61,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
             sections.append(f"## {script.stem}\n\nFAILED (exit {proc.returncode}):\n\n```\n"
                             f"{proc.stderr[-3000:]}\n```\n")
             continue
-        sections.append(proc.stdout.strip() + f"\n\n_(`python -m benchmarks.{script.stem}"
+        sections.append(_nested(proc.stdout.strip()) + f"\n\n_(`python -m benchmarks.{script.stem}"
                         f"{' --quick' if args.quick else ''}`, {wall:.0f} s)_\n")
     mode_name = "quick" if args.quick else "full"
     text = (
