@@ -44,6 +44,8 @@ BASE_PARAMETER_SAMPLES = 4000
 #: rotating, so that parameters excited only by body rotation are sought. Gyro noise of a MEMS IMU
 #: after filtering is ~1e-3 rad/s and biases are constant; a shaken or walking body exceeds 0.1.
 ROTATION_EXCITATION_RAD_S = 0.05
+#: Held-out torque RMS error above this fraction of the joint's torque RMS gets a warning.
+POOR_HOLDOUT_FRACTION = 0.1
 #: Shortest run of moving samples the acceleration-free form integrates over [s].
 MIN_SEGMENT_S = 0.05
 
@@ -512,9 +514,21 @@ def _validate(
         for i in range(0, holdout.size, CHUNK_SAMPLES)
     ])
     errors = {}
+    joints = data.regressor.limb.joints
     for name, result in results.items():
         error = data.tau[holdout] - predict(W_hold, result.fitted_parameters)
         errors[name] = np.sqrt(np.mean(error**2, axis=0))
+        poor = [
+            f"{joint} {100 * e / r:.0f}%"
+            for joint, e, r in zip(joints, errors[name], torque_rms, strict=True)
+            if r > 0 and e > POOR_HOLDOUT_FRACTION * r
+        ]
+        if poor:
+            warnings.append(
+                f"{name} predicts the held-out torques poorly ({', '.join(poor)} of their RMS): "
+                "the identification part does not excite what the held-out part needs; record "
+                "a longer or richer log"
+            )
     return torque_rms, errors
 
 

@@ -142,3 +142,21 @@ def test_identification_from_the_swing_phases_of_a_walking_log(
     # (parameters that are ~0) bounds the remaining filter error, measured at ≤ 0.1 %.
     relative = np.abs(estimate - truth) / np.maximum(np.abs(truth), 1e-2)
     assert np.median(relative) < 0.01
+
+
+RECORDINGS = Path(__file__).resolve().parents[1] / "recordings"
+
+
+def test_poor_held_out_prediction_is_reported_by_joint() -> None:
+    from legid.pipeline import AnalysisOptions, analyze
+
+    options = AnalysisOptions(limbs=("LF",), methods=("eb",))
+    ideal = analyze(RECORDINGS / "paper16_hang.mcap", options)
+    assert not [w for w in ideal.warnings if "poorly" in w]
+    # 4 s with realistic sensors: E-B's hip-abduction torque misses by ~50 % of its RMS
+    # (docs/results.md: 4 s logs are too short for noisy data), which must be said.
+    noisy = analyze(RECORDINGS / "paper16_hang_realistic.mcap", options)
+    holdout = noisy.limbs["LF"].methods["eb"].holdout_rms
+    torque = noisy.limbs["LF"].torque_rms
+    assert holdout is not None and torque is not None and holdout[0] > 0.1 * torque[0]
+    assert any("poorly" in w and "LF_HAA" in w for w in noisy.warnings)
