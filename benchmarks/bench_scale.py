@@ -3,7 +3,7 @@
 Both logs are recorded into a temporary folder with ``recorder.scenarios.record`` (seed 1), then
 each is analyzed by ``legid-analyze LOG --json OUT --no-rrd --quiet`` (every limb, every
 method) in its own child process, which reports its own wall time and peak resident memory
-(``resource.getrusage(RUSAGE_SELF).ru_maxrss``). Targets (issue 5): time ratio ≤ 12× for 10×
+(``VmHWM`` of ``/proc/self/status``). Targets (issue 5): time ratio ≤ 12× for 10×
 the duration, peak memory < 2 GB.
 
 The child runs under an address-space limit (``RLIMIT_AS``, :data:`MEMORY_LIMIT_GIB`) so that
@@ -31,12 +31,31 @@ from recorder.scenarios import ScenarioConfig, record
 MEMORY_LIMIT_GIB = 8.0
 TARGET_RATIO = 12.0
 TARGET_PEAK_GB = 2.0
+#: Analyses of each log; the fastest counts (shared machines are noisy).
+REPEATS = 3
+
+
+def _peak_rss_bytes() -> int:
+    """This process's peak resident set size [bytes], from ``VmHWM``.
+
+    Not ``getrusage(RUSAGE_SELF).ru_maxrss``: Linux carries that high-water mark over ``execve``
+    from the forked copy of the parent, so a child started after the parent held a 10-minute
+    recording in memory reported the parent's 3.4 GB instead of its own 1.3 GB.
+    """
+    with open("/proc/self/status", encoding="ascii") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
 
 
 def _worker(log: str, out: str, limit_gib: float) -> int:
     """Child: analyze ``log`` with the CLI and print {"wall_s", "peak_rss_gb", "rc", "error"}."""
     limit = int(limit_gib * 2**30)
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    # Imports (pinocchio among them) are not timed.
+    import legid.pipeline
+    import legid.report  # noqa: F401
     from legid.cli import run
 
     start = time.perf_counter()
@@ -46,7 +65,7 @@ def _worker(log: str, out: str, limit_gib: float) -> int:
     except MemoryError:
         rc, error = 1, f"MemoryError under a {limit_gib:g} GiB address-space limit"
     wall = time.perf_counter() - start
-    peak_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9  # KiB on Linux
+    peak_gb = _peak_rss_bytes() / 1e9
     print(json.dumps({"wall_s": wall, "peak_rss_gb": peak_gb, "rc": rc, "error": error}))
     return 0
 
@@ -78,22 +97,34 @@ def main(argv: list[str] | None = None) -> int:
     durations = (10.0, 100.0) if args.quick else (60.0, 600.0)
     rows = []
     with tempfile.TemporaryDirectory(prefix="legid-bench-scale-") as tmp:
+        logs, record_times = [], []
         for duration in durations:
             log = Path(tmp) / f"hang_realistic_{duration:g}s.mcap"
             start = time.perf_counter()
             record(ScenarioConfig(scenario="hang", profile="realistic", seed=1,
                                   duration_s=duration), log)
-            record_s = time.perf_counter() - start
-            print(f"recorded {log.name} in {record_s:.0f} s", file=sys.stderr, flush=True)
-            result = _analyze_in_child(log, Path(tmp) / f"{log.stem}.json")
-            print(f"analyzed {log.name}: {result}", file=sys.stderr, flush=True)
-            rows.append((duration, log.stat().st_size / 1e6, record_s, result))
+            record_times.append(time.perf_counter() - start)
+            print(f"recorded {log.name} in {record_times[-1]:.0f} s", file=sys.stderr, flush=True)
+            logs.append(log)
+        # Short and long analyses alternate, REPEATS times each, and the fastest of each counts:
+        # the two are measured side by side under the same load.
+        results: list[list[dict[str, Any]]] = [[], []]
+        for _ in range(REPEATS):
+            for i, log in enumerate(logs):
+                results[i].append(_analyze_in_child(log, Path(tmp) / f"{log.stem}.json"))
+                print(f"analyzed {log.name}: {results[i][-1]}", file=sys.stderr, flush=True)
+        for duration, log, record_s, runs in zip(durations, logs, record_times, results,
+                                                 strict=True):
+            ok = [r for r in runs if r["rc"] == 0]
+            best = min(ok, key=lambda r: float(r["wall_s"])) if ok else runs[-1]
+            rows.append((duration, log.stat().st_size / 1e6, record_s, best))
     lines = [
         "## Scale: `legid-analyze` on long `realistic` hang logs (16 joints, 1 kHz)",
         "",
         f"`python -m benchmarks.bench_scale{' --quick' if args.quick else ''}`; each analysis "
         "(`legid-analyze LOG --json OUT --no-rrd`, every limb and method) in its own process "
-        f"under a {MEMORY_LIMIT_GIB:g} GiB address-space limit.",
+        f"under a {MEMORY_LIMIT_GIB:g} GiB address-space limit; best of {REPEATS}, the two "
+        "logs alternating.",
         "",
         "| log | file [MB] | record [s] | analyze [s] | peak RSS [GB] | result |",
         "|---|---|---|---|---|---|",

@@ -196,7 +196,11 @@ def analyze(path: str | os.PathLike[str], options: AnalysisOptions | None = None
     """
     options = options or AnalysisOptions()
     options.validate()
-    recording = io.read_recording(path, topics=_topic_map(options))
+    topics = _topic_map(options)
+    # The commanded torques only stand in for missing efforts: read them only then.
+    recording = io.read_recording(path, topics=topics, commanded=False)
+    if recording.joints.effort is None:
+        recording = io.read_recording(path, topics=topics)
     model = _robot_model(recording, options)
     velocity_convention = _velocity_convention(recording, options)
     signals = condition(

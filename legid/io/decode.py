@@ -264,15 +264,30 @@ class ChannelDecoder:
         group._parts.append((order, stamp, log_time, values))
 
     def finish(self) -> list[Group]:
-        """The groups, each in arrival order, largest first."""
+        """The groups, each in arrival order, largest first.
+
+        Each field is concatenated and its per-batch parts released before the next one, and
+        reordered only when the batches did not arrive in order, so that the peak memory stays
+        near the output's size instead of three times it.
+        """
         for group in self._groups.values():
             parts = group._parts
-            order = np.concatenate([p[0] for p in parts])
-            sort = np.argsort(order, kind="stable")
-            group.stamp_ns = np.concatenate([p[1] for p in parts])[sort]
-            group.log_time_ns = np.concatenate([p[2] for p in parts])[sort]
-            group.values = {
-                name: np.concatenate([p[3][name] for p in parts])[sort] for name in self.kind.slots
-            }
             group._parts = []
-        return sorted(self._groups.values(), key=len, reverse=True)
+            order = np.concatenate([p[0] for p in parts])
+            in_order = bool(np.all(np.diff(order) > 0))
+            sort = None if in_order else np.argsort(order, kind="stable")
+
+            def gather(pieces: list[NDArray[Any]], sort: NDArray[np.intp] | None = sort) -> Any:
+                whole = np.concatenate(pieces)
+                return whole if sort is None else whole[sort]
+
+            group.stamp_ns = gather([p[1] for p in parts])
+            group.log_time_ns = gather([p[2] for p in parts])
+            values: dict[str, NDArray[np.float64]] = {}
+            for name in self.kind.slots:
+                values[name] = gather([p[3][name] for p in parts])
+                for p in parts:
+                    del p[3][name]
+            group.values = values
+        groups, self._groups = self._groups, {}  # the caller owns them now
+        return sorted(groups.values(), key=len, reverse=True)

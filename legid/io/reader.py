@@ -90,6 +90,7 @@ def read_recording(
     *,
     topics: TopicMap | None = None,
     joint_names: Sequence[str] | None = None,
+    commanded: bool = True,
 ) -> Recording:
     """Read a log into arrays.
 
@@ -98,6 +99,8 @@ def read_recording(
             ``.bag``.
         topics: where each stream is (defaults: the log contract).
         joint_names: the joints to keep, in this column order (default: all, in log order).
+        commanded: also decode the commanded torques (False skips them: on long logs they are a
+            copy of the joint streams that the analysis needs only when there is no effort).
 
     Returns:
         the recording; what was noticed and is still usable is in ``Recording.warnings``.
@@ -128,7 +131,7 @@ def read_recording(
                     strings[cid] = batch.payload(int(rows[0]))
                 continue
             expected = _expected_type(info, topics)
-            if expected is None:
+            if expected is None or (not commanded and info.topic == topics.commanded):
                 continue
             decoder = decoders.get(cid)
             if decoder is None:
@@ -156,14 +159,16 @@ def read_recording(
     for cid, decoder in decoders.items():
         by_topic.setdefault(source.channels[cid].topic, []).extend(decoder.finish())
 
+    # Each stream's groups are released as soon as it is assembled, so that the decoded parts
+    # and the assembled arrays of all streams never coexist.
     joints = _joints(topics.joints, by_topic, warnings)
     if joint_names is not None:
         joints = _select(joints, joint_names, path)
-    commanded = None
+    commanded_samples = None
     if topics.commanded in by_topic:
-        commanded = _joints((topics.commanded,), by_topic, warnings)
+        commanded_samples = _joints((topics.commanded,), by_topic, warnings)
         if joint_names is not None:
-            commanded = _select(commanded, joint_names, path)
+            commanded_samples = _select(commanded_samples, joint_names, path)
     metadata = source.metadata.get(schema.METADATA_NAME, {})
     urdf = _urdf(source, strings)
     return Recording(
@@ -174,7 +179,7 @@ def read_recording(
             for t, groups in sorted(by_topic.items())
             if t.startswith(topics.contacts_prefix)
         },
-        commanded=commanded,
+        commanded=commanded_samples,
         base_pose=_pose(
             topics.tf, by_topic.get(topics.tf, []), metadata.get(schema.META_BASE_LINK), warnings
         ),
@@ -229,7 +234,7 @@ def _joints(
 ) -> JointSamples:
     parts = []
     for topic in joint_topics:
-        for group in _merged(by_topic.get(topic, [])).values():
+        for group in _merged(by_topic.pop(topic, [])).values():
             parts.append((topic, joint_group_samples(topic, group, warnings)))
     return merge_joint_groups(parts, warnings)
 
