@@ -246,6 +246,15 @@ def run(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("legid-analyze: interrupted", file=sys.stderr)
         return 130
+    except Exception as err:  # a bug, not bad input: one line, the traceback with --debug
+        if debug:
+            raise
+        print(
+            f"legid-analyze: internal error: {type(err).__name__}: {err}; rerun with --debug "
+            "and report the traceback",
+            file=sys.stderr,
+        )
+        return EXIT_DATA
 
 
 def main() -> None:

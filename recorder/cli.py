@@ -161,6 +161,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"legid-record: error: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("legid-record: interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:  # a bug, not bad input: one line, the traceback with --debug
+        if debug:
+            raise
+        print(f"legid-record: internal error: {type(err).__name__}: {err}; rerun with --debug "
+              "and report the traceback", file=sys.stderr)
+        return 1
     n = result.joints.t_ns.size
     print(f"wrote {out} ({n} joint samples, {len(result.joints.names)} joints, "
           f"scenario {config.scenario}, profile {config.profile}, seed {config.seed})")

@@ -56,3 +56,21 @@ def test_console_script_help_exits_0() -> None:
     )
     assert proc.returncode == 0
     assert "--holdout" in proc.stdout
+
+
+def test_an_internal_error_is_one_line_and_a_traceback_only_with_debug(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import legid.pipeline
+
+    def broken(*_: object, **__: object) -> None:
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(legid.pipeline, "analyze", broken)
+    log = tmp_path / "x.mcap"
+    log.write_bytes(b"")
+    assert run([str(log)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "internal error: RuntimeError: boom" in err[0]
+    with pytest.raises(RuntimeError):
+        run([str(log), "--debug"])
