@@ -57,6 +57,13 @@ def to_document(
             "use_imu": options.use_imu,
             "friction": _friction_terms(analysis),
             "window_s": options.window_s,
+            "min_speed": options.min_speed,
+            "velocity": options.velocity,
+        },
+        "filters": {
+            "joints": analysis.signals.settings.to_dict(),
+            "imu": None if analysis.signals.imu_settings is None
+            else analysis.signals.imu_settings.to_dict(),
         },
         "signals": {
             "n_samples": int(n),

@@ -160,3 +160,11 @@ def test_poor_held_out_prediction_is_reported_by_joint() -> None:
     torque = noisy.limbs["LF"].torque_rms
     assert holdout is not None and torque is not None and holdout[0] > 0.1 * torque[0]
     assert any("poorly" in w and "LF_HAA" in w for w in noisy.warnings)
+
+
+def test_the_same_log_gives_the_same_json(tmp_path: Path) -> None:
+    log = RECORDINGS / "paper16_hang_realistic.mcap"
+    outs = [tmp_path / "a.json", tmp_path / "b.json"]
+    for out in outs:
+        assert run([str(log), "--limb", "RH", "--json", str(out), "--no-rrd", "--quiet"]) == 0
+    assert outs[0].read_bytes() == outs[1].read_bytes()
