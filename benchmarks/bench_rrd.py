@@ -1,23 +1,36 @@
 """Cost of the diagnostics: writing the ``.rrd`` (and the static report) vs the analysis.
 
 Side by side in one run on ``recordings/paper16_hang.mcap`` (4 s at 1 kHz, 16 joints, the four
-methods): ``legid.pipeline.analyze``; then ``legid.predictions.predict_torques`` + ``write_rrd``
-(the whole cost of ``--rrd``, predictions included); then ``write_report`` (``--report``, sharing
-the predictions). Each is timed best-of-``repeats`` (1 with ``--quick``). Prints a Markdown
-section with the times, the ratio rrd / analysis (the budget is ≤ 20%) and the file size.
+methods), the steps alternating in every round so that the shared machine's load hits them alike:
+
+- ``analyze``: ``legid.pipeline.analyze`` as ``legid-analyze --no-rrd`` runs it;
+- ``analyze + background .rrd``: what ``legid-analyze --rrd`` runs on Linux: the analysis with
+  ``keep_predictions=True`` and a :class:`legid.diagnostics.BackgroundRrdWriter` forked at
+  conditioning, until the file is in place (the writer's rerun import happens in the child,
+  inside this figure);
+- in-process, for comparison: ``analyze`` with ``keep_predictions=True``, then ``write_rrd``
+  (what ``--debug`` and platforms without ``fork`` do), and ``predict_torques(reuse=False)``
+  (re-evaluating every regressor: what ``--rrd`` did before the analysis kept its predictions);
+- ``write report``: ``write_report`` (``--report``; matplotlib).
+
+Each figure is the best of ``repeats`` rounds (1 with ``--quick``); the budget for ``--rrd`` is
+≤ 20% of ``analyze``. Then the whole commands (``legid-analyze LOG --json OUT --no-rrd`` vs
+``--rrd OUT.rrd``, best of 3 alternating), which include Python's start and the imports.
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from legid.diagnostics import write_rrd
-from legid.pipeline import analyze
+from legid.diagnostics import BackgroundRrdWriter, write_rrd
+from legid.pipeline import AnalysisOptions, analyze
 from legid.predictions import predict_torques
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,55 +38,89 @@ LOG = ROOT / "recordings" / "paper16_hang.mcap"
 BUDGET = 0.20
 
 
-def _best(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
-    best, out = float("inf"), None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - start)
-    return best, out
+def _timed(fn: Callable[[], Any]) -> tuple[float, Any]:
+    start = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - start, out
+
+
+def _command(args: list[str]) -> float:
+    start = time.perf_counter()
+    subprocess.run(args, check=True, capture_output=True)
+    return time.perf_counter() - start
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_rrd")
-    parser.add_argument("--quick", action="store_true", help="one repeat instead of three")
+    parser.add_argument("--quick", action="store_true", help="one round instead of five")
     parser.add_argument("--log", type=Path, default=LOG)
     parser.add_argument("--no-report", action="store_true", help="skip the static report")
     args = parser.parse_args(argv)
-    repeats = 1 if args.quick else 3
-    t_analysis, analysis = _best(lambda: analyze(args.log), repeats)
+    repeats = 1 if args.quick else 5
+    best: dict[str, float] = {}
+
+    def keep(step: str, seconds: float) -> None:
+        best[step] = min(best.get(step, float("inf")), seconds)
+
+    keeping = AnalysisOptions(keep_predictions=True)
+
+    def background(out: Path) -> None:
+        writer = BackgroundRrdWriter(out, force=True)
+        try:
+            writer.finish(analyze(args.log, keeping, on_conditioned=writer.start))
+        finally:
+            writer.abort()
+
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "out.rrd"
-        t_pred, predictions = _best(lambda: predict_torques(analysis), repeats)
-
-        def rrd() -> None:
-            write_rrd(analysis, out, force=True, predictions=predictions)
-
-        t_write, _ = _best(rrd, repeats)
+        kept = analyze(args.log, keeping)
+        for _ in range(repeats):
+            keep("analyze", _timed(lambda: analyze(args.log))[0])
+            keep("background", _timed(lambda: background(out))[0])
+            keep("keep", _timed(lambda: analyze(args.log, keeping))[0])
+            keep("write", _timed(lambda: write_rrd(kept, out, force=True))[0])
+            keep("again", _timed(lambda: predict_torques(kept, reuse=False))[0])
         size_mb = out.stat().st_size / 1e6
-        t_report = float("nan")
         if not args.no_report:
             from legid.plots import write_report
 
-            t_report, _ = _best(
-                lambda: write_report(analysis, Path(folder) / "report", force=True,
-                                     predictions=predictions), repeats)
-    n = analysis.signals.t_s.shape[0]
-    t_rrd = t_pred + t_write
-    ratio = t_rrd / t_analysis
+            for _ in range(min(repeats, 3)):
+                keep("report", _timed(lambda: write_report(
+                    kept, Path(folder) / "report", force=True))[0])
+        exe = str(Path(sys.executable).parent / "legid-analyze")
+        base_cmd = [exe, str(args.log), "--json", str(Path(folder) / "o.json"), "--force",
+                    "--quiet"]
+        for _ in range(1 if args.quick else 3):
+            keep("cmd_plain", _command([*base_cmd, "--no-rrd"]))
+            keep("cmd_rrd", _command([*base_cmd, "--rrd", str(out)]))
+    n = kept.signals.t_s.shape[0]
+    t_analysis = best["analyze"]
+    ratio = best["background"] / t_analysis - 1.0
+    in_process = max(0.0, best["keep"] - t_analysis) + best["write"]
+
+    def row(label: str, seconds: float, bold: bool = False) -> str:
+        mark = "**" if bold else ""
+        return f"| {mark}{label}{mark} | {mark}{seconds:.3f}{mark} | {seconds / t_analysis:.3f} |"
+
     print("## Diagnostics: .rrd and report vs analysis\n")
-    print(f"`{args.log.name}`: {n} samples × {len(analysis.signals.joint_names)} joints, "
-          f"methods {', '.join(analysis.options.methods)}; best of {repeats}.\n")
-    print("| step | time [s] | / analysis |")
+    print(f"`{args.log.name}`: {n} samples × {len(kept.signals.joint_names)} joints, "
+          f"methods {', '.join(kept.options.methods)}; best of {repeats} alternating rounds.\n")
+    print("| step | time [s] | / analyze |")
     print("|---|---|---|")
-    print(f"| analyze | {t_analysis:.3f} | 1 |")
-    print(f"| predict torques (whole log) | {t_pred:.3f} | {t_pred / t_analysis:.3f} |")
-    print(f"| write .rrd | {t_write:.3f} | {t_write / t_analysis:.3f} |")
-    print(f"| **--rrd total** | **{t_rrd:.3f}** | **{ratio:.3f}** "
+    print(row("analyze", t_analysis))
+    print(row("analyze + background .rrd (`--rrd`)", best["background"], bold=True))
+    print(f"| **added by `--rrd`** | **{best['background'] - t_analysis:.3f}** | **{ratio:.3f}** "
           f"({'within' if ratio <= BUDGET else 'OVER'} the {BUDGET:.0%} budget) |")
+    print(row("in process: analyze keeping predictions", best["keep"]))
+    print(row("in process: write .rrd", best["write"]))
+    print(row("in process: added (keeping − analyze + write)", in_process))
+    print(row("predict torques again (re-evaluating every regressor)", best["again"]))
     if not args.no_report:
-        print(f"| write report (PNG + Markdown) | {t_report:.3f} | {t_report / t_analysis:.3f} |")
-    print(f"\n.rrd size: {size_mb:.1f} MB ({size_mb / (n / analysis.signals.rate_hz):.2f} MB per "
+        print(row("write report (PNG + Markdown)", best["report"]))
+    plain, with_rrd = best["cmd_plain"], best["cmd_rrd"]
+    print(f"\nWhole commands: `legid-analyze LOG --json OUT --no-rrd` {plain:.2f} s, with "
+          f"`--rrd` {with_rrd:.2f} s (+{100 * (with_rrd / plain - 1):.0f}%).\n")
+    print(f".rrd size: {size_mb:.1f} MB ({size_mb / (n / kept.signals.rate_hz):.2f} MB per "
           "second of log).")
     return 0
 

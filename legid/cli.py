@@ -6,6 +6,7 @@ Exit codes: 0 success, 1 bad data (the log, the URDF, the identification), 2 bad
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,6 +18,7 @@ from legid.pipeline import FILTERS, METHODS, VELOCITY_CONVENTIONS, AnalysisOptio
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
+    from legid.diagnostics import BackgroundRrdWriter
     from legid.pipeline import Analysis
 from legid.regressors import FrictionModel
 from legid.sample_selection import DEFAULT_MIN_SPEED
@@ -160,8 +162,6 @@ def _identify_swing(
     args: argparse.Namespace, options: AnalysisOptions, forces: dict[str, FootForces] | None
 ) -> Analysis:
     """Re-analyze the log identifying each limb on its swing phases only."""
-    import dataclasses
-
     from legid.contact_forces import swing_windows
     from legid.pipeline import analyze
 
@@ -186,48 +186,88 @@ def _rrd_path(args: argparse.Namespace) -> str | None:
     return None
 
 
+def _background_writer(
+    rrd_out: str | None, *, force: bool, debug: bool
+) -> BackgroundRrdWriter | None:
+    """A forked .rrd writer, or None (no .rrd, no fork on this platform, or --debug: in-process
+    writing shows tracebacks)."""
+    if rrd_out is None or debug:
+        return None
+    from legid.diagnostics import BackgroundRrdWriter, can_write_in_background
+
+    return BackgroundRrdWriter(rrd_out, force=force) if can_write_in_background() else None
+
+
+def _write_outputs(
+    args: argparse.Namespace,
+    analysis: Analysis,
+    forces: dict[str, FootForces] | None,
+    rrd_out: str | None,
+    *,
+    in_process: bool,
+) -> list[str]:
+    """Write the JSON, the .rrd when ``in_process`` and the report; returns what was written."""
+    from legid.report import to_document, write_json
+
+    written: list[str] = []
+    if args.json_out:
+        write_json(to_document(analysis, contact_forces=forces), args.json_out, force=args.force)
+        written.append(f"results: {args.json_out}")
+    if (rrd_out and in_process) or args.report:
+        from legid.predictions import predict_torques
+
+        predictions = predict_torques(analysis)
+        if rrd_out and in_process:
+            from legid.diagnostics import write_rrd
+
+            write_rrd(analysis, rrd_out, force=args.force, predictions=predictions,
+                      contact_forces=forces)
+        if args.report:
+            from legid.plots import write_report
+
+            page = write_report(analysis, args.report, force=args.force,
+                                predictions=predictions, contact_forces=forces)
+            written.append(f"report: {page}")
+    return written
+
+
 def run(argv: Sequence[str] | None = None) -> int:
     """Run ``legid-analyze`` and return its exit code."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
     try:
         args = build_parser().parse_args(argv)
-        options = options_from_args(args)
         rrd_out = _rrd_path(args)
+        # The .rrd and the report show every method's torque prediction on every sample: the
+        # analysis keeps them from the regressor rows it evaluates anyway.
+        options = dataclasses.replace(
+            options_from_args(args), keep_predictions=bool(rrd_out or args.report)
+        )
         for out in (args.json_out, rrd_out):
             if out and Path(out).exists() and not args.force:
                 raise UsageError(f"{out} exists: choose another path or pass --force")
         if not Path(args.log).exists():
             raise UsageError(f"{args.log}: no such file or folder: give the path of a log")
         from legid.pipeline import analyze
-        from legid.report import format_summary, to_document, write_json
+        from legid.report import format_summary
 
-        analysis = analyze(args.log, options)
-        forces = _contact_forces(analysis, args)
-        if args.identify_swing:
-            analysis = _identify_swing(args, options, forces)
-        written: list[str] = []
-        if args.json_out:
-            document = to_document(analysis, contact_forces=forces)
-            write_json(document, args.json_out, force=args.force)
-            written.append(f"results: {args.json_out}")
-        if rrd_out or args.report:
-            from legid.predictions import predict_torques
-
-            predictions = predict_torques(analysis)
-            if rrd_out:
-                from legid.diagnostics import write_rrd
-
-                write_rrd(analysis, rrd_out, force=args.force, predictions=predictions,
-                          contact_forces=forces)
-                written.append(f"diagnostics: {rrd_out} (open with `rerun {rrd_out}`)")
-            if args.report:
-                from legid.plots import write_report
-
-                page = write_report(
-                    analysis, args.report, force=args.force, predictions=predictions,
-                    contact_forces=forces,
-                )
-                written.append(f"report: {page}")
+        writer = _background_writer(rrd_out, force=args.force, debug=debug)
+        try:
+            analysis = analyze(args.log, options,
+                               on_conditioned=writer.start if writer is not None else None)
+            forces = _contact_forces(analysis, args)
+            if args.identify_swing:
+                analysis = _identify_swing(args, options, forces)
+            if writer is not None:
+                writer.submit(analysis, forces)  # the child writes while this process goes on
+            written = _write_outputs(args, analysis, forces, rrd_out, in_process=writer is None)
+            if writer is not None:
+                writer.wait()
+        finally:
+            if writer is not None:
+                writer.abort()
+        if rrd_out:
+            written.insert(1 if args.json_out else 0,
+                           f"diagnostics: {rrd_out} (open with `rerun {rrd_out}`)")
         if not args.quiet:
             print(format_summary(analysis, color=sys.stdout.isatty(), contact_forces=forces))
             if written:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,6 +48,12 @@ ROTATION_EXCITATION_RAD_S = 0.05
 POOR_HOLDOUT_FRACTION = 0.1
 #: Shortest run of moving samples the acceleration-free form integrates over [s].
 MIN_SEGMENT_S = 0.05
+#: Largest store (bytes, per limb) of the base-regressor rows that the identification and the
+#: validation evaluate anyway, kept so that ``keep_predictions`` costs a matrix product instead of a
+#: second regressor evaluation. Longer logs evaluate the regressor again, chunk by chunk.
+PREDICTION_STORE_BYTES = 256 * 2**20
+#: Key of the prediction made with the recording's true base parameters.
+TRUTH = "truth"
 
 
 @dataclass(frozen=True)
@@ -78,6 +84,9 @@ class AnalysisOptions:
             use every moving sample.
         min_speed: samples where a joint of the limb is slower than this [rad/s] are left out
             (see ``legid.sample_selection``); 0 keeps every sample.
+        keep_predictions: also return every method's (and the truth's) torque prediction on
+            every sample (``LimbAnalysis.predictions``, (N, n) floats per method), for the
+            ``.rrd`` and the report.
     """
 
     limbs: tuple[str, ...] | None = None
@@ -95,6 +104,7 @@ class AnalysisOptions:
     velocity: str = "auto"
     filter_settings: FilterSettings | None = None
     sample_windows: Mapping[str, tuple[tuple[float, float], ...]] | None = None
+    keep_predictions: bool = False
 
     def validate(self) -> None:
         """Raise :class:`UsageError` for options that cannot work."""
@@ -149,6 +159,9 @@ class LimbAnalysis:
         moving_fraction: share of the log's samples where every joint of the limb moves (the
             samples identification and validation use; see ``legid.sample_selection``).
         warnings: what the limb's analysis noticed.
+        predictions: with ``keep_predictions``: method name (and :data:`TRUTH` when known) ->
+            (N, n) torque [N·m] predicted by the inverse-dynamics form with
+            ``MethodResult.fitted_parameters`` on every sample of the log; else None.
     """
 
     limb: Limb
@@ -158,6 +171,31 @@ class LimbAnalysis:
     methods: Mapping[str, MethodOutcome]
     moving_fraction: float = 1.0
     warnings: tuple[str, ...] = ()
+    predictions: Mapping[str, np.ndarray] | None = None
+
+
+@dataclass(frozen=True)
+class Conditioned:
+    """What the analysis knows once the signals are conditioned, before any limb is identified
+    (handed to ``analyze``'s ``on_conditioned``, e.g. to start writing diagnostics meanwhile).
+
+    Attributes:
+        source: the log's path.
+        options: the options used.
+        recording: the log as read.
+        model: the robot model.
+        signals: the conditioned signals of the whole log.
+        n_identification: samples used for identification (the first ones).
+        limbs: the limbs that will be analyzed, in order.
+    """
+
+    source: str
+    options: AnalysisOptions
+    recording: Recording
+    model: RobotModel
+    signals: ConditionedSignals
+    n_identification: int
+    limbs: tuple[Limb, ...]
 
 
 @dataclass(frozen=True)
@@ -187,9 +225,18 @@ class Analysis:
     warnings: tuple[str, ...]
 
 
-def analyze(path: str | os.PathLike[str], options: AnalysisOptions | None = None) -> Analysis:
+def analyze(
+    path: str | os.PathLike[str],
+    options: AnalysisOptions | None = None,
+    *,
+    on_conditioned: Callable[[Conditioned], None] | None = None,
+) -> Analysis:
     """Identify the base parameters of every limb of the robot in the log at ``path``.
 
+    Args:
+        path: the log (MCAP, rosbag2 folder, ROS 1 bag).
+        options: what to do (default: every limb, every method).
+        on_conditioned: called once the signals are conditioned, before identification.
     Raises:
         RecordingError, ModelError, SignalError, IdentificationError, UsageError: with a one-line
             message saying what was expected, what was found and what to do.
@@ -218,6 +265,9 @@ def analyze(path: str | os.PathLike[str], options: AnalysisOptions | None = None
             f"hold-out: record a longer log or lower --holdout",
             path=str(path),
         )
+    if on_conditioned is not None:
+        on_conditioned(Conditioned(str(path), options, recording, model, signals,
+                                   n_identification, limbs if options.methods else ()))
     warnings: list[str] = [*recording.warnings, *signals.warnings]
     body_rotates = _body_rotates(signals, options, n_identification)
     run = _Run(
@@ -379,6 +429,33 @@ class _LimbData:
         return self.regressor.inverse_dynamics(self.q[rows], self.dq[rows], self.ddq[rows], motion)
 
 
+class _RowStore:
+    """Base-regressor rows (N, n, n_b) of the samples already evaluated, kept while one limb is
+    analyzed so that its predictions on every sample reuse them."""
+
+    def __init__(self, n_samples: int, n_joints: int, n_base: int) -> None:
+        self.rows = np.empty((n_samples, n_joints, n_base))
+        self.filled = np.zeros(n_samples, dtype=bool)
+
+    @staticmethod
+    def create(run: _Run, data: _LimbData, base: BaseParameters) -> _RowStore | None:
+        """A store when predictions are wanted and fit :data:`PREDICTION_STORE_BYTES`."""
+        n, n_joints = data.q.shape
+        if not run.options.keep_predictions or n * n_joints * len(base.names) * 8 > (
+            PREDICTION_STORE_BYTES
+        ):
+            return None
+        return _RowStore(n, n_joints, len(base.names))
+
+    def put(self, rows: slice | np.ndarray, W_b: np.ndarray) -> None:
+        self.rows[rows] = W_b
+        self.filled[rows] = True
+
+    def get(self, rows: slice) -> np.ndarray | None:
+        """The rows when every one of them is stored, else None."""
+        return self.rows[rows] if self.filled[rows].all() else None
+
+
 def _analyze_limb(run: _Run, limb: Limb) -> LimbAnalysis:
     options = run.options
     regressor = LimbRegressor(
@@ -397,15 +474,23 @@ def _analyze_limb(run: _Run, limb: Limb) -> LimbAnalysis:
     true_values = None
     if run.recording.truth is not None:
         true_values = base.values(regressor.true_parameters(run.recording.truth))
+    store = _RowStore.create(run, data, base)
     results = {
-        **_inverse_dynamics_methods(run, data, base),
+        **_inverse_dynamics_methods(run, data, base, store),
         **_acceleration_free_methods(run, data, base),
     }
-    torque_rms, holdout = _validate(run, data, base, results, warnings)
+    torque_rms, holdout = _validate(run, data, base, results, warnings, store)
     outcomes = {m: MethodOutcome(results[m], holdout.get(m)) for m in METHODS if m in results}
+    predictions = None
+    if options.keep_predictions:
+        parameters = {m: outcome.result.fitted_parameters for m, outcome in outcomes.items()}
+        if true_values is not None:
+            parameters[TRUTH] = true_values
+        predictions = _predict_every_sample(run, data, base, parameters, store)
     return LimbAnalysis(
         limb, base, true_values, torque_rms, outcomes,
         moving_fraction=float(data.moving.mean()), warnings=tuple(warnings),
+        predictions=predictions,
     )
 
 
@@ -453,17 +538,22 @@ def _solve(
 
 
 def _inverse_dynamics_methods(
-    run: _Run, data: _LimbData, base: BaseParameters
+    run: _Run, data: _LimbData, base: BaseParameters, store: _RowStore | None
 ) -> dict[str, MethodResult]:
-    """``direct`` and ``eb`` on the inverse-dynamics rows of the moving identification samples."""
+    """``direct`` and ``eb`` on the inverse-dynamics rows of the moving identification samples
+    (every evaluated row also goes to ``store``)."""
     wanted = set(run.options.methods) & {"direct", "eb"}
     if not wanted:
         return {}
     acc = LimbAccumulator(data.q.shape[1], len(base.names))
     for rows in _chunks(0, run.n_identification):
         keep = data.moving[rows]
-        if keep.any():
-            acc.add(base.reduce(data.inverse_dynamics(run, rows)[keep]), data.tau[rows][keep])
+        if keep.any() or store is not None:
+            W_b = base.reduce(data.inverse_dynamics(run, rows))
+            if store is not None:
+                store.put(rows, W_b)
+            if keep.any():
+                acc.add(W_b[keep], data.tau[rows][keep])
     return _solve(acc, base, wanted, "direct", "eb")
 
 
@@ -500,10 +590,12 @@ def _validate(
     base: BaseParameters,
     results: Mapping[str, MethodResult],
     warnings: list[str],
+    store: _RowStore | None = None,
 ) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
     """Torque RMS of the held-out moving samples and each method's RMS prediction error there.
 
     Every method predicts with the inverse-dynamics form, so all compare on the same torques.
+    With a ``store``, the rows of every held-out sample are evaluated and stored.
     """
     n_total = data.q.shape[0]
     if run.n_identification >= n_total:
@@ -513,10 +605,15 @@ def _validate(
         warnings.append("no held-out sample has every joint moving: no validation")
         return None, {}
     torque_rms = np.sqrt(np.mean(data.tau[holdout] ** 2, axis=0))
-    W_hold = np.concatenate([
-        base.reduce(data.inverse_dynamics(run, holdout[i:i + CHUNK_SAMPLES]))
-        for i in range(0, holdout.size, CHUNK_SAMPLES)
-    ])
+    if store is not None:
+        for rows in _chunks(run.n_identification, n_total):
+            store.put(rows, base.reduce(data.inverse_dynamics(run, rows)))
+        W_hold = store.rows[holdout]
+    else:
+        W_hold = np.concatenate([
+            base.reduce(data.inverse_dynamics(run, holdout[i:i + CHUNK_SAMPLES]))
+            for i in range(0, holdout.size, CHUNK_SAMPLES)
+        ])
     errors = {}
     joints = data.regressor.limb.joints
     for name, result in results.items():
@@ -534,6 +631,26 @@ def _validate(
                 "a longer or richer log"
             )
     return torque_rms, errors
+
+
+def _predict_every_sample(
+    run: _Run,
+    data: _LimbData,
+    base: BaseParameters,
+    parameters: Mapping[str, np.ndarray],
+    store: _RowStore | None,
+) -> dict[str, np.ndarray]:
+    """key -> (N, n) torque predicted with each (n_b,) parameter vector on every sample (stored
+    rows where the analysis evaluated them, the regressor again elsewhere)."""
+    n_total, n_joints = data.q.shape
+    out = {key: np.empty((n_total, n_joints)) for key in parameters}
+    for rows in _chunks(0, n_total):
+        W_b = store.get(rows) if store is not None else None
+        if W_b is None:
+            W_b = base.reduce(data.inverse_dynamics(run, rows))
+        for key, x in parameters.items():
+            out[key][rows] = predict(W_b, x)
+    return out
 
 
 def _body_rotates(signals: ConditionedSignals, options: AnalysisOptions, n: int) -> bool:
@@ -558,8 +675,10 @@ def _filter_support_s(signals: ConditionedSignals) -> float:
 __all__ = [
     "FILTERS",
     "METHODS",
+    "TRUTH",
     "Analysis",
     "AnalysisOptions",
+    "Conditioned",
     "LimbAnalysis",
     "MethodOutcome",
     "analyze",

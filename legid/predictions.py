@@ -2,9 +2,11 @@
 
 The methods solve on the identification part; validation and diagnostics need their torque
 prediction ``τ̂ = W_b(q, q̇, q̈, ω, ω̇, f) · δ̂_b`` on every sample, the identification part and the
-held-out part alike. :func:`predict_torques` evaluates the inverse-dynamics base regressor once
-per limb in chunks (memory stays at one chunk of rows) and applies every method's estimates, and
-the true base parameters when the log carries them. Both the ``.rrd`` writer
+held-out part alike. An analysis run with ``AnalysisOptions(keep_predictions=True)`` (what
+``legid-analyze`` does for ``--rrd`` and ``--report``) already carries them, made from the regressor
+rows it evaluated anyway; otherwise :func:`predict_torques` evaluates the inverse-dynamics base
+regressor once per limb in chunks (memory stays at one chunk of rows) and applies every method's
+estimates, and the true base parameters when the log carries them. Both the ``.rrd`` writer
 (:mod:`legid.diagnostics`) and the static report (:mod:`legid.plots`) read these arrays.
 """
 
@@ -18,13 +20,10 @@ from numpy.typing import NDArray
 
 from legid.errors import IdentificationError
 from legid.identification import predict
-from legid.pipeline import CHUNK_SAMPLES, Analysis, base_motion
+from legid.pipeline import CHUNK_SAMPLES, TRUTH, Analysis, LimbAnalysis, base_motion
 from legid.regressors import LimbRegressor
 
 FloatArray = NDArray[np.float64]
-
-#: Key of the prediction made with the recording's true base parameters.
-TRUTH = "truth"
 
 #: One colour per prediction series (sRGB hex), the same in the ``.rrd`` and the report.
 SERIES_COLORS: dict[str, str] = {
@@ -86,7 +85,7 @@ class LimbPredictions:
 
 
 def predict_torques(
-    analysis: Analysis, *, chunk: int = CHUNK_SAMPLES
+    analysis: Analysis, *, chunk: int = CHUNK_SAMPLES, reuse: bool = True
 ) -> dict[str, LimbPredictions]:
     """Torques predicted by every method (and the truth) on every sample of every limb.
 
@@ -97,44 +96,56 @@ def predict_torques(
     Args:
         analysis: what :func:`legid.pipeline.analyze` returned.
         chunk: samples per regressor evaluation (bounds memory to (chunk, n, p) floats).
+        reuse: take ``LimbAnalysis.predictions`` where the analysis kept them (False: always
+            evaluate the regressor again).
     Returns:
         limb name -> :class:`LimbPredictions`, in the analysis's limb order.
     """
-    signals, options = analysis.signals, analysis.options
-    model = analysis.model
-    n_total = signals.t_s.shape[0]
+    signals = analysis.signals
     out: dict[str, LimbPredictions] = {}
     for name, limb in analysis.limbs.items():
-        regressor = LimbRegressor(model, name, friction=options.friction,
-                                  rotation=options.rotation)
-        if regressor.parameter_names != limb.base.standard_names:
-            raise IdentificationError(
-                f"limb {name}: expected the analysis's {len(limb.base.standard_names)} standard "
-                f"parameters, the rebuilt regressor has {regressor.n_parameters} others; "
-                "predict with the analysis's own options"
-            )
         columns = [signals.joint_names.index(j) for j in limb.limb.joints]
-        q, dq, ddq, tau = (x[:, columns] for x in (signals.q, signals.dq, signals.ddq, signals.tau))
-        base = base_motion(signals, options, slice(0, n_total), model)
-        parameters: dict[str, FloatArray] = {
-            method: outcome.result.fitted_parameters for method, outcome in limb.methods.items()
-        }
-        if limb.true_values is not None:
-            parameters[TRUTH] = limb.true_values
-        predicted = {key: np.empty((n_total, len(columns))) for key in parameters}
-        for rows, W in regressor.iter_inverse_dynamics(q, dq, ddq, base, chunk=chunk):
-            W_b = limb.base.reduce(W)
-            for key, x in parameters.items():
-                predicted[key][rows] = predict(W_b, x)
+        predicted = limb.predictions if reuse and limb.predictions is not None else (
+            _evaluate(analysis, limb, chunk)
+        )
         out[name] = LimbPredictions(
             limb=name,
             joints=tuple(limb.limb.joints),
             t_s=signals.t_s,
-            measured=np.ascontiguousarray(tau),
+            measured=np.ascontiguousarray(signals.tau[:, columns]),
             predicted=predicted,
             n_identification=analysis.n_identification,
         )
     return out
+
+
+def _evaluate(analysis: Analysis, limb: LimbAnalysis, chunk: int) -> dict[str, FloatArray]:
+    """key -> (N, n) prediction of one limb, evaluating its regressor in chunks."""
+    signals, options, model = analysis.signals, analysis.options, analysis.model
+    name = limb.limb.name
+    n_total = signals.t_s.shape[0]
+    regressor = LimbRegressor(model, name, friction=options.friction,
+                              rotation=options.rotation)
+    if regressor.parameter_names != limb.base.standard_names:
+        raise IdentificationError(
+            f"limb {name}: expected the analysis's {len(limb.base.standard_names)} standard "
+            f"parameters, the rebuilt regressor has {regressor.n_parameters} others; "
+            "predict with the analysis's own options"
+        )
+    columns = [signals.joint_names.index(j) for j in limb.limb.joints]
+    q, dq, ddq = (x[:, columns] for x in (signals.q, signals.dq, signals.ddq))
+    base = base_motion(signals, options, slice(0, n_total), model)
+    parameters: dict[str, FloatArray] = {
+        method: outcome.result.fitted_parameters for method, outcome in limb.methods.items()
+    }
+    if limb.true_values is not None:
+        parameters[TRUTH] = limb.true_values
+    predicted = {key: np.empty((n_total, len(columns))) for key in parameters}
+    for rows, W in regressor.iter_inverse_dynamics(q, dq, ddq, base, chunk=chunk):
+        W_b = limb.base.reduce(W)
+        for key, x in parameters.items():
+            predicted[key][rows] = predict(W_b, x)
+    return predicted
 
 
 __all__ = ["SERIES_COLORS", "TRUTH", "LimbPredictions", "predict_torques", "series_color"]

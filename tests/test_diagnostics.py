@@ -155,15 +155,33 @@ def test_truth_prediction_follows_the_measured_torque(
 
 
 def test_robot_is_animated_with_the_recorded_joints(
-    analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
+    analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]], tmp_path: Path
 ) -> None:
-    joint = analysis.recording.joints.names[1]
-    child = _column(chunks, paths.joint_transform(joint), "Transform3D:child_frame")
-    quats = np.asarray(_column(chunks, paths.joint_transform(joint), "Transform3D:quaternion"),
-                       dtype=np.float64).reshape(-1, 4)
-    assert len(child) == quats.shape[0] > 10
-    # Joint motion changes the joint's rotation: the quaternions are not all the rest pose.
-    assert np.ptp(quats, axis=0).max() > 1e-3
+    recording = analysis.recording
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text(sanitize_urdf(recording.urdf or "", None))
+    tree = rru.UrdfTree.from_file_path(urdf, entity_path_prefix=paths.ROBOT)
+    for index in (1, 6):
+        joint = recording.joints.names[index]
+        entity = paths.joint_transform(joint)
+        child = _column(chunks, entity, "Transform3D:child_frame")
+        quats = np.asarray(_column(chunks, entity, "Transform3D:quaternion"),
+                           dtype=np.float64).reshape(-1, 4)
+        urdf_joint = tree.get_joint_by_name(joint)
+        assert urdf_joint is not None
+        assert child == [[urdf_joint.child_link]]  # static: one row for the whole log
+        assert quats.shape[0] > 10
+        # Joint motion changes the joint's rotation: the quaternions are not all the rest pose.
+        assert np.ptp(quats, axis=0).max() > 1e-3
+        # Each rotation is the one Rerun's own URDF loader computes for the recorded angle
+        # (the animation is decimated to ANIMATION_RATE_HZ: row k is sample k·step).
+        step = recording.joints.position.shape[0] // quats.shape[0]
+        for k in (0, quats.shape[0] // 2, quats.shape[0] - 1):
+            angle = float(recording.joints.position[k * step, index])
+            expected = urdf_joint.compute_transform(angle, clamp=False).quaternion
+            assert expected is not None
+            q = np.asarray(expected.as_arrow_array().to_pylist()[0], dtype=np.float64)
+            assert min(np.abs(quats[k] - q).max(), np.abs(quats[k] + q).max()) < 1e-6
     assert any(p.startswith(f"{paths.ROBOT}/") and "visual" in p for p in chunks)
 
 

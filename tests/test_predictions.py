@@ -46,3 +46,25 @@ def test_chunking_does_not_change_the_result(analysis: Analysis) -> None:
     b = predict_torques(analysis, chunk=100_000)["LF"].predicted["direct"]
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
 
+
+
+@pytest.mark.parametrize("methods", [("direct", "eb"), ("eb_accfree",)])
+def test_kept_predictions_equal_a_fresh_evaluation(
+    tmp_path_factory: pytest.TempPathFactory, methods: tuple[str, ...]
+) -> None:
+    """The rows the analysis stored (identification and held-out parts) give the same torques
+    as evaluating the regressor again; with acc-free methods only nothing is stored for the
+    identification part and the analysis evaluates it itself."""
+    log = tmp_path_factory.mktemp("keep") / "hang.mcap"
+    record(ScenarioConfig(scenario="hang", duration_s=1.0, seed=6), log)
+    kept = analyze(log, AnalysisOptions(limbs=("LF",), methods=methods, keep_predictions=True))
+    assert kept.limbs["LF"].predictions is not None
+    again = predict_torques(kept, reuse=False)["LF"]
+    reused = predict_torques(kept)["LF"]
+    assert set(reused.predicted) == {*methods, TRUTH}
+    for key, values in again.predicted.items():
+        np.testing.assert_allclose(reused.predicted[key], values, rtol=0, atol=1e-9)
+
+
+def test_predictions_are_not_kept_unless_asked(analysis: Analysis) -> None:
+    assert analysis.limbs["LF"].predictions is None

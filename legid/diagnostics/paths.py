@@ -3,6 +3,20 @@ blueprint and the tests (see ``docs/diagnostics.md`` for the tree)."""
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
+
+def default_rrd_path(
+    log: str | os.PathLike[str], json_out: str | os.PathLike[str] | None = None
+) -> Path:
+    """Where ``--rrd`` writes by default: beside the JSON output (``OUT.json`` -> ``OUT.rrd``),
+    else ``<log name>.rrd`` in the current folder."""
+    if json_out is not None:
+        return Path(json_out).with_suffix(".rrd")
+    return Path(Path(log).name).with_suffix(".rrd")
+
+
 #: Joint quantities logged per joint, and the variants of each.
 QUANTITIES: tuple[str, ...] = ("q", "dq", "ddq")
 VARIANTS: tuple[str, ...] = ("raw", "filtered")

@@ -2,8 +2,10 @@
 
 Rerun's URDF loader (``rerun.urdf.UrdfTree``) logs the links' visuals and collisions under
 ``robot/<robot name>/...`` and the joints' rest transforms as named frames. We animate every
-joint the log measured with ``parent_from_child`` transforms computed by the loader from the raw
-joint positions (``send_columns``, one column per joint), and the body with the log's
+joint the log measured with ``parent_from_child`` transforms from the raw joint positions: the
+frame names and (for revolute joints) the translation once as static data, the rotation
+``q(origin rpy) ⊗ q(axis, angle)`` computed in numpy as one ``send_columns`` per joint (prismatic
+joints use the loader's own transforms), and the body with the log's
 world_from_base poses when it has them. Missing meshes (``package://`` paths, e.g. Unitree's) are
 removed before loading, and a skeleton of line segments (parent link origin -> joint origin)
 keeps the motion visible when a URDF has no usable geometry.
@@ -123,6 +125,38 @@ def _log_skeleton(rec: rr.RecordingStream, tree: rru.UrdfTree) -> None:
         )
 
 
+def _quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of (..., 4) xyzw quaternions."""
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack([
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ], axis=-1)
+
+
+def _rpy_quaternion(rpy: tuple[float, float, float]) -> np.ndarray:
+    """(4,) xyzw quaternion of URDF roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    r, p, y = (0.5 * np.asarray(rpy, dtype=np.float64))
+    qx = np.array([np.sin(r), 0.0, 0.0, np.cos(r)])
+    qy = np.array([0.0, np.sin(p), 0.0, np.cos(p)])
+    qz = np.array([0.0, 0.0, np.sin(y), np.cos(y)])
+    return _quaternion_product(_quaternion_product(qz, qy), qx)
+
+
+def revolute_quaternions(
+    origin_rpy: tuple[float, float, float], axis: tuple[float, float, float], angle: np.ndarray
+) -> np.ndarray:
+    """(N, 4) xyzw rotation parent_from_child of a revolute joint at (N,) angles [rad]."""
+    u = np.asarray(axis, dtype=np.float64)
+    u = u / np.linalg.norm(u)
+    half = 0.5 * np.asarray(angle, dtype=np.float64)[:, None]
+    about_axis = np.concatenate([np.sin(half) * u, np.cos(half)], axis=1)
+    return _quaternion_product(_rpy_quaternion(origin_rpy), about_axis)
+
+
 def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Recording) -> list[str]:
     joints = recording.joints
     rows = _decimation(joints.t_ns)
@@ -136,8 +170,16 @@ def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Reco
             missing.append(joint.name)
             continue
         values = joints.position[rows, joints.names.index(joint.name)]
-        columns = joint.compute_transform_columns(values.tolist(), clamp=False)
-        rec.send_columns(paths.joint_transform(joint.name), indexes=index, columns=columns)
+        entity = paths.joint_transform(joint.name)
+        if joint.joint_type == "prismatic":
+            columns = joint.compute_transform_columns(values.tolist(), clamp=False)
+            rec.send_columns(entity, indexes=index, columns=columns)
+            continue
+        rec.log(entity, rr.Transform3D(translation=joint.origin_xyz,
+                                       parent_frame=joint.parent_link,
+                                       child_frame=joint.child_link), static=True)
+        rec.send_columns(entity, indexes=index, columns=rr.Transform3D.columns(
+            quaternion=revolute_quaternions(joint.origin_rpy, joint.axis, values)))
     return missing
 
 

@@ -21,11 +21,12 @@ from numpy.typing import NDArray
 
 from legid.diagnostics import paths
 from legid.diagnostics.style import AXIS_COLORS, JOINT_COLORS, MEASURED_COLOR, RAW_COLOR, rgb
-from legid.pipeline import Analysis
+from legid.predictions import LimbPredictions, series_color
+from legid.recording import Recording
+from legid.signals import ConditionedSignals
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
-from legid.predictions import LimbPredictions, series_color
 
 FloatArray = NDArray[np.float64]
 
@@ -54,9 +55,15 @@ def _finite_difference(t_s: FloatArray, x: FloatArray) -> FloatArray:
     return np.asarray(np.gradient(x, t_s, axis=0))
 
 
-def log_joint_signals(rec: rr.RecordingStream, analysis: Analysis) -> None:
-    """Raw and filtered q [rad], q̇ [rad/s], q̈ [rad/s²] of every analyzed joint."""
-    raw, sig = analysis.recording.joints, analysis.signals
+def log_joint_signals(
+    rec: rr.RecordingStream,
+    recording: Recording,
+    sig: ConditionedSignals,
+    limbs: Mapping[str, Sequence[str]],
+) -> None:
+    """Raw and filtered q [rad], q̇ [rad/s], q̈ [rad/s²] of the joints of every limb
+    (limb name -> its joint names)."""
+    raw = recording.joints
     t_raw = (raw.t_ns - raw.t_ns[0]) * 1e-9
     q_raw = np.asarray(raw.position, dtype=np.float64)
     dq_raw = (np.asarray(raw.velocity, dtype=np.float64) if raw.velocity is not None
@@ -64,8 +71,8 @@ def log_joint_signals(rec: rr.RecordingStream, analysis: Analysis) -> None:
     ddq_raw = _finite_difference(t_raw, dq_raw)
     raw_of = {"q": q_raw, "dq": dq_raw, "ddq": ddq_raw}
     filtered_of = {"q": sig.q, "dq": sig.dq, "ddq": sig.ddq}
-    for limb_name, limb in analysis.limbs.items():
-        joints = list(limb.limb.joints)
+    for limb_name, limb_joints in limbs.items():
+        joints = list(limb_joints)
         i_raw = [raw.names.index(j) for j in joints]
         i_sig = [sig.joint_names.index(j) for j in joints]
         for quantity in paths.QUANTITIES:
@@ -92,12 +99,12 @@ def log_torques(rec: rr.RecordingStream, predictions: Mapping[str, LimbPredictio
                   measured[:, None] - stacked[:, k], series, colors)
 
 
-def log_imu(rec: rr.RecordingStream, analysis: Analysis) -> None:
+def log_imu(rec: rr.RecordingStream, recording: Recording, sig: ConditionedSignals) -> None:
     """Raw and filtered gyro [rad/s] and specific force [m/s²], filtered ω̇ [rad/s²]."""
-    imu, sig = analysis.recording.imu, analysis.signals
+    imu = recording.imu
     if imu is None:
         return
-    t0 = analysis.recording.joints.t_ns[0]
+    t0 = recording.joints.t_ns[0]
     t_raw = (imu.t_ns - t0) * 1e-9
     axes = ("x", "y", "z")
     _send(rec, paths.imu("angular_velocity", "raw"), t_raw, imu.angular_velocity, axes,
@@ -111,18 +118,18 @@ def log_imu(rec: rr.RecordingStream, analysis: Analysis) -> None:
             _send(rec, paths.imu(signal, "filtered"), sig.t_s, values, axes, AXIS_COLORS)
 
 
-def log_contacts(
-    rec: rr.RecordingStream,
-    analysis: Analysis,
-    estimated: Mapping[str, FootForces] | None = None,
-) -> None:
-    """The simulator's true contact force of every foot that has one [N], and the forces
-    estimated from the identified dynamics (with the truth low-passed the same way: Fig. 5)."""
-    t0 = analysis.recording.joints.t_ns[0]
-    for foot, wrench in analysis.recording.contacts.items():
+def log_true_contacts(rec: rr.RecordingStream, recording: Recording) -> None:
+    """The simulator's true contact force of every foot that has one [N]."""
+    t0 = recording.joints.t_ns[0]
+    for foot, wrench in recording.contacts.items():
         _send(rec, paths.contact(foot, "true"), (wrench.t_ns - t0) * 1e-9, wrench.force,
               ("fx", "fy", "fz"), AXIS_COLORS)
-    for foot, forces in (estimated or {}).items():
+
+
+def log_estimated_contacts(rec: rr.RecordingStream, estimated: Mapping[str, FootForces]) -> None:
+    """The contact forces estimated from the identified dynamics, with the truth low-passed the
+    same way (Fig. 5) [N]."""
+    for foot, forces in estimated.items():
         _send(rec, paths.contact(foot, "estimated"), forces.t_s, forces.estimated,
               ("fx", "fy", "fz"), AXIS_COLORS)
         if forces.truth is not None:
@@ -130,9 +137,9 @@ def log_contacts(
                   ("fx", "fy", "fz"), AXIS_COLORS)
 
 
-def log_holdout_marker(rec: rr.RecordingStream, analysis: Analysis) -> None:
-    """A text event where the held-out part starts (the identification part precedes it)."""
-    sig, n_id = analysis.signals, analysis.n_identification
+def log_holdout_marker(rec: rr.RecordingStream, sig: ConditionedSignals, n_id: int) -> None:
+    """A text event where the held-out part starts (the first ``n_id`` samples are the
+    identification part)."""
     rec.send_columns(
         paths.EVENTS,
         indexes=[rr.TimeColumn("time", duration=sig.t_s[[0]])],

@@ -1,4 +1,12 @@
-"""``write_rrd``: every part of the ``.rrd``, written atomically."""
+"""``write_rrd`` and :class:`RrdSession`: every part of the ``.rrd``, written atomically.
+
+A session writes in two stages: :meth:`RrdSession.log_inputs` (the robot, raw and filtered
+signals, IMU, true contacts: all known once the signals are conditioned) and
+:meth:`RrdSession.log_results` (torque fits, parameters, summary, blueprint: known once every
+limb is identified). :func:`write_rrd` runs both on a finished analysis;
+:mod:`legid.diagnostics.background` runs the first stage in another process while the analysis
+identifies the limbs.
+"""
 
 from __future__ import annotations
 
@@ -13,16 +21,18 @@ import rerun as rr
 
 from legid.diagnostics.blueprint import default_blueprint
 from legid.diagnostics.charts import log_parameters, log_summary
+from legid.diagnostics.paths import default_rrd_path
 from legid.diagnostics.robot import log_robot
 from legid.diagnostics.series import (
-    log_contacts,
+    log_estimated_contacts,
     log_holdout_marker,
     log_imu,
     log_joint_signals,
     log_torques,
+    log_true_contacts,
 )
 from legid.errors import UsageError
-from legid.pipeline import Analysis
+from legid.pipeline import Analysis, Conditioned
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
@@ -31,14 +41,97 @@ from legid.predictions import LimbPredictions, predict_torques
 APPLICATION_ID = "legid"
 
 
-def default_rrd_path(
-    log: str | os.PathLike[str], json_out: str | os.PathLike[str] | None = None
-) -> Path:
-    """Where ``--rrd`` writes by default: beside the JSON output (``OUT.json`` -> ``OUT.rrd``),
-    else ``<log name>.rrd`` in the current folder."""
-    if json_out is not None:
-        return Path(json_out).with_suffix(".rrd")
-    return Path(Path(log).name).with_suffix(".rrd")
+def check_rrd_target(path: str | os.PathLike[str], *, force: bool) -> Path:
+    """The ``.rrd`` path, or a :class:`UsageError` when it exists (without ``force``) or is a
+    folder."""
+    target = Path(path)
+    if target.exists() and not force:
+        raise UsageError(f"{target} exists: choose another --rrd path or pass --force")
+    if target.is_dir():
+        raise UsageError(f"{target} is a folder: give the path of a .rrd file")
+    return target
+
+
+class RrdSession:
+    """One ``.rrd`` being written: a temporary file beside the target, renamed by
+    :meth:`commit` (the target never holds a half-written file)."""
+
+    def __init__(self, path: str | os.PathLike[str], *, force: bool = False) -> None:
+        """Open the temporary file.
+
+        Raises:
+            UsageError: ``path`` exists and ``force`` is False, is a folder, or its folder is
+                not writable.
+        """
+        self.target = check_rrd_target(path, force=force)
+        try:
+            self.target.parent.mkdir(parents=True, exist_ok=True)
+            fd, self._tmp = tempfile.mkstemp(prefix=f".{self.target.name}.", suffix=".tmp",
+                                             dir=self.target.parent)
+        except OSError as err:
+            raise UsageError(f"cannot write {self.target}: {err.strerror}; choose a writable "
+                             "--rrd path") from err
+        os.close(fd)
+        self.rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
+        self.rec.save(self._tmp)
+        self._frame: str | None = None
+        self._robot_warnings: list[str] = []
+
+    def log_inputs(self, conditioned: Conditioned) -> None:
+        """The robot and its recorded motion, raw and filtered joint signals of the limbs to be
+        analyzed, IMU signals, true contact forces, the hold-out marker."""
+        rec = self.rec
+        rec.send_recording_name(Path(conditioned.source).name)
+        self._frame, self._robot_warnings = log_robot(
+            rec, conditioned.recording, conditioned.options.urdf
+        )
+        log_holdout_marker(rec, conditioned.signals, conditioned.n_identification)
+        log_joint_signals(rec, conditioned.recording, conditioned.signals,
+                          {limb.name: limb.joints for limb in conditioned.limbs})
+        log_imu(rec, conditioned.recording, conditioned.signals)
+        log_true_contacts(rec, conditioned.recording)
+
+    def log_results(
+        self,
+        analysis: Analysis,
+        predictions: Mapping[str, LimbPredictions],
+        contact_forces: Mapping[str, FootForces],
+    ) -> None:
+        """Measured vs predicted torques and residuals, estimated contact forces, parameters,
+        condition numbers, the Markdown summary and the default blueprint."""
+        rec = self.rec
+        log_torques(rec, predictions)
+        log_estimated_contacts(rec, contact_forces)
+        log_parameters(rec, analysis)
+        log_summary(rec, analysis, self._robot_warnings)
+        rec.send_blueprint(default_blueprint(analysis, has_robot=self._frame is not None))
+
+    def commit(self) -> None:
+        """Flush, close and move the file to its target."""
+        self.rec.flush()
+        self.rec.disconnect()
+        os.chmod(self._tmp, 0o644)  # mkstemp creates 0600; an .rrd is meant to be shared
+        os.replace(self._tmp, self.target)
+
+    def discard(self) -> None:
+        """Close and delete the temporary file (the target is left as it was)."""
+        with contextlib.suppress(Exception):
+            self.rec.disconnect()
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self._tmp)
+
+
+def conditioned_part(analysis: Analysis) -> Conditioned:
+    """What :meth:`RrdSession.log_inputs` needs, from a finished analysis."""
+    return Conditioned(
+        source=analysis.source,
+        options=analysis.options,
+        recording=analysis.recording,
+        model=analysis.model,
+        signals=analysis.signals,
+        n_identification=analysis.n_identification,
+        limbs=tuple(limb.limb for limb in analysis.limbs.values()),
+    )
 
 
 def write_rrd(
@@ -62,48 +155,22 @@ def write_rrd(
     Raises:
         UsageError: ``path`` exists and ``force`` is False, or the folder is not writable.
     """
-    target = Path(path)
-    if target.exists() and not force:
-        raise UsageError(f"{target} exists: choose another --rrd path or pass --force")
-    if target.is_dir():
-        raise UsageError(f"{target} is a folder: give the path of a .rrd file")
+    check_rrd_target(path, force=force)
     predicted = predict_torques(analysis) if predictions is None else predictions
+    session = RrdSession(path, force=force)
     try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
-                                        dir=target.parent)
-    except OSError as err:
-        raise UsageError(f"cannot write {target}: {err.strerror}; choose a writable --rrd path"
-                         ) from err
-    os.close(fd)
-    try:
-        _write(analysis, predicted, tmp_name, contact_forces or {})
-        os.chmod(tmp_name, 0o644)  # mkstemp creates 0600; an .rrd is meant to be shared
-        os.replace(tmp_name, target)
+        session.log_inputs(conditioned_part(analysis))
+        session.log_results(analysis, predicted, contact_forces or {})
+        session.commit()
     finally:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp_name)
+        session.discard()
 
 
-def _write(
-    analysis: Analysis,
-    predictions: Mapping[str, LimbPredictions],
-    file: str,
-    contact_forces: Mapping[str, FootForces],
-) -> None:
-    rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
-    try:
-        rec.save(file)
-        rec.send_recording_name(Path(analysis.source).name)
-        frame, warnings = log_robot(rec, analysis.recording, analysis.options.urdf)
-        rec.send_blueprint(default_blueprint(analysis, has_robot=frame is not None))
-        log_summary(rec, analysis, warnings)
-        log_parameters(rec, analysis)
-        log_holdout_marker(rec, analysis)
-        log_torques(rec, predictions)
-        log_joint_signals(rec, analysis)
-        log_imu(rec, analysis)
-        log_contacts(rec, analysis, contact_forces)
-        rec.flush()
-    finally:
-        rec.disconnect()
+__all__ = [
+    "APPLICATION_ID",
+    "RrdSession",
+    "check_rrd_target",
+    "conditioned_part",
+    "default_rrd_path",
+    "write_rrd",
+]

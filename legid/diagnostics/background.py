@@ -1,0 +1,223 @@
+"""Write the ``.rrd`` in a forked process while the analysis identifies the limbs.
+
+On a machine with two or more cores the diagnostics then cost little wall time: the child
+imports rerun (~0.4 s) and logs the robot and every signal (the inputs stage of
+:class:`legid.diagnostics.writer.RrdSession`) while the parent identifies the limbs; once the
+parent sends the results (limb analyses with their kept predictions, a few MB pickled), the
+child logs the fits, parameters, summary and blueprint and renames the file into place.
+
+The child is forked right after conditioning (:func:`legid.pipeline.analyze`'s
+``on_conditioned``), so it inherits the recording, the signals and the model without copying
+them. This module imports neither rerun nor multiprocessing's workers until it is used; where
+``fork`` is not available (:func:`can_write_in_background` is False), callers write in-process
+with :func:`legid.diagnostics.write_rrd`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import os
+import signal
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from typing import TYPE_CHECKING, Any
+
+from legid.errors import LegidError, UsageError
+from legid.pipeline import Analysis, AnalysisOptions, Conditioned, LimbAnalysis
+
+if TYPE_CHECKING:
+    from legid.contact_forces import FootForces
+
+#: Longest wait for the child after the results are sent [s] (it needs ~0.1 s per second of a
+#: 1 kHz log; the limit only stops a hung child from hanging the command).
+RESULT_TIMEOUT_S = 3600.0
+
+
+class DiagnosticsError(LegidError):
+    """The ``.rrd`` could not be written."""
+
+
+def can_write_in_background() -> bool:
+    """Whether this platform can fork the writer (Linux; not Windows; macOS by choice)."""
+    return "fork" in mp.get_all_start_methods() and os.uname().sysname == "Linux"
+
+
+@dataclass(frozen=True)
+class _Results:
+    """What the child needs beyond what it inherited at the fork."""
+
+    options: AnalysisOptions
+    n_identification: int
+    limbs: Mapping[str, LimbAnalysis]
+    body_rotates: bool
+    warnings: tuple[str, ...]
+    contact_forces: Mapping[str, FootForces]
+
+
+class BackgroundRrdWriter:
+    """An ``.rrd`` written by a forked child: :meth:`start` at conditioning, :meth:`finish`
+    with the analysis (or :meth:`abort`).
+
+    Usage::
+
+        writer = BackgroundRrdWriter("out.rrd", force=True)
+        try:
+            analysis = analyze(log, options, on_conditioned=writer.start)
+            writer.finish(analysis)
+        finally:
+            writer.abort()  # no-op after finish
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, force: bool = False) -> None:
+        self.path = os.fspath(path)
+        self.force = force
+        if os.path.exists(self.path) and not force:
+            raise UsageError(f"{self.path} exists: choose another --rrd path or pass --force")
+        if os.path.isdir(self.path):
+            raise UsageError(f"{self.path} is a folder: give the path of a .rrd file")
+        _probe_writable(self.path)  # fail now, not after the analysis
+        self._process: Any = None
+        self._conn: Connection | None = None
+        self._submitted = False
+
+    def start(self, conditioned: Conditioned) -> None:
+        """Fork the child, which starts logging the inputs at once."""
+        if self._process is not None:
+            return
+        context = mp.get_context("fork")
+        parent, child = context.Pipe()
+        self._process = context.Process(
+            target=_child_main, args=(child, conditioned, self.path, self.force),
+            name="legid-rrd", daemon=True,
+        )
+        self._process.start()
+        child.close()
+        self._conn = parent
+
+    def submit(
+        self, analysis: Analysis, contact_forces: Mapping[str, FootForces] | None = None
+    ) -> None:
+        """Send the results; the child writes them while the caller goes on (see :meth:`wait`).
+
+        Raises:
+            DiagnosticsError: the writer was never started.
+        """
+        if self._process is None or self._conn is None:
+            raise DiagnosticsError("the .rrd writer was not started: the analysis did not reach "
+                                   "conditioning")
+        results = _Results(analysis.options, analysis.n_identification, analysis.limbs,
+                           analysis.body_rotates, analysis.warnings, contact_forces or {})
+        with contextlib.suppress(OSError):  # the child died: wait() reports it
+            self._conn.send(("results", results))
+        self._submitted = True
+
+    def wait(self) -> None:
+        """Wait until the file is in place.
+
+        Raises:
+            DiagnosticsError: the child failed (its one-line message) or nothing was submitted.
+            UsageError: the child found the target unusable (exists, not writable).
+        """
+        if self._conn is None or not self._submitted:
+            raise DiagnosticsError("the .rrd writer has no results to write: call submit() first")
+        try:
+            ready = self._conn.poll(RESULT_TIMEOUT_S)
+            kind, message = self._conn.recv() if ready else ("error", "timed out")
+        except (EOFError, OSError):
+            kind, message = "error", "the writer process died"
+        self._close()
+        if kind == "usage":
+            raise UsageError(message)
+        if kind != "ok":
+            raise DiagnosticsError(f"the .rrd was not written: {message}")
+
+    def finish(
+        self, analysis: Analysis, contact_forces: Mapping[str, FootForces] | None = None
+    ) -> None:
+        """:meth:`submit` then :meth:`wait`."""
+        self.submit(analysis, contact_forces)
+        self.wait()
+
+    def abort(self) -> None:
+        """Stop the child without writing (no-op when finished or never started)."""
+        if self._conn is not None:
+            with contextlib.suppress(OSError):
+                self._conn.send(("abort", None))
+        self._close()
+
+    def _close(self) -> None:
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+        if self._process is not None:
+            self._process.join(timeout=30)
+            if self._process.is_alive():
+                self._process.terminate()
+                self._process.join()
+            self._process = None
+
+
+def _probe_writable(path: str) -> None:
+    """Create the target's folder and a temporary file in it, or raise :class:`UsageError`."""
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".legid-probe-"):
+            pass
+    except OSError as err:
+        raise UsageError(f"cannot write {path}: {err.strerror}; choose a writable --rrd path"
+                         ) from err
+
+
+def _child_main(conn: Connection, conditioned: Conditioned, path: str, force: bool) -> None:
+    """The forked child: inputs now, results when they come, then rename into place."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it aborts the child
+    try:
+        from legid.diagnostics.writer import RrdSession
+        from legid.predictions import predict_torques
+
+        session = RrdSession(path, force=force)
+        try:
+            session.log_inputs(conditioned)
+            kind, results = conn.recv()
+            if kind != "results":
+                return
+            analysis = Analysis(
+                source=conditioned.source,
+                options=results.options,
+                recording=conditioned.recording,
+                model=conditioned.model,
+                signals=conditioned.signals,
+                n_identification=results.n_identification,
+                limbs=results.limbs,
+                body_rotates=results.body_rotates,
+                warnings=results.warnings,
+            )
+            session.log_results(analysis, predict_torques(analysis), results.contact_forces)
+            session.commit()
+        finally:
+            session.discard()
+        conn.send(("ok", ""))
+    except UsageError as err:
+        _reply(conn, "usage", str(err))
+    except LegidError as err:
+        _reply(conn, "error", str(err))
+    except EOFError:  # the parent went away: nothing to report to
+        pass
+    except Exception as err:  # reported to the parent as one line
+        _reply(conn, "error", f"{type(err).__name__}: {err}")
+
+
+def _reply(conn: Connection, kind: str, message: str) -> None:
+    with contextlib.suppress(OSError):
+        conn.send((kind, message))
+
+
+__all__ = [
+    "BackgroundRrdWriter",
+    "DiagnosticsError",
+    "can_write_in_background",
+]

@@ -1,0 +1,122 @@
+"""The .rrd written by the forked writer holds what ``write_rrd`` writes in process; aborted or
+failed writes leave no file behind and fail with one line."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+from rerun.chunk import RrdReader
+
+from legid.cli import run
+from legid.diagnostics import BackgroundRrdWriter, can_write_in_background, paths, write_rrd
+from legid.diagnostics.background import DiagnosticsError
+from legid.errors import UsageError
+from legid.pipeline import AnalysisOptions, analyze
+from recorder.scenarios import ScenarioConfig, record
+
+pytestmark = pytest.mark.skipif(not can_write_in_background(), reason="needs fork (Linux)")
+
+OPTIONS = AnalysisOptions(limbs=("LF", "RH"), methods=("direct", "eb_accfree"),
+                          keep_predictions=True)
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("log") / "hang.mcap"
+    record(ScenarioConfig(scenario="hang", duration_s=1.0, seed=11), out)
+    return out
+
+
+def _chunks(rrd: Path) -> dict[str, list[pa.RecordBatch]]:
+    out: dict[str, list[pa.RecordBatch]] = {}
+    for chunk in RrdReader(rrd).stream().collect().stream():
+        out.setdefault(chunk.entity_path.lstrip("/"), []).append(chunk.to_record_batch())
+    return out
+
+
+def _scalars(chunks: dict[str, list[pa.RecordBatch]], entity: str) -> np.ndarray:
+    values: list[object] = []
+    for batch in chunks[entity]:
+        if "Scalars:scalars" in batch.schema.names:
+            values += batch.column("Scalars:scalars").to_pylist()
+    return np.asarray(values, dtype=np.float64)
+
+
+def test_background_file_has_the_in_process_content(log: Path, tmp_path: Path) -> None:
+    background, in_process = tmp_path / "bg.rrd", tmp_path / "ip.rrd"
+    writer = BackgroundRrdWriter(background)
+    try:
+        analysis = analyze(log, OPTIONS, on_conditioned=writer.start)
+        writer.finish(analysis)
+    finally:
+        writer.abort()
+    write_rrd(analysis, in_process)
+    a, b = _chunks(background), _chunks(in_process)
+    assert set(a) == set(b)
+    assert paths.torques("RH", "RH_KFE") in a
+    for entity in (paths.torques("RH", "RH_KFE"), paths.residuals("LF", "LF_HAA"),
+                   paths.joint_signal("LF", "ddq", "filtered"), paths.imu("specific_force", "raw")):
+        np.testing.assert_array_equal(_scalars(a, entity), _scalars(b, entity))
+    # The torques are the analysis's own: the measured column is the filtered torque.
+    col = analysis.signals.joint_names.index("RH_KFE")
+    np.testing.assert_array_equal(_scalars(a, paths.torques("RH", "RH_KFE"))[:, 0],
+                                  analysis.signals.tau[:, col])
+    assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+
+
+def test_abort_leaves_no_file(log: Path, tmp_path: Path) -> None:
+    target = tmp_path / "never.rrd"
+    writer = BackgroundRrdWriter(target)
+    analyze(log, OPTIONS, on_conditioned=writer.start)
+    writer.abort()
+    assert os.listdir(tmp_path) == []
+
+
+def test_an_analysis_error_aborts_the_writer(tmp_path: Path, log: Path) -> None:
+    target = tmp_path / "out.rrd"
+    writer = BackgroundRrdWriter(target)
+    bad = AnalysisOptions(limbs=("LF",), methods=("direct",), min_speed=1e6)  # nothing moves
+    with pytest.raises(Exception, match="faster than"):
+        try:
+            analyze(log, bad, on_conditioned=writer.start)
+        finally:
+            writer.abort()
+    assert os.listdir(tmp_path) == []
+
+
+def test_existing_target_is_refused_before_any_work(tmp_path: Path) -> None:
+    target = tmp_path / "out.rrd"
+    target.write_bytes(b"keep")
+    with pytest.raises(UsageError, match="exists"):
+        BackgroundRrdWriter(target)
+    assert target.read_bytes() == b"keep"
+
+
+def test_finish_without_start_is_a_clear_error(tmp_path: Path, log: Path) -> None:
+    writer = BackgroundRrdWriter(tmp_path / "out.rrd")
+    analysis = analyze(log, AnalysisOptions(limbs=("LF",), methods=("direct",)))
+    with pytest.raises(DiagnosticsError, match="not started"):
+        writer.finish(analysis)
+
+
+def test_cli_reports_an_unwritable_rrd_folder_in_one_line(
+    log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    not_a_folder = tmp_path / "a-file"
+    not_a_folder.write_text("")
+    code = run([str(log), "--limb", "LF", "--methods", "direct", "--rrd",
+                str(not_a_folder / "x.rrd"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "cannot write" in err, err
+
+
+def test_cli_writes_the_rrd_through_the_background_writer(log: Path, tmp_path: Path) -> None:
+    out = tmp_path / "cli.rrd"
+    assert run([str(log), "--limb", "LF", "--methods", "direct", "--rrd", str(out),
+                "--quiet"]) == 0
+    chunks = _chunks(out)
+    assert paths.torques("LF", "LF_KFE") in chunks and paths.SUMMARY in chunks
