@@ -6,8 +6,8 @@ methods), the steps alternating in every round so that the shared machine's load
 - ``analyze``: ``legid.pipeline.analyze`` as ``legid-analyze --no-rrd`` runs it;
 - ``analyze + background .rrd``: what ``legid-analyze --rrd`` runs on Linux: the analysis with
   ``keep_predictions=True`` and a :class:`legid.diagnostics.BackgroundRrdWriter` forked at
-  conditioning, until the file is in place (the writer's rerun import happens in the child,
-  inside this figure);
+  conditioning and fed each limb as it is done, until the file is in place (the writer's rerun
+  import happens in the child, inside this figure);
 - in-process, for comparison: ``analyze`` with ``keep_predictions=True``, then ``write_rrd``
   (what ``--debug`` and platforms without ``fork`` do), and ``predict_torques(reuse=False)``
   (re-evaluating every regressor: what ``--rrd`` did before the analysis kept its predictions);
@@ -67,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     def background(out: Path) -> None:
         writer = BackgroundRrdWriter(out, force=True)
         try:
-            writer.finish(analyze(args.log, keeping, on_conditioned=writer.start))
+            writer.finish(analyze(args.log, keeping, on_conditioned=writer.start,
+                                  on_limb=writer.limb_done))
         finally:
             writer.abort()
 

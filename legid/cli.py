@@ -252,8 +252,13 @@ def run(argv: Sequence[str] | None = None) -> int:
 
         writer = _background_writer(rrd_out, force=args.force, debug=debug)
         try:
-            analysis = analyze(args.log, options,
-                               on_conditioned=writer.start if writer is not None else None)
+            # Limbs go to the writer as they are done, unless --identify-swing replaces them.
+            stream_limbs = writer is not None and not args.identify_swing
+            analysis = analyze(
+                args.log, options,
+                on_conditioned=writer.start if writer is not None else None,
+                on_limb=writer.limb_done if stream_limbs and writer is not None else None,
+            )
             forces = _contact_forces(analysis, args)
             if args.identify_swing:
                 analysis = _identify_swing(args, options, forces)

@@ -230,6 +230,7 @@ def analyze(
     options: AnalysisOptions | None = None,
     *,
     on_conditioned: Callable[[Conditioned], None] | None = None,
+    on_limb: Callable[[LimbAnalysis], None] | None = None,
 ) -> Analysis:
     """Identify the base parameters of every limb of the robot in the log at ``path``.
 
@@ -237,6 +238,7 @@ def analyze(
         path: the log (MCAP, rosbag2 folder, ROS 1 bag).
         options: what to do (default: every limb, every method).
         on_conditioned: called once the signals are conditioned, before identification.
+        on_limb: called with each limb's analysis as soon as it is done.
     Raises:
         RecordingError, ModelError, SignalError, IdentificationError, UsageError: with a one-line
             message saying what was expected, what was found and what to do.
@@ -278,6 +280,8 @@ def analyze(
     for limb in limbs if options.methods else ():
         analysis = _analyze_limb(run, limb)
         results[limb.name] = analysis
+        if on_limb is not None:
+            on_limb(analysis)
         warnings.extend(f"{limb.name}: {w}" for w in analysis.warnings)
         for name, outcome in analysis.methods.items():
             warnings.extend(f"{limb.name} {name}: {w}" for w in outcome.result.warnings)

@@ -20,7 +20,14 @@ from numpy.typing import NDArray
 
 from legid.errors import IdentificationError
 from legid.identification import predict
-from legid.pipeline import CHUNK_SAMPLES, TRUTH, Analysis, LimbAnalysis, base_motion
+from legid.pipeline import (
+    CHUNK_SAMPLES,
+    TRUTH,
+    Analysis,
+    Conditioned,
+    LimbAnalysis,
+    base_motion,
+)
 from legid.regressors import LimbRegressor
 
 FloatArray = NDArray[np.float64]
@@ -101,27 +108,41 @@ def predict_torques(
     Returns:
         limb name -> :class:`LimbPredictions`, in the analysis's limb order.
     """
-    signals = analysis.signals
-    out: dict[str, LimbPredictions] = {}
-    for name, limb in analysis.limbs.items():
-        columns = [signals.joint_names.index(j) for j in limb.limb.joints]
-        predicted = limb.predictions if reuse and limb.predictions is not None else (
-            _evaluate(analysis, limb, chunk)
-        )
-        out[name] = LimbPredictions(
-            limb=name,
-            joints=tuple(limb.limb.joints),
-            t_s=signals.t_s,
-            measured=np.ascontiguousarray(signals.tau[:, columns]),
-            predicted=predicted,
-            n_identification=analysis.n_identification,
-        )
-    return out
+    return {
+        name: predict_limb(analysis, limb, chunk=chunk, reuse=reuse)
+        for name, limb in analysis.limbs.items()
+    }
 
 
-def _evaluate(analysis: Analysis, limb: LimbAnalysis, chunk: int) -> dict[str, FloatArray]:
+def predict_limb(
+    context: Analysis | Conditioned,
+    limb: LimbAnalysis,
+    *,
+    chunk: int = CHUNK_SAMPLES,
+    reuse: bool = True,
+) -> LimbPredictions:
+    """:func:`predict_torques` of one limb, from the analysis (or what it knew at
+    conditioning: signals, model, options) and the limb's own result."""
+    signals = context.signals
+    columns = [signals.joint_names.index(j) for j in limb.limb.joints]
+    predicted = limb.predictions if reuse and limb.predictions is not None else (
+        _evaluate(context, limb, chunk)
+    )
+    return LimbPredictions(
+        limb=limb.limb.name,
+        joints=tuple(limb.limb.joints),
+        t_s=signals.t_s,
+        measured=np.ascontiguousarray(signals.tau[:, columns]),
+        predicted=predicted,
+        n_identification=context.n_identification,
+    )
+
+
+def _evaluate(
+    context: Analysis | Conditioned, limb: LimbAnalysis, chunk: int
+) -> dict[str, FloatArray]:
     """key -> (N, n) prediction of one limb, evaluating its regressor in chunks."""
-    signals, options, model = analysis.signals, analysis.options, analysis.model
+    signals, options, model = context.signals, context.options, context.model
     name = limb.limb.name
     n_total = signals.t_s.shape[0]
     regressor = LimbRegressor(model, name, friction=options.friction,
@@ -148,4 +169,11 @@ def _evaluate(analysis: Analysis, limb: LimbAnalysis, chunk: int) -> dict[str, F
     return predicted
 
 
-__all__ = ["SERIES_COLORS", "TRUTH", "LimbPredictions", "predict_torques", "series_color"]
+__all__ = [
+    "SERIES_COLORS",
+    "TRUTH",
+    "LimbPredictions",
+    "predict_limb",
+    "predict_torques",
+    "series_color",
+]

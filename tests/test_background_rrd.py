@@ -50,7 +50,7 @@ def test_background_file_has_the_in_process_content(log: Path, tmp_path: Path) -
     background, in_process = tmp_path / "bg.rrd", tmp_path / "ip.rrd"
     writer = BackgroundRrdWriter(background)
     try:
-        analysis = analyze(log, OPTIONS, on_conditioned=writer.start)
+        analysis = analyze(log, OPTIONS, on_conditioned=writer.start, on_limb=writer.limb_done)
         writer.finish(analysis)
     finally:
         writer.abort()

@@ -2,9 +2,10 @@
 
 On a machine with two or more cores the diagnostics then cost little wall time: the child
 imports rerun (~0.4 s) and logs the robot and every signal (the inputs stage of
-:class:`legid.diagnostics.writer.RrdSession`) while the parent identifies the limbs; once the
-parent sends the results (limb analyses with their kept predictions, a few MB pickled), the
-child logs the fits, parameters, summary and blueprint and renames the file into place.
+:class:`legid.diagnostics.writer.RrdSession`) while the parent identifies the limbs; each limb's
+analysis (with its kept predictions, under a MB pickled) is sent as soon as it is done and the
+child logs its fits and parameters while the parent goes on with the next; with the final
+results the child logs the summary and the blueprint and renames the file into place.
 
 The child is forked right after conditioning (:func:`legid.pipeline.analyze`'s
 ``on_conditioned``), so it inherits the recording, the signals and the model without copying
@@ -65,7 +66,8 @@ class BackgroundRrdWriter:
 
         writer = BackgroundRrdWriter("out.rrd", force=True)
         try:
-            analysis = analyze(log, options, on_conditioned=writer.start)
+            analysis = analyze(log, options, on_conditioned=writer.start,
+                               on_limb=writer.limb_done)
             writer.finish(analysis)
         finally:
             writer.abort()  # no-op after finish
@@ -96,6 +98,13 @@ class BackgroundRrdWriter:
         self._process.start()
         child.close()
         self._conn = parent
+
+    def limb_done(self, limb: LimbAnalysis) -> None:
+        """Send one finished limb (``analyze``'s ``on_limb``): the child logs its fits and
+        parameters while the next limb is identified."""
+        if self._conn is not None:
+            with contextlib.suppress(OSError):  # the child died: wait() reports it
+                self._conn.send(("limb", limb))
 
     def submit(
         self, analysis: Analysis, contact_forces: Mapping[str, FootForces] | None = None
@@ -177,12 +186,14 @@ def _child_main(conn: Connection, conditioned: Conditioned, path: str, force: bo
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it aborts the child
     try:
         from legid.diagnostics.writer import RrdSession
-        from legid.predictions import predict_torques
 
         session = RrdSession(path, force=force)
         try:
             session.log_inputs(conditioned)
             kind, results = conn.recv()
+            while kind == "limb":
+                session.log_limb(results, conditioned)
+                kind, results = conn.recv()
             if kind != "results":
                 return
             analysis = Analysis(
@@ -196,7 +207,7 @@ def _child_main(conn: Connection, conditioned: Conditioned, path: str, force: bo
                 body_rotates=results.body_rotates,
                 warnings=results.warnings,
             )
-            session.log_results(analysis, predict_torques(analysis), results.contact_forces)
+            session.log_results(analysis, None, results.contact_forces)
             session.commit()
         finally:
             session.discard()

@@ -15,7 +15,7 @@ import rerun as rr
 
 from legid.diagnostics import paths
 from legid.diagnostics.style import rgb
-from legid.pipeline import Analysis
+from legid.pipeline import Analysis, LimbAnalysis
 from legid.predictions import TRUTH, series_color
 from legid.summary import markdown_summary, parameter_table
 
@@ -25,29 +25,29 @@ def _bars(values: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(v), v, 0.0)
 
 
-def log_parameters(rec: rr.RecordingStream, analysis: Analysis) -> None:
-    """Per limb: truth and every method's estimates (bar charts) and the Markdown table."""
-    for name, limb in analysis.limbs.items():
-        if limb.true_values is not None:
-            rec.log(paths.parameters(name, TRUTH),
-                    rr.BarChart(_bars(limb.true_values), color=rgb(series_color(TRUTH))),
-                    static=True)
-        for method, outcome in limb.methods.items():
-            result = outcome.result
-            rec.log(paths.parameters(name, method),
-                    rr.BarChart(_bars(result.estimates), color=rgb(series_color(method))),
-                    static=True)
-            rec.log(paths.conditioning(name, method),
-                    rr.BarChart(np.log10(np.asarray(result.condition_numbers, dtype=np.float64)),
-                                color=rgb(series_color(method))),
-                    static=True)
-            if outcome.holdout_rms is not None:
-                rec.log(paths.holdout_rms(name, method),
-                        rr.BarChart(_bars(outcome.holdout_rms), color=rgb(series_color(method))),
-                        static=True)
-        rec.log(paths.parameter_table(name),
-                rr.TextDocument(parameter_table(limb), media_type=rr.MediaType.MARKDOWN),
+def log_limb_parameters(rec: rr.RecordingStream, name: str, limb: LimbAnalysis) -> None:
+    """One limb's truth and estimates per method, condition numbers (log10), held-out RMS
+    (bar charts) and its Markdown parameter table."""
+    if limb.true_values is not None:
+        rec.log(paths.parameters(name, TRUTH),
+                rr.BarChart(_bars(limb.true_values), color=rgb(series_color(TRUTH))),
                 static=True)
+    for method, outcome in limb.methods.items():
+        result = outcome.result
+        rec.log(paths.parameters(name, method),
+                rr.BarChart(_bars(result.estimates), color=rgb(series_color(method))),
+                static=True)
+        rec.log(paths.conditioning(name, method),
+                rr.BarChart(np.log10(np.asarray(result.condition_numbers, dtype=np.float64)),
+                            color=rgb(series_color(method))),
+                static=True)
+        if outcome.holdout_rms is not None:
+            rec.log(paths.holdout_rms(name, method),
+                    rr.BarChart(_bars(outcome.holdout_rms), color=rgb(series_color(method))),
+                    static=True)
+    rec.log(paths.parameter_table(name),
+            rr.TextDocument(parameter_table(limb), media_type=rr.MediaType.MARKDOWN),
+            static=True)
 
 
 def log_summary(rec: rr.RecordingStream, analysis: Analysis, extra_warnings: Sequence[str]) -> None:

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import rerun as rr
 
 from legid.diagnostics.blueprint import default_blueprint
-from legid.diagnostics.charts import log_parameters, log_summary
+from legid.diagnostics.charts import log_limb_parameters, log_summary
 from legid.diagnostics.paths import default_rrd_path
 from legid.diagnostics.robot import log_robot
 from legid.diagnostics.series import (
@@ -32,11 +32,11 @@ from legid.diagnostics.series import (
     log_true_contacts,
 )
 from legid.errors import UsageError
-from legid.pipeline import Analysis, Conditioned
+from legid.pipeline import Analysis, Conditioned, LimbAnalysis
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
-from legid.predictions import LimbPredictions, predict_torques
+from legid.predictions import LimbPredictions, predict_limb
 
 APPLICATION_ID = "legid"
 
@@ -76,6 +76,7 @@ class RrdSession:
         self.rec.save(self._tmp)
         self._frame: str | None = None
         self._robot_warnings: list[str] = []
+        self._limbs_logged: set[str] = set()
 
     def log_inputs(self, conditioned: Conditioned) -> None:
         """The robot and its recorded motion, raw and filtered joint signals of the limbs to be
@@ -91,18 +92,32 @@ class RrdSession:
         log_imu(rec, conditioned.recording, conditioned.signals)
         log_true_contacts(rec, conditioned.recording)
 
+    def log_limb(
+        self,
+        limb: LimbAnalysis,
+        context: Analysis | Conditioned,
+        predictions: LimbPredictions | None = None,
+    ) -> None:
+        """One limb's measured vs predicted torques and residuals, parameters and condition
+        numbers (``predictions`` from :func:`legid.predictions.predict_limb` when None)."""
+        name = limb.limb.name
+        log_torques(self.rec, {name: predictions or predict_limb(context, limb)})
+        log_limb_parameters(self.rec, name, limb)
+        self._limbs_logged.add(name)
+
     def log_results(
         self,
         analysis: Analysis,
-        predictions: Mapping[str, LimbPredictions],
+        predictions: Mapping[str, LimbPredictions] | None,
         contact_forces: Mapping[str, FootForces],
     ) -> None:
-        """Measured vs predicted torques and residuals, estimated contact forces, parameters,
-        condition numbers, the Markdown summary and the default blueprint."""
+        """Every limb not yet logged with :meth:`log_limb`, the estimated contact forces, the
+        Markdown summary and the default blueprint."""
         rec = self.rec
-        log_torques(rec, predictions)
+        for name, limb in analysis.limbs.items():
+            if name not in self._limbs_logged:
+                self.log_limb(limb, analysis, predictions[name] if predictions else None)
         log_estimated_contacts(rec, contact_forces)
-        log_parameters(rec, analysis)
         log_summary(rec, analysis, self._robot_warnings)
         rec.send_blueprint(default_blueprint(analysis, has_robot=self._frame is not None))
 
@@ -155,12 +170,10 @@ def write_rrd(
     Raises:
         UsageError: ``path`` exists and ``force`` is False, or the folder is not writable.
     """
-    check_rrd_target(path, force=force)
-    predicted = predict_torques(analysis) if predictions is None else predictions
     session = RrdSession(path, force=force)
     try:
         session.log_inputs(conditioned_part(analysis))
-        session.log_results(analysis, predicted, contact_forces or {})
+        session.log_results(analysis, predictions, contact_forces or {})
         session.commit()
     finally:
         session.discard()
