@@ -13,8 +13,10 @@ methods), the steps alternating in every round so that the shared machine's load
   (re-evaluating every regressor: what ``--rrd`` did before the analysis kept its predictions);
 - ``write report``: ``write_report`` (``--report``; matplotlib).
 
-Each figure is the best of ``repeats`` rounds (1 with ``--quick``); the budget for ``--rrd`` is
-≤ 20% of ``analyze``. Then the whole commands (``legid-analyze LOG --json OUT --no-rrd`` vs
+First ``legid.cli.run`` itself, in this process, with ``--no-rrd`` and with ``--rrd`` (what the
+command does after its imports: analysis, JSON, terminal summary, and the ``.rrd``): the budget
+for ``--rrd`` is ≤ 20% of the first. Each figure is the best of ``repeats`` rounds (1 with
+``--quick``). Then the whole commands (``legid-analyze LOG --json OUT --no-rrd`` vs
 ``--rrd OUT.rrd``, best of 3 alternating), which include Python's start and the imports.
 """
 
@@ -29,6 +31,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from legid.cli import run
 from legid.diagnostics import BackgroundRrdWriter, write_rrd
 from legid.pipeline import AnalysisOptions, analyze
 from legid.predictions import predict_torques
@@ -52,11 +55,11 @@ def _command(args: list[str]) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_rrd")
-    parser.add_argument("--quick", action="store_true", help="one round instead of five")
+    parser.add_argument("--quick", action="store_true", help="one round instead of fifteen")
     parser.add_argument("--log", type=Path, default=LOG)
     parser.add_argument("--no-report", action="store_true", help="skip the static report")
     args = parser.parse_args(argv)
-    repeats = 1 if args.quick else 5
+    repeats = 1 if args.quick else 15
     best: dict[str, float] = {}
 
     def keep(step: str, seconds: float) -> None:
@@ -75,7 +78,10 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "out.rrd"
         kept = analyze(args.log, keeping)
+        cli_args = [str(args.log), "--json", str(Path(folder) / "o.json"), "--force", "--quiet"]
         for _ in range(repeats):
+            keep("run_plain", _timed(lambda: run([*cli_args, "--no-rrd"]))[0])
+            keep("run_rrd", _timed(lambda: run([*cli_args, "--rrd", str(out)]))[0])
             keep("analyze", _timed(lambda: analyze(args.log))[0])
             keep("background", _timed(lambda: background(out))[0])
             keep("keep", _timed(lambda: analyze(args.log, keeping))[0])
@@ -91,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
         exe = str(Path(sys.executable).parent / "legid-analyze")
         base_cmd = [exe, str(args.log), "--json", str(Path(folder) / "o.json"), "--force",
                     "--quiet"]
-        for _ in range(1 if args.quick else 3):
+        for _ in range(1 if args.quick else 5):
             keep("cmd_plain", _command([*base_cmd, "--no-rrd"]))
             keep("cmd_rrd", _command([*base_cmd, "--rrd", str(out)]))
     n = kept.signals.t_s.shape[0]
@@ -106,6 +112,17 @@ def main(argv: list[str] | None = None) -> int:
     print("## Diagnostics: .rrd and report vs analysis\n")
     print(f"`{args.log.name}`: {n} samples × {len(kept.signals.joint_names)} joints, "
           f"methods {', '.join(kept.options.methods)}; best of {repeats} alternating rounds.\n")
+    run_ratio = best["run_rrd"] / best["run_plain"] - 1.0
+    print("`legid-analyze` in this process (`legid.cli.run`: analysis, JSON, terminal summary; "
+          "no interpreter start or imports):\n")
+    print("| command | time [s] |")
+    print("|---|---|")
+    print(f"| `LOG --json OUT --no-rrd` | {best['run_plain']:.3f} |")
+    print(f"| `LOG --json OUT --rrd OUT.rrd` | {best['run_rrd']:.3f} |")
+    print(f"| **added by `--rrd`** | **{best['run_rrd'] - best['run_plain']:.3f} "
+          f"({100 * run_ratio:.1f}%)** ({'within' if run_ratio <= BUDGET else 'OVER'} the "
+          f"{BUDGET:.0%} budget) |\n")
+    print("The parts, with `legid.pipeline.analyze` alone as the reference:\n")
     print("| step | time [s] | / analyze |")
     print("|---|---|---|")
     print(row("analyze", t_analysis))

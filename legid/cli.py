@@ -265,6 +265,8 @@ def run(argv: Sequence[str] | None = None) -> int:
             if writer is not None:
                 writer.submit(analysis, forces)  # the child writes while this process goes on
             written = _write_outputs(args, analysis, forces, rrd_out, in_process=writer is None)
+            summary = None if args.quiet else format_summary(
+                analysis, color=sys.stdout.isatty(), contact_forces=forces)
             if writer is not None:
                 writer.wait()
         finally:
@@ -273,8 +275,8 @@ def run(argv: Sequence[str] | None = None) -> int:
         if rrd_out:
             written.insert(1 if args.json_out else 0,
                            f"diagnostics: {rrd_out} (open with `rerun {rrd_out}`)")
-        if not args.quiet:
-            print(format_summary(analysis, color=sys.stdout.isatty(), contact_forces=forces))
+        if summary is not None:
+            print(summary)
             if written:
                 print("\n" + "\n".join(written))
         return EXIT_OK

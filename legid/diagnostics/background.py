@@ -9,21 +9,26 @@ results the child logs the summary and the blueprint and renames the file into p
 
 The child is forked right after conditioning (:func:`legid.pipeline.analyze`'s
 ``on_conditioned``), so it inherits the recording, the signals and the model without copying
-them. This module imports neither rerun nor multiprocessing's workers until it is used; where
-``fork`` is not available (:func:`can_write_in_background` is False), callers write in-process
-with :func:`legid.diagnostics.write_rrd`.
+them. This module does not import rerun: fork before this process uses rerun itself (Rerun
+warns against forking an initialized SDK, rerun-io/rerun#6223; ``legid-analyze`` never imports
+it in the parent). Where ``fork`` is not available (:func:`can_write_in_background` is False),
+callers write in-process with :func:`legid.diagnostics.write_rrd`.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import multiprocessing as mp
 import os
+import queue
 import signal
 import tempfile
+import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
+from multiprocessing.reduction import ForkingPickler
 from typing import TYPE_CHECKING, Any
 
 from legid.errors import LegidError, UsageError
@@ -35,6 +40,11 @@ if TYPE_CHECKING:
 #: Longest wait for the child after the results are sent [s] (it needs ~0.1 s per second of a
 #: 1 kHz log; the limit only stops a hung child from hanging the command).
 RESULT_TIMEOUT_S = 3600.0
+
+
+#: Scheduling niceness added to the child (and the threads rerun starts in it): where the
+#: cores are contended, the analysis goes first and the writer uses what is left.
+CHILD_NICENESS = 10
 
 
 class DiagnosticsError(LegidError):
@@ -84,6 +94,9 @@ class BackgroundRrdWriter:
         self._process: Any = None
         self._conn: Connection | None = None
         self._submitted = False
+        self._sent: set[str] = set()
+        self._outbox: queue.Queue[bytes | memoryview | None] = queue.Queue()
+        self._sender: threading.Thread | None = None
 
     def start(self, conditioned: Conditioned) -> None:
         """Fork the child, which starts logging the inputs at once."""
@@ -98,13 +111,35 @@ class BackgroundRrdWriter:
         self._process.start()
         child.close()
         self._conn = parent
+        self._sender = threading.Thread(target=self._send_loop, args=(parent,),
+                                        name="legid-rrd-sender", daemon=True)
+        self._sender.start()
+
+    def _post(self, message: tuple[str, object]) -> None:
+        """Queue a message for the child (pickled now, so later changes do not leak in). A
+        thread writes it: the pipe holds 64 kB, and the analysis must not wait for the child
+        to read a limb's megabyte."""
+        self._outbox.put(ForkingPickler.dumps(message))
+
+    def _send_loop(self, conn: Connection) -> None:
+        while (data := self._outbox.get()) is not None:
+            try:
+                conn.send_bytes(data)
+            except OSError:  # the child died: wait() reports it; drain the rest
+                continue
+
+    def _stop_sender(self) -> None:
+        if self._sender is not None:
+            self._outbox.put(None)
+            self._sender.join(timeout=RESULT_TIMEOUT_S)
+            self._sender = None
 
     def limb_done(self, limb: LimbAnalysis) -> None:
         """Send one finished limb (``analyze``'s ``on_limb``): the child logs its fits and
         parameters while the next limb is identified."""
         if self._conn is not None:
-            with contextlib.suppress(OSError):  # the child died: wait() reports it
-                self._conn.send(("limb", limb))
+            self._post(("limb", limb))
+            self._sent.add(limb.limb.name)
 
     def submit(
         self, analysis: Analysis, contact_forces: Mapping[str, FootForces] | None = None
@@ -117,10 +152,14 @@ class BackgroundRrdWriter:
         if self._process is None or self._conn is None:
             raise DiagnosticsError("the .rrd writer was not started: the analysis did not reach "
                                    "conditioning")
-        results = _Results(analysis.options, analysis.n_identification, analysis.limbs,
+        # Limbs the child already has go without their predictions (it logged them).
+        limbs = {
+            name: dataclasses.replace(limb, predictions=None) if name in self._sent else limb
+            for name, limb in analysis.limbs.items()
+        }
+        results = _Results(analysis.options, analysis.n_identification, limbs,
                            analysis.body_rotates, analysis.warnings, contact_forces or {})
-        with contextlib.suppress(OSError):  # the child died: wait() reports it
-            self._conn.send(("results", results))
+        self._post(("results", results))
         self._submitted = True
 
     def wait(self) -> None:
@@ -132,6 +171,7 @@ class BackgroundRrdWriter:
         """
         if self._conn is None or not self._submitted:
             raise DiagnosticsError("the .rrd writer has no results to write: call submit() first")
+        self._stop_sender()
         try:
             ready = self._conn.poll(RESULT_TIMEOUT_S)
             kind, message = self._conn.recv() if ready else ("error", "timed out")
@@ -153,8 +193,11 @@ class BackgroundRrdWriter:
     def abort(self) -> None:
         """Stop the child without writing (no-op when finished or never started)."""
         if self._conn is not None:
-            with contextlib.suppress(OSError):
-                self._conn.send(("abort", None))
+            self._post(("abort", None))
+            if self._process is not None and self._sender is not None:
+                self._outbox.put(None)
+                self._sender.join(timeout=5)  # a child that does not read is terminated below
+                self._sender = None
         self._close()
 
     def _close(self) -> None:
@@ -184,6 +227,8 @@ def _probe_writable(path: str) -> None:
 def _child_main(conn: Connection, conditioned: Conditioned, path: str, force: bool) -> None:
     """The forked child: inputs now, results when they come, then rename into place."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it aborts the child
+    with contextlib.suppress(OSError):
+        os.nice(CHILD_NICENESS)  # the analysis keeps its core; rerun's threads get the rest
     try:
         from legid.diagnostics.writer import RrdSession
 

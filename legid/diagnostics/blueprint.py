@@ -12,18 +12,25 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import rerun.blueprint as rrb
 
 from legid.diagnostics import paths
-from legid.pipeline import Analysis, LimbAnalysis
+from legid.model import Limb
+from legid.pipeline import METHODS, Conditioned
 from legid.predictions import TRUTH
 
 
-def default_blueprint(analysis: Analysis, *, has_robot: bool) -> rrb.Blueprint:
-    """The blueprint saved in the ``.rrd`` (the viewer opens on it)."""
-    tabs: list[rrb.Container | rrb.View] = [_overview(analysis, has_robot=has_robot)]
-    tabs += [_limb_tab(name, limb) for name, limb in analysis.limbs.items()]
-    tabs.append(_imu_tab(analysis))
+def default_blueprint(conditioned: Conditioned, *, has_robot: bool) -> rrb.Blueprint:
+    """The blueprint saved in the ``.rrd`` (the viewer opens on it). It depends only on what
+    is known at conditioning (limbs, methods, streams), so it can be sent before the results."""
+    methods = [m for m in METHODS if m in conditioned.options.methods]
+    has_truth = conditioned.recording.truth is not None
+    limbs = conditioned.limbs
+    tabs: list[rrb.Container | rrb.View] = [_overview(limbs, has_robot=has_robot)]
+    tabs += [_limb_tab(limb, methods, has_truth=has_truth) for limb in limbs]
+    tabs.append(_imu_tab(conditioned))
     return rrb.Blueprint(
         rrb.Tabs(*tabs, name="legid"),
         rrb.TimePanel(timeline="time"),
@@ -31,13 +38,14 @@ def default_blueprint(analysis: Analysis, *, has_robot: bool) -> rrb.Blueprint:
     )
 
 
-def _overview(analysis: Analysis, *, has_robot: bool) -> rrb.Container:
+def _overview(limbs: Sequence[Limb], *, has_robot: bool) -> rrb.Container:
     left: list[rrb.Container | rrb.View] = []
     if has_robot:
         left.append(rrb.Spatial3DView(origin=paths.ROBOT, name="robot (recorded motion)"))
     left.append(rrb.Grid(*[
-        rrb.BarChartView(origin=f"validation/{name}", name=f"{name} held-out RMS [N·m]")
-        for name in analysis.limbs
+        rrb.BarChartView(origin=f"validation/{limb.name}",
+                         name=f"{limb.name} held-out RMS [N·m]")
+        for limb in limbs
     ]))
     return rrb.Horizontal(
         rrb.Vertical(*left, row_shares=[2, 1] if has_robot else None),
@@ -47,8 +55,8 @@ def _overview(analysis: Analysis, *, has_robot: bool) -> rrb.Container:
     )
 
 
-def _limb_tab(name: str, limb: LimbAnalysis) -> rrb.Container:
-    joints = limb.limb.joints
+def _limb_tab(limb: Limb, methods: Sequence[str], *, has_truth: bool) -> rrb.Container:
+    name, joints = limb.name, limb.joints
     fits = rrb.Horizontal(
         rrb.Vertical(*[
             rrb.TimeSeriesView(origin=paths.torques(name, j), name=f"{j} torque [N·m]")
@@ -66,11 +74,11 @@ def _limb_tab(name: str, limb: LimbAnalysis) -> rrb.Container:
         for qty in paths.QUANTITIES
     ], name="signals")
     charts = [rrb.BarChartView(origin=paths.parameters(name, TRUTH), name="truth")] \
-        if limb.true_values is not None else []
+        if has_truth else []
     charts += [rrb.BarChartView(origin=paths.parameters(name, m), name=f"{m} estimates")
-               for m in limb.methods]
+               for m in methods]
     charts += [rrb.BarChartView(origin=paths.conditioning(name, m), name=f"{m} log10 cond")
-               for m in limb.methods]
+               for m in methods]
     parameters = rrb.Horizontal(
         rrb.TextDocumentView(origin=paths.parameter_table(name), name="base parameters"),
         rrb.Grid(*charts, grid_columns=2),
@@ -80,9 +88,10 @@ def _limb_tab(name: str, limb: LimbAnalysis) -> rrb.Container:
     return rrb.Tabs(fits, signals, parameters, name=name)
 
 
-def _imu_tab(analysis: Analysis) -> rrb.Container:
+def _imu_tab(conditioned: Conditioned) -> rrb.Container:
     views: list[rrb.Container | rrb.View] = []
-    if analysis.recording.imu is not None:
+    recording = conditioned.recording
+    if recording.imu is not None:
         views += [
             rrb.TimeSeriesView(origin=f"{paths.IMU}/angular_velocity", name="gyro ω [rad/s]"),
             rrb.TimeSeriesView(origin=f"{paths.IMU}/angular_acceleration",
@@ -91,7 +100,7 @@ def _imu_tab(analysis: Analysis) -> rrb.Container:
                                name="specific force f [m/s²]"),
         ]
     views += [rrb.TimeSeriesView(origin=f"contacts/{foot}", name=f"{foot} contact force [N]")
-              for foot in analysis.recording.contacts]
+              for foot in recording.contacts]
     if not views:
         views.append(rrb.TextDocumentView(origin=paths.SUMMARY, name="no IMU, no contacts"))
     return rrb.Vertical(*views, name="IMU & contacts")

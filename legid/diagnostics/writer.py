@@ -1,11 +1,11 @@
 """``write_rrd`` and :class:`RrdSession`: every part of the ``.rrd``, written atomically.
 
-A session writes in two stages: :meth:`RrdSession.log_inputs` (the robot, raw and filtered
-signals, IMU, true contacts: all known once the signals are conditioned) and
-:meth:`RrdSession.log_results` (torque fits, parameters, summary, blueprint: known once every
-limb is identified). :func:`write_rrd` runs both on a finished analysis;
-:mod:`legid.diagnostics.background` runs the first stage in another process while the analysis
-identifies the limbs.
+A session writes in stages: :meth:`RrdSession.log_inputs` (the robot, raw and filtered
+signals, IMU, true contacts, the blueprint: all known once the signals are conditioned),
+:meth:`RrdSession.log_limb` (one limb's torque fits and parameters) and
+:meth:`RrdSession.log_results` (the remaining limbs, estimated contact forces, the summary).
+:func:`write_rrd` runs them on a finished analysis; :mod:`legid.diagnostics.background` runs
+them in another process while the analysis identifies the limbs.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ class RrdSession:
 
     def log_inputs(self, conditioned: Conditioned) -> None:
         """The robot and its recorded motion, raw and filtered joint signals of the limbs to be
-        analyzed, IMU signals, true contact forces, the hold-out marker."""
+        analyzed, IMU signals, true contact forces, the hold-out marker, the blueprint."""
         rec = self.rec
         rec.send_recording_name(Path(conditioned.source).name)
         self._frame, self._robot_warnings = log_robot(
@@ -91,7 +91,8 @@ class RrdSession:
                           {limb.name: limb.joints for limb in conditioned.limbs})
         log_imu(rec, conditioned.recording, conditioned.signals)
         log_true_contacts(rec, conditioned.recording)
-
+        rec.send_blueprint(default_blueprint(conditioned, has_robot=self._frame is not None))
+        rec.flush()  # encode and write the bulk now, not after the results
     def log_limb(
         self,
         limb: LimbAnalysis,
@@ -111,15 +112,14 @@ class RrdSession:
         predictions: Mapping[str, LimbPredictions] | None,
         contact_forces: Mapping[str, FootForces],
     ) -> None:
-        """Every limb not yet logged with :meth:`log_limb`, the estimated contact forces, the
-        Markdown summary and the default blueprint."""
+        """Every limb not yet logged with :meth:`log_limb`, the estimated contact forces and the
+        Markdown summary."""
         rec = self.rec
         for name, limb in analysis.limbs.items():
             if name not in self._limbs_logged:
                 self.log_limb(limb, analysis, predictions[name] if predictions else None)
         log_estimated_contacts(rec, contact_forces)
         log_summary(rec, analysis, self._robot_warnings)
-        rec.send_blueprint(default_blueprint(analysis, has_robot=self._frame is not None))
 
     def commit(self) -> None:
         """Flush, close and move the file to its target."""
