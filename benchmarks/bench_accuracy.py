@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from legid.pipeline import METHODS, AnalysisOptions, LimbAnalysis, analyze
 from legid.schema import inertial_parameter_name, joint_parameter_name
 from recorder.scenarios import ScenarioConfig, record
+from recorder.sensors import PROFILES
 
 FloatArray = NDArray[np.float64]
 
@@ -54,6 +55,8 @@ COVERAGE_SIGMAS = 3.0
 IDEAL_DURATION_S = 4.0
 REALISTIC_DURATION_S = 20.0
 LF = ("LF",)
+#: The realistic IMU's residual biases after calibration (1σ per axis), for the standard errors.
+REALISTIC_IMU_BIAS = (PROFILES["realistic"].gyro_bias, PROFILES["realistic"].accel_bias)
 DECOUPLED_METHODS = ("direct", "eb")
 
 #: Table III of the paper: (leading term, real value, E-B, no-acc E-B, direct); None = "-".
@@ -212,7 +215,8 @@ def realistic_runs(folder: Path, seeds: Sequence[int]) -> list[SeedRun]:
                        seed=seed, duration_s=REALISTIC_DURATION_S)
         for filt in ("savgol", "kalman"):
             start = time.perf_counter()
-            result = analyze(path, AnalysisOptions(limbs=LF, filter=filt))
+            result = analyze(path, AnalysisOptions(limbs=LF, filter=filt,
+                                                   imu_bias_std=REALISTIC_IMU_BIAS))
             log(f"  analyzed {path.name} ({filt}) in {time.perf_counter() - start:.1f} s")
             runs.append(SeedRun(seed, filt, result.limbs["LF"]))
     return runs

@@ -69,6 +69,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--min-speed", type=float, default=DEFAULT_MIN_SPEED, metavar="RAD_S",
                    help="leave out samples where a joint of the limb is slower than this "
                         f"(Coulomb friction is undefined at rest; default {DEFAULT_MIN_SPEED})")
+    p.add_argument("--encoder-resolution", type=float, default=None, metavar="RAD",
+                   help="joint encoder step, whose quantization error direct corrects for "
+                        "(errors in variables); default: found from the logged positions when "
+                        "they lie on a grid; 0: no correction")
+    p.add_argument("--imu-bias-std", metavar="GYRO,ACCEL", default=None,
+                   help="1-sigma residual IMU biases after calibration [rad/s, m/s²]; their "
+                        "effect on every estimate is added to its standard error (a constant "
+                        "bias is invisible in the residuals)")
     p.add_argument("--no-rotation", action="store_true",
                    help="ablation: ignore the body's rotation (the paper's §2 simplification)")
     p.add_argument("--no-imu", action="store_true",
@@ -136,9 +144,23 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
         window_s=args.window_s,
         min_speed=args.min_speed,
         velocity=args.velocity,
+        encoder_resolution=args.encoder_resolution,
+        imu_bias_std=_imu_bias_std(args.imu_bias_std),
     )
     options.validate()
     return options
+
+
+def _imu_bias_std(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        gyro, accel = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(
+            f"--imu-bias-std expects GYRO,ACCEL (two numbers, rad/s and m/s²), got {text!r}"
+        ) from None
+    return gyro, accel
 
 
 def _contact_forces(analysis: Analysis, args: argparse.Namespace) -> dict[str, FootForces] | None:

@@ -16,6 +16,13 @@ import numpy as np
 
 from legid import io
 from legid.base_parameters import BaseParameters, compute_base_parameters
+from legid.encoder_noise import (
+    EncoderNoise,
+    derivative_noise_gain,
+    error_rows,
+    quantization_step,
+    velocity_source,
+)
 from legid.errors import IdentificationError, ModelError, RecordingError, UsageError
 from legid.identification import LimbAccumulator, MethodResult, predict, solve_direct, solve_eb
 from legid.model import Limb, RobotModel
@@ -87,6 +94,14 @@ class AnalysisOptions:
         keep_predictions: also return every method's (and the truth's) torque prediction on
             every sample (``LimbAnalysis.predictions``, (N, n) floats per method), for the
             ``.rrd`` and the report.
+        encoder_resolution: position step of the joint encoders [rad], whose quantisation
+            error (variance step²/12) the ``direct`` method corrects for (errors in variables,
+            ``legid.encoder_noise``); None: found from the logged positions when they lie on a
+            grid; 0: no correction.
+        imu_bias_std: (gyro [rad/s], accelerometer [m/s²]) 1σ per axis of the IMU's constant
+            residual biases (after calibration). A constant bias is the same in every batch of
+            rows, so no residual-based error can see it; its effect on every method's estimates
+            is propagated (first order) and added to the covariance. None: not added.
     """
 
     limbs: tuple[str, ...] | None = None
@@ -105,6 +120,8 @@ class AnalysisOptions:
     filter_settings: FilterSettings | None = None
     sample_windows: Mapping[str, tuple[tuple[float, float], ...]] | None = None
     keep_predictions: bool = False
+    encoder_resolution: float | None = None
+    imu_bias_std: tuple[float, float] | None = None
 
     def validate(self) -> None:
         """Raise :class:`UsageError` for options that cannot work."""
@@ -129,6 +146,14 @@ class AnalysisOptions:
             raise UsageError(f"--min-speed must be ≥ 0, got {self.min_speed}")
         if self.window_s is not None and self.window_s <= 0:
             raise UsageError(f"--window must be positive, got {self.window_s}")
+        if self.encoder_resolution is not None and not self.encoder_resolution >= 0:
+            raise UsageError(f"encoder resolution must be ≥ 0, got {self.encoder_resolution}")
+        if self.imu_bias_std is not None and (
+            len(self.imu_bias_std) != 2 or not all(s >= 0 for s in self.imu_bias_std)
+        ):
+            raise UsageError(
+                f"imu_bias_std must be (gyro ≥ 0, accel ≥ 0), got {self.imu_bias_std}"
+            )
 
 
 @dataclass(frozen=True)
@@ -272,9 +297,11 @@ def analyze(
                                    n_identification, limbs if options.methods else ()))
     warnings: list[str] = [*recording.warnings, *signals.warnings]
     body_rotates = _body_rotates(signals, options, n_identification)
+    backward = velocity_convention == VELOCITY_BACKWARD_DIFFERENCE
     run = _Run(
         model, signals, recording, options, n_identification, body_rotates,
-        backward_velocity=velocity_convention == VELOCITY_BACKWARD_DIFFERENCE,
+        backward_velocity=backward,
+        encoder=_encoder_noise(recording, signals, options, backward),
     )
     results: dict[str, LimbAnalysis] = {}
     for limb in limbs if options.methods else ():
@@ -296,6 +323,26 @@ def analyze(
         body_rotates=body_rotates,
         warnings=tuple(warnings),
     )
+
+
+def _encoder_noise(
+    recording: Recording, signals: ConditionedSignals, options: AnalysisOptions, backward: bool
+) -> EncoderNoise | None:
+    """The encoders' error model, or None when the positions are exact (or not corrected)."""
+    if not options.methods or options.encoder_resolution == 0:
+        return None
+    joints = recording.joints
+    position = np.asarray(joints.position, dtype=np.float64)
+    if options.encoder_resolution is None:
+        step = quantization_step(position)
+    else:
+        step = np.full(position.shape[1], options.encoder_resolution)
+    if not np.any(step > 0):
+        return None
+    source = velocity_source(position, joints.velocity, signals.rate_hz, backward)
+    gain = derivative_noise_gain(signals.settings, signals.rate_hz, source)
+    by_name = dict(zip(joints.names, step**2 / 12.0, strict=True))
+    return EncoderNoise(np.array([by_name[j] for j in signals.joint_names]), gain)
 
 
 def _velocity_convention(recording: Recording, options: AnalysisOptions) -> str:
@@ -410,6 +457,7 @@ class _Run:
     n_identification: int
     body_rotates: bool
     backward_velocity: bool
+    encoder: EncoderNoise | None = None
 
     @property
     def rate_hz(self) -> float:
@@ -483,6 +531,8 @@ def _analyze_limb(run: _Run, limb: Limb) -> LimbAnalysis:
         **_inverse_dynamics_methods(run, data, base, store),
         **_acceleration_free_methods(run, data, base),
     }
+    if options.imu_bias_std is not None and options.use_imu and signals.omega is not None:
+        results = _with_imu_bias(run, data, base, results, options.imu_bias_std)
     torque_rms, holdout = _validate(run, data, base, results, warnings, store)
     outcomes = {m: MethodOutcome(results[m], holdout.get(m)) for m in METHODS if m in results}
     predictions = None
@@ -550,6 +600,11 @@ def _inverse_dynamics_methods(
     if not wanted:
         return {}
     acc = LimbAccumulator(data.q.shape[1], len(base.names))
+    # Encoder errors in variables (see legid.encoder_noise): only ``direct`` corrects for them.
+    encoder = run.encoder if "direct" in wanted else None
+    if encoder is not None:
+        columns = [run.signals.joint_names.index(j) for j in data.regressor.limb.joints]
+        variance = encoder.variance[columns]
     for rows in _chunks(0, run.n_identification):
         keep = data.moving[rows]
         if keep.any() or store is not None:
@@ -557,8 +612,69 @@ def _inverse_dynamics_methods(
             if store is not None:
                 store.put(rows, W_b)
             if keep.any():
-                acc.add(W_b[keep], data.tau[rows][keep])
+                errors = None
+                if encoder is not None and np.any(variance > 0):
+                    idx = np.arange(rows.start, rows.stop)[keep]
+                    motion = base_motion(run.signals, run.options, idx, run.model)
+                    errors = error_rows(data.regressor, base, data.q[idx], data.dq[idx],
+                                        data.ddq[idx], motion, W_b[keep], variance, encoder.gain)
+                acc.add(W_b[keep], data.tau[rows][keep], errors)
+    # The factors are those of the plain rows: E-B uses them as before, only direct reads the
+    # error Grams.
     return _solve(acc, base, wanted, "direct", "eb")
+
+
+def _with_imu_bias(
+    run: _Run,
+    data: _LimbData,
+    base: BaseParameters,
+    results: Mapping[str, MethodResult],
+    bias_std: tuple[float, float],
+) -> dict[str, MethodResult]:
+    """``results`` with the covariance of constant IMU biases added (first order).
+
+    Δθ ≈ Σ_i J_i b_i for gyro and accelerometer biases b_i (1σ ``bias_std`` per axis, constant
+    over the log, so the same in every batch): J_i σ_i is found by re-running the estimators
+    with ω (resp. f) shifted by σ_i along axis i; Cov = Σ_i (J_i σ_i)(J_i σ_i)ᵀ.
+    """
+    signals = run.signals
+    deltas: dict[str, list[np.ndarray]] = {m: [] for m in results}
+    # The sensitivity of the corrected and of the plain direct estimate differ by
+    # O(E[ΔWᵀΔW] / WᵀW) (< 2 % on a realistic log): the re-runs are plain, and so is their
+    # reference.
+    reference = dict(results)
+    if run.encoder is not None:
+        plain = dataclasses.replace(run, encoder=None)
+        reference.update(_inverse_dynamics_methods(plain, data, base, None))
+    assert signals.omega is not None and signals.specific_force is not None
+    for gyro, sigma in ((True, bias_std[0]), (False, bias_std[1])):
+        if sigma == 0:
+            continue
+        for axis in range(3):
+            shift = np.zeros(3)
+            shift[axis] = sigma
+            moved_signals = (
+                dataclasses.replace(signals, omega=signals.omega + shift) if gyro
+                else dataclasses.replace(signals, specific_force=signals.specific_force + shift)
+            )
+            moved = dataclasses.replace(run, signals=moved_signals, encoder=None)
+            again = {
+                **_inverse_dynamics_methods(moved, data, base, None),
+                **_acceleration_free_methods(moved, data, base),
+            }
+            for m in results:
+                deltas[m].append(again[m].fitted_parameters - reference[m].fitted_parameters)
+    out: dict[str, MethodResult] = {}
+    for m, result in results.items():
+        if not deltas[m]:
+            out[m] = result
+            continue
+        d = np.array(deltas[m])
+        covariance = result.covariance + d.T @ d
+        out[m] = dataclasses.replace(
+            result, covariance=covariance, std_errors=np.sqrt(np.diag(covariance))
+        )
+    return out
 
 
 def _acceleration_free_methods(

@@ -59,6 +59,8 @@ def to_document(
             "window_s": options.window_s,
             "min_speed": options.min_speed,
             "velocity": options.velocity,
+            "encoder_resolution": options.encoder_resolution,
+            "imu_bias_std": list(options.imu_bias_std) if options.imu_bias_std else None,
         },
         "filters": {
             "joints": analysis.signals.settings.to_dict(),

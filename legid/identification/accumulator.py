@@ -15,6 +15,13 @@ which :mod:`legid.identification.uncertainty` computes an autocorrelation-robust
 (delete-a-batch jackknife). With ``block_rows=None`` the batch length adapts to the log: it starts
 at 16 rows and doubles (merging neighbouring batches) whenever more than 40 batches exist, so the
 memory is bounded by ``41 · n · (n_b + 1)²`` floats whatever the log length.
+
+Errors in variables: :meth:`LimbAccumulator.add` optionally takes *error rows* E with
+``E[ΔW_k ΔW_kᵀ] = E_k E_kᵀ`` for the (random, zero-mean) error ΔW_k of each regressor row (e.g. the
+encoder's quantisation propagated through the differentiation filter). Their Gram matrices
+``D = Σ_k E_k E_kᵀ`` are kept per batch alongside the factors (:meth:`batch_error_grams`), so that
+solvers can subtract the expected ``ΔWᵀΔW`` (corrected least squares) in the estimate and in
+every jackknife replicate.
 """
 
 from __future__ import annotations
@@ -78,6 +85,9 @@ class LimbAccumulator:
         self._current = np.zeros((n_joints, k, k))
         self._current_rows = 0
         self._n_samples = 0
+        self._error_blocks: list[FloatArray] = []
+        self._current_error = np.zeros((n_joints, n_params, n_params))
+        self._has_errors = False
 
     @property
     def n_samples(self) -> int:
@@ -89,12 +99,14 @@ class LimbAccumulator:
         """Current batch length [samples]."""
         return self._block_rows
 
-    def add(self, W_b: FloatArray, Y: FloatArray) -> None:
+    def add(self, W_b: FloatArray, Y: FloatArray, errors: FloatArray | None = None) -> None:
         """Add a chunk of samples.
 
         Args:
             W_b: (N, n, n_b) base-parameter regressor rows, joint s's row is ``W_b[:, s, :]``.
             Y: (N, n) targets (torques [N·m] or their integrals [N·m·s]).
+            errors: (N, n, n_b, m) error rows: ``E[ΔW[k, s] ΔW[k, s]ᵀ] = E[k, s] E[k, s]ᵀ``
+                for the zero-mean error of every regressor row (None: exact regressor).
         """
         W = np.asarray(W_b, dtype=np.float64)
         y = np.asarray(Y, dtype=np.float64)
@@ -112,6 +124,22 @@ class LimbAccumulator:
         N = W.shape[0]
         if N == 0:
             return
+        E = None
+        if errors is not None:
+            E = np.asarray(errors, dtype=np.float64)
+            if E.ndim != 4 or E.shape[:3] != (N, n, p) or not np.all(np.isfinite(E)):
+                raise IdentificationError(
+                    f"expected finite error rows of shape ({N}, {n}, {p}, m), got {E.shape}; "
+                    "pass one error row per regressor row"
+                )
+            self._has_errors = True
+
+        def gram(lo: int, hi: int) -> FloatArray:
+            if E is None or hi <= lo:
+                return np.zeros((n, p, p))
+            part = E[lo:hi]
+            return np.asarray(np.einsum("ksim,ksjm->sij", part, part))
+
         while self._auto and (self._n_samples + N) > _AUTO_MAX_BLOCKS * self._block_rows:
             self._double_blocks()
         aug = np.concatenate([np.transpose(W, (1, 0, 2)), y.T[:, :, None]], axis=2)
@@ -120,18 +148,24 @@ class LimbAccumulator:
         if self._current_rows > 0:  # top up the open batch
             start = min(N, size - self._current_rows)
             self._current = _triangular(np.concatenate([self._current, aug[:, :start]], axis=1))
+            self._current_error = self._current_error + gram(0, start)
             self._current_rows += start
             if self._current_rows == size:
                 self._blocks.append(self._current)
+                self._error_blocks.append(self._current_error)
                 self._current = np.zeros_like(self._current)
+                self._current_error = np.zeros((n, p, p))
                 self._current_rows = 0
         full = (N - start) // size
         if full:  # whole batches in one batched factorization
             rows = aug[:, start : start + full * size].reshape(n, full, size, k)
             self._blocks.extend(_triangular(np.transpose(rows, (1, 0, 2, 3))))
+            for b in range(full):
+                self._error_blocks.append(gram(start + b * size, start + (b + 1) * size))
             start += full * size
         if start < N:  # the open batch is empty here
             self._current = _triangular(aug[:, start:])
+            self._current_error = gram(start, N)
             self._current_rows = N - start
         self._n_samples += N
 
@@ -140,9 +174,14 @@ class LimbAccumulator:
         if len(self._blocks) % 2 == 1:
             last = self._blocks.pop()
             self._current = merge_factors(np.stack([last, self._current]))
+            self._current_error = self._error_blocks.pop() + self._current_error
             self._current_rows += self._block_rows
         self._blocks = [
             merge_factors(np.stack(self._blocks[i : i + 2])) for i in range(0, len(self._blocks), 2)
+        ]
+        self._error_blocks = [
+            self._error_blocks[i] + self._error_blocks[i + 1]
+            for i in range(0, len(self._error_blocks), 2)
         ]
         self._block_rows *= 2
 
@@ -157,6 +196,27 @@ class LimbAccumulator:
                 blocks[-1] = merge_factors(np.stack([blocks[-1], self._current]))
             else:
                 blocks.append(self._current)
+        if not blocks:
+            raise IdentificationError(
+                "no samples were added to the limb's accumulator; call add() with regressor rows "
+                "before solving"
+            )
+        return np.stack(blocks)
+
+    @property
+    def has_errors(self) -> bool:
+        """True when error rows were added (see :meth:`batch_error_grams`)."""
+        return self._has_errors
+
+    def batch_error_grams(self) -> FloatArray:
+        """(K, n, n_b, n_b) ``Σ_k E_k E_kᵀ`` per batch and joint, aligned with
+        :meth:`batch_factors` (zeros when no error rows were added)."""
+        blocks = list(self._error_blocks)
+        if self._current_rows > 0:
+            if blocks and self._current_rows < self._block_rows / 2:
+                blocks[-1] = blocks[-1] + self._current_error
+            else:
+                blocks.append(self._current_error)
         if not blocks:
             raise IdentificationError(
                 "no samples were added to the limb's accumulator; call add() with regressor rows "

@@ -69,8 +69,13 @@ def finish(
     steps: tuple[tuple[str, ...], ...],
     warnings: list[str],
     on_rank_deficiency: RankPolicy,
+    error_grams: FloatArray | None = None,
 ) -> MethodResult:
-    """Robust covariance, NaN marking of unidentifiable parameters, and the result object."""
+    """Robust covariance, NaN marking of unidentifiable parameters, and the result object.
+
+    ``error_grams`` (K, n, p, p): the estimator is a corrected least squares that takes the error
+    Gram of its rows as a second argument (see :func:`jackknife_covariance`).
+    """
     lost = np.flatnonzero(~identifiable)
     if lost.size:
         message = (
@@ -84,7 +89,7 @@ def finish(
     batches = acc.batch_factors()
     K = batches.shape[0]
     if K >= MIN_BATCHES:
-        covariance = jackknife_covariance(batches, estimator)
+        covariance = jackknife_covariance(batches, estimator, error_grams)
         n_batches, batch_rows = K, acc.block_rows
     else:
         covariance = iid_covariance.copy()

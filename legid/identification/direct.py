@@ -6,6 +6,13 @@ unweighted solve gives ``σ_s² = rss_s / (N − n_b/n)`` per joint, and the wei
 fixed weights gives the estimates (two-step feasible weighted least squares). The reported
 condition number is that of the unweighted, unscaled ``W_b`` (the paper's 72); the solved one is
 that of the weighted, column-scaled matrix.
+
+Errors in variables: when the accumulator carries error Grams ``D_s = E[ΔW_sᵀΔW_s]`` (the
+encoder's quantisation seen through the differentiation filter, see ``legid.encoder_noise``),
+plain least squares is biased towards zero along the noisy directions (attenuation,
+``E[WᵀW] = W₀ᵀW₀ + D``), by an amount that does not shrink with the log's length while the
+standard errors do. Both solves are then corrected least squares, ``(Σ_s w_s² (W_sᵀW_s − D_s)) x
+= Σ_s w_s² W_sᵀ y_s``, and so is every jackknife replicate (with the error Gram of its own rows).
 """
 
 from __future__ import annotations
@@ -47,6 +54,26 @@ def joint_weights(factors: FloatArray, x: FloatArray, n_samples: int) -> FloatAr
     return np.asarray(1.0 / np.maximum(sigma, floor))
 
 
+def _corrected(
+    factors: FloatArray, error_gram: FloatArray, weights: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Square system (p, p), (p,) with AᵀA = Σ w_s² (W_sᵀW_s − D_s) and Aᵀb = Σ w_s² W_sᵀy_s.
+
+    Raises:
+        numpy.linalg.LinAlgError: the corrected Gram matrix is not positive definite (the
+            errors exceed the excitation along some direction).
+    """
+    p = factors.shape[-1] - 1
+    w2 = weights**2
+    gram = np.einsum("s,sij,sik->jk", w2, factors, factors)
+    G = gram[:p, :p] - np.einsum("s,sij->ij", w2, error_gram)
+    d = np.sqrt(np.clip(np.diag(G), 0.0, None))
+    d = np.where(d > 0, d, 1.0)
+    A = np.linalg.cholesky(G / np.outer(d, d)).T * d[None, :]
+    b = np.linalg.solve(A.T, gram[:p, p])
+    return A, b
+
+
 def solve_direct(
     acc: LimbAccumulator,
     names: Sequence[str],
@@ -69,16 +96,38 @@ def solve_direct(
     factors = acc.triangular_factors()
     n, p = acc.n_joints, acc.n_params
     unweighted = solve_lstsq(*_stack(factors, np.ones(n)), rank_rtol=rank_rtol)
-    weights = joint_weights(factors, unweighted.x, acc.n_samples)
-    A, b = _stack(factors, weights)
+    warnings: list[str] = []
+    grams = acc.batch_error_grams() if acc.has_errors else None
+    first = unweighted.x
+    if grams is not None:
+        try:
+            first = solve_lstsq(*_corrected(factors, grams.sum(axis=0), np.ones(n)),
+                                rank_rtol=rank_rtol).x
+        except np.linalg.LinAlgError:
+            grams = None
+            warnings.append(
+                f"{method}: the corrected Gram matrix is not positive definite (a lost "
+                "parameter, or encoder errors beyond the excitation along some direction); "
+                "errors in variables not corrected, estimates biased towards zero"
+            )
+    weights = joint_weights(factors, first, acc.n_samples)
+    if grams is None:
+        A, b = _stack(factors, weights)
+    else:
+        A, b = _corrected(factors, grams.sum(axis=0), weights)
     solution = solve_lstsq(A, b, rank_rtol=rank_rtol)
     rank = solution.rank
 
-    def estimator(f: FloatArray) -> FloatArray:
+    def estimator(f: FloatArray, error_gram: FloatArray | None = None) -> FloatArray:
+        if error_gram is not None:
+            try:
+                return solve_lstsq(*_corrected(f, error_gram, weights), rank=rank).x
+            except np.linalg.LinAlgError:
+                pass  # this replicate's corrected Gram is not definite: plain least squares
         return solve_lstsq(*_stack(f, weights), rank=rank).x
 
     columns = list(range(p))
-    warnings = weak_warnings(labels, columns, solution.weak_directions, method)
+    warnings += weak_warnings(labels, columns, solution.weak_directions, method)
     return finish(
         acc=acc,
         method=method,
@@ -92,4 +141,5 @@ def solve_direct(
         steps=(labels,),
         warnings=warnings,
         on_rank_deficiency=on_rank_deficiency,
+        error_grams=grams,
     )

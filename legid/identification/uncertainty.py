@@ -50,10 +50,21 @@ def leave_one_out_factors(batches: FloatArray) -> list[FloatArray]:
 
 
 def jackknife_covariance(
-    batches: FloatArray, estimator: Callable[[FloatArray], FloatArray]
+    batches: FloatArray,
+    estimator: Callable[..., FloatArray],
+    error_grams: FloatArray | None = None,
 ) -> FloatArray:
-    """Delete-a-batch jackknife covariance (p, p) of ``estimator(factors (n, k, k)) -> (p,)``."""
+    """Delete-a-batch jackknife covariance (p, p) of ``estimator(factors (n, k, k)) -> (p,)``.
+
+    With ``error_grams`` (K, n, p', p') (see ``LimbAccumulator.batch_error_grams``) the estimator
+    is called as ``estimator(factors, error_gram)`` with the error Gram of the same rows.
+    """
     K = batches.shape[0]
-    replicates = np.stack([estimator(f) for f in leave_one_out_factors(batches)])
+    loo = leave_one_out_factors(batches)
+    if error_grams is None:
+        replicates = np.stack([estimator(f) for f in loo])
+    else:
+        total = error_grams.sum(axis=0)
+        replicates = np.stack([estimator(f, total - error_grams[g]) for g, f in enumerate(loo)])
     deviations = replicates - replicates.mean(axis=0)
     return np.asarray((K - 1) / K * deviations.T @ deviations)

@@ -1,0 +1,149 @@
+"""Errors in variables from the joint encoders: their size in q̇ and q̈, and in the regressor rows.
+
+An absolute encoder of resolution ``step`` reads q with an error e that is uniform on
+[−step/2, step/2) (variance step²/12) and white as long as the joint moves more than a few steps
+per sample (the analysis only uses samples faster than ``min_speed``; 0.02 rad/s at 1 kHz is 1.7
+steps of a 19-bit encoder). The differentiation filter is linear, so the errors it leaves in the
+filtered q̇ and q̈ at one sample are zero-mean with covariance ``step²/12 · G``, G the filter's
+2×2 noise gain (:func:`derivative_noise_gain`, from its impulse response). The inverse-dynamics
+regressor is linear in q̈ and smooth in q̇, so a sample's row error is, to first order,
+ΔW = Σ_j (∂W/∂q̇_j δq̇_j + ∂W/∂q̈_j δq̈_j) (:func:`error_rows`), and least squares on W is biased by
+E[ΔWᵀΔW] (attenuation) unless that is subtracted (``legid.identification.direct``).
+The error of the filtered q itself is ~1e-5 of its effect through q̈ and is neglected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from legid.base_parameters import BaseParameters
+from legid.regressors import BaseMotion, LimbRegressor
+from legid.signals import FilterSettings, differentiate, smooth
+
+FloatArray = NDArray[np.float64]
+
+#: Velocity sources (how the analysis' q̇ depends on the encoder's error).
+VELOCITY_FROM_DIFFERENCES = "logged_backward_difference"  # smooth((q[k] − q[k−1]) / dt)
+VELOCITY_DERIVATIVE = "derivative"  # first derivative of q by the filter
+VELOCITY_HALF_SAMPLE_EARLIER = "derivative_half_sample_earlier"
+VELOCITY_INDEPENDENT = "independent"  # a separate sensor: no error from the encoder
+#: Relative tolerance of the grid test of :func:`quantization_step`.
+GRID_TOLERANCE = 1e-3
+#: Central-difference step in q̇ [rad/s] (the regressor is quadratic in q̇: exact up to round-off).
+DQ_STEP = 1e-4
+_IMPULSE_SAMPLES = 8001
+
+
+@dataclass(frozen=True)
+class EncoderNoise:
+    """The encoders' error model of one analysis.
+
+    Attributes:
+        variance: (J,) variance of every joint's position error [rad²] (0: exact).
+        gain: (2, 2) covariance of (δq̇, δq̈) per unit variance of the position error.
+    """
+
+    variance: FloatArray
+    gain: FloatArray
+
+
+def quantization_step(position: FloatArray) -> FloatArray:
+    """(J,) the grid step of every joint's logged positions [rad]; 0 where they are not on one.
+
+    The positions of an absolute encoder (with any zero offset) differ by whole steps: the
+    smallest nonzero difference is the step when every difference is a whole multiple of it.
+    """
+    q = np.asarray(position, dtype=np.float64)
+    out = np.zeros(q.shape[1])
+    for j in range(q.shape[1]):
+        d = np.abs(np.diff(q[:, j]))
+        d = d[d > 1e-12 * max(1.0, float(np.max(np.abs(q[:, j]))))]
+        if d.size < 10:
+            continue
+        step = float(np.min(d))
+        ratio = d / step
+        if np.mean(np.abs(ratio - np.round(ratio)) < GRID_TOLERANCE) > 0.999:
+            out[j] = step
+    return out
+
+
+def velocity_source(
+    position: FloatArray, velocity: FloatArray | None, rate_hz: float, backward: bool
+) -> str:
+    """How ``legid.signals.condition`` makes q̇ from these logs (see its velocity conventions)."""
+    if not backward:
+        return VELOCITY_DERIVATIVE
+    if velocity is None:
+        return VELOCITY_HALF_SAMPLE_EARLIER
+    diff = np.diff(position, axis=0) * rate_hz
+    scale = max(float(np.max(np.abs(diff))), 1e-12)
+    if np.max(np.abs(np.asarray(velocity)[1:] - diff)) <= 1e-6 * scale:
+        return VELOCITY_FROM_DIFFERENCES
+    return VELOCITY_INDEPENDENT
+
+
+def derivative_noise_gain(settings: FilterSettings, rate_hz: float, source: str) -> FloatArray:
+    """(2, 2) covariance of (δq̇, δq̈) at one sample per unit variance of white position noise."""
+    e = np.zeros(_IMPULSE_SAMPLES)
+    e[_IMPULSE_SAMPLES // 2] = 1.0
+    d = differentiate(e[:, None], rate_hz, settings)
+    if source == VELOCITY_FROM_DIFFERENCES:
+        v = np.zeros_like(e)
+        v[1:] = np.diff(e) * rate_hz
+        hv = smooth(v[:, None], rate_hz, settings)[:, 0]
+    elif source == VELOCITY_DERIVATIVE:
+        hv = d.first[:, 0]
+    elif source == VELOCITY_HALF_SAMPLE_EARLIER:
+        hv = d.first[:, 0].copy()
+        hv[1:] = 0.5 * (d.first[1:, 0] + d.first[:-1, 0])
+    else:
+        hv = np.zeros_like(e)
+    H = np.stack([hv, d.second[:, 0]])
+    return np.asarray(H @ H.T)
+
+
+def error_rows(
+    regressor: LimbRegressor,
+    base: BaseParameters,
+    q: FloatArray,
+    dq: FloatArray,
+    ddq: FloatArray,
+    motion: BaseMotion,
+    W_b: FloatArray,
+    variance: FloatArray,
+    gain: FloatArray,
+) -> FloatArray:
+    """(N, n, n_b, 2n) E with E[ΔW_k ΔW_kᵀ] = E_k E_kᵀ for the limb's rows ``W_b`` (N, n, n_b).
+
+    ``variance`` (n,): position-error variance of the limb's joints [rad²].
+    """
+    n = q.shape[1]
+    out = np.zeros((*W_b.shape, 2 * n))
+    for j in range(n):
+        if variance[j] <= 0:
+            continue
+        unit = np.zeros(n)
+        unit[j] = 1.0
+        d_ddq = base.reduce(regressor.inverse_dynamics(q, dq, ddq + unit, motion)) - W_b
+        d_dq = (
+            base.reduce(regressor.inverse_dynamics(q, dq + DQ_STEP * unit, ddq, motion))
+            - base.reduce(regressor.inverse_dynamics(q, dq - DQ_STEP * unit, ddq, motion))
+        ) / (2.0 * DQ_STEP)
+        cov = variance[j] * gain
+        # A factor L with L Lᵀ = cov; eigh keeps a singular gain (q̇ from a separate sensor) valid.
+        w, V = np.linalg.eigh(cov)
+        L = V * np.sqrt(np.clip(w, 0.0, None))
+        out[..., 2 * j : 2 * j + 2] = np.stack([d_dq, d_ddq], axis=-1) @ L
+    return out
+
+
+__all__ = [
+    "EncoderNoise",
+    "derivative_noise_gain",
+    "error_rows",
+    "quantization_step",
+    "velocity_source",
+]

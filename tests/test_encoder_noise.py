@@ -1,0 +1,115 @@
+"""Errors in variables from the encoders: the grid step is found, the filter's noise gain matches
+a Monte-Carlo of filtered quantisation-like noise, corrected least squares removes the
+attenuation bias that plain least squares has, and constant IMU biases widen the standard
+errors of the parameters they move."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from legid.encoder_noise import (
+    VELOCITY_DERIVATIVE,
+    VELOCITY_FROM_DIFFERENCES,
+    derivative_noise_gain,
+    quantization_step,
+)
+from legid.identification import LimbAccumulator, solve_direct
+from legid.pipeline import AnalysisOptions, analyze
+from legid.signals import FilterSettings, differentiate, smooth
+from recorder.scenarios import ScenarioConfig, record
+
+RATE_HZ = 1000.0
+STEP = 2 * np.pi / 2**19
+
+
+def test_the_grid_step_of_quantised_positions_is_found() -> None:
+    rng = np.random.default_rng(0)
+    t = np.arange(5000) / RATE_HZ
+    exact = np.column_stack([0.3 * np.sin(2 * np.pi * f * t) for f in (0.5, 0.8, 1.3)])
+    offset = rng.uniform(0, STEP, size=3)  # an encoder zero that is not on the grid
+    measured = np.round((exact + offset) / STEP) * STEP - offset
+    np.testing.assert_allclose(quantization_step(measured), STEP, rtol=1e-6)
+    assert np.all(quantization_step(exact) == 0.0)  # floats off any grid: no step
+
+
+@pytest.mark.parametrize(("settings", "source"), [
+    (FilterSettings("savgol", window_s=0.037, polyorder=7), VELOCITY_FROM_DIFFERENCES),
+    (FilterSettings("savgol", window_s=0.051, polyorder=5), VELOCITY_DERIVATIVE),
+])
+def test_noise_gain_matches_a_monte_carlo_of_filtered_white_noise(
+    settings: FilterSettings, source: str
+) -> None:
+    """The gain comes from the filter's impulse response; here white noise of variance step²/12
+    goes through the same filter and the sample covariance of (δq̇, δq̈) is compared."""
+    rng = np.random.default_rng(1)
+    n = 200_000
+    e = rng.uniform(-STEP / 2, STEP / 2, size=(n, 1))
+    d = differentiate(e, RATE_HZ, settings)
+    if source == VELOCITY_FROM_DIFFERENCES:
+        v = np.zeros_like(e)
+        v[1:] = np.diff(e, axis=0) * RATE_HZ
+        dq_error = smooth(v, RATE_HZ, settings)[:, 0]
+    else:
+        dq_error = d.first[:, 0]
+    inner = slice(1000, n - 1000)  # away from the filter's edges
+    samples = np.stack([dq_error[inner], d.second[inner, 0]])
+    measured = np.cov(samples)
+    expected = STEP**2 / 12 * derivative_noise_gain(settings, RATE_HZ, source)
+    # 2e5 correlated samples (filter support ~50): the variances agree to a few percent.
+    np.testing.assert_allclose(np.diag(measured), np.diag(expected), rtol=0.05)
+    corr = measured[0, 1] / np.sqrt(measured[0, 0] * measured[1, 1])
+    corr_expected = expected[0, 1] / np.sqrt(expected[0, 0] * expected[1, 1])
+    assert abs(corr - corr_expected) < 0.05
+
+
+def test_corrected_least_squares_removes_the_attenuation_bias() -> None:
+    """y = a·x + b·1 with x observed with white error of known variance: plain least squares
+    shrinks a by var(x)/(var(x)+σ²); the corrected solve (error rows E, E Eᵀ = σ²) does not."""
+    rng = np.random.default_rng(2)
+    n, a, b, sigma = 40_000, 2.0, 0.5, 0.6
+    x = rng.normal(0.0, 1.0, n)
+    y = a * x + b + rng.normal(0.0, 0.05, n)
+    x_seen = x + rng.normal(0.0, sigma, n)
+    W = np.stack([x_seen, np.ones(n)], axis=-1)[:, None, :]  # (N, 1 joint, 2 params)
+    errors = np.zeros((n, 1, 2, 1))
+    errors[:, 0, 0, 0] = sigma  # the error of column 0 only
+    plain, corrected = LimbAccumulator(1, 2), LimbAccumulator(1, 2)
+    for rows in np.array_split(np.arange(n), 16):
+        plain.add(W[rows], y[rows, None])
+        corrected.add(W[rows], y[rows, None], errors[rows])
+    a_plain = solve_direct(plain, ["a", "b"]).estimates[0]
+    fit = solve_direct(corrected, ["a", "b"])
+    attenuation = 1.0 / (1.0 + sigma**2)
+    assert abs(a_plain - a * attenuation) < 0.03  # the textbook bias, 0.53 here
+    assert abs(fit.estimates[0] - a) < 3 * fit.std_errors[0] + 1e-3
+    assert abs(fit.estimates[0] - a) < 0.1 * abs(a_plain - a)
+
+
+@pytest.fixture(scope="module")
+def realistic_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("log") / "realistic.mcap"
+    record(ScenarioConfig(scenario="hang", profile="realistic", duration_s=10.0, seed=4), out)
+    return out
+
+
+def test_imu_biases_widen_the_standard_errors_they_concern(realistic_log: Path) -> None:
+    """A 1 mg accelerometer bias tilts gravity by 1e-3 rad: the first moments' standard errors
+    must grow; a zero bias must change nothing."""
+    options = AnalysisOptions(limbs=("LF",), methods=("direct", "eb"))
+    plain = analyze(realistic_log, options).limbs["LF"]
+    zero = analyze(realistic_log, AnalysisOptions(
+        limbs=("LF",), methods=("direct", "eb"), imu_bias_std=(0.0, 0.0))).limbs["LF"]
+    biased = analyze(realistic_log, AnalysisOptions(
+        limbs=("LF",), methods=("direct", "eb"),
+        imu_bias_std=(0.05 * np.pi / 180, 1e-3 * 9.80665))).limbs["LF"]
+    for method in ("direct", "eb"):
+        se0 = plain.methods[method].result.std_errors
+        np.testing.assert_array_equal(zero.methods[method].result.std_errors, se0)
+        se = biased.methods[method].result.std_errors
+        np.testing.assert_array_equal(biased.methods[method].result.estimates,
+                                      plain.methods[method].result.estimates)
+        assert np.all(se >= se0 - 1e-15)
+        assert np.max(se / se0) > 2.0, method
