@@ -115,10 +115,13 @@ def error_rows(
     W_b: FloatArray,
     variance: FloatArray,
     gain: FloatArray,
+    *,
+    velocity_terms: bool = True,
 ) -> FloatArray:
     """(N, n, n_b, 2n) E with E[ΔW_k ΔW_kᵀ] = E_k E_kᵀ for the limb's rows ``W_b`` (N, n, n_b).
 
-    ``variance`` (n,): position-error variance of the limb's joints [rad²].
+    ``variance`` (n,): position-error variance of the limb's joints [rad²]. Without
+    ``velocity_terms`` only the q̈ error is propagated (the q̇ error's columns are zero).
     """
     n = q.shape[1]
     out = np.zeros((*W_b.shape, 2 * n))
@@ -128,10 +131,13 @@ def error_rows(
         unit = np.zeros(n)
         unit[j] = 1.0
         d_ddq = base.reduce(regressor.inverse_dynamics(q, dq, ddq + unit, motion)) - W_b
-        d_dq = (
-            base.reduce(regressor.inverse_dynamics(q, dq + DQ_STEP * unit, ddq, motion))
-            - base.reduce(regressor.inverse_dynamics(q, dq - DQ_STEP * unit, ddq, motion))
-        ) / (2.0 * DQ_STEP)
+        if velocity_terms:
+            d_dq = (
+                base.reduce(regressor.inverse_dynamics(q, dq + DQ_STEP * unit, ddq, motion))
+                - base.reduce(regressor.inverse_dynamics(q, dq - DQ_STEP * unit, ddq, motion))
+            ) / (2.0 * DQ_STEP)
+        else:
+            d_dq = np.zeros_like(d_ddq)
         cov = variance[j] * gain
         # A factor L with L Lᵀ = cov; eigh keeps a singular gain (q̇ from a separate sensor) valid.
         w, V = np.linalg.eigh(cov)

@@ -59,6 +59,16 @@ MIN_SEGMENT_S = 0.05
 #: validation evaluate anyway, kept so that ``keep_predictions`` costs a matrix product instead of a
 #: second regressor evaluation. Longer logs evaluate the regressor again, chunk by chunk.
 PREDICTION_STORE_BYTES = 256 * 2**20
+#: Every how many samples the encoder's error rows are evaluated: their Gram is a sum of a smooth
+#: function of the trajectory. On 20 s realistic hang logs, 16 instead of 1 moves direct's
+#: estimates by < 0.01 standard error and its standard errors by < 0.4 %, for a sixteenth of the
+#: cost.
+ERROR_ROW_STRIDE = 16
+#: Whether the encoder's error in q̇ enters the error rows besides its error in q̈ (two more
+#: regressor evaluations per joint). The q̇ error of a 19-bit encoder through the filter
+#: (~2e-4 rad/s) moves torques ~100× less than its q̈ error; leaving it out moved the estimates
+#: by < 0.01 standard error on the same logs.
+ERROR_VELOCITY_TERMS = False
 #: Key of the prediction made with the recording's true base parameters.
 TRUTH = "truth"
 
@@ -614,14 +624,41 @@ def _inverse_dynamics_methods(
             if keep.any():
                 errors = None
                 if encoder is not None and np.any(variance > 0):
-                    idx = np.arange(rows.start, rows.stop)[keep]
-                    motion = base_motion(run.signals, run.options, idx, run.model)
-                    errors = error_rows(data.regressor, base, data.q[idx], data.dq[idx],
-                                        data.ddq[idx], motion, W_b[keep], variance, encoder.gain)
+                    errors = _error_rows(run, data, base, rows, keep, W_b[keep], variance,
+                                         encoder)
                 acc.add(W_b[keep], data.tau[rows][keep], errors)
     # The factors are those of the plain rows: E-B uses them as before, only direct reads the
     # error Grams.
     return _solve(acc, base, wanted, "direct", "eb")
+
+
+def _error_rows(
+    run: _Run,
+    data: _LimbData,
+    base: BaseParameters,
+    rows: slice,
+    keep: np.ndarray,
+    W_kept: np.ndarray,
+    variance: np.ndarray,
+    encoder: EncoderNoise,
+) -> np.ndarray:
+    """Error rows (see ``legid.encoder_noise.error_rows``) of the kept samples of ``rows``.
+
+    Their Gram ``Σ_k E_k E_kᵀ`` is a sum of a smooth function of the trajectory, so it is
+    evaluated on every :data:`ERROR_ROW_STRIDE`-th kept sample, scaled by √stride, the other
+    rows left zero; only the q̈ error is propagated (:data:`ERROR_VELOCITY_TERMS`).
+    """
+    idx = np.arange(rows.start, rows.stop)[keep]
+    pick = np.arange(0, idx.size, ERROR_ROW_STRIDE)
+    stride = idx.size / max(1, pick.size)
+    sub = idx[pick]
+    motion = base_motion(run.signals, run.options, sub, run.model)
+    out = np.zeros((*W_kept.shape, 2 * W_kept.shape[1]))
+    out[pick] = np.sqrt(stride) * error_rows(
+        data.regressor, base, data.q[sub], data.dq[sub], data.ddq[sub], motion, W_kept[pick],
+        variance, encoder.gain, velocity_terms=ERROR_VELOCITY_TERMS,
+    )
+    return out
 
 
 def _with_imu_bias(
