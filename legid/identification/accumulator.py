@@ -138,7 +138,10 @@ class LimbAccumulator:
             if E is None or hi <= lo:
                 return np.zeros((n, p, p))
             part = E[lo:hi]
-            return np.asarray(np.einsum("ksim,ksjm->sij", part, part))
+            part = part[np.any(part != 0.0, axis=(1, 2, 3))]  # rows without error add nothing
+            # (K, n, p, m) -> (n, p, K·m): one BLAS product per joint, Σ_k E_k E_kᵀ.
+            flat = np.transpose(part, (1, 2, 0, 3)).reshape(n, p, -1)
+            return np.asarray(flat @ np.transpose(flat, (0, 2, 1)))
 
         while self._auto and (self._n_samples + N) > _AUTO_MAX_BLOCKS * self._block_rows:
             self._double_blocks()
