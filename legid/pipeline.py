@@ -246,6 +246,8 @@ class Analysis:
         n_identification: samples used for identification (the first ones).
         limbs: limb name -> analysis.
         body_rotates: whether the body's rotation was significant (see :func:`_body_rotates`).
+        encoder_step: joint -> the encoder step [rad] whose quantization ``direct`` corrected
+            for (errors in variables, ``legid.encoder_noise``); empty when no correction.
         warnings: what the reader, the signal stage and the methods noticed.
     """
 
@@ -258,6 +260,7 @@ class Analysis:
     limbs: Mapping[str, LimbAnalysis]
     body_rotates: bool
     warnings: tuple[str, ...]
+    encoder_step: Mapping[str, float] = field(default_factory=dict)
 
 
 def analyze(
@@ -313,6 +316,10 @@ def analyze(
         backward_velocity=backward,
         encoder=_encoder_noise(recording, signals, options, backward),
     )
+    encoder_step = {} if run.encoder is None else {
+        joint: float(np.sqrt(12.0 * v))
+        for joint, v in zip(signals.joint_names, run.encoder.variance, strict=True) if v > 0
+    }
     results: dict[str, LimbAnalysis] = {}
     for limb in limbs if options.methods else ():
         analysis = _analyze_limb(run, limb)
@@ -332,6 +339,7 @@ def analyze(
         limbs=results,
         body_rotates=body_rotates,
         warnings=tuple(warnings),
+        encoder_step=encoder_step,
     )
 
 

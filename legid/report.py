@@ -72,6 +72,7 @@ def to_document(
             "n_identification": int(analysis.n_identification),
             "n_holdout": int(n - analysis.n_identification),
             "duration_s": float(analysis.signals.t_s[-1] - analysis.signals.t_s[0]) if n else 0.0,
+            "encoder_step_rad": dict(analysis.encoder_step),
         },
         "limbs": {name: _limb_document(limb) for name, limb in analysis.limbs.items()},
         **({"contact_forces": {foot: f.summary() for foot, f in contact_forces.items()}}

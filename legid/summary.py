@@ -61,6 +61,7 @@ def run_table(analysis: Analysis) -> str:
          + ("" if opt.rotation else ", rotation ignored")),
         ("filter", filt),
         ("friction terms", ", ".join(friction) or "none"),
+        ("encoder errors in variables", _encoder_text(analysis)),
         ("methods", ", ".join(opt.methods)),
         ("truth in the log", "yes" if rec.truth is not None else "no"),
         ("contacts in the log", ", ".join(rec.contacts) or "none"),
@@ -110,6 +111,14 @@ def parameter_table(limb: LimbAnalysis) -> str:
         rows.append((name, str(int(limb.base.link[i])), f"`{expressions[i]}`", truth,
                      *estimates))
     return _table(header, rows)
+
+
+def _encoder_text(analysis: Analysis) -> str:
+    steps = sorted(set(analysis.encoder_step.values()))
+    if not steps:
+        return "not corrected (positions not on a grid, or --encoder-resolution 0)"
+    shown = ", ".join(f"{s:.3g}" for s in steps[:3]) + (" …" if len(steps) > 3 else "")
+    return f"direct corrected for an encoder step of {shown} rad"
 
 
 def max_sigma_error(limb: LimbAnalysis, method: str) -> float:

@@ -113,3 +113,18 @@ def test_imu_biases_widen_the_standard_errors_they_concern(realistic_log: Path) 
                                       plain.methods[method].result.estimates)
         assert np.all(se >= se0 - 1e-15)
         assert np.max(se / se0) > 2.0, method
+
+
+def test_the_analysis_reports_the_encoder_step_it_corrected_for(realistic_log: Path) -> None:
+    from legid.report import to_document
+
+    analysis = analyze(realistic_log, AnalysisOptions(limbs=("LF",), methods=("direct",)))
+    assert set(analysis.encoder_step) == set(analysis.signals.joint_names)
+    np.testing.assert_allclose(list(analysis.encoder_step.values()), STEP, rtol=1e-6)
+    assert to_document(analysis)["signals"]["encoder_step_rad"] == analysis.encoder_step
+    off = analyze(realistic_log, AnalysisOptions(limbs=("LF",), methods=("direct",),
+                                                 encoder_resolution=0))
+    assert off.encoder_step == {}
+    corrected = analysis.limbs["LF"].methods["direct"].result.estimates
+    plain = off.limbs["LF"].methods["direct"].result.estimates
+    assert not np.allclose(corrected, plain)  # the correction does something

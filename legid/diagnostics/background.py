@@ -66,6 +66,7 @@ class _Results:
     body_rotates: bool
     warnings: tuple[str, ...]
     contact_forces: Mapping[str, FootForces]
+    encoder_step: Mapping[str, float]
 
 
 class BackgroundRrdWriter:
@@ -158,7 +159,8 @@ class BackgroundRrdWriter:
             for name, limb in analysis.limbs.items()
         }
         results = _Results(analysis.options, analysis.n_identification, limbs,
-                           analysis.body_rotates, analysis.warnings, contact_forces or {})
+                           analysis.body_rotates, analysis.warnings, contact_forces or {},
+                           analysis.encoder_step)
         self._post(("results", results))
         self._submitted = True
 
@@ -251,6 +253,7 @@ def _child_main(conn: Connection, conditioned: Conditioned, path: str, force: bo
                 limbs=results.limbs,
                 body_rotates=results.body_rotates,
                 warnings=results.warnings,
+                encoder_step=results.encoder_step,
             )
             session.log_results(analysis, None, results.contact_forces)
             session.commit()
