@@ -254,7 +254,10 @@ def run_log(prof: SensorProfile, seed: int, with_information: bool) -> dict[str,
         write_mcap(path, joints=joints, imu=imu, urdf=truth.urdf, metadata=metadata,
                    truth=truth.truth, commanded=truth.commanded, base_pose=truth.base_pose)
         for filt in FILTERS:
-            analysis = analyze(path, AnalysisOptions(limbs=(LIMB,), filter=filt))
+            # The level's own residual IMU biases (1σ) go into the standard errors, as a user
+            # passes their calibration's residual with --imu-bias-std (see docs/methods.md).
+            analysis = analyze(path, AnalysisOptions(
+                limbs=(LIMB,), filter=filt, imu_bias_std=(prof.gyro_bias, prof.accel_bias)))
             limb = analysis.limbs[LIMB]
             assert limb.true_values is not None and limb.torque_rms is not None
             base = limb.base
