@@ -70,8 +70,9 @@ def main(argv: list[str] | None = None) -> int:
     def background(out: Path) -> None:
         writer = BackgroundRrdWriter(out, force=True)
         try:
-            writer.finish(analyze(args.log, keeping, on_conditioned=writer.start,
-                                  on_limb=writer.limb_done))
+            analysis = analyze(args.log, keeping, on_conditioned=writer.start,
+                               on_limb=writer.limb_done)
+            keep("tail", _timed(lambda: writer.finish(analysis))[0])
         finally:
             writer.abort()
 
@@ -129,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     print(row("analyze + background .rrd (`--rrd`)", best["background"], bold=True))
     print(f"| **added by `--rrd`** | **{best['background'] - t_analysis:.3f}** | **{ratio:.3f}** "
           f"({'within' if ratio <= BUDGET else 'OVER'} the {BUDGET:.0%} budget) |")
+    print(row("of which waiting for the writer after the analysis (`finish`)", best["tail"]))
     print(row("in process: analyze keeping predictions", best["keep"]))
     print(row("in process: write .rrd", best["write"]))
     print(row("in process: added (keeping − analyze + write)", in_process))

@@ -60,14 +60,13 @@ MIN_SEGMENT_S = 0.05
 #: second regressor evaluation. Longer logs evaluate the regressor again, chunk by chunk.
 PREDICTION_STORE_BYTES = 256 * 2**20
 #: Every how many samples the encoder's error rows are evaluated: their Gram is a sum of a smooth
-#: function of the trajectory. On 20 s realistic hang logs, 16 instead of 1 moves direct's
-#: estimates by < 0.01 standard error and its standard errors by < 0.4 %, for a sixteenth of the
-#: cost.
+#: function of the trajectory. With :data:`ERROR_VELOCITY_TERMS` off, against every sample with
+#: both terms, direct's estimates move by 0.008 standard error and its standard errors by 0.5 % on
+#: a 10 s realistic hang log (``tests/test_encoder_noise.py``), for a sixteenth of the cost.
 ERROR_ROW_STRIDE = 16
 #: Whether the encoder's error in q̇ enters the error rows besides its error in q̈ (two more
 #: regressor evaluations per joint). The q̇ error of a 19-bit encoder through the filter
-#: (~2e-4 rad/s) moves torques ~100× less than its q̈ error; leaving it out moved the estimates
-#: by < 0.01 standard error on the same logs.
+#: (~2e-4 rad/s) moves torques ~100× less than its q̈ error (see :data:`ERROR_ROW_STRIDE`).
 ERROR_VELOCITY_TERMS = False
 #: Key of the prediction made with the recording's true base parameters.
 TRUTH = "truth"

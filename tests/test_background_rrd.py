@@ -7,9 +7,8 @@ import os
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
 import pytest
-from rerun.chunk import RrdReader
+from rrd_reading import read_chunks, scalars
 
 from legid.cli import run
 from legid.diagnostics import BackgroundRrdWriter, can_write_in_background, paths, write_rrd
@@ -31,21 +30,6 @@ def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def _chunks(rrd: Path) -> dict[str, list[pa.RecordBatch]]:
-    out: dict[str, list[pa.RecordBatch]] = {}
-    for chunk in RrdReader(rrd).stream().collect().stream():
-        out.setdefault(chunk.entity_path.lstrip("/"), []).append(chunk.to_record_batch())
-    return out
-
-
-def _scalars(chunks: dict[str, list[pa.RecordBatch]], entity: str) -> np.ndarray:
-    values: list[object] = []
-    for batch in chunks[entity]:
-        if "Scalars:scalars" in batch.schema.names:
-            values += batch.column("Scalars:scalars").to_pylist()
-    return np.asarray(values, dtype=np.float64)
-
-
 def test_background_file_has_the_in_process_content(log: Path, tmp_path: Path) -> None:
     background, in_process = tmp_path / "bg.rrd", tmp_path / "ip.rrd"
     writer = BackgroundRrdWriter(background)
@@ -55,15 +39,15 @@ def test_background_file_has_the_in_process_content(log: Path, tmp_path: Path) -
     finally:
         writer.abort()
     write_rrd(analysis, in_process)
-    a, b = _chunks(background), _chunks(in_process)
+    a, b = read_chunks(background), read_chunks(in_process)
     assert set(a) == set(b)
     assert paths.torques("RH", "RH_KFE") in a
     for entity in (paths.torques("RH", "RH_KFE"), paths.residuals("LF", "LF_HAA"),
                    paths.joint_signal("LF", "ddq", "filtered"), paths.imu("specific_force", "raw")):
-        np.testing.assert_array_equal(_scalars(a, entity), _scalars(b, entity))
+        np.testing.assert_array_equal(scalars(a, entity), scalars(b, entity))
     # The torques are the analysis's own: the measured column is the filtered torque.
     col = analysis.signals.joint_names.index("RH_KFE")
-    np.testing.assert_array_equal(_scalars(a, paths.torques("RH", "RH_KFE"))[:, 0],
+    np.testing.assert_array_equal(scalars(a, paths.torques("RH", "RH_KFE"))[:, 0],
                                   analysis.signals.tau[:, col])
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
 
@@ -118,5 +102,5 @@ def test_cli_writes_the_rrd_through_the_background_writer(log: Path, tmp_path: P
     out = tmp_path / "cli.rrd"
     assert run([str(log), "--limb", "LF", "--methods", "direct", "--rrd", str(out),
                 "--quiet"]) == 0
-    chunks = _chunks(out)
+    chunks = read_chunks(out)
     assert paths.torques("LF", "LF_KFE") in chunks and paths.SUMMARY in chunks

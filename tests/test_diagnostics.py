@@ -15,7 +15,9 @@ import numpy as np
 import pyarrow as pa
 import pytest
 import rerun.urdf as rru
-from rerun.chunk import RrdReader
+from rrd_reading import column as _column
+from rrd_reading import read_chunks
+from rrd_reading import scalars as _scalars
 
 from legid.diagnostics import default_rrd_path, paths, write_rrd
 from legid.diagnostics.robot import sanitize_urdf
@@ -47,24 +49,7 @@ def rrd(analysis: Analysis, tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def chunks(rrd: Path) -> dict[str, list[pa.RecordBatch]]:
-    """Entity path (no leading slash) -> record batches of its chunks, in file order."""
-    out: dict[str, list[pa.RecordBatch]] = {}
-    for chunk in RrdReader(rrd).stream().collect().stream():
-        out.setdefault(chunk.entity_path.lstrip("/"), []).append(chunk.to_record_batch())
-    return out
-
-
-def _column(chunks: dict[str, list[pa.RecordBatch]], entity: str, name: str) -> list[object]:
-    values: list[object] = []
-    for batch in chunks[entity]:
-        if name in batch.schema.names:
-            values += batch.column(name).to_pylist()
-    return values
-
-
-def _scalars(chunks: dict[str, list[pa.RecordBatch]], entity: str) -> np.ndarray:
-    """(rows, series) of a time series entity."""
-    return np.asarray(_column(chunks, entity, "Scalars:scalars"), dtype=np.float64)
+    return read_chunks(rrd)
 
 
 def _times_s(chunks: dict[str, list[pa.RecordBatch]], entity: str) -> np.ndarray:
@@ -216,9 +201,7 @@ def test_contacts_are_logged_when_the_log_has_them(analysis: Analysis, tmp_path:
     limbs = dict(list(analysis.limbs.items())[:1])
     out = tmp_path / "c.rrd"
     write_rrd(dataclasses.replace(analysis, recording=recording, limbs=limbs), out)
-    got: dict[str, list[pa.RecordBatch]] = {}
-    for chunk in RrdReader(out).stream().collect().stream():
-        got.setdefault(chunk.entity_path.lstrip("/"), []).append(chunk.to_record_batch())
+    got = read_chunks(out)
     np.testing.assert_array_equal(_scalars(got, paths.contact("LF_FOOT", "true")), force)
 
 

@@ -128,3 +128,21 @@ def test_the_analysis_reports_the_encoder_step_it_corrected_for(realistic_log: P
     corrected = analysis.limbs["LF"].methods["direct"].result.estimates
     plain = off.limbs["LF"].methods["direct"].result.estimates
     assert not np.allclose(corrected, plain)  # the correction does something
+
+
+def test_the_cheap_error_rows_match_the_full_ones(
+    realistic_log: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Error rows on every 16th sample and for the q̈ error only (the pipeline's default) give
+    the estimates and standard errors of the full evaluation (every sample, q̇ and q̈ errors):
+    the Gram is a smooth sum over the trajectory and the q̇ error moves torques ~100× less.
+    Measured on 20 s logs: < 0.01 σ and < 0.4 %; 0.05 σ and 2 % leave room for a 10 s log."""
+    import legid.pipeline as pipeline
+
+    options = AnalysisOptions(limbs=("LF",), methods=("direct",))
+    cheap = analyze(realistic_log, options).limbs["LF"].methods["direct"].result
+    monkeypatch.setattr(pipeline, "ERROR_ROW_STRIDE", 1)
+    monkeypatch.setattr(pipeline, "ERROR_VELOCITY_TERMS", True)
+    full = analyze(realistic_log, options).limbs["LF"].methods["direct"].result
+    assert np.max(np.abs(cheap.estimates - full.estimates) / full.std_errors) < 0.05
+    np.testing.assert_allclose(cheap.std_errors, full.std_errors, rtol=0.02)

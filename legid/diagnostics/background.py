@@ -31,6 +31,7 @@ from multiprocessing.connection import Connection
 from multiprocessing.reduction import ForkingPickler
 from typing import TYPE_CHECKING, Any
 
+from legid.diagnostics.paths import check_rrd_target
 from legid.errors import LegidError, UsageError
 from legid.pipeline import Analysis, AnalysisOptions, Conditioned, LimbAnalysis
 
@@ -85,12 +86,8 @@ class BackgroundRrdWriter:
     """
 
     def __init__(self, path: str | os.PathLike[str], *, force: bool = False) -> None:
-        self.path = os.fspath(path)
+        self.path = os.fspath(check_rrd_target(path, force=force))
         self.force = force
-        if os.path.exists(self.path) and not force:
-            raise UsageError(f"{self.path} exists: choose another --rrd path or pass --force")
-        if os.path.isdir(self.path):
-            raise UsageError(f"{self.path} is a folder: give the path of a .rrd file")
         _probe_writable(self.path)  # fail now, not after the analysis
         self._process: Any = None
         self._conn: Connection | None = None

@@ -6,6 +6,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from legid.errors import UsageError
+
 
 def default_rrd_path(
     log: str | os.PathLike[str], json_out: str | os.PathLike[str] | None = None
@@ -15,6 +17,17 @@ def default_rrd_path(
     if json_out is not None:
         return Path(json_out).with_suffix(".rrd")
     return Path(Path(log).name).with_suffix(".rrd")
+
+
+def check_rrd_target(path: str | os.PathLike[str], *, force: bool) -> Path:
+    """The ``.rrd`` path, or a :class:`UsageError` when it exists (without ``force``) or is a
+    folder."""
+    target = Path(path)
+    if target.exists() and not force:
+        raise UsageError(f"{target} exists: choose another --rrd path or pass --force")
+    if target.is_dir():
+        raise UsageError(f"{target} is a folder: give the path of a .rrd file")
+    return target
 
 
 #: Joint quantities logged per joint, and the variants of each.

@@ -21,7 +21,7 @@ import rerun as rr
 
 from legid.diagnostics.blueprint import default_blueprint
 from legid.diagnostics.charts import log_limb_parameters, log_summary
-from legid.diagnostics.paths import default_rrd_path
+from legid.diagnostics.paths import check_rrd_target, default_rrd_path
 from legid.diagnostics.robot import log_robot
 from legid.diagnostics.series import (
     log_estimated_contacts,
@@ -39,17 +39,6 @@ if TYPE_CHECKING:
 from legid.predictions import LimbPredictions, predict_limb
 
 APPLICATION_ID = "legid"
-
-
-def check_rrd_target(path: str | os.PathLike[str], *, force: bool) -> Path:
-    """The ``.rrd`` path, or a :class:`UsageError` when it exists (without ``force``) or is a
-    folder."""
-    target = Path(path)
-    if target.exists() and not force:
-        raise UsageError(f"{target} exists: choose another --rrd path or pass --force")
-    if target.is_dir():
-        raise UsageError(f"{target} is a folder: give the path of a .rrd file")
-    return target
 
 
 class RrdSession:
