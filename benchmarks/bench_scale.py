@@ -1,16 +1,25 @@
-"""Scale of ``legid-analyze``: a 1-minute and a 10-minute 16-joint 1 kHz ``realistic`` hang log.
+"""Scale of ``legid-analyze``: 1-, 10- and 60-minute 16-joint 1 kHz ``realistic`` hang logs,
+analyzed whole and block by block (``--stream``).
 
-Both logs are recorded into a temporary folder with ``recorder.scenarios.record`` (seed 1), then
-each is analyzed by ``legid-analyze LOG --json OUT --no-rrd --quiet`` (every limb, every
-method) in its own child process, which reports its own wall time and peak resident memory
-(``VmHWM`` of ``/proc/self/status``). Targets (issue 5): time ratio ≤ 12× for 10×
-the duration, peak memory < 2 GB.
+The logs are recorded into a temporary folder with ``recorder.scenarios.record`` (seed 1), then
+each is analyzed by ``legid-analyze LOG --json OUT --no-rrd --quiet --stream MODE`` (every limb,
+every method) in its own child process, which reports its own wall time and peak resident
+memory (``VmHWM`` of ``/proc/self/status``), and, from the JSON, direct's median |error| / σ
+against the truth and its worst held-out torque error (relative to the torque RMS), so that a
+faster or leaner run that answers worse shows it.
 
-The child runs under an address-space limit (``RLIMIT_AS``, :data:`MEMORY_LIMIT_GIB`) so that
-a run that would need far more memory than the target fails fast with ``MemoryError`` instead
-of exhausting a shared machine; such a run is reported as failed, with the limit.
+- Whole-log analysis (``--stream off``), 1 and 10 minutes (issue 5): time ratio ≤ 12× for 10×
+  the duration, peak memory < 2 GB.
+- Streamed analysis (``--stream on``), 10 and 60 minutes (issue 8): bounded memory (the
+  60-minute peak against the 10-minute one) and a time linear in the duration. The hour-long
+  log is analyzed whole once too, for the memory it needs without streaming.
 
-``--quick``: 10 s and 100 s logs instead of 60 s and 600 s.
+Children run under an address-space limit (``RLIMIT_AS``) so that a run that would need far
+more memory fails fast with ``MemoryError`` instead of exhausting a shared machine; such a run
+is reported as failed, with the limit. Short and long runs alternate, the fastest of
+:data:`REPEATS` counts (shared machines are noisy).
+
+``--quick``: 10 s and 100 s logs, no hour.
 """
 
 from __future__ import annotations
@@ -25,16 +34,18 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from recorder.scenarios import ScenarioConfig, record
 
 #: Address-space limit of each analysis child [GiB]: 4× the 2 GB target, below the machine's RAM.
 MEMORY_LIMIT_GIB = 8.0
 TARGET_RATIO = 12.0
 TARGET_PEAK_GB = 2.0
-#: The hour-long log of issue 8 (full run only): analyzed once, under a larger limit.
+#: The hour-long log of issue 8 (full run only).
 HOUR_S = 3600.0
 HOUR_LIMIT_GIB = 16.0
-#: Analyses of each log; the fastest counts (shared machines are noisy).
+#: Analyses of each short log; the fastest counts (shared machines are noisy).
 REPEATS = 3
 
 
@@ -52,19 +63,20 @@ def _peak_rss_bytes() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
 
 
-def _worker(log: str, out: str, limit_gib: float) -> int:
+def _worker(log: str, out: str, limit_gib: float, stream: str) -> int:
     """Child: analyze ``log`` with the CLI and print {"wall_s", "peak_rss_gb", "rc", "error"}."""
     limit = int(limit_gib * 2**30)
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     # Imports (pinocchio among them) are not timed.
     import legid.pipeline
-    import legid.report  # noqa: F401
+    import legid.report
+    import legid.streaming  # noqa: F401
     from legid.cli import run
 
     start = time.perf_counter()
     error = None
     try:
-        rc = run([log, "--json", out, "--no-rrd", "--force", "--quiet"])
+        rc = run([log, "--json", out, "--no-rrd", "--force", "--quiet", "--stream", stream])
     except MemoryError:
         rc, error = 1, f"MemoryError under a {limit_gib:g} GiB address-space limit"
     wall = time.perf_counter() - start
@@ -73,11 +85,24 @@ def _worker(log: str, out: str, limit_gib: float) -> int:
     return 0
 
 
+def _quality(document: dict[str, Any]) -> tuple[float, float]:
+    """direct's median |estimate − truth| / σ and worst held-out error / torque RMS."""
+    z, holdout = [], []
+    for limb in document["limbs"].values():
+        direct = limb["methods"]["direct"]
+        truth = [p["true"] for p in limb["base_parameters"]]
+        for est, se, true in zip(direct["estimates"], direct["std_errors"], truth, strict=True):
+            if est is not None and se and true is not None:
+                z.append(abs(est - true) / se)
+        holdout += [h for h in direct.get("holdout_relative") or [] if h is not None]
+    return float(np.median(z)), float(max(holdout))
+
+
 def _analyze_in_child(
-    log: Path, out: Path, limit_gib: float = MEMORY_LIMIT_GIB
+    log: Path, out: Path, stream: str, limit_gib: float = MEMORY_LIMIT_GIB
 ) -> dict[str, Any]:
     cmd = [sys.executable, "-m", "benchmarks.bench_scale", "--worker", str(log), str(out),
-           str(limit_gib)]
+           str(limit_gib), stream]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False,
                           cwd=Path(__file__).resolve().parents[1])
     lines = proc.stdout.strip().splitlines()
@@ -87,21 +112,28 @@ def _analyze_in_child(
     result: dict[str, Any] = json.loads(lines[-1])
     if result["rc"] != 0 and result["error"] is None:
         result["error"] = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
+    if result["rc"] == 0:
+        result["median_z"], result["holdout"] = _quality(json.loads(out.read_text()))
+    print(f"analyzed {log.name} (--stream {stream}): {result}", file=sys.stderr, flush=True)
     return result
 
 
-def _hour_row(tmp: Path) -> tuple[float, float, float, dict[str, Any]]:
-    """Record and analyze the hour-long log once; the log is deleted afterwards (1.9 GB)."""
-    log = tmp / f"hang_realistic_{HOUR_S:g}s.mcap"
+def _record(tmp: Path, duration: float) -> tuple[Path, float]:
+    log = tmp / f"hang_realistic_{duration:g}s.mcap"
     start = time.perf_counter()
-    record(ScenarioConfig(scenario="hang", profile="realistic", seed=1, duration_s=HOUR_S), log)
-    record_s = time.perf_counter() - start
-    print(f"recorded {log.name} in {record_s:.0f} s", file=sys.stderr, flush=True)
-    result = _analyze_in_child(log, tmp / f"{log.stem}.json", HOUR_LIMIT_GIB)
-    print(f"analyzed {log.name}: {result}", file=sys.stderr, flush=True)
-    size = log.stat().st_size / 1e6
-    log.unlink()
-    return HOUR_S, size, record_s, result
+    record(ScenarioConfig(scenario="hang", profile="realistic", seed=1, duration_s=duration), log)
+    seconds = time.perf_counter() - start
+    print(f"recorded {log.name} in {seconds:.0f} s", file=sys.stderr, flush=True)
+    return log, seconds
+
+
+def _label(duration: float) -> str:
+    return f"{duration / 60:g} min" if duration >= 60 else f"{duration:g} s"
+
+
+def _best(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    ok = [r for r in runs if r["rc"] == 0]
+    return min(ok, key=lambda r: float(r["wall_s"])) if ok else runs[-1]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -109,85 +141,101 @@ def main(argv: list[str] | None = None) -> int:
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
                         help="10 s and 100 s logs (the full run: 1, 10 and 60 minutes)")
-    parser.add_argument("--worker", nargs=3, metavar=("LOG", "OUT", "LIMIT_GIB"),
+    parser.add_argument("--worker", nargs=4, metavar=("LOG", "OUT", "LIMIT_GIB", "STREAM"),
                         help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        return _worker(args.worker[0], args.worker[1], float(args.worker[2]))
-    durations = (10.0, 100.0) if args.quick else (60.0, 600.0)
-    rows = []
-    with tempfile.TemporaryDirectory(prefix="legid-bench-scale-") as tmp:
-        logs, record_times = [], []
-        for duration in durations:
-            log = Path(tmp) / f"hang_realistic_{duration:g}s.mcap"
-            start = time.perf_counter()
-            record(ScenarioConfig(scenario="hang", profile="realistic", seed=1,
-                                  duration_s=duration), log)
-            record_times.append(time.perf_counter() - start)
-            print(f"recorded {log.name} in {record_times[-1]:.0f} s", file=sys.stderr, flush=True)
-            logs.append(log)
-        # Short and long analyses alternate, REPEATS times each, and the fastest of each counts:
-        # the two are measured side by side under the same load.
-        results: list[list[dict[str, Any]]] = [[], []]
+        return _worker(args.worker[0], args.worker[1], float(args.worker[2]), args.worker[3])
+    short, long = (10.0, 100.0) if args.quick else (60.0, 600.0)
+    rows: list[tuple[float, float, float, str, dict[str, Any]]] = []
+    with tempfile.TemporaryDirectory(prefix="legid-bench-scale-") as tmp_name:
+        tmp = Path(tmp_name)
+        logs = {d: _record(tmp, d) for d in (short, long)}
+        # (log, mode) pairs alternate, REPEATS times each; the fastest of each counts.
+        pairs = [(short, "off"), (long, "off"), (long, "on")]
+        runs: dict[tuple[float, str], list[dict[str, Any]]] = {p: [] for p in pairs}
         for _ in range(REPEATS):
-            for i, log in enumerate(logs):
-                results[i].append(_analyze_in_child(log, Path(tmp) / f"{log.stem}.json"))
-                print(f"analyzed {log.name}: {results[i][-1]}", file=sys.stderr, flush=True)
-        for duration, log, record_s, runs in zip(durations, logs, record_times, results,
-                                                 strict=True):
-            ok = [r for r in runs if r["rc"] == 0]
-            best = min(ok, key=lambda r: float(r["wall_s"])) if ok else runs[-1]
-            rows.append((duration, log.stat().st_size / 1e6, record_s, best))
-        hour = None if args.quick else _hour_row(Path(tmp))
+            for duration, mode in pairs:
+                log = logs[duration][0]
+                runs[(duration, mode)].append(
+                    _analyze_in_child(log, tmp / f"{log.stem}_{mode}.json", mode))
+        for duration, mode in pairs:
+            log, record_s = logs[duration]
+            rows.append((duration, log.stat().st_size / 1e6, record_s, mode,
+                         _best(runs[(duration, mode)])))
+        if not args.quick:
+            for log, _ in logs.values():  # 0.3 GB; the hour's log is 1.9 GB
+                log.unlink()
+            hour, record_s = _record(tmp, HOUR_S)
+            size = hour.stat().st_size / 1e6
+            for mode in ("on", "off"):
+                rows.append((HOUR_S, size, record_s, mode, _analyze_in_child(
+                    hour, tmp / f"{hour.stem}_{mode}.json", mode, HOUR_LIMIT_GIB)))
+    print(_report(rows, short, long, args.quick))
+    return 0
+
+
+def _report(rows: list[tuple[float, float, float, str, dict[str, Any]]], short: float,
+            long: float, quick: bool) -> str:
     lines = [
         "## Scale: `legid-analyze` on long `realistic` hang logs (16 joints, 1 kHz)",
         "",
-        f"`python -m benchmarks.bench_scale{' --quick' if args.quick else ''}`; each analysis "
-        "(`legid-analyze LOG --json OUT --no-rrd`, every limb and method) in its own process "
-        f"under a {MEMORY_LIMIT_GIB:g} GiB address-space limit; best of {REPEATS}, the two "
-        "logs alternating.",
+        f"`python -m benchmarks.bench_scale{' --quick' if quick else ''}`; each analysis "
+        "(`legid-analyze LOG --json OUT --no-rrd --stream MODE`, every limb and method) in its "
+        f"own process under a {MEMORY_LIMIT_GIB:g} GiB address-space limit "
+        f"({HOUR_LIMIT_GIB:g} GiB for the hour); short logs: best of {REPEATS}, alternating; "
+        "the hour: once per mode. Quality: direct's median |estimate − truth| / σ over all "
+        "limbs, and its worst held-out torque error / torque RMS.",
         "",
-        "| log | file [MB] | record [s] | analyze [s] | peak RSS [GB] | result |",
-        "|---|---|---|---|---|---|",
+        "| log | file [MB] | record [s] | mode | analyze [s] | peak RSS [GB] | direct median "
+        "z | direct worst held-out | result |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for duration, size, record_s, r in rows:
+    by = {(d, m): r for d, _, _, m, r in rows}
+    for duration, size, record_s, mode, r in rows:
         status = "ok" if r["rc"] == 0 else f"failed: {r['error']}"
-        lines.append(f"| {duration:g} s | {size:.0f} | {record_s:.0f} | "
-                     f"{float(r['wall_s']):.1f} | {float(r['peak_rss_gb']):.2f} | {status} |")
-    (_, _, _, short), (_, _, _, long) = rows
-    ratio = float(long["wall_s"]) / float(short["wall_s"])
-    peak = max(float(short["peak_rss_gb"]), float(long["peak_rss_gb"]))
-    ok = short["rc"] == 0 and long["rc"] == 0
-    lines += [
-        "",
-        f"Time ratio for {durations[1] / durations[0]:g}× the duration: "
-        + (f"{ratio:.1f}× (target ≤ {TARGET_RATIO:g}×: "
-           f"{'met' if ratio <= TARGET_RATIO else 'missed'})" if ok
-           else "not measured (a run failed)")
-        + "; peak memory: "
-        + (f"{peak:.2f} GB (target < {TARGET_PEAK_GB:g} GB: "
-           f"{'met' if peak < TARGET_PEAK_GB else 'missed'})" if ok
-           else f"over the {MEMORY_LIMIT_GIB:g} GiB limit (target < {TARGET_PEAK_GB:g} GB: missed)")
-        + ".",
-    ]
-    if hour is not None:
-        _, size, record_s, r = hour
-        ten = rows[1][3]
-        if r["rc"] == 0 and ten["rc"] == 0:
-            growth = float(r["wall_s"]) / float(ten["wall_s"])
-            memory = float(r["peak_rss_gb"]) / float(ten["peak_rss_gb"])
-            lines += [
-                "",
-                f"The {HOUR_S / 60:g}-minute log ({size:.0f} MB, recorded in {record_s:.0f} s; "
-                f"analyzed once under a {HOUR_LIMIT_GIB:g} GiB limit): {float(r['wall_s']):.0f} s, "
-                f"peak {float(r['peak_rss_gb']):.2f} GB; for {HOUR_S / durations[1]:g}× the "
-                f"10-minute duration, {growth:.1f}× the time and {memory:.1f}× the memory "
-                "(linear growth).",
-            ]
-        else:
-            lines += ["", f"The {HOUR_S / 60:g}-minute log failed: {r['error']}."]
-    print("\n".join(lines))
-    return 0
+        quality = (f"{r['median_z']:.2f} | {100 * r['holdout']:.1f} %" if r["rc"] == 0
+                   else "- | -")
+        label = "whole" if mode == "off" else "streamed"
+        lines.append(f"| {_label(duration)} | {size:.0f} | {record_s:.0f} | {label} | "
+                     f"{float(r['wall_s']):.1f} | {float(r['peak_rss_gb']):.2f} | {quality} | "
+                     f"{status} |")
+
+    def ok(*keys: tuple[float, str]) -> bool:
+        return all(k in by and by[k]["rc"] == 0 for k in keys)
+
+    lines.append("")
+    if ok((short, "off"), (long, "off")):
+        a, b = by[(short, "off")], by[(long, "off")]
+        ratio = float(b["wall_s"]) / float(a["wall_s"])
+        peak = max(float(a["peak_rss_gb"]), float(b["peak_rss_gb"]))
+        lines.append(
+            f"- Whole log, {long / short:g}× the duration: {ratio:.1f}× the time (target ≤ "
+            f"{TARGET_RATIO:g}×: {'met' if ratio <= TARGET_RATIO else 'missed'}); peak "
+            f"{peak:.2f} GB (target < {TARGET_PEAK_GB:g} GB: "
+            f"{'met' if peak < TARGET_PEAK_GB else 'missed'}).")
+    if ok((long, "off"), (long, "on")):
+        a, b = by[(long, "off")], by[(long, "on")]
+        lines.append(
+            f"- {_label(long)}, streamed against whole: "
+            f"{float(b['wall_s']) / float(a['wall_s']):.2f}× the time, "
+            f"{float(b['peak_rss_gb']) / float(a['peak_rss_gb']):.2f}× the memory.")
+    if ok((long, "on"), (HOUR_S, "on")):
+        a, b = by[(long, "on")], by[(HOUR_S, "on")]
+        lines.append(
+            f"- Streamed, {HOUR_S / long:g}× the duration ({_label(long)} → {_label(HOUR_S)}"
+            f"): {float(b['wall_s']) / float(a['wall_s']):.2f}× the time (linear: "
+            f"{HOUR_S / long:g}×), {float(b['peak_rss_gb']) / float(a['peak_rss_gb']):.2f}× the "
+            f"peak memory ({float(b['peak_rss_gb']):.2f} GB: bounded).")
+    if ok((HOUR_S, "on"), (HOUR_S, "off")):
+        a, b = by[(HOUR_S, "off")], by[(HOUR_S, "on")]
+        lines.append(
+            f"- The hour whole needs {float(a['peak_rss_gb']):.2f} GB and "
+            f"{float(a['wall_s']):.0f} s; streamed {float(b['peak_rss_gb']):.2f} GB and "
+            f"{float(b['wall_s']):.0f} s.")
+    elif (HOUR_S, "off") in by and by[(HOUR_S, "off")]["rc"] != 0:
+        lines.append(f"- The hour whole failed: {by[(HOUR_S, 'off')]['error']}.")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -13,8 +13,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from legid import _blas  # noqa: F401  (before numpy)
+from legid.analysis_types import (
+    CHUNK_SAMPLES,
+    DEFAULT_BLOCK_SAMPLES,
+    FILTERS,
+    METHODS,
+    STREAM_ABOVE_VALUES,
+    STREAM_MODES,
+    VELOCITY_CONVENTIONS,
+    AnalysisOptions,
+)
 from legid.errors import LegidError, UsageError
-from legid.pipeline import FILTERS, METHODS, VELOCITY_CONVENTIONS, AnalysisOptions
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
@@ -101,6 +110,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", metavar="DIR",
                    help="write a static report (Markdown + PNG figures; needs matplotlib, the "
                         "'report' extra) into DIR")
+    p.add_argument("--stream", choices=STREAM_MODES, default="auto",
+                   help="analyze the log block by block in bounded memory (an indexed MCAP "
+                        "file; same estimates; no .rrd, report or contact forces): auto "
+                        f"(default) streams logs of more than {STREAM_ABOVE_VALUES:,} joint "
+                        "values, about 17 minutes of 16 joints at 1 kHz")
+    p.add_argument("--block-samples", type=int, default=DEFAULT_BLOCK_SAMPLES, metavar="N",
+                   help=f"samples per block when streaming (a multiple of {CHUNK_SAMPLES}; "
+                        f"default {DEFAULT_BLOCK_SAMPLES})")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -146,6 +163,8 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
         velocity=args.velocity,
         encoder_resolution=args.encoder_resolution,
         imu_bias_std=_imu_bias_std(args.imu_bias_std),
+        stream=args.stream,
+        block_samples=args.block_samples,
     )
     options.validate()
     return options
@@ -208,6 +227,34 @@ def _rrd_path(args: argparse.Namespace) -> str | None:
     return None
 
 
+def _streaming_choice(
+    args: argparse.Namespace, options: AnalysisOptions, rrd_out: str | None, notes: list[str]
+) -> tuple[AnalysisOptions, str | None]:
+    """Options with the stream mode settled (on/off), and the .rrd still to write.
+
+    A streamed analysis keeps no whole-log signals: an explicit --rrd, --report, --params or
+    --identify-swing is refused; the .rrd implied by --json is skipped, with a note.
+    """
+    from legid.pipeline import streams
+
+    streamed = streams(args.log, options)
+    if not streamed:
+        return dataclasses.replace(options, stream="off"), rrd_out
+    wants = [flag for flag, given in (("--rrd", args.rrd and not args.no_rrd),
+                                      ("--report", args.report), ("--params", args.params),
+                                      ("--identify-swing", args.identify_swing)) if given]
+    if wants:
+        why = "" if options.stream == "on" else " (it is long: --stream auto chose blocks)"
+        raise UsageError(
+            f"{', '.join(wants)} need(s) the whole log in memory, and {args.log} is analyzed "
+            f"block by block{why}: drop {', '.join(wants)} or pass --stream off"
+        )
+    if rrd_out is not None:
+        notes.append(f"diagnostics: not written (the log was analyzed block by block; "
+                     f"--stream off writes {rrd_out})")
+    return dataclasses.replace(options, stream="on"), None
+
+
 def _background_writer(
     rrd_out: str | None, *, force: bool, debug: bool
 ) -> BackgroundRrdWriter | None:
@@ -259,16 +306,17 @@ def run(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         rrd_out = _rrd_path(args)
+        options = options_from_args(args)
+        if not Path(args.log).exists():
+            raise UsageError(f"{args.log}: no such file or folder: give the path of a log")
+        notes: list[str] = []
+        options, rrd_out = _streaming_choice(args, options, rrd_out, notes)
         # The .rrd and the report show every method's torque prediction on every sample: the
         # analysis keeps them from the regressor rows it evaluates anyway.
-        options = dataclasses.replace(
-            options_from_args(args), keep_predictions=bool(rrd_out or args.report)
-        )
+        options = dataclasses.replace(options, keep_predictions=bool(rrd_out or args.report))
         for out in (args.json_out, rrd_out):
             if out and Path(out).exists() and not args.force:
                 raise UsageError(f"{out} exists: choose another path or pass --force")
-        if not Path(args.log).exists():
-            raise UsageError(f"{args.log}: no such file or folder: give the path of a log")
         from legid.pipeline import analyze
         from legid.report import format_summary
 
@@ -299,8 +347,8 @@ def run(argv: Sequence[str] | None = None) -> int:
                            f"diagnostics: {rrd_out} (open with `rerun {rrd_out}`)")
         if summary is not None:
             print(summary)
-            if written:
-                print("\n" + "\n".join(written))
+            if written or notes:
+                print("\n" + "\n".join([*written, *notes]))
         return EXIT_OK
     except UsageError as err:
         if debug:

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal as sps
 
+from legid.analysis_types import require_whole_log
 from legid.errors import IdentificationError, RecordingError
 from legid.model import Limb
 from legid.pipeline import CHUNK_SAMPLES, Analysis, base_motion
@@ -219,6 +220,7 @@ def estimate_contact_forces(
     Returns:
         foot link name -> :class:`FootForces`, in the analysis's limb order.
     """
+    require_whole_log(analysis, "contact-force estimation")
     signals, options, model = analysis.signals, analysis.options, analysis.model
     n_total = signals.t_s.shape[0]
     use_imu = options.use_imu and signals.omega is not None

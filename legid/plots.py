@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from legid.analysis_types import require_whole_log
 from legid.errors import UsageError
 from legid.pipeline import Analysis
 from legid.predictions import TRUTH, LimbPredictions, predict_torques, series_color
@@ -65,6 +66,7 @@ def write_report(
     Raises:
         UsageError: matplotlib is missing, or the folder exists (see ``force``).
     """
+    require_whole_log(analysis, "the report")
     target = Path(directory)
     if target.exists():
         if not force:

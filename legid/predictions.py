@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from legid.analysis_types import require_whole_log
 from legid.errors import IdentificationError
 from legid.identification import predict
 from legid.pipeline import (
@@ -108,6 +109,7 @@ def predict_torques(
     Returns:
         limb name -> :class:`LimbPredictions`, in the analysis's limb order.
     """
+    require_whole_log(analysis, "every-sample torque prediction")
     return {
         name: predict_limb(analysis, limb, chunk=chunk, reuse=reuse)
         for name, limb in analysis.limbs.items()

@@ -35,7 +35,7 @@ def to_document(
     rec = analysis.recording
     meta = dict(rec.metadata)
     options = analysis.options
-    n = analysis.signals.t_s.shape[0]
+    n = analysis.n_samples
     return {
         "schema_version": SCHEMA_VERSION,
         "legid_version": __version__,
@@ -71,8 +71,9 @@ def to_document(
             "n_samples": int(n),
             "n_identification": int(analysis.n_identification),
             "n_holdout": int(n - analysis.n_identification),
-            "duration_s": float(analysis.signals.t_s[-1] - analysis.signals.t_s[0]) if n else 0.0,
+            "duration_s": float(analysis.duration_s),
             "encoder_step_rad": dict(analysis.encoder_step),
+            "streamed_blocks_of": options.block_samples if analysis.streamed else None,
         },
         "limbs": {name: _limb_document(limb) for name, limb in analysis.limbs.items()},
         **({"contact_forces": {foot: f.summary() for foot, f in contact_forces.items()}}
@@ -183,8 +184,7 @@ def format_summary(
     """The text a person reads at a glance: per limb, a Table III, conditions, held-out errors,
     and the foot contact-force errors when given."""
     lines: list[str] = []
-    sig = analysis.signals
-    n = sig.t_s.shape[0]
+    n = analysis.n_samples
     meta = analysis.recording.metadata
     lines.append(
         f"legid {__version__}: {Path(analysis.source).name}"
@@ -195,8 +195,10 @@ def format_summary(
         f"{analysis.n_identification} identified, {n - analysis.n_identification} held out"
         if analysis.options.methods else "no identification"
     )
+    streamed = (f" (streamed in blocks of {analysis.options.block_samples})"
+                if analysis.streamed else "")
     lines.append(
-        f"{n} samples, {split}; filter {analysis.options.filter}; "
+        f"{n} samples{streamed}, {split}; filter {analysis.options.filter}; "
         f"decoupling {'IMU' if analysis.options.use_imu else 'none (body fixed)'}"
         f"{'' if analysis.options.rotation else ', no rotation'}"
     )

@@ -38,8 +38,7 @@ def run_table(analysis: Analysis) -> str:
     """Inputs and options as a two-column table."""
     rec, sig, opt = analysis.recording, analysis.signals, analysis.options
     meta = rec.metadata
-    n = sig.t_s.shape[0]
-    duration = float(sig.t_s[-1] - sig.t_s[0]) if n > 1 else 0.0
+    n, duration = analysis.n_samples, analysis.duration_s
     settings = sig.settings
     filt: str = settings.method
     if settings.method == "savgol" and settings.window_s is not None:

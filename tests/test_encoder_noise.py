@@ -137,7 +137,7 @@ def test_the_cheap_error_rows_match_the_full_ones(
     the estimates and standard errors of the full evaluation (every sample, q̇ and q̈ errors):
     the Gram is a smooth sum over the trajectory and the q̇ error moves torques ~100× less.
     Measured on 20 s logs: < 0.01 σ and < 0.4 %; 0.05 σ and 2 % leave room for a 10 s log."""
-    import legid.pipeline as pipeline
+    import legid.limb_identification as pipeline
 
     options = AnalysisOptions(limbs=("LF",), methods=("direct",))
     cheap = analyze(realistic_log, options).limbs["LF"].methods["direct"].result

@@ -109,3 +109,26 @@ def test_noise_std_of_quantized_slow_motion() -> None:
     d4 = np.diff(x, 4)
     assert np.median(np.abs(d4)) == 0.0  # the case the fallback exists for
     assert 0.3 <= estimate_noise_std(x)[0] / (step / np.sqrt(12)) <= 2.0
+
+
+def test_weak_broadband_content_above_the_band_does_not_move_the_bandwidth() -> None:
+    """Five tones up to 9 Hz (q̈ of 3 rad/s² each, like a hung limb's) plus a weak 50–190 Hz
+    band 20× the noise floor (as in long simulated hang logs): following that band
+    would pass far more noise than it holds signal, so f_b stays at the top tone. (The 99 %-of-
+    power rule alone put it at 188 Hz.)"""
+    from scipy.signal import butter, sosfiltfilt
+
+    rng = np.random.default_rng(3)
+    t = np.arange(60_000) / RATE_HZ
+    sigma = 1e-5
+    tones = sum(3.0 / (2 * np.pi * f) ** 2 * np.sin(2 * np.pi * f * t + phase)
+                for f, phase in zip((1, 3, 5, 7, 9), rng.uniform(0, 6, 5), strict=True))
+    band = sosfiltfilt(butter(8, [50, 190], btype="bandpass", fs=RATE_HZ, output="sos"),
+                       rng.standard_normal(t.size))
+    band *= np.sqrt(20 * 2 * sigma**2 / RATE_HZ * (190 - 50)) / np.std(band)
+    noise = sigma * rng.standard_normal(t.size)
+    clean = estimate_bandwidth(tones + noise, RATE_HZ, noise_std=sigma)[0]
+    chattering = estimate_bandwidth(tones + band + noise, RATE_HZ, noise_std=sigma)[0]
+    assert 9.0 <= clean < 10.0
+    assert chattering == pytest.approx(clean, abs=0.5)
+

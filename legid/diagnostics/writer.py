@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 import rerun as rr
 
+from legid.analysis_types import require_whole_log
 from legid.diagnostics.blueprint import default_blueprint
 from legid.diagnostics.charts import log_limb_parameters, log_summary
 from legid.diagnostics.paths import check_rrd_target, default_rrd_path
@@ -159,6 +160,7 @@ def write_rrd(
     Raises:
         UsageError: ``path`` exists and ``force`` is False, or the folder is not writable.
     """
+    require_whole_log(analysis, "the .rrd")
     session = RrdSession(path, force=force)
     try:
         session.log_inputs(conditioned_part(analysis))

@@ -81,6 +81,7 @@ def solve_direct(
     method: str = "direct",
     rank_rtol: float = RANK_RTOL,
     on_rank_deficiency: RankPolicy = "mark",
+    errors_in_variables: bool = True,
 ) -> MethodResult:
     """All base parameters of a limb from all its joints' rows in one weighted solve.
 
@@ -91,13 +92,15 @@ def solve_direct(
         rank_rtol: relative singular value (column-scaled) below which a direction is lost.
         on_rank_deficiency: ``"mark"`` returns with the lost parameters NaN and named in the
             warnings; ``"raise"`` raises :class:`~legid.errors.IdentificationError` naming them.
+        errors_in_variables: subtract the accumulated error Grams (corrected least squares);
+            False solves plain least squares on the same rows.
     """
     labels = check_names(acc, names)
     factors = acc.triangular_factors()
     n, p = acc.n_joints, acc.n_params
     unweighted = solve_lstsq(*_stack(factors, np.ones(n)), rank_rtol=rank_rtol)
     warnings: list[str] = []
-    grams = acc.batch_error_grams() if acc.has_errors else None
+    grams = acc.batch_error_grams() if acc.has_errors and errors_in_variables else None
     first = unweighted.x
     if grams is not None:
         try:

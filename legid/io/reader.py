@@ -20,6 +20,7 @@ from legid.io.assemble import (
     report_gaps,
 )
 from legid.io.decode import KINDS, ChannelDecoder, Group
+from legid.io.mcap_index import open_mcap_range
 from legid.io.mcap_reader import MAGIC, open_mcap
 from legid.io.raw import ChannelInfo, LogSource
 from legid.io.rosbag import open_rosbag2_mcap, open_with_rosbags
@@ -29,15 +30,31 @@ from legid.recording import ImuSamples, JointSamples, PoseSamples, Recording, Wr
 __all__ = ["list_topics", "open_log", "read_recording"]
 
 
-def open_log(path: str | os.PathLike[str]) -> LogSource:
+def open_log(
+    path: str | os.PathLike[str], *, time_range: tuple[int, int] | None = None
+) -> LogSource:
     """Open an MCAP file, a rosbag2 folder (MCAP or sqlite3) or a ROS 1 bag.
 
+    Args:
+        path: the log.
+        time_range: (start, stop) log times [ns]: only the messages in between (inclusive),
+            read through the chunk index of an indexed MCAP file (``legid.io.mcap_index``).
+
     Raises:
-        RecordingError: missing path, or a format legid does not read.
+        RecordingError: missing path, a format legid does not read, or a time range asked of a
+            log that is not an indexed MCAP file.
     """
     p = Path(path)
     if not p.exists():
         raise RecordingError(f"{p} does not exist; check the path", path=str(p))
+    if time_range is not None:
+        if not p.is_file():
+            raise RecordingError(
+                f"{p} is a folder: reading by time range needs a single indexed MCAP file; "
+                "analyze it whole (--stream off)",
+                path=str(p),
+            )
+        return open_mcap_range(p, *time_range)
     if p.is_dir():
         mcaps = sorted(p.glob("*.mcap"), key=_split_index)
         if mcaps:
@@ -91,6 +108,7 @@ def read_recording(
     topics: TopicMap | None = None,
     joint_names: Sequence[str] | None = None,
     commanded: bool = True,
+    time_range: tuple[int, int] | None = None,
 ) -> Recording:
     """Read a log into arrays.
 
@@ -101,6 +119,9 @@ def read_recording(
         joint_names: the joints to keep, in this column order (default: all, in log order).
         commanded: also decode the commanded torques (False skips them: on long logs they are a
             copy of the joint streams that the analysis needs only when there is no effort).
+        time_range: (start, stop) log times [ns]: read only the messages in between, from an
+            indexed MCAP file (see :func:`open_log`); the metadata, the URDF and the truth are
+            read whole.
 
     Returns:
         the recording; what was noticed and is still usable is in ``Recording.warnings``.
@@ -111,7 +132,7 @@ def read_recording(
         SchemaError: a needed topic has an unknown encoding, type or layout.
     """
     topics = topics or TopicMap()
-    source = open_log(path)
+    source = open_log(path, time_range=time_range)
     decoders: dict[int, ChannelDecoder] = {}
     strings: dict[int, bytes] = {}
     counts: dict[int, int] = {}

@@ -9,9 +9,14 @@ The rule (justified by the sweep in ``benchmarks/bench_differentiation.py``, fig
    data). Or σ is given. The one-sided PSD floor is 2σ²/f_s.
 2. Bandwidth. A Welch PSD (Hann, ~8 segments) gives the power above the floor in the bins that
    clearly stand out of it (PSD > ``SNR_THRESHOLD`` × floor). Weighted by (2πf)^(2·deriv), that
-   is the power of the derivative we want (q̈: deriv = 2; ω̇: deriv = 1). The bandwidth f_b is
-   where the cumulated weighted power reaches ``POWER_FRACTION`` of its total; a multi-channel
-   signal takes the largest f_b of its channels.
+   is the power of the derivative we want (q̈: deriv = 2; ω̇: deriv = 1). The band worth
+   following ends at the edge F that maximizes the signal power below F minus the noise power a
+   filter with its cutoff at κ·F passes. The bandwidth f_b is where the cumulated weighted power
+   below F reaches ``POWER_FRACTION`` of it (when no edge holds more signal than noise, F is the
+   Nyquist frequency). A multi-channel signal takes the largest f_b of its channels. Without
+   the edge F, weak broadband content above the motion's band moved f_b from 9 Hz to ~500 Hz
+   on the realistic hang logs after their first minute (lines at 50–190 Hz, 16–23× the floor,
+   3 % of the weighted power; noise-free logs have them too).
 3. Filter. The cutoff (−6 dB frequency of the smoothing response) is f_c = κ·f_b, with κ from
    ``CUTOFF_FACTOR`` (4 for Savitzky–Golay of order 7, 3 for the constant-jerk Kalman smoother).
    Savitzky–Golay takes the smallest odd window whose −6 dB point is at or below f_c; the
@@ -110,8 +115,19 @@ def estimate_bandwidth(
     weighted[0] = 0.0  # the DC bin holds offsets, not motion
     total = weighted.sum(axis=0)
     out = np.full(a.shape[1], np.nan)
+    # The noise power a filter with its cutoff at κ·f lets through (κ of Savitzky–Golay, the
+    # larger factor), for every candidate band edge f.
+    passed = np.cumsum(floor, axis=0)[
+        np.minimum(np.searchsorted(f, max(CUTOFF_FACTOR.values()) * f), f.size - 1)
+    ]
     for c in np.flatnonzero(total > 0.0):
-        cumulated = np.cumsum(weighted[:, c]) / total[c]
+        signal = np.cumsum(weighted[:, c])
+        # The band worth following ends where the signal power it holds exceeds the noise power
+        # its filter passes by the most: weak content above it costs more noise than it brings.
+        end = int(np.argmax(signal - passed[:, c]))
+        if signal[end] <= 0.0:  # no edge holds more signal than noise: the whole spectrum
+            end = f.size - 1
+        cumulated = signal[: end + 1] / signal[end]
         out[c] = f[int(np.searchsorted(cumulated, POWER_FRACTION))]
     return out
 

@@ -109,13 +109,25 @@ def _check_gaps(steps: IntArray, t_ns: IntArray, name: str) -> int:
     return period
 
 
+def needs_resampling(t_ns: IntArray) -> bool:
+    """Whether ``condition`` resamples a joint clock with these stamps onto a uniform grid
+    (some period differs from the mean regular period by more than ``MAX_JITTER_FRACTION``)."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    steps = np.diff(t)
+    if steps.size == 0:
+        return False
+    regular = steps[steps <= 1.5 * float(np.median(steps))]
+    period = round(float(np.mean(regular)))
+    return float(np.max(np.abs(steps - period))) / period > MAX_JITTER_FRACTION
+
+
 def _joint_clock(joints: JointSamples, warnings: list[str]) -> tuple[JointSamples, float]:
     """The joint samples on a uniform clock, and its rate [Hz]."""
     t = np.asarray(joints.t_ns, dtype=np.int64)
     steps = _periods(t, "joint_states")
     period = _check_gaps(steps, t, "joint_states")
     jitter = float(np.max(np.abs(steps - period))) / period
-    if jitter <= MAX_JITTER_FRACTION:
+    if not needs_resampling(t):
         return joints, _NS / float(np.mean(steps))
     grid = t[0] + period * np.arange((t[-1] - t[0]) // period + 1, dtype=np.int64)
     warnings.append(
@@ -227,6 +239,7 @@ def condition(
     trim_s: float | None = None,
     use_measured_velocity: bool = False,
     velocity_convention: str = VELOCITY_INSTANTANEOUS,
+    imu_settings: FilterSettings | None = None,
 ) -> ConditionedSignals:
     """Filter and differentiate a recording's joints, torques and IMU on the joint clock.
 
@@ -248,6 +261,8 @@ def condition(
             earlier when the log has none), q̈ the second derivative of q at the stamp, ω the
             gyro as logged and ω̇ the gyro's derivative half a sample later, so that every
             signal is the one the dynamics used at that sample (see ``docs/signals.md``).
+        imu_settings: the IMU's own filter, with ``settings`` (None: ``settings`` serves the
+            IMU too), e.g. the pair a previous call chose, to condition a part of the log alike.
 
     Raises:
         SignalError: too short, NaNs, non-monotonic stamps, long gaps, no torques, no overlap
@@ -294,11 +309,10 @@ def condition(
     if velocity is not None and (use_measured_velocity or velocity_convention != "instantaneous"):
         check_finite(np.asarray(velocity), "joint velocities")
 
-    imu_settings: FilterSettings | None
     if settings is None:
         settings, imu_settings = _choose(q, rate, imu, method, warnings)
     else:
-        imu_settings = None if imu is None else settings
+        imu_settings = None if imu is None else (imu_settings or settings)
     # The joint filter sets the trim. The IMU filter can be far longer (a body at rest has no
     # gyro band, so its window is as long as the log allows); its edge samples come from the
     # polynomials fitted to the first and last windows (Savitzky–Golay) or the smoother's own

@@ -1,0 +1,146 @@
+"""The streamed analysis (``legid.streaming``) against the whole-log one, and its refusals.
+
+With the same filter settings a stream of 4096-sample blocks must give the whole-log estimates,
+standard errors and held-out errors to round-off: the same rows in the same order, the
+acceleration-free windows carried across block boundaries, the IMU-bias re-runs and the
+encoder correction included. Any lost or doubled row, a window cut at a block boundary or a
+filter edge inside a block's core moves the estimates by far more than 1e-9 standard errors.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from legid import io
+from legid.analysis_types import AnalysisOptions
+from legid.cli import run
+from legid.errors import UsageError
+from legid.pipeline import analyze
+from legid.predictions import predict_torques
+from legid.signals import FilterSettings
+from legid.signals.bandwidth import settings_for_bandwidth
+from legid.streaming import influence_s
+from recorder.scenarios import ScenarioConfig, record
+
+LIMBS = ("LF", "RH")
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("stream") / "hang_12s.mcap"
+    record(ScenarioConfig(scenario="hang", profile="realistic", duration_s=12.0, seed=7), out)
+    return out
+
+
+def test_time_ranges_read_exactly_the_messages_in_them(log: Path) -> None:
+    whole = io.read_recording(log)
+    index = io.log_index(log)
+    assert index is not None
+    cuts = np.linspace(index.start_ns, index.stop_ns + 1, 5).astype(np.int64)
+    parts = [io.read_recording(log, time_range=(int(a), int(b) - 1))
+             for a, b in itertools.pairwise(cuts)]
+    for get in (lambda r: r.joints.position, lambda r: r.joints.effort,
+                lambda r: r.imu.angular_velocity, lambda r: r.joints.t_ns):
+        np.testing.assert_array_equal(np.concatenate([get(p) for p in parts]), get(whole))
+    assert all(p.urdf == whole.urdf and p.truth == whole.truth for p in parts)
+
+
+@pytest.mark.parametrize("settings", [
+    FilterSettings("savgol", window_s=0.051, polyorder=7),
+    settings_for_bandwidth(8.0, 1000.0, method="kalman", noise_std=1e-5),
+], ids=["savgol", "kalman"])
+def test_a_stream_of_blocks_gives_the_whole_log_answer(log: Path, settings: FilterSettings
+                                                       ) -> None:
+    common = dict(limbs=LIMBS, filter_settings=settings, imu_bias_std=(1e-3, 0.02))
+    whole = analyze(log, AnalysisOptions(stream="off", **common))  # type: ignore[arg-type]
+    streamed = analyze(log, AnalysisOptions(stream="on", block_samples=4096,
+                                            **common))  # type: ignore[arg-type]
+    assert streamed.streamed and not whole.streamed
+    assert streamed.n_samples == whole.n_samples > 2 * 4096
+    assert streamed.n_identification == whole.n_identification
+    assert streamed.duration_s == pytest.approx(whole.duration_s, abs=1e-12)
+    assert streamed.encoder_step == whole.encoder_step and whole.encoder_step
+    assert set(streamed.warnings) == set(whole.warnings)
+    for name in LIMBS:
+        a, b = whole.limbs[name], streamed.limbs[name]
+        assert a.base.names == b.base.names
+        assert a.moving_fraction == pytest.approx(b.moving_fraction, abs=1e-12)
+        assert set(a.methods) == set(b.methods) == {"direct", "eb", "eb_accfree",
+                                                    "direct_accfree"}
+        for method, outcome in a.methods.items():
+            other = b.methods[method]
+            se = outcome.result.std_errors
+            assert np.max(np.abs(outcome.result.estimates - other.result.estimates) / se) < 1e-9
+            np.testing.assert_allclose(other.result.std_errors, se, rtol=1e-9)
+            assert outcome.holdout_rms is not None and other.holdout_rms is not None
+            np.testing.assert_allclose(other.holdout_rms, outcome.holdout_rms, rtol=1e-9)
+
+
+def test_kalman_influence_reaches_the_impulse_response_floor() -> None:
+    """The margin of a Kalman/RTS block grows as its cutoff falls (≈ 1/f_c)."""
+    fast = settings_for_bandwidth(8.0, 1000.0, method="kalman", noise_std=1e-5)
+    slow = settings_for_bandwidth(1.0, 1000.0, method="kalman", noise_std=1e-5)
+    ratio = influence_s(slow, 1000.0) / influence_s(fast, 1000.0)
+    cutoffs = fast.cutoff_hz(1000.0) / slow.cutoff_hz(1000.0)
+    assert 0.7 * cutoffs < ratio < 1.3 * cutoffs
+    sg = FilterSettings("savgol", window_s=0.051, polyorder=7)
+    assert influence_s(sg, 1000.0) == pytest.approx(0.026)
+
+
+def test_whole_log_consumers_refuse_a_streamed_analysis(log: Path) -> None:
+    streamed = analyze(log, AnalysisOptions(limbs=("LF",), methods=("direct",), stream="on",
+                                            block_samples=4096))
+    with pytest.raises(UsageError, match="block by block"):
+        predict_torques(streamed)
+
+
+def test_the_cli_streams_and_skips_the_implied_rrd(
+    log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out.json"
+    rc = run([str(log), "--limb", "LF", "--methods", "direct", "--stream", "on",
+              "--block-samples", "4096", "--json", str(out)])
+    assert rc == 0
+    document = json.loads(out.read_text())
+    assert document["signals"]["streamed_blocks_of"] == 4096
+    assert not (tmp_path / "out.rrd").exists()
+    assert "diagnostics: not written" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("flag", [["--rrd", "x.rrd"], ["--report", "rep"]])
+def test_the_cli_refuses_whole_log_outputs_when_streaming(
+    log: Path, tmp_path: Path, flag: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    rc = run([str(log), "--stream", "on", *[str(tmp_path / f) if f.startswith(("x", "r"))
+                                             else f for f in flag]])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1
+    assert "block by block" in err[0] and "--stream off" in err[0]
+
+
+def test_a_log_without_a_chunk_index_cannot_be_streamed(
+    log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(log.read_bytes()[: log.stat().st_size // 2])
+    assert io.log_index(cut) is None
+    rc = run([str(cut), "--stream", "on", "--limb", "LF"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "indexed MCAP" in err[0]
+    # auto analyzes it whole, as before
+    assert analyze(cut, AnalysisOptions(limbs=("LF",), methods=("direct",))).streamed is False
+
+
+def test_auto_streams_only_long_logs(log: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import legid.pipeline as pipeline
+
+    options = AnalysisOptions(limbs=("LF",), methods=("direct",))
+    assert not pipeline.streams(log, options)
+    monkeypatch.setattr(pipeline, "STREAM_ABOVE_VALUES", 64 * 1000)
+    assert pipeline.streams(log, options)
+    assert not pipeline.streams(log, AnalysisOptions(keep_predictions=True))
