@@ -4,10 +4,10 @@ Side by side in one run on ``recordings/paper16_hang.mcap`` (4 s at 1 kHz, 16 jo
 methods), the steps alternating in every round so that the shared machine's load hits them alike:
 
 - ``analyze``: ``legid.pipeline.analyze`` as ``legid-analyze --no-rrd`` runs it;
-- ``analyze + background .rrd``: what ``legid-analyze --rrd`` runs on Linux: the analysis with
-  ``keep_predictions=True`` and a :class:`legid.diagnostics.BackgroundRrdWriter` forked at
-  conditioning and fed each limb as it is done, until the file is in place (the writer's rerun
-  import happens in the child, inside this figure);
+- ``analyze + background .rrd``: what ``legid-analyze --rrd`` runs on Linux: the analysis and a
+  :class:`legid.diagnostics.BackgroundRrdWriter` forked at conditioning and fed each limb as it
+  is done (the child evaluates the limb's predictions itself), until the file is in place (the
+  writer's rerun import happens in the child, inside this figure);
 - in-process, for comparison: ``analyze`` with ``keep_predictions=True``, then ``write_rrd``
   (what ``--debug`` and platforms without ``fork`` do), and ``predict_torques(reuse=False)``
   (re-evaluating every regressor: what ``--rrd`` did before the analysis kept its predictions);
@@ -70,7 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     def background(out: Path) -> None:
         writer = BackgroundRrdWriter(out, force=True)
         try:
-            analysis = analyze(args.log, keeping, on_conditioned=writer.start,
+            # As legid-analyze --rrd: the child evaluates the predictions, the analysis does not.
+            analysis = analyze(args.log, on_conditioned=writer.start,
                                on_limb=writer.limb_done)
             keep("tail", _timed(lambda: writer.finish(analysis))[0])
         finally:

@@ -230,8 +230,8 @@ class Analysis:
         encoder_step: joint -> the encoder step [rad] whose quantization ``direct`` corrected
             for (errors in variables, ``legid.encoder_noise``); empty when no correction.
         warnings: what the reader, the signal stage and the methods noticed.
-        n_samples: conditioned samples of the whole log.
-        duration_s: time they span [s].
+        n_samples: conditioned samples of the whole log (0: those of ``signals``).
+        duration_s: time they span [s] (with ``n_samples`` 0: from ``signals``).
         streamed: True when the log was analyzed block by block (``legid.streaming``): then
             ``recording`` and ``signals`` hold the first block only (the survey window the
             filter settings were chosen on), and whole-log consumers (the ``.rrd``, contact
@@ -251,6 +251,13 @@ class Analysis:
     n_samples: int = 0
     duration_s: float = 0.0
     streamed: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.streamed and self.n_samples == 0:  # a whole-log analysis: from its signals
+            t_s = self.signals.t_s
+            object.__setattr__(self, "n_samples", int(t_s.shape[0]))
+            object.__setattr__(self, "duration_s",
+                               float(t_s[-1] - t_s[0]) if t_s.shape[0] > 1 else 0.0)
 
 
 def require_whole_log(analysis: Analysis, what: str) -> None:

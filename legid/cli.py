@@ -311,9 +311,6 @@ def run(argv: Sequence[str] | None = None) -> int:
             raise UsageError(f"{args.log}: no such file or folder: give the path of a log")
         notes: list[str] = []
         options, rrd_out = _streaming_choice(args, options, rrd_out, notes)
-        # The .rrd and the report show every method's torque prediction on every sample: the
-        # analysis keeps them from the regressor rows it evaluates anyway.
-        options = dataclasses.replace(options, keep_predictions=bool(rrd_out or args.report))
         for out in (args.json_out, rrd_out):
             if out and Path(out).exists() and not args.force:
                 raise UsageError(f"{out} exists: choose another path or pass --force")
@@ -321,6 +318,11 @@ def run(argv: Sequence[str] | None = None) -> int:
         from legid.report import format_summary
 
         writer = _background_writer(rrd_out, force=args.force, debug=debug)
+        # The .rrd and the report show every method's torque prediction on every sample: the
+        # analysis keeps them from the regressor rows it evaluates anyway. A background writer
+        # evaluates them itself, on the other core, so then only --report needs them kept.
+        options = dataclasses.replace(
+            options, keep_predictions=bool(args.report or (rrd_out and writer is None)))
         try:
             # Limbs go to the writer as they are done, unless --identify-swing replaces them.
             stream_limbs = writer is not None and not args.identify_swing

@@ -11,7 +11,7 @@ that outlives a block resumes in the next at its last whole window), held-out er
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -168,8 +168,8 @@ def moving_mask(
 
 
 class StrideSample:
-    """Every j-th of a stream of items (j a power of two, doubled whenever more than ``limit``
-    are kept): the same items whether the stream comes whole or in pieces.
+    """Every j-th of a stream of items, j the smallest power of two that keeps at most ``limit``
+    of the items seen so far: the same items whether the stream comes whole or in pieces.
 
     Items are sample indices with values (arrays whose first axis is the item).
     """
@@ -182,21 +182,29 @@ class StrideSample:
         self._ranks: list[IntArray] = []
         self._values: list[dict[str, FloatArray]] = []
 
-    def add(self, index: IntArray, values: Mapping[str, FloatArray]) -> None:
-        """Offer the next items (in stream order): ``index`` (K,), ``values`` name -> (K, ...)."""
+    def add(
+        self,
+        index: IntArray,
+        values: Mapping[str, FloatArray] | Callable[[IntArray], Mapping[str, FloatArray]],
+    ) -> None:
+        """Offer the next items (in stream order): ``index`` (K,) and their ``values`` (name ->
+        (K, ...)), or a function of the kept indices that returns the kept items' values (so
+        that only those are computed)."""
         rank = self._seen + np.arange(index.shape[0])
         self._seen += index.shape[0]
-        keep = rank % self.stride == 0
-        self._index.append(index[keep])
-        self._values.append({k: np.asarray(v)[keep] for k, v in values.items()})
-        self._ranks.append(rank[keep])
-        while sum(i.shape[0] for i in self._index) > self.limit:
+        while (np.count_nonzero(rank % self.stride == 0)
+               + sum(np.count_nonzero(r % self.stride == 0) for r in self._ranks)) > self.limit:
             self.stride *= 2
-            for part in range(len(self._index)):
-                thin = self._ranks[part] % self.stride == 0
-                self._index[part] = self._index[part][thin]
-                self._ranks[part] = self._ranks[part][thin]
-                self._values[part] = {k: v[thin] for k, v in self._values[part].items()}
+        for part, ranks in enumerate(self._ranks):
+            thin = ranks % self.stride == 0
+            self._index[part], self._ranks[part] = self._index[part][thin], ranks[thin]
+            self._values[part] = {k: v[thin] for k, v in self._values[part].items()}
+        keep = rank % self.stride == 0
+        kept = values(index[keep]) if callable(values) else {
+            k: np.asarray(v)[keep] for k, v in values.items()}
+        self._index.append(index[keep])
+        self._ranks.append(rank[keep])
+        self._values.append({k: np.asarray(v) for k, v in kept.items()})
 
     def items(self, below: int | None = None) -> tuple[IntArray, dict[str, FloatArray]]:
         """The kept indices (those ``< below``) and their values."""

@@ -9,6 +9,7 @@ the log; nothing is cached. Long indexed MCAP logs go block by block instead
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -123,8 +124,8 @@ def analyze(
     for limb in limbs if options.methods else ():
         moving = moving_mask(block, limb, options, ctx.rate_hz)
         sample = StrideSample()
-        rows = np.flatnonzero(moving)
-        sample.add(rows, structure_values(block, limb, options, model, rows))
+        sample.add(np.flatnonzero(moving), functools.partial(
+            structure_values, block, limb, options, model))
         identifier = limb_identifier(
             ctx, limb, sample, int(moving[:n_identification].sum()),
             keep_predictions=options.keep_predictions,

@@ -38,6 +38,8 @@ from legid.errors import RecordingError, UsageError
 from legid.limb_identification import (
     DEFAULT_WINDOW_S,
     Block,
+    FloatArray,
+    IntArray,
     LimbIdentifier,
     RunContext,
     StrideSample,
@@ -281,11 +283,13 @@ def _survey(plan: _Plan, limbs: tuple[Limb, ...], model: RobotModel) -> _Survey:
             survey.rotation.add(g, {"omega": block.signals.omega[core]})
         for limb in limbs:
             moving = moving_mask(block, limb, options, plan.rate_hz)[core]
-            rows = np.flatnonzero(moving)
-            survey.structure[limb.name].add(
-                rows + g[0],
-                structure_values(block, limb, options, model, rows + core.start),
-            )
+            local = core.start - int(g[0])  # global index + local = the block's row
+
+            def values(rows: IntArray, limb: Limb = limb, local: int = local,
+                       block: Block = block) -> dict[str, FloatArray]:
+                return structure_values(block, limb, options, model, rows + local)
+
+            survey.structure[limb.name].add(np.flatnonzero(moving) + g[0], values)
             padded = np.concatenate(([False], moving, [False])).astype(np.int8)
             edges = np.flatnonzero(np.diff(padded))
             survey.moving_runs[limb.name].extend(

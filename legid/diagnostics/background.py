@@ -3,9 +3,10 @@
 On a machine with two or more cores the diagnostics then cost little wall time: the child
 imports rerun (~0.4 s) and logs the robot and every signal (the inputs stage of
 :class:`legid.diagnostics.writer.RrdSession`) while the parent identifies the limbs; each limb's
-analysis (with its kept predictions, under a MB pickled) is sent as soon as it is done and the
-child logs its fits and parameters while the parent goes on with the next; with the final
-results the child logs the summary and the blueprint and renames the file into place.
+analysis is sent as soon as it is done, and the child evaluates its torque predictions (unless
+the analysis kept them) and logs its fits and parameters while the parent goes on with the
+next; with the final results the child logs the summary and the blueprint and renames the file
+into place.
 
 The child is forked right after conditioning (:func:`legid.pipeline.analyze`'s
 ``on_conditioned``), so it inherits the recording, the signals and the model without copying
