@@ -3,12 +3,13 @@ failed writes leave no file behind and fail with one line."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-from rrd_reading import read_chunks, scalars
+from rrd_reading import column, read_chunks, scalars
 
 from legid.cli import run
 from legid.diagnostics import BackgroundRrdWriter, can_write_in_background, paths, write_rrd
@@ -30,21 +31,31 @@ def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def test_background_file_has_the_in_process_content(log: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("keep", [True, False], ids=["kept", "child-evaluated"])
+def test_background_file_has_the_in_process_content(log: Path, tmp_path: Path, keep: bool
+                                                    ) -> None:
+    """Whether the analysis kept its predictions or the child evaluates them (as
+    ``legid-analyze --rrd`` does), the file holds what ``write_rrd`` writes in process."""
     background, in_process = tmp_path / "bg.rrd", tmp_path / "ip.rrd"
     writer = BackgroundRrdWriter(background)
+    options = dataclasses.replace(OPTIONS, keep_predictions=keep)
     try:
-        analysis = analyze(log, OPTIONS, on_conditioned=writer.start, on_limb=writer.limb_done)
+        analysis = analyze(log, options, on_conditioned=writer.start, on_limb=writer.limb_done)
         writer.finish(analysis)
     finally:
         writer.abort()
-    write_rrd(analysis, in_process)
+    write_rrd(analyze(log, OPTIONS), in_process)
     a, b = read_chunks(background), read_chunks(in_process)
     assert set(a) == set(b)
     assert paths.torques("RH", "RH_KFE") in a
     for entity in (paths.torques("RH", "RH_KFE"), paths.residuals("LF", "LF_HAA"),
                    paths.joint_signal("LF", "ddq", "filtered"), paths.imu("specific_force", "raw")):
-        np.testing.assert_array_equal(scalars(a, entity), scalars(b, entity))
+        np.testing.assert_allclose(scalars(a, entity), scalars(b, entity), rtol=1e-12,
+                                   atol=1e-12)
+    assert column(a, paths.SUMMARY, "TextDocument:text") == column(
+        b, paths.SUMMARY, "TextDocument:text")
+    assert f"| samples | {analysis.n_samples} at" in str(
+        column(a, paths.SUMMARY, "TextDocument:text")[0])
     # The torques are the analysis's own: the measured column is the filtered torque.
     col = analysis.signals.joint_names.index("RH_KFE")
     np.testing.assert_array_equal(scalars(a, paths.torques("RH", "RH_KFE"))[:, 0],
