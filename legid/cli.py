@@ -182,11 +182,18 @@ def _imu_bias_std(text: str | None) -> tuple[float, float] | None:
     return gyro, accel
 
 
-def _contact_forces(analysis: Analysis, args: argparse.Namespace) -> dict[str, FootForces] | None:
+def _contact_forces(
+    analysis: Analysis, args: argparse.Namespace, notes: list[str]
+) -> dict[str, FootForces] | None:
     """Foot contact forces: with --params, or with the log's own identification when the log has
-    true contact wrenches to compare with."""
+    true contact wrenches to compare with (not for a streamed log: they need every sample)."""
     from legid.contact_forces import DEFAULT_CUTOFF_HZ, estimate_contact_forces, load_parameters
 
+    if analysis.streamed:  # --params was refused before the analysis
+        if analysis.recording.contacts:
+            notes.append("contact forces: not estimated (the log was analyzed block by block; "
+                         "--stream off estimates them)")
+        return None
     if args.params:
         parameters = load_parameters(args.params, method=args.contact_method)
     elif analysis.recording.contacts and args.contact_method in analysis.options.methods:
@@ -331,7 +338,7 @@ def run(argv: Sequence[str] | None = None) -> int:
                 on_conditioned=writer.start if writer is not None else None,
                 on_limb=writer.limb_done if stream_limbs and writer is not None else None,
             )
-            forces = _contact_forces(analysis, args)
+            forces = _contact_forces(analysis, args, notes)
             if args.identify_swing:
                 analysis = _identify_swing(args, options, forces)
             if writer is not None:

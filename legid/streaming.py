@@ -272,7 +272,9 @@ def _survey(plan: _Plan, limbs: tuple[Limb, ...], model: RobotModel) -> _Survey:
         stop = start + span_ns
         last = stop > plan.stop_ns
         block, recording, _ = plan.block(start, None if last else stop, survey.n_samples)
-        survey.warnings.extend([*recording.warnings, *block.signals.warnings])
+        survey.warnings.extend(recording.warnings)
+        if survey.n_samples == 0 or last:  # inner blocks' edges are not the log's
+            survey.warnings.extend(block.signals.warnings)
         core = block.core
         t = block.signals.t_ns[core]
         g = survey.n_samples + np.arange(t.shape[0])

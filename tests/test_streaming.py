@@ -144,3 +144,17 @@ def test_auto_streams_only_long_logs(log: Path, monkeypatch: pytest.MonkeyPatch)
     monkeypatch.setattr(pipeline, "STREAM_ABOVE_VALUES", 64 * 1000)
     assert pipeline.streams(log, options)
     assert not pipeline.streams(log, AnalysisOptions(keep_predictions=True))
+
+
+def test_a_streamed_walking_log_skips_the_contact_forces_with_a_note(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    trot = tmp_path / "trot.mcap"
+    record(ScenarioConfig(scenario="trot", profile="ideal", duration_s=9.0), trot)
+    out = tmp_path / "trot.json"
+    rc = run([str(trot), "--limb", "LF", "--methods", "eb", "--stream", "on",
+              "--block-samples", "4096", "--json", str(out), "--no-rrd"])
+    assert rc == 0, capsys.readouterr().err
+    assert "contact forces: not estimated" in capsys.readouterr().out
+    assert "contact_forces" not in json.loads(out.read_text())
+
