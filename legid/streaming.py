@@ -107,14 +107,7 @@ class _Plan:
     pad_ns: int  # read margin on each side of a block's core
 
     def read(self, start_ns: int, stop_ns: int) -> Recording:
-        recording = io.read_recording(
-            self.path, topics=self.topics, commanded=False, time_range=(start_ns, stop_ns)
-        )
-        if recording.joints.effort is None:
-            recording = io.read_recording(
-                self.path, topics=self.topics, time_range=(start_ns, stop_ns)
-            )
-        return recording
+        return _read(self.path, self.topics, start_ns, stop_ns)
 
     def block(self, first_ns: int, last_ns: int | None, first_index: int | None = None
               ) -> tuple[Block, Recording, int]:
@@ -218,20 +211,39 @@ def analyze_streamed(
     )
 
 
+def _read(path: str, topics: io.TopicMap | None, start_ns: int, stop_ns: int) -> Recording:
+    """The messages logged in ``[start_ns, stop_ns]``; the commanded torques only when the joint
+    states carry no effort (as the whole-log analysis reads them)."""
+    recording = io.read_recording(path, topics=topics, commanded=False,
+                                  time_range=(start_ns, stop_ns))
+    if recording.joints.effort is None:
+        recording = io.read_recording(path, topics=topics, time_range=(start_ns, stop_ns))
+    return recording
+
+
+def _rate_guess(path: str, topics: io.TopicMap | None, index: io.LogIndex) -> float:
+    """The joint rate [Hz]: from the summary's message counts, else from the first second."""
+    joint_messages = sum(index.message_counts.get(t, 0)
+                         for t in (topics or io.TopicMap()).joints)
+    if joint_messages > 1 and index.duration_s > 0:
+        return joint_messages / index.duration_s
+    first = _read(path, topics, index.start_ns, index.start_ns + _NS)
+    steps = np.diff(np.asarray(first.joints.t_ns, dtype=np.int64))
+    if steps.size == 0:
+        raise RecordingError(
+            f"{path}: fewer than 2 joint samples in the first second; a streamed analysis needs "
+            "the joint rate: analyze the log whole (--stream off)",
+            path=path,
+        )
+    return _NS / float(np.median(steps))
+
+
 def _plan(path: str, options: AnalysisOptions, index: io.LogIndex
           ) -> tuple[_Plan, Recording, ConditionedSignals]:
     """Filters, rate and margins from the first block of the log."""
     topics = topic_map(options)
-    joint_messages = sum(index.message_counts.get(t, 0)
-                         for t in (topics or io.TopicMap()).joints)
-    rate_guess = joint_messages / index.duration_s if joint_messages and index.duration_s else 0.0
-    span_ns = (
-        int(options.block_samples / rate_guess * _NS) if rate_guess > 0
-        else index.stop_ns - index.start_ns
-    )
-    draft = _Plan(path, options, topics, FilterSettings("savgol", window_s=1.0), None, "", 0.0,
-                  0, index.start_ns, index.stop_ns, 0, 0)
-    recording = draft.read(index.start_ns, index.start_ns + span_ns)
+    span_ns = int(options.block_samples / _rate_guess(path, topics, index) * _NS)
+    recording = _read(path, topics, index.start_ns, index.start_ns + span_ns)
     _refuse_jitter(recording, path)
     convention = velocity_convention_of(recording, options)
     signals = condition(recording, method=options.filter, settings=options.filter_settings,
@@ -242,9 +254,9 @@ def _plan(path: str, options: AnalysisOptions, index: io.LogIndex
         reach = max(reach, influence_s(signals.imu_settings, rate))
     guard_s = 2.0 * reach + filter_support_s(signals) + (SPLINE_SAMPLES + 2) / rate
     pad_s = guard_s + (options.window_s or DEFAULT_WINDOW_S) + 0.1
-    plan = dataclasses.replace(
-        draft, settings=signals.settings, imu_settings=signals.imu_settings,
-        velocity_convention=convention, rate_hz=rate, t0_ns=int(recording.joints.t_ns[0]),
+    plan = _Plan(
+        path, options, topics, signals.settings, signals.imu_settings, convention, rate,
+        t0_ns=int(recording.joints.t_ns[0]), start_ns=index.start_ns, stop_ns=index.stop_ns,
         guard_ns=math.ceil(guard_s * _NS), pad_ns=math.ceil(pad_s * _NS),
     )
     return plan, recording, signals

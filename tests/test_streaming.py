@@ -158,3 +158,14 @@ def test_a_streamed_walking_log_skips_the_contact_forces_with_a_note(
     assert "contact forces: not estimated" in capsys.readouterr().out
     assert "contact_forces" not in json.loads(out.read_text())
 
+
+
+def test_without_message_counts_the_rate_comes_from_the_first_second(log: Path) -> None:
+    """A summary without a statistics record must not make the survey read the whole log."""
+    from legid.streaming import _rate_guess
+
+    index = io.log_index(log)
+    assert index is not None
+    bare = io.LogIndex(index.start_ns, index.stop_ns, {})
+    assert _rate_guess(str(log), None, bare) == pytest.approx(1000.0, rel=1e-6)
+    assert _rate_guess(str(log), None, index) == pytest.approx(1000.0, rel=1e-3)
