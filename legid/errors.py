@@ -13,7 +13,36 @@ class LegidError(Exception):
 
 
 class UsageError(LegidError):
-    """A command-line option or argument is wrong (exit code 2)."""
+    """The caller asked for something that cannot work: an option, an argument, an output."""
+
+
+class OptionError(UsageError):
+    """An option has a value that cannot work.
+
+    Attributes:
+        option: the option's name as ``AnalysisOptions`` (or the command's function) spells it,
+            e.g. ``"min_speed"``; the command-line tools translate it into their flag.
+        value: the value given.
+    """
+
+    def __init__(self, message: str, *, option: str, value: object = None) -> None:
+        super().__init__(message)
+        self.option = option
+        self.value = value
+
+
+class OutputError(UsageError):
+    """An output cannot be written where it was asked (exists, is a folder, not writable).
+
+    Attributes:
+        target: the output's path.
+        exists: the target exists (and replacing it was not asked).
+    """
+
+    def __init__(self, message: str, *, target: str, exists: bool = False) -> None:
+        super().__init__(message)
+        self.target = target
+        self.exists = exists
 
 
 class RecordingError(LegidError):

@@ -9,6 +9,11 @@ from typing import Final
 
 FORMAT_VERSION: Final = "1"
 
+#: Standard gravity [m/s²]: the one constant of the simulator, the recorder's IMU model and the
+#: analyzer's fixed-body model (a log without IMU). Two constants (9.81 and 9.80665) alone move a
+#: fixed-base identification by up to 12σ on ideal data.
+STANDARD_GRAVITY: Final = 9.80665
+
 # Topics and their ROS 2 message types.
 JOINT_STATES_TOPIC: Final = "/joint_states"
 IMU_TOPIC: Final = "/imu/data"
