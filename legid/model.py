@@ -10,11 +10,13 @@ This module and :mod:`legid.regressors` are the only ones that import pinocchio.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import tempfile
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
+from collections import Counter
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -26,6 +28,8 @@ from legid.schema import (
     inertial_parameter_name,
     joint_parameter_name,
 )
+from legid.text_input import read_text_file
+from legid.urdf import UrdfJoint, carrying_joints, foot_of, parse_urdf
 
 FloatArray = NDArray[np.float64]
 
@@ -35,7 +39,7 @@ _CONTINUOUS = (
     "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned",
 )
 _PRISMATIC = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
-_FOOT_HINTS = ("foot", "toe", "tip", "wheel")
+_BODY = pin.FrameType.BODY
 
 
 @dataclass(frozen=True)
@@ -64,14 +68,6 @@ class FootSphere:
     radius: float
 
 
-@dataclass(frozen=True)
-class _UrdfJoint:
-    name: str
-    kind: str
-    parent: str
-    child: str
-
-
 class RobotModel:
     """A robot description as pinocchio models plus the limb table.
 
@@ -84,6 +80,8 @@ class RobotModel:
         pinocchio_model: the fixed-base pinocchio model (the base is the universe body).
         imu_rotation_in_base: (3, 3) base_from_imu rotation.
         imu_position_in_base: (3,) IMU origin in the base frame [m].
+        warnings: what is odd in the description but does not stop the analysis (inertias of
+            moving links that no rigid body has; ``legid.urdf``).
     """
 
     def __init__(
@@ -94,9 +92,10 @@ class RobotModel:
         base_link: str,
         imu_link: str | None,
         limbs: tuple[Limb, ...],
-        urdf_joints: Mapping[str, _UrdfJoint],
+        urdf_joints: Mapping[str, UrdfJoint],
         imu_rotation_in_base: FloatArray,
         imu_position_in_base: FloatArray,
+        warnings: tuple[str, ...] = (),
     ) -> None:
         self.urdf = urdf
         self.pinocchio_model = pinocchio_model
@@ -107,6 +106,7 @@ class RobotModel:
         self.imu_rotation_in_base = imu_rotation_in_base
         self.imu_position_in_base = imu_position_in_base
         self._urdf_joints = dict(urdf_joints)
+        self.warnings = warnings
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -118,11 +118,13 @@ class RobotModel:
         imu_link: str | None = None,
         limbs: Mapping[str, Sequence[str]] | None = None,
     ) -> RobotModel:
-        """Read a URDF file and build the model (see :meth:`from_urdf`)."""
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as err:
-            raise ModelError(f"cannot read URDF {path}: {err}; pass an existing file") from err
+        """Read a URDF file and build the model (see :meth:`from_urdf`).
+
+        Raises:
+            OptionError: (option ``urdf``) the path is not a readable UTF-8 text file.
+            ModelError: the description cannot be a robot model.
+        """
+        text = read_text_file(path, option="urdf", what="a URDF robot description")
         return cls.from_urdf(text, base_link=base_link, imu_link=imu_link, limbs=limbs)
 
     @classmethod
@@ -142,13 +144,15 @@ class RobotModel:
                 link or a link fixed to it). The base frame is always the root link's frame.
             imu_link: the IMU link; default: the only link whose name contains ``imu``, if any.
             limbs: limb name -> joint names base to tip, overriding discovery.
+
+        Raises:
+            ModelError: not a tree, values no rigid body has (``legid.urdf``), joints legid
+                does not support, or a limb table that is not a chain from the base.
         """
-        root_xml, joints = _parse_urdf(urdf)
-        text = ET.tostring(root_xml, encoding="unicode")
-        try:
-            model = pin.buildModelFromXML(text)
-        except (RuntimeError, ValueError) as err:
-            raise ModelError(f"pinocchio cannot build a model from the URDF: {err}") from err
+        tree = parse_urdf(urdf)
+        joints = tree.joints
+        text = ET.tostring(tree.root, encoding="unicode")
+        model = _build(text)
         for j in range(1, model.njoints):
             shortname = model.joints[j].shortname()
             if shortname not in _REVOLUTE + _CONTINUOUS + _PRISMATIC:
@@ -156,9 +160,9 @@ class RobotModel:
                     f"joint {model.names[j]!r} is a {shortname}; expected revolute, continuous "
                     "or prismatic joints only; lock it or make it fixed in the URDF"
                 )
-        links = [el.get("name", "") for el in root_xml.findall("link")]
-        root_link = _root_link(links, joints)
-        carrier = _carrying_joints(links, joints)
+        links = list(tree.links)
+        root_link = tree.root_link
+        carrier = carrying_joints(links, joints)
         if base_link is not None:
             if base_link not in carrier:
                 raise ModelError(f"base link {base_link!r} is not in the URDF; links: {links}")
@@ -184,7 +188,7 @@ class RobotModel:
                 name=name,
                 joints=tuple(chain),
                 links=tuple(joints[j].child for j in chain),
-                foot=_foot(joints[chain[-1]].child, joints),
+                foot=foot_of(joints[chain[-1]].child, joints),
             )
             for name, chain in limb_table.items()
         )
@@ -197,6 +201,7 @@ class RobotModel:
             urdf_joints=joints,
             imu_rotation_in_base=rotation,
             imu_position_in_base=position,
+            warnings=tree.warnings,
         )
 
     # ------------------------------------------------------------------ queries
@@ -243,10 +248,46 @@ class RobotModel:
 
     def free_flyer_model(self) -> pin.Model:
         """The pinocchio model with a free-flyer root joint (nq = 7 + ..., nv = 6 + ...)."""
+        return _build(self.urdf, pin.JointModelFreeFlyer())
+
+    def reduced_free_flyer_model(self, keep: Sequence[str]) -> pin.Model:
+        """The free-flyer model with every movable joint but ``keep`` locked at zero.
+
+        Frames keep their URDF names; links and joints may share a name (look frames up by
+        name and type). pinocchio's ``buildReducedModel`` itself cannot tell such frames apart,
+        so every non-joint frame whose name is not unique is renamed while it runs.
+        """
+        full = self.free_flyer_model()
+        unknown = [name for name in keep if name not in self.joint_names]
+        if unknown:
+            raise ModelError(f"no movable joints {unknown}; joints: {self.joint_names}")
+        lock = [full.getJointId(name) for name in self.joint_names if name not in keep]
+        counts = Counter(f.name for f in full.frames)
+        original: dict[str, str] = {}
+        for i, frame in enumerate(full.frames):
+            if frame.type != pin.FrameType.JOINT and counts[frame.name] > 1:
+                temporary = f"{frame.name}#legid-frame-{i}"
+                original[temporary] = frame.name
+                frame.name = temporary
+                full.frames[i] = frame
         try:
-            return pin.buildModelFromXML(self.urdf, pin.JointModelFreeFlyer())
-        except (RuntimeError, ValueError) as err:  # pragma: no cover - built once already
-            raise ModelError(f"pinocchio cannot build a free-flyer model: {err}") from err
+            reduced = pin.buildReducedModel(full, lock, pin.neutral(full))
+        except (RuntimeError, ValueError) as err:  # pragma: no cover - pinocchio internals
+            raise ModelError(f"cannot lock the joints other than {list(keep)}: {err}") from err
+        for i, frame in enumerate(reduced.frames):
+            if frame.name in original:
+                frame.name = original[frame.name]
+                reduced.frames[i] = frame
+        return reduced
+
+    def body_frame(self, model: pin.Model, link: str) -> int:
+        """The id of the BODY frame of URDF link ``link`` in ``model`` (this robot's model or a
+        reduced one): by name and type, since a joint may share the link's name."""
+        if not model.existFrame(link, _BODY):
+            raise ModelError(
+                f"pinocchio has no body frame for link {link!r}; check the URDF link names"
+            )
+        return int(model.getFrameId(link, _BODY))
 
     def standard_parameters(self) -> dict[str, float]:
         """The URDF's standard parameters of every movable joint's body and the joint terms.
@@ -260,7 +301,7 @@ class RobotModel:
         values: dict[str, float] = {}
         for j in range(1, model.njoints):
             joint = model.names[j]
-            link = self._urdf_joints[joint].child
+            link = self.link_of_joint(joint)
             dynamic = model.inertias[j].toDynamicParameters()
             for suffix, value in zip(INERTIAL_PARAMETER_SUFFIXES, dynamic, strict=True):
                 values[inertial_parameter_name(link, suffix)] = float(value)
@@ -272,70 +313,45 @@ class RobotModel:
         return values
 
 
-# ---------------------------------------------------------------------- URDF helpers
-def _parse_urdf(urdf: str) -> tuple[ET.Element, dict[str, _UrdfJoint]]:
-    """Parse URDF text; drop a root ``floating``/``planar`` joint and its empty parent link."""
+# ---------------------------------------------------------------------- pinocchio helpers
+@contextlib.contextmanager
+def _stderr_captured() -> Iterator[list[str]]:
+    """Capture what C++ code writes to file descriptor 2 (urdfdom's ``Error:`` lines), so that
+    it becomes part of a one-line ModelError instead of noise on the terminal."""
+    lines: list[str] = []
     try:
-        root = ET.fromstring(urdf)
-    except ET.ParseError as err:
-        raise ModelError(f"the robot description is not valid XML: {err}") from err
-    if root.tag != "robot":
-        raise ModelError(f"expected a URDF <robot> element, found <{root.tag}>")
-    joints: dict[str, _UrdfJoint] = {}
-    for el in root.findall("joint"):
-        parent, child = el.find("parent"), el.find("child")
-        if parent is None or child is None:
-            raise ModelError(f"URDF joint {el.get('name')!r} lacks <parent> or <child>")
-        name = el.get("name", "")
-        joints[name] = _UrdfJoint(name, el.get("type", ""), parent.get("link", ""),
-                                  child.get("link", ""))
-    links = [el.get("name", "") for el in root.findall("link")]
-    if not links:
-        raise ModelError("the URDF has no <link>; expected a robot description")
-    top = _root_link(links, joints)
-    for el in root.findall("joint"):
-        joint = joints[el.get("name", "")]
-        if joint.parent == top and joint.kind in ("floating", "planar"):
-            siblings = [j for j in joints.values() if j.parent == top]
-            if len(siblings) != 1:
-                raise ModelError(
-                    f"root link {top!r} has a {joint.kind} joint and other children; expected "
-                    "the floating joint to be the root's only child"
-                )
-            root.remove(el)
-            for link_el in root.findall("link"):
-                if link_el.get("name") == top:
-                    root.remove(link_el)
-            del joints[joint.name]
-            break
-    return root, joints
+        saved = os.dup(2)
+    except OSError:  # pragma: no cover - no stderr descriptor
+        yield lines
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            text = sink.read().decode("utf-8", errors="replace")
+            lines.extend(line.strip() for line in text.splitlines() if line.strip())
 
 
-def _root_link(links: Sequence[str], joints: Mapping[str, _UrdfJoint]) -> str:
-    children = {j.child for j in joints.values()}
-    roots = [name for name in links if name not in children]
-    if len(roots) != 1:
-        raise ModelError(f"expected one URDF root link, found {roots}; fix the joint tree")
-    return roots[0]
-
-
-def _carrying_joints(
-    links: Sequence[str], joints: Mapping[str, _UrdfJoint]
-) -> dict[str, str | None]:
-    """Link -> the movable joint that moves its (lumped) body, None for the root body."""
-    parent_joint = {j.child: j for j in joints.values()}
-    carrier: dict[str, str | None] = {}
-    for link in links:
-        current: str | None = link
-        found: str | None = None
-        while current in parent_joint:
-            joint = parent_joint[current]
-            if joint.kind != "fixed":
-                found = joint.name
-                break
-            current = joint.parent
-        carrier[link] = found
-    return carrier
+def _build(urdf: str, root_joint: pin.JointModel | None = None) -> pin.Model:
+    """pinocchio's model of checked URDF text; its complaints in a one-line ModelError."""
+    with _stderr_captured() as complaints:
+        try:
+            model = (pin.buildModelFromXML(urdf) if root_joint is None
+                     else pin.buildModelFromXML(urdf, root_joint))
+            error: Exception | None = None
+        except (RuntimeError, ValueError) as err:
+            error = err
+    if error is not None:
+        detail = "; ".join(line.removeprefix("Error:").strip() for line in complaints
+                           if not line.startswith("at line"))
+        raise ModelError(
+            f"pinocchio cannot build a model from the URDF: {detail or error}"
+        ) from error
+    return model
 
 
 def _imu_in_base(model: pin.Model, imu_link: str | None) -> tuple[FloatArray, FloatArray]:
@@ -345,9 +361,9 @@ def _imu_in_base(model: pin.Model, imu_link: str | None) -> tuple[FloatArray, Fl
     """
     if imu_link is None:
         return np.eye(3), np.zeros(3)
-    if not model.existFrame(imu_link, pin.FrameType.BODY):
+    if not model.existFrame(imu_link, _BODY):
         raise ModelError(f"pinocchio has no body frame {imu_link!r}; check the URDF link names")
-    frame = model.frames[model.getFrameId(imu_link, pin.FrameType.BODY)]
+    frame = model.frames[model.getFrameId(imu_link, _BODY)]
     if frame.parentJoint != 0:  # pragma: no cover - excluded by the carrier check
         raise ModelError(f"IMU link {imu_link!r} is not on the base body")
     base_from_imu = frame.placement
@@ -413,23 +429,3 @@ def _validate_limbs(
             previous = j
         table[str(limb)] = list(chain)
     return table
-
-
-def _foot(link: str, joints: Mapping[str, _UrdfJoint]) -> str:
-    """The leaf of the fixed subtree below ``link`` (preferring names like foot/toe)."""
-    fixed_children: dict[str, list[str]] = {}
-    for j in joints.values():
-        if j.kind == "fixed":
-            fixed_children.setdefault(j.parent, []).append(j.child)
-    leaves: list[str] = []
-    stack = [link]
-    while stack:
-        current = stack.pop()
-        kids = fixed_children.get(current, [])
-        if not kids:
-            leaves.append(current)
-        stack.extend(kids)
-    hinted = [leaf for leaf in leaves if any(h in leaf.lower() for h in _FOOT_HINTS)]
-    if len(hinted) == 1:
-        return hinted[0]
-    return leaves[0] if len(leaves) == 1 else link

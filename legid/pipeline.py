@@ -106,7 +106,7 @@ def analyze(
     if on_conditioned is not None:
         on_conditioned(Conditioned(str(path), options, recording, model, signals,
                                    n_identification, limbs if options.methods else ()))
-    warnings: list[str] = [*recording.warnings, *signals.warnings]
+    warnings: list[str] = [*recording.warnings, *model.warnings, *signals.warnings]
     block = Block.whole(signals)
     rotation = StrideSample()
     if signals.omega is not None:

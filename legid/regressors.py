@@ -185,13 +185,7 @@ class LimbRegressor:
         self.limb = model.limb(limb)
         self.friction = friction if friction is not None else FrictionModel()
         self.rotation = rotation
-        full = model.free_flyer_model()
-        lock = [full.getJointId(name) for name in model.joint_names
-                if name not in self.limb.joints]
-        try:
-            reduced = pin.buildReducedModel(full, lock, pin.neutral(full))
-        except (RuntimeError, ValueError) as err:  # pragma: no cover - pinocchio internals
-            raise ModelError(f"cannot reduce the model to limb {limb!r}: {err}") from err
+        reduced = model.reduced_free_flyer_model(self.limb.joints)
         reduced.gravity = pin.Motion.Zero()
         self._pin = reduced
         self._data = reduced.createData()
@@ -532,14 +526,7 @@ class LimbRegressor:
 
     # ------------------------------------------------------------------ foot kinematics
     def _foot_frame(self) -> int:
-        model = self._pin
-        name = self.limb.foot
-        if not model.existFrame(name):
-            raise ModelError(
-                f"limb {self.limb.name}: pinocchio has no frame for foot link {name!r}; check the "
-                "URDF link names"
-            )
-        return int(model.getFrameId(name))
+        return self.model.body_frame(self._pin, self.limb.foot)
 
     def _foot_points(self, n: int, point: ArrayLike) -> FloatArray:
         p = np.asarray(point, dtype=np.float64)

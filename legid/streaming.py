@@ -190,7 +190,7 @@ def analyze_streamed(
     ]
     if identifiers:
         _identify(plan, survey, identifiers)
-    warnings = list(dict.fromkeys(survey.warnings))
+    warnings = list(dict.fromkeys([*model.warnings, *survey.warnings]))
     results: dict[str, LimbAnalysis] = {}
     for identifier in identifiers:
         collect(identifier.result(), results, warnings, on_limb)

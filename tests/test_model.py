@@ -6,14 +6,16 @@ parallel-axis theorem done in numpy), never from the model under test.
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from legid.errors import ModelError
+from legid.errors import ModelError, OptionError
 from legid.model import RobotModel
+from legid.urdf import MAX_TREE_DEPTH
 
 ROOT = Path(__file__).resolve().parents[1]
 EXTERNAL = Path(__file__).resolve().parents[2] / "shared" / "external"
@@ -194,5 +196,160 @@ def test_invalid_xml_and_unknown_limb_raise_model_error() -> None:
     model = RobotModel.from_urdf(CHAIN.format(imu_parent="body"))
     with pytest.raises(ModelError, match="no limb"):
         model.limb("LF")
-    with pytest.raises(ModelError, match="cannot read URDF"):
+    with pytest.raises(OptionError, match=r"no-such\.urdf") as info:
         RobotModel.from_urdf_file(ROOT / "no-such.urdf")
+    assert info.value.option == "urdf"
+
+
+# ---------------------------------------------------------------- damaged and hostile URDFs
+def _chain_with(extra: str) -> str:
+    """CHAIN with more elements (links, joints) before its closing tag."""
+    return CHAIN.format(imu_parent="body").replace("</robot>", extra + "</robot>")
+
+
+_FIXED = ('<joint name="{name}" type="fixed"><parent link="{parent}"/><child link="{child}"/>'
+          "</joint>")
+
+
+def test_fixed_cycle_apart_from_the_root_is_refused() -> None:
+    """Two links fixed to each other but to nothing else: it hung (a loop in the carrier walk)."""
+    urdf = _chain_with('<link name="p"/><link name="q"/>'
+                       + _FIXED.format(name="pq", parent="p", child="q")
+                       + _FIXED.format(name="qp", parent="q", child="p"))
+    with pytest.raises(ModelError, match=r"links \['p', 'q'\] are not connected to the root"):
+        RobotModel.from_urdf(urdf)
+
+
+@pytest.mark.parametrize(
+    ("extra", "fragment"),
+    [
+        ('<link name="c"/>' + _FIXED.format(name="x", parent="a", child="c")
+         + _FIXED.format(name="y", parent="b", child="c"), "child of two joints"),
+        (_FIXED.format(name="x", parent="b", child="ghost"), "child link 'ghost' is not a <link>"),
+        ('<link name="a"/>', "link name 'a' appears twice"),
+        ('<link name="c"/>' + _FIXED.format(name="elbow", parent="b", child="c"),
+         "joint name 'elbow' appears twice"),
+        ('<link name="island"/>', "several disconnected parts"),
+        (_FIXED.format(name="loop", parent="b", child="body"), "the joints form a cycle"),
+    ],
+)
+def test_descriptions_that_are_not_trees_are_refused(extra: str, fragment: str) -> None:
+    with pytest.raises(ModelError, match=fragment):
+        RobotModel.from_urdf(_chain_with(extra))
+
+
+def _deep_chain(n: int) -> str:
+    links = ['<robot name="deep"><link name="l0"/>']
+    for i in range(1, n + 1):
+        links.append(f'<link name="l{i}">{_INERTIAL.format(m=0.1, i=1e-4)}</link>'
+                     f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/>'
+                     f'<child link="l{i}"/><origin xyz="0 0 0.1"/><axis xyz="0 1 0"/>{_LIMIT}'
+                     "</joint>")
+    return "".join(links) + "</robot>"
+
+
+def test_absurdly_deep_chain_is_refused_before_pinocchio() -> None:
+    """pinocchio 4.1 segfaults (exit 139) on a URDF chain 5,000 links deep."""
+    with pytest.raises(ModelError, match=f"more than {MAX_TREE_DEPTH} links deep"):
+        RobotModel.from_urdf(_deep_chain(5000))
+    assert len(RobotModel.from_urdf(_deep_chain(100)).joint_names) == 100
+
+
+def test_zero_joint_axis_is_refused_and_a_long_one_accepted() -> None:
+    with pytest.raises(ModelError, match="joint 'elbow' has the axis '0 0 0'"):
+        RobotModel.from_urdf(CHAIN.format(imu_parent="body").replace(
+            '<axis xyz="0 1 0"/>', '<axis xyz="0 0 0"/>'))
+    with pytest.raises(ModelError, match="axis of URDF joint 'elbow' is 'nan 1 0'"):
+        RobotModel.from_urdf(CHAIN.format(imu_parent="body").replace(
+            '<axis xyz="0 1 0"/>', '<axis xyz="nan 1 0"/>'))
+    # pinocchio normalizes the axis: (0, 2, 0) is the y axis, as the URDF spec's unit vector.
+    long = RobotModel.from_urdf(CHAIN.format(imu_parent="body").replace(
+        '<axis xyz="0 1 0"/>', '<axis xyz="0 2 0"/>'))
+    assert long.joint_names == ("shoulder", "elbow")
+
+
+def _with_inertial_of_b(inertial: str) -> str:
+    return CHAIN.format(imu_parent="body").replace(
+        f'<link name="b">{_INERTIAL.format(m=1, i=0.1)}</link>',
+        f'<link name="b">{inertial}</link>')
+
+
+def _inertia(m: float, xx: float, yy: float, zz: float, xy: float = 0.0) -> str:
+    return (f'<inertial><mass value="{m}"/><inertia ixx="{xx}" ixy="{xy}" ixz="0" iyy="{yy}" '
+            f'iyz="0" izz="{zz}"/></inertial>')
+
+
+@pytest.mark.parametrize(
+    ("inertial", "fragment"),
+    [
+        (_inertia(-1, 0.1, 0.1, 0.1), "link 'b' has a negative mass"),
+        (_inertia(1, 0.1, 0.1, -0.1), "link 'b' has an inertia with a negative principal moment"),
+        # Positive diagonal, but not positive definite: eigenvalues 0.1 ± 0.3.
+        (_inertia(1, 0.1, 0.1, 0.1, xy=0.3), "negative principal moment"),
+        (_inertia(1, 0.1, 0.1, float("inf")), "izz of URDF link 'b' is 'inf'"),
+    ],
+)
+def test_inertials_no_body_has_are_refused(inertial: str, fragment: str) -> None:
+    with pytest.raises(ModelError, match=fragment):
+        RobotModel.from_urdf(_with_inertial_of_b(inertial))
+
+
+def test_inconsistent_inertias_are_warnings_and_massless_frames_are_fine() -> None:
+    # Izz > Ixx + Iyy: the triangle inequality fails (real CAD exports do this, see below).
+    model = RobotModel.from_urdf(_with_inertial_of_b(_inertia(1, 0.1, 0.1, 0.3)))
+    assert len(model.warnings) == 1
+    assert "link 'b'" in model.warnings[0] and "triangle inequality" in model.warnings[0]
+    assert model.standard_parameters()["b.I_zz"] > 0
+    # A massless, inertia-free link (a frame) is a legitimate body.
+    massless = RobotModel.from_urdf(_with_inertial_of_b(_inertia(0, 0, 0, 0)))
+    assert massless.warnings == ()
+    assert massless.standard_parameters()["b.m"] == 0.0
+
+
+def test_real_urdfs_with_cad_inertia_errors_still_load() -> None:
+    """pybullet_data's mini cheetah: its thighs violate the triangle inequality by 2 %."""
+    pybullet_data = pytest.importorskip("pybullet_data")
+    path = Path(pybullet_data.getDataPath()) / "mini_cheetah" / "mini_cheetah.urdf"
+    model = RobotModel.from_urdf_file(path)
+    assert len(model.limbs) == 4
+    assert sorted(w.split("'")[1] for w in model.warnings) == [
+        "thigh_fl", "thigh_fr", "thigh_hl", "thigh_hr"]
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in UNITREE.glob("*.urdf")) or ["none"])
+def test_unitree_urdfs_have_no_inertia_warnings(name: str) -> None:
+    assert RobotModel.from_urdf_file(_unitree(name)).warnings == ()
+
+
+def test_urdfdom_complaints_become_the_error_message(capfd: pytest.CaptureFixture[str]) -> None:
+    """urdfdom prints 'Error:' lines on stderr; they belong in the one-line ModelError."""
+    no_limit = CHAIN.format(imu_parent="body").replace(_LIMIT, "", 1)
+    with pytest.raises(ModelError, match=r"pinocchio cannot build a model from the URDF: .*limit"):
+        RobotModel.from_urdf(no_limit)
+    assert capfd.readouterr().err == ""
+
+
+@pytest.mark.parametrize(
+    ("content", "fragment"),
+    [
+        (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "is a binary file"),
+        ("<robot name='é'/>".encode("latin-1"), "is not UTF-8 text"),
+    ],
+)
+def test_urdf_files_that_are_not_text_are_usage_errors(
+    tmp_path: Path, content: bytes, fragment: str
+) -> None:
+    path = tmp_path / "robot.urdf"
+    path.write_bytes(content)
+    with pytest.raises(OptionError, match=fragment) as info:
+        RobotModel.from_urdf_file(path)
+    assert info.value.option == "urdf"
+
+
+def test_urdf_path_that_is_a_fifo_or_folder_is_refused_without_blocking(tmp_path: Path) -> None:
+    fifo = tmp_path / "robot.urdf"
+    os.mkfifo(fifo)
+    with pytest.raises(OptionError, match="not a regular file"):
+        RobotModel.from_urdf_file(fifo)
+    with pytest.raises(OptionError, match="is a folder"):
+        RobotModel.from_urdf_file(tmp_path)

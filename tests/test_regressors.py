@@ -413,3 +413,60 @@ def test_puma560_has_36_base_inertial_parameters() -> None:
                         rotation=False)
     base = structural_base_parameters(reg, moving_base=False)
     assert base.rank == 36
+
+
+def _names_shared_by_links_and_joints(path: Path) -> str:
+    """The URDF with every movable joint's child link renamed to the joint's name, and every
+    fixed joint renamed to its child link's name (as several commercial descriptions are)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()
+    joints = root.findall("joint")
+    renamed = {j.find("child").get("link"): j.get("name")  # type: ignore[union-attr]
+               for j in joints if j.get("type") in ("revolute", "continuous", "prismatic")}
+    for link in root.findall("link"):
+        link.set("name", renamed.get(link.get("name", ""), link.get("name", "")))
+    for joint in joints:
+        for tag in ("parent", "child"):
+            element = joint.find(tag)
+            assert element is not None
+            element.set("link", renamed.get(element.get("link", ""), element.get("link", "")))
+        if joint.get("type") == "fixed":
+            joint.set("name", joint.find("child").get("link", ""))  # type: ignore[union-attr]
+    return ET.tostring(root, encoding="unicode")
+
+
+@pytest.mark.parametrize("urdf", ["go1.urdf", "b2w_description.urdf"])
+def test_links_and_joints_sharing_names_match_whole_body_rnea(urdf: str) -> None:
+    """Joint LF_HAA with child link LF_HAA: the limb reduction crashed ("Several frames match
+    the filter"); rows and foot kinematics must equal the whole robot's."""
+    path = EXTERNAL / "unitree-urdfs" / urdf
+    if not path.exists():
+        pytest.skip("shared/external absent")
+    model = RobotModel.from_urdf(_names_shared_by_links_and_joints(path))
+    assert {limb.name for limb in model.limbs} == {"FL", "FR", "RL", "RR"}
+    full, rows = _whole_body_samples(model, 8, seed=4)
+    fixed = model.pinocchio_model
+    fixed_data = fixed.createData()
+    for limb in model.limbs:
+        assert limb.links == limb.joints
+        reg = LimbRegressor(model, limb.name, friction=ALL_TERMS)
+        assert len(set(reg.parameter_names)) == reg.n_parameters
+        q, dq, ddq, tau, base = _limb_arrays(full, rows, limb.joints)
+        H = reg.inverse_dynamics(q, dq, ddq, base)
+        np.testing.assert_allclose(H @ _with_truth(reg), tau + _friction(dq, ddq),
+                                   atol=ROUND_OFF)
+        # The foot link shares its name with its fixed joint: the frame is found by type.
+        position, _ = reg.foot_kinematics(q)
+        foot = fixed.getFrameId(limb.foot, pin.FrameType.BODY)
+        for i in range(len(q)):
+            qf = pin.neutral(fixed)
+            for k, joint in enumerate(limb.joints):
+                jm = fixed.joints[fixed.getJointId(joint)]
+                if jm.nq == 2:
+                    qf[jm.idx_q], qf[jm.idx_q + 1] = np.cos(q[i, k]), np.sin(q[i, k])
+                else:
+                    qf[jm.idx_q] = q[i, k]
+            pin.framesForwardKinematics(fixed, fixed_data, qf)
+            np.testing.assert_allclose(position[i], fixed_data.oMf[foot].translation,
+                                       atol=ROUND_OFF)
