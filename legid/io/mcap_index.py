@@ -3,34 +3,44 @@
 An MCAP file written to the end carries a summary: its schemas, channels, the time span of every
 chunk (``ChunkIndex``) and the offsets of its attachments and metadata. From it, a time range
 ``[start_ns, stop_ns]`` of log times is read by seeking to the overlapping chunks, so that a long
-log is analyzed block by block in bounded memory (``legid.streaming``). Files without a summary
-(cut short, or written unindexed) are not indexed: :func:`log_index` returns None and the whole
-file is read in one pass instead (``legid.io.mcap_reader``).
+log is analyzed block by block in bounded memory (``legid.streaming``). Files without an intact
+summary (cut short, written unindexed, or damaged at the end) are not indexed: :func:`log_index`
+returns None and the whole file is read in one pass instead (``legid.io.mcap_reader``). Every
+offset and length of the summary is checked against the file before it is read
+(``legid.io.mcap_records``); a damaged chunk in the range is skipped with a warning, as the
+sequential reader does.
 """
 
 from __future__ import annotations
 
 import os
-import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
-from io import BytesIO
 from pathlib import Path
-from typing import BinaryIO
 
-from mcap.data_stream import ReadDataStream
-from mcap.exceptions import McapError
-from mcap.reader import SeekingReader
-from mcap.records import Chunk, ChunkIndex, Schema
+from mcap.records import ChunkIndex, Schema
 
 from legid.errors import RecordingError
-from legid.io.mcap_reader import _DAMAGE, _add_channel, _chunk_batch, _open_checked, _RawIndex
+from legid.io.mcap_chunks import MessageIndex, add_channel, chunk_batch
+from legid.io.mcap_reader import open_checked
+from legid.io.mcap_records import (
+    OP_ATTACHMENT,
+    OP_CHUNK,
+    OP_MESSAGE_INDEX,
+    OP_METADATA,
+    Damage,
+    McapFile,
+    Summary,
+    parse_attachment,
+    parse_chunk,
+    parse_metadata,
+    read_summary,
+)
 from legid.io.raw import LogSource, RawBatch
 
 __all__ = ["LogIndex", "log_index", "open_mcap_range"]
 
-_OP_CHUNK, _OP_MESSAGE_INDEX = 0x06, 0x07
-_RECORD_HEAD = struct.Struct("<BQ")
+_NS = 1e-9
 
 
 @dataclass(frozen=True)
@@ -53,45 +63,42 @@ class LogIndex:
         return (self.stop_ns - self.start_ns) * 1e-9
 
 
-def _summary_reader(stream: BinaryIO) -> SeekingReader | None:
+def _indexed_summary(file: McapFile) -> Summary | None:
     try:
-        reader = SeekingReader(stream, validate_crcs=True)
-        summary = reader.get_summary()
-    except (*_DAMAGE, OSError, EOFError):
+        summary = read_summary(file)
+    except Damage:
         return None
     if summary is None or not summary.chunk_indexes:
         return None
-    return reader
+    return summary
 
 
 def log_index(path: str | os.PathLike[str]) -> LogIndex | None:
-    """The summary of the MCAP file at ``path``, or None when it has no chunk index (then it can
-    only be read whole) or is not an MCAP file."""
+    """The summary of the MCAP file at ``path``, or None when it has no intact chunk index
+    (then it can only be read whole) or is not an MCAP file."""
     p = Path(path)
     if not p.is_file():
         return None
     try:
-        stream = _open_checked(p)
+        file = open_checked(p)
     except RecordingError:
         return None
-    with stream:
-        reader = _summary_reader(stream)
-        if reader is None:
-            return None
-        summary = reader.get_summary()
-        assert summary is not None
-        counts: dict[str, int] = {}
-        if summary.statistics is not None:
-            for cid, n in summary.statistics.channel_message_counts.items():
-                channel = summary.channels.get(cid)
-                if channel is not None:
-                    counts[channel.topic] = counts.get(channel.topic, 0) + n
-        chunks = summary.chunk_indexes
-        return LogIndex(
-            start_ns=min(c.message_start_time for c in chunks),
-            stop_ns=max(c.message_end_time for c in chunks),
-            message_counts=counts,
-        )
+    with file.stream:
+        summary = _indexed_summary(file)
+    if summary is None:
+        return None
+    counts: dict[str, int] = {}
+    if summary.statistics is not None:
+        for cid, n in summary.statistics.channel_message_counts.items():
+            channel = summary.channels.get(cid)
+            if channel is not None:
+                counts[channel.topic] = counts.get(channel.topic, 0) + n
+    chunks = summary.chunk_indexes
+    return LogIndex(
+        start_ns=min(c.message_start_time for c in chunks),
+        stop_ns=max(c.message_end_time for c in chunks),
+        message_counts=counts,
+    )
 
 
 def open_mcap_range(path: Path, start_ns: int, stop_ns: int) -> LogSource:
@@ -99,46 +106,68 @@ def open_mcap_range(path: Path, start_ns: int, stop_ns: int) -> LogSource:
     every channel, attachment and metadata record of the file.
 
     Raises:
-        RecordingError: the file is missing, not an MCAP, damaged, or has no chunk index.
+        RecordingError: the file is missing, not an MCAP, or has no intact chunk index.
     """
-    stream = _open_checked(path)
-    with stream:
-        reader = _summary_reader(stream)
-        if reader is None:
+    file = open_checked(path)
+    with file.stream:
+        summary = _indexed_summary(file)
+        if summary is None:
             raise RecordingError(
-                f"{path} has no chunk index (written unindexed or cut short), so it cannot be "
-                "read by time range; analyze it whole (--stream off) or re-index it with "
-                "`mcap recover`",
+                f"{path} has no intact chunk index (written unindexed, cut short or damaged at "
+                "the end), so it cannot be read by time range; analyze it whole (--stream off) "
+                "or re-index it with `mcap recover`",
                 path=str(path),
             )
-        summary = reader.get_summary()
-        assert summary is not None
         source = LogSource(channels={}, batches=iter(()))
         schemas: dict[int, Schema] = dict(summary.schemas)
         for channel in summary.channels.values():
-            _add_channel(channel, schemas, source)
-        try:
-            for attachment in reader.iter_attachments():
-                source.attachments[attachment.name] = bytes(attachment.data)
-            for metadata in reader.iter_metadata():
-                source.metadata[metadata.name] = dict(metadata.metadata)
-            wanted = sorted(
-                (c for c in summary.chunk_indexes
-                 if c.message_end_time >= start_ns and c.message_start_time <= stop_ns),
-                key=lambda c: (c.message_start_time, c.chunk_start_offset),
-            )
-            batches = [
-                _in_range(_read_chunk(stream, index, schemas, source), start_ns, stop_ns)
-                for index in wanted
-            ]
-        except _DAMAGE as err:
-            raise RecordingError(
-                f"{path} is damaged ({type(err).__name__}: {err}); try `mcap recover` to "
-                "salvage it",
-                path=str(path),
-            ) from err
+            add_channel(channel, schemas, source)
+        _named_records(file, summary, source, path)
+        wanted = sorted(
+            (c for c in summary.chunk_indexes
+             if c.message_end_time >= start_ns and c.message_start_time <= stop_ns),
+            key=lambda c: (c.message_start_time, c.chunk_start_offset),
+        )
+        origin = min(c.message_start_time for c in summary.chunk_indexes)
+        batches = []
+        for index in wanted:
+            try:
+                batch = _read_chunk(file, index, schemas, source)
+            except Damage as err:
+                source.warnings.append(
+                    f"{path}: the chunk at byte {index.chunk_start_offset} is damaged "
+                    f"({err.reason}); skipped: the messages logged at "
+                    f"{(index.message_start_time - origin) * _NS:.3f}–"
+                    f"{(index.message_end_time - origin) * _NS:.3f} s (from the first message) "
+                    "are lost, a gap in every stream"
+                )
+                continue
+            batches.append(_in_range(batch, start_ns, stop_ns))
     source.batches = _ordered(batches)
     return source
+
+
+def _named_records(file: McapFile, summary: Summary, source: LogSource, path: Path) -> None:
+    """The metadata and attachments the summary indexes; a damaged one is left out, said."""
+    indexed = [(m.offset, m.name) for m in summary.metadata_indexes] + [
+        (a.offset, a.name) for a in summary.attachment_indexes
+    ]
+    for offset, name in sorted(indexed):
+        try:
+            record = file.record_at(offset)
+            if record.opcode == OP_METADATA:
+                key, values = parse_metadata(record)
+                source.metadata[key] = values
+            elif record.opcode == OP_ATTACHMENT:
+                key, data = parse_attachment(record)
+                source.attachments[key] = data
+            else:
+                raise Damage(offset, f"no metadata or attachment (opcode {record.opcode})")
+        except Damage as err:
+            if name in {a.name for a in summary.attachment_indexes}:
+                source.damaged_attachments.add(name)
+            source.warnings.append(f"{path}: {name!r} (byte {offset}) cannot be read "
+                                   f"({err.reason}); it is not used")
 
 
 def _ordered(batches: list[RawBatch]) -> Iterator[RawBatch]:
@@ -146,25 +175,26 @@ def _ordered(batches: list[RawBatch]) -> Iterator[RawBatch]:
 
 
 def _read_chunk(
-    stream: BinaryIO, index: ChunkIndex, schemas: dict[int, Schema], source: LogSource
+    file: McapFile, index: ChunkIndex, schemas: dict[int, Schema], source: LogSource
 ) -> RawBatch:
-    """The chunk at ``index`` with its message indexes, as one batch."""
-    stream.seek(index.chunk_start_offset)
-    data = stream.read(index.chunk_length + index.message_index_length)
-    if len(data) < index.chunk_length:
-        raise McapError(f"chunk at byte {index.chunk_start_offset} is cut short")
-    opcode, length = _RECORD_HEAD.unpack_from(data, 0)
-    if opcode != _OP_CHUNK:
-        raise McapError(f"no chunk record at byte {index.chunk_start_offset} (opcode {opcode})")
-    chunk = Chunk.read(ReadDataStream(BytesIO(data[9 : 9 + length])))
-    indexes: list[_RawIndex] = []
-    pos = index.chunk_length
-    while pos + 9 <= len(data):
-        opcode, length = _RECORD_HEAD.unpack_from(data, pos)
-        if opcode == _OP_MESSAGE_INDEX:
-            indexes.append(_RawIndex(data[pos + 9 : pos + 9 + length]))
-        pos += 9 + length
-    return _chunk_batch(chunk, indexes, schemas, source)
+    """The chunk at ``index`` with its message indexes, as one batch (:class:`Damage` if not
+    intact)."""
+    offset = index.chunk_start_offset
+    record = file.record_at(offset)
+    if record.opcode != OP_CHUNK:
+        raise Damage(offset, f"no chunk record there (opcode {record.opcode})")
+    head = parse_chunk(record)
+    indexes: list[MessageIndex] = []
+    pos, end = record.end, min(record.end + index.message_index_length, file.size)
+    while pos < end:
+        try:
+            item = file.record_at(pos)
+        except Damage:
+            break  # the message indexes only speed reading up: scan the chunk instead
+        if item.opcode == OP_MESSAGE_INDEX:
+            indexes.append(MessageIndex(item.body))
+        pos = item.end
+    return chunk_batch(head, offset, indexes, schemas, source)
 
 
 def _in_range(batch: RawBatch, start_ns: int, stop_ns: int) -> RawBatch:

@@ -81,6 +81,7 @@ class LogSource:
         attachments: attachment name -> data.
         metadata: metadata record name -> string map.
         warnings: damage or oddities found while reading.
+        damaged_attachments: names of attachments left out because they are damaged.
     """
 
     channels: dict[int, ChannelInfo]
@@ -88,6 +89,7 @@ class LogSource:
     attachments: dict[str, bytes] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    damaged_attachments: set[str] = field(default_factory=set)
 
 
 def batch_from_payloads(channel: list[int], log_time: list[int], payloads: list[bytes]) -> RawBatch:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import json
 import os
+import stat
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -22,6 +22,7 @@ from legid.io.assemble import (
 from legid.io.decode import KINDS, ChannelDecoder, Group
 from legid.io.mcap_index import open_mcap_range
 from legid.io.mcap_reader import MAGIC, open_mcap
+from legid.io.metadata import checked_metadata, checked_truth
 from legid.io.raw import ChannelInfo, LogSource
 from legid.io.rosbag import open_rosbag2_mcap, open_with_rosbags
 from legid.io.topics import TopicMap
@@ -45,8 +46,17 @@ def open_log(
             log that is not an indexed MCAP file.
     """
     p = Path(path)
-    if not p.exists():
-        raise RecordingError(f"{p} does not exist; check the path", path=str(p))
+    try:
+        mode = p.stat().st_mode
+    except OSError as err:
+        reason = "does not exist" if not p.exists() else f"cannot be read ({err.strerror})"
+        raise RecordingError(f"{p} {reason}; check the path", path=str(p)) from err
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        raise RecordingError(
+            f"{p} is not a regular file or a folder (a FIFO, socket or device); expected an "
+            "MCAP file, a rosbag2 folder or a ROS 1 bag",
+            path=str(p),
+        )
     if time_range is not None:
         if not p.is_file():
             raise RecordingError(
@@ -170,9 +180,10 @@ def read_recording(
         present[info.topic] = (info.msgtype, present[info.topic][1] + counts.get(cid, 0))
     missing = [t for t in topics.required() if present.get(t, ("", 0))[1] == 0]
     if missing:
+        damage = f"; while reading: {source.warnings[0]}" if source.warnings else ""
         raise RecordingError(
             f"{path}: required topic(s) {', '.join(missing)} missing or empty; "
-            f"{_describe(present)}; remap with --topic KEY=/topic",
+            f"{_describe(present)}; remap with --topic KEY=/topic{damage}",
             path=str(path),
         )
     warnings = list(source.warnings)
@@ -190,8 +201,14 @@ def read_recording(
         commanded_samples = _joints((topics.commanded,), by_topic, warnings)
         if joint_names is not None:
             commanded_samples = _select(commanded_samples, joint_names, path)
-    metadata = source.metadata.get(schema.METADATA_NAME, {})
+    metadata = checked_metadata(source.metadata.get(schema.METADATA_NAME, {}), warnings)
     urdf = _urdf(source, strings)
+    if schema.URDF_ATTACHMENT_NAME in source.damaged_attachments:
+        warnings.append(
+            f"{path}: the {schema.URDF_ATTACHMENT_NAME} attachment is damaged; "
+            + (f"the robot description comes from {topics.robot_description} instead"
+               if urdf is not None else "the log has no other robot description: give the URDF")
+        )
     return Recording(
         joints=joints,
         imu=_imu(topics.imu, by_topic.get(topics.imu, []), warnings),
@@ -206,7 +223,7 @@ def read_recording(
         ),
         urdf=urdf,
         metadata=dict(metadata),
-        truth=_truth(source.metadata.get(schema.TRUTH_METADATA_NAME)),
+        truth=checked_truth(source.metadata.get(schema.TRUTH_METADATA_NAME), warnings),
         source=str(path),
         warnings=tuple(warnings),
     )
@@ -371,16 +388,3 @@ def _urdf(source: LogSource, strings: dict[int, bytes]) -> str | None:
         except Exception as err:  # a damaged String payload
             raise SchemaError(f"robot description message cannot be decoded: {err}") from err
     return None
-
-
-def _truth(record: dict[str, str] | None) -> dict[str, float] | None:
-    if record is None or schema.TRUTH_PARAMETERS not in record:
-        return None
-    try:
-        values = json.loads(record[schema.TRUTH_PARAMETERS])
-        return {str(k): float(v) for k, v in values.items()}
-    except (ValueError, TypeError, AttributeError) as err:
-        raise SchemaError(
-            f"metadata {schema.TRUTH_METADATA_NAME}.{schema.TRUTH_PARAMETERS} is not a JSON "
-            f"object of numbers ({err}); the truth cannot be used"
-        ) from err

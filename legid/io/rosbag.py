@@ -48,6 +48,7 @@ def open_rosbag2_mcap(folder: Path, files: list[Path]) -> LogSource:
             merged.attachments.update(source.attachments)
             merged.metadata.update(source.metadata)
             merged.warnings.extend(source.warnings)
+            merged.damaged_attachments.update(source.damaged_attachments)
 
     merged.batches = batches()
     return merged

@@ -6,11 +6,11 @@ import os
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields, replace
-from pathlib import Path
 from typing import Any
 
 from legid import schema
-from legid.errors import UsageError
+from legid.errors import OptionError, UsageError
+from legid.text_input import read_text_file
 
 __all__ = ["TopicMap"]
 
@@ -82,14 +82,22 @@ class TopicMap:
 
     @classmethod
     def from_file(cls, path: str | os.PathLike[str]) -> TopicMap:
-        """Build from a TOML file: top-level keys, or a ``[topics]`` table."""
+        """Build from a TOML file: top-level keys, or a ``[topics]`` table.
+
+        Raises:
+            OptionError: (option ``topics_file``) not a readable UTF-8 text file, not TOML.
+            UsageError: unknown keys or values that are not topic names.
+        """
+        text = read_text_file(path, option="topics_file", what="a TOML file of topic names")
         try:
-            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except OSError as err:
-            raise UsageError(f"cannot read topic map {path}: {err.strerror}") from err
+            data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
-            raise UsageError(f"topic map {path} is not valid TOML: {err}") from err
+            raise OptionError(
+                f"topic map {path} is not valid TOML: {err}", option="topics_file",
+                value=str(path),
+            ) from err
         table = data.get("topics", data)
         if not isinstance(table, dict):
-            raise UsageError(f"topic map {path}: [topics] must be a table")
+            raise OptionError(f"topic map {path}: [topics] must be a table",
+                              option="topics_file", value=str(path))
         return cls.from_mapping(table, origin=str(path))
