@@ -26,7 +26,8 @@ from legid.io.mcap_records import (
     Damage,
     Record,
     decompress,
-    parse,
+    parse_channel,
+    parse_schema,
 )
 from legid.io.raw import ChannelInfo, LogSource, RawBatch
 
@@ -131,10 +132,10 @@ def _scanned_batch(
         elif opcode in (OP_SCHEMA, OP_CHANNEL):
             record = Record(offset, opcode, data[body:pos])
             if opcode == OP_SCHEMA:
-                schema = parse(record, Schema)
-                schemas[schema.id] = schema  # type: ignore[assignment]
+                schema = parse_schema(record)
+                schemas[schema.id] = schema
             else:
-                add_channel(parse(record, Channel), schemas, source)  # type: ignore[arg-type]
+                add_channel(parse_channel(record), schemas, source)
     head = np.array(fields, dtype=np.int64).reshape(-1, 4)
     return RawBatch(
         buffer=np.frombuffer(data, dtype=np.uint8),

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
 
-from mcap.records import Channel, Schema
+from mcap.records import Schema
 
 from legid.errors import RecordingError
 from legid.io.mcap_chunks import LooseMessages, MessageIndex, add_channel, chunk_batch
@@ -48,10 +48,11 @@ from legid.io.mcap_records import (
     Record,
     Summary,
     Truncated,
-    parse,
     parse_attachment,
+    parse_channel,
     parse_chunk,
     parse_metadata,
+    parse_schema,
     read_summary,
 )
 from legid.io.raw import LogSource, RawBatch
@@ -270,10 +271,10 @@ class _Walk:
         op = record.opcode
         try:
             if op == OP_SCHEMA:
-                schema = parse(record, Schema)
-                self.schemas[schema.id] = schema  # type: ignore[assignment]
+                schema = parse_schema(record)
+                self.schemas[schema.id] = schema
             elif op == OP_CHANNEL:
-                add_channel(parse(record, Channel), self.schemas, self.source)  # type: ignore[arg-type]
+                add_channel(parse_channel(record), self.schemas, self.source)
             elif op in (OP_METADATA, OP_ATTACHMENT):
                 self._named(record)
             elif op == OP_DATA_END:

@@ -39,10 +39,11 @@ __all__ = [
     "Summary",
     "Truncated",
     "decompress",
-    "parse",
     "parse_attachment",
+    "parse_channel",
     "parse_chunk",
     "parse_metadata",
+    "parse_schema",
     "read_summary",
 ]
 
@@ -254,12 +255,22 @@ def parse_metadata(record: Record) -> tuple[str, dict[str, str]]:
     return str(metadata.name), {str(k): str(v) for k, v in metadata.metadata.items()}
 
 
-def parse(record: Record, kind: type[Schema] | type[Channel]) -> Schema | Channel:
-    """A Schema or Channel record parsed from its body alone (:class:`Damage` if it is not)."""
+def parse_schema(record: Record) -> Schema:
+    """A Schema record parsed from its body alone (:class:`Damage` if it is not one)."""
     try:
-        return kind.read(ReadDataStream(BytesIO(record.body)))
+        schema: Schema = Schema.read(ReadDataStream(BytesIO(record.body)))
     except Exception as err:  # EndOfFile, struct.error, UnicodeDecodeError...
-        raise Damage(record.offset, f"{kind.__name__} record unreadable ({err})") from err
+        raise Damage(record.offset, f"schema record unreadable ({err})") from err
+    return schema
+
+
+def parse_channel(record: Record) -> Channel:
+    """A Channel record parsed from its body alone (:class:`Damage` if it is not one)."""
+    try:
+        channel: Channel = Channel.read(ReadDataStream(BytesIO(record.body)))
+    except Exception as err:  # EndOfFile, struct.error, UnicodeDecodeError...
+        raise Damage(record.offset, f"channel record unreadable ({err})") from err
+    return channel
 
 
 @dataclass
