@@ -357,3 +357,35 @@ def test_json_inputs_that_are_not_json_text_are_option_errors(
     assert info.value.option == "params"
     with pytest.raises(OptionError, match="cannot read"):
         read_json_file(tmp_path / "none.json", option="params", what="a JSON file")
+
+
+def test_the_analysis_sees_a_lost_chunk_as_a_gap(tmp_path: Path) -> None:
+    """End to end: a zeroed chunk in the middle of a real recording is a gap the signal stage
+    refuses by name, never a silently shorter log (it was read as "truncated", exit 0)."""
+    from legid.errors import SignalError
+    from legid.pipeline import analyze
+
+    shipped = Path(__file__).resolve().parents[1] / "recordings" / "paper16_hang.mcap"
+    rec = read_recording(shipped)
+    path = tmp_path / "rechunked.mcap"
+    chunk_size = mcap_writer._CHUNK_SIZE
+    mcap_writer._CHUNK_SIZE = 128 * 1024
+    try:
+        assert rec.urdf is not None
+        mcap_writer.write_mcap(path, joints=rec.joints, imu=rec.imu, urdf=rec.urdf,
+                               metadata=dict(rec.metadata))
+    finally:
+        mcap_writer._CHUNK_SIZE = chunk_size
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    chunk = chunks[len(chunks) // 2]
+    data = bytearray(path.read_bytes())
+    data[chunk.chunk_start_offset : chunk.chunk_start_offset + chunk.chunk_length] = bytes(
+        chunk.chunk_length)
+    path.write_bytes(bytes(data))
+    gap_ms = (chunk.message_end_time - chunk.message_start_time) * 1e-6
+    with pytest.raises(SignalError, match=r"joint_states has a gap of (\d+)\.\d+ ms") as info:
+        analyze(path)
+    assert abs(float(str(info.value).split("gap of ")[1].split(" ms")[0]) - gap_ms) <= 2.0
