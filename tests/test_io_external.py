@@ -114,3 +114,18 @@ def test_ros1_imu_bags(name: str, count: int, up_axis: int) -> None:
     assert abs(mean[up_axis] - G) < G_TOLERANCE
     assert rec.imu.orientation_xyzw is not None
     assert np.allclose(np.linalg.norm(rec.imu.orientation_xyzw, axis=1), 1.0, atol=1e-3)
+
+
+def test_valid_files_read_without_a_warning() -> None:
+    """No conformance or rosbag2 file is taken for damaged: the damage handling of
+    ``legid.io.mcap_reader`` says nothing on an intact file."""
+    from legid.io.mcap_reader import open_mcap
+
+    _need(EXTERNAL)
+    files = _conformance_files() + _rosbag2_files()
+    assert len(files) > 200
+    for path in files:
+        source = open_mcap(path)
+        for _ in source.batches:
+            pass
+        assert source.warnings == [], path
