@@ -248,7 +248,10 @@ class RobotModel:
 
     def free_flyer_model(self) -> pin.Model:
         """The pinocchio model with a free-flyer root joint (nq = 7 + ..., nv = 6 + ...)."""
-        return _build(self.urdf, pin.JointModelFreeFlyer())
+        try:  # the description was built once already: no stderr to capture
+            return pin.buildModelFromXML(self.urdf, pin.JointModelFreeFlyer())
+        except (RuntimeError, ValueError) as err:  # pragma: no cover - built once already
+            raise ModelError(f"pinocchio cannot build a free-flyer model: {err}") from err
 
     def reduced_free_flyer_model(self, keep: Sequence[str]) -> pin.Model:
         """The free-flyer model with every movable joint but ``keep`` locked at zero.
@@ -336,12 +339,12 @@ def _stderr_captured() -> Iterator[list[str]]:
             lines.extend(line.strip() for line in text.splitlines() if line.strip())
 
 
-def _build(urdf: str, root_joint: pin.JointModel | None = None) -> pin.Model:
-    """pinocchio's model of checked URDF text; its complaints in a one-line ModelError."""
+def _build(urdf: str) -> pin.Model:
+    """pinocchio's fixed-base model of checked URDF text; its complaints in a one-line
+    ModelError."""
     with _stderr_captured() as complaints:
         try:
-            model = (pin.buildModelFromXML(urdf) if root_joint is None
-                     else pin.buildModelFromXML(urdf, root_joint))
+            model = pin.buildModelFromXML(urdf)
             error: Exception | None = None
         except (RuntimeError, ValueError) as err:
             error = err
