@@ -12,7 +12,6 @@ import dataclasses
 import functools
 import os
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
@@ -60,6 +59,7 @@ from legid.schema import (
     VELOCITY_INSTANTANEOUS,
 )
 from legid.signals import ConditionedSignals, condition
+from legid.text_input import read_text_file
 
 
 def analyze(
@@ -289,10 +289,7 @@ def topic_map(options: AnalysisOptions) -> io.TopicMap | None:
 
 def robot_model(recording: Recording, options: AnalysisOptions) -> RobotModel:
     if options.urdf is not None:
-        try:
-            urdf = Path(options.urdf).read_text()
-        except OSError as err:
-            raise UsageError(f"cannot read --urdf {options.urdf}: {err.strerror}") from err
+        urdf = read_text_file(options.urdf, option="urdf", what="a URDF robot description")
     elif recording.urdf is not None:
         urdf = recording.urdf
     else:
