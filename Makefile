@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test env lint typecheck bench bench-quick record-shipped clean
+.PHONY: run test test-quick env lint typecheck bench bench-quick record-shipped clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,9 +18,13 @@ env: $(STAMP)
 run: $(STAMP)
 	$(BIN)/legid-analyze recordings/paper16_hang.mcap --json out/paper16_hang.json --force
 
-# Lint, type-check and run every test.
+# Lint, type-check and run every test (two workers: one per core of the machines it runs on).
 test: $(STAMP) lint typecheck
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2
+
+# The quick inner loop: every test but the slow ones, on two workers.
+test-quick: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 -m "not slow"
 
 lint: $(STAMP)
 	$(BIN)/ruff check legid recorder tests benchmarks

@@ -37,7 +37,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from legid.pipeline import METHODS, AnalysisOptions, LimbAnalysis, analyze
+from legid import AnalysisOptions, analyze
+from legid.analysis import LimbAnalysis
+from legid.options import METHOD_NAMES as METHODS
 from legid.schema import inertial_parameter_name, joint_parameter_name
 from recorder.scenarios import ScenarioConfig, record
 from recorder.sensors import PROFILES

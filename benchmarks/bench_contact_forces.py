@@ -19,13 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
+from legid import AnalysisOptions, analyze
 from legid.contact_forces import (
     DEFAULT_CUTOFF_HZ,
     FootForces,
     estimate_contact_forces,
     parameters_from_analysis,
 )
-from legid.pipeline import AnalysisOptions, analyze
 from recorder.scenarios import ScenarioConfig, record
 
 WEIGHT_SHARE_N = 136.68 * 9.81 / 4

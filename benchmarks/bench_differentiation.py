@@ -2,7 +2,7 @@
 
 1. Cutoff-factor sweep on synthetic multisines (five 0.3 rad tones up to f_max, σ_q = 1e-4 rad,
    1 kHz, 8 s): q̈ relative RMS error for cutoff f_c = κ·f_max; this is what fixes
-   ``legid.signals.bandwidth.CUTOFF_FACTOR``.
+   each filter's ``cutoff_factor`` (``legid.signals.FILTER_TYPES``).
 2. The automatic rule against fixed settings tuned for a 1 Hz signal, on the same multisines.
 3. ``realistic`` recordings of ``hang`` and ``shake`` (``recorder.scenarios.simulate``): q̈ and ω̇
    RMS error against the simulator's truth, and against the truth passed through the same filter
@@ -26,14 +26,16 @@ from numpy.typing import NDArray
 from legid.recording import Recording
 from legid.signals import (
     FilterSettings,
+    KalmanSettings,
+    SavgolSettings,
     choose_settings,
     condition,
     differentiate,
     kalman,
+    savgol,
     settings_for_bandwidth,
     smooth,
 )
-from legid.signals import bandwidth as bw
 
 FloatArray = NDArray[np.float64]
 RATE_HZ = 1000.0
@@ -72,7 +74,7 @@ def sweep(n: int, f_maxes: tuple[float, ...]) -> None:
             row = []
             for kappa in KAPPAS:
                 s = settings_for_bandwidth(
-                    f_max, RATE_HZ, method=method, noise_std=SIGMA_Q, cutoff_factor=kappa,
+                    f_max, RATE_HZ, kind=method, noise_std=SIGMA_Q, cutoff_factor=kappa,
                     **extra,  # type: ignore[arg-type]
                 )
                 row.append(rel_error(s, z, ddq))
@@ -83,7 +85,7 @@ def sweep(n: int, f_maxes: tuple[float, ...]) -> None:
 def rule_vs_fixed(n: int, f_maxes: tuple[float, ...]) -> None:
     print("### 2. Automatic settings vs settings tuned for 1 Hz (q̈ relative RMS error)\n")
     fixed = {
-        m: settings_for_bandwidth(1.0, RATE_HZ, method=m, noise_std=SIGMA_Q)
+        m: settings_for_bandwidth(1.0, RATE_HZ, kind=m, noise_std=SIGMA_Q)
         for m in ("savgol", "kalman")
     }
     print("| f_max [Hz] | estimated f_b [Hz] | SG auto | SG fixed | Kalman auto | Kalman fixed "
@@ -91,7 +93,7 @@ def rule_vs_fixed(n: int, f_maxes: tuple[float, ...]) -> None:
     print("|---|---|---|---|---|---|---|")
     for f_max in f_maxes:
         z, ddq = multisine(n, f_max, seed=int(10 * f_max) + 1)
-        auto = {m: choose_settings(z, RATE_HZ, method=m) for m in ("savgol", "kalman")}
+        auto = {m: choose_settings(z, RATE_HZ, kind=m) for m in ("savgol", "kalman")}
         dd = np.gradient(np.gradient(z, 1 / RATE_HZ), 1 / RATE_HZ)
         e_dd = np.sqrt(np.mean((dd - ddq)[10:-10] ** 2)) / np.sqrt(np.mean(ddq**2))
         cells = [rel_error(s, z, ddq) for s in
@@ -117,7 +119,7 @@ def realistic(duration_s: float) -> None:
         rec = Recording(joints=r.joints, imu=r.imu)
         rms = (np.sqrt(np.mean(r.ddq**2)), np.sqrt(np.mean(r.omega_dot**2)))
         for method in ("savgol", "kalman"):
-            c = condition(rec, method=method)
+            c = condition(rec, kind=method)
             rows = np.searchsorted(r.joints.t_ns, c.t_ns)
             assert c.omega_dot is not None and c.imu_settings is not None
             full = slice(rows[0], rows[-1] + 1)
@@ -176,7 +178,7 @@ def edges(n_runs: int) -> None:
         ("Kalman/RTS, constant acceleration", "kalman", {"model": "ca"}),
         ("Kalman/RTS, constant jerk", "kalman", {"model": "cj"}),
     ):
-        s = settings_for_bandwidth(6.0, RATE_HZ, method=method, noise_std=SIGMA_Q,
+        s = settings_for_bandwidth(6.0, RATE_HZ, kind=method, noise_std=SIGMA_Q,
                                    **extra)  # type: ignore[arg-type]
         sq = np.zeros(n)
         for seed in range(n_runs):
@@ -200,9 +202,9 @@ def main(argv: list[str] | None = None) -> None:
     n = 4000 if args.quick else 8000
     f_maxes = (1.0, 6.0) if args.quick else (1.0, 3.0, 6.0, 10.0)
     print("## Differentiation accuracy\n")
-    print(f"Rule constants: Savitzky–Golay order {bw.DEFAULT_POLYORDER}, κ = "
-          f"{bw.CUTOFF_FACTOR['savgol']:g}; Kalman model {bw.DEFAULT_KALMAN_MODEL!r}, κ = "
-          f"{bw.CUTOFF_FACTOR['kalman']:g}.\n")
+    print(f"Rule constants: Savitzky–Golay order {savgol.DEFAULT_POLYORDER}, κ = "
+          f"{SavgolSettings.cutoff_factor:g}; Kalman model {kalman.DEFAULT_MODEL!r}, κ = "
+          f"{KalmanSettings.cutoff_factor:g}.\n")
     sweep(n, f_maxes)
     rule_vs_fixed(n, f_maxes)
     realistic(2.0 if args.quick else 4.0)

@@ -47,7 +47,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from legid.pipeline import METHODS, Analysis, AnalysisOptions, analyze
+from legid import AnalysisOptions, analyze
+from legid.analysis import Analysis
+from legid.options import METHOD_NAMES as METHODS
 from legid.recording import ImuSamples, JointSamples
 from legid.regressors import BaseMotion, LimbRegressor
 from legid.sample_selection import moving_samples
@@ -197,17 +199,11 @@ def _identification_rows(analysis: Analysis) -> NDArray[np.intp]:
     Mirrors ``legid.pipeline``: every joint of the limb moving, a filter half-support away from
     slow samples, within the first ``n_identification`` samples.
     """
-    sig = analysis.signals
+    sig = analysis.inputs.signals
     limb = analysis.model.limb(LIMB)
     cols = [sig.joint_names.index(j) for j in limb.joints]
     rate_hz = 1.0 / float(np.median(np.diff(sig.t_s)))
-    st = sig.settings
-    if st.method == "savgol" and st.window_s is not None:
-        support_s = 0.5 * st.window_s
-    elif st.bandwidth_hz:
-        support_s = 1.0 / st.bandwidth_hz
-    else:
-        support_s = 0.02
+    support_s = sig.settings.support_s()
     moving = moving_samples(sig.dq[:, cols], min_speed=analysis.options.min_speed,
                             margin=int(np.ceil(support_s * rate_hz)))
     return np.nonzero(moving[: analysis.n_identification])[0]
@@ -217,8 +213,8 @@ def _exact_information(analysis: Analysis, truth: SimulationResult) -> dict[str,
     """W_bᵀW_b of the exact signals on the identification samples (σ = 1), 20 s and 4 s."""
     limb = analysis.limbs[LIMB]
     rows = _identification_rows(analysis)
-    k = np.searchsorted(truth.joints.t_ns, analysis.signals.t_ns[rows])
-    assert np.array_equal(truth.joints.t_ns[k], analysis.signals.t_ns[rows])
+    k = np.searchsorted(truth.joints.t_ns, analysis.inputs.signals.t_ns[rows])
+    assert np.array_equal(truth.joints.t_ns[k], analysis.inputs.signals.t_ns[rows])
     cols = [truth.joints.names.index(j) for j in limb.limb.joints]
     regressor = LimbRegressor(analysis.model, LIMB, friction=analysis.options.friction,
                               rotation=analysis.options.rotation)
@@ -261,8 +257,8 @@ def run_log(prof: SensorProfile, seed: int, with_information: bool) -> dict[str,
             limb = analysis.limbs[LIMB]
             assert limb.true_values is not None and limb.torque_rms is not None
             base = limb.base
-            settings = analysis.signals.settings
-            rate_hz = 1.0 / float(np.median(np.diff(analysis.signals.t_s)))
+            settings = analysis.inputs.signals.settings
+            rate_hz = 1.0 / float(np.median(np.diff(analysis.inputs.signals.t_s)))
             entry: dict[str, Any] = {
                 "bandwidth_hz": settings.bandwidth_hz or float("nan"),
                 "cutoff_hz": settings.cutoff_hz(rate_hz),

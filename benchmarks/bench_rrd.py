@@ -31,9 +31,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from legid import AnalysisOptions, analyze
 from legid.cli import run
 from legid.diagnostics import BackgroundRrdWriter, write_rrd
-from legid.pipeline import AnalysisOptions, analyze
 from legid.predictions import predict_torques
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
             keep("again", _timed(lambda: predict_torques(kept, reuse=False))[0])
         size_mb = out.stat().st_size / 1e6
         if not args.no_report:
-            from legid.plots import write_report
+            from legid.report import write_report
 
             for _ in range(min(repeats, 3)):
                 keep("report", _timed(lambda: write_report(
@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(1 if args.quick else 5):
             keep("cmd_plain", _command([*base_cmd, "--no-rrd"]))
             keep("cmd_rrd", _command([*base_cmd, "--rrd", str(out)]))
-    n = kept.signals.t_s.shape[0]
+    n = kept.inputs.signals.t_s.shape[0]
     t_analysis = best["analyze"]
     ratio = best["background"] / t_analysis - 1.0
     in_process = max(0.0, best["keep"] - t_analysis) + best["write"]
@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         return f"| {mark}{label}{mark} | {mark}{seconds:.3f}{mark} | {seconds / t_analysis:.3f} |"
 
     print("## Diagnostics: .rrd and report vs analysis\n")
-    print(f"`{args.log.name}`: {n} samples × {len(kept.signals.joint_names)} joints, "
+    print(f"`{args.log.name}`: {n} samples × {len(kept.inputs.signals.joint_names)} joints, "
           f"methods {', '.join(kept.options.methods)}; best of {repeats} alternating rounds.\n")
     run_ratio = best["run_rrd"] / best["run_plain"] - 1.0
     print("`legid-analyze` in this process (`legid.cli.run`: analysis, JSON, terminal summary; "
@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     plain, with_rrd = best["cmd_plain"], best["cmd_rrd"]
     print(f"\nWhole commands: `legid-analyze LOG --json OUT --no-rrd` {plain:.2f} s, with "
           f"`--rrd` {with_rrd:.2f} s (+{100 * (with_rrd / plain - 1):.0f}%).\n")
-    print(f".rrd size: {size_mb:.1f} MB ({size_mb / (n / kept.signals.rate_hz):.2f} MB per "
+    print(f".rrd size: {size_mb:.1f} MB ({size_mb / (n / kept.inputs.signals.rate_hz):.2f} MB per "
           "second of log).")
     return 0
 

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from legid.errors import IdentificationError
 from legid.regressors import BaseMotion, LimbRegressor
+from legid.schema import STANDARD_GRAVITY
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -167,7 +168,7 @@ def structural_excitation(
 
     Joint states are uniform in [−π, π] rad, [−3, 3] rad/s, [−10, 10] rad/s²; with
     ``moving_base`` the IMU reads random ω [rad/s], ω̇ [rad/s²] and f [m/s²] (normal, σ = 1, 5,
-    10), else the body is fixed and upright (f = (0, 0, 9.81) m/s² in the IMU frame).
+    10), else the body is fixed and upright (f = (0, 0, g) m/s² in the IMU frame).
     """
     rng = np.random.default_rng(seed)
     n = regressor.n_joints
@@ -178,7 +179,7 @@ def structural_excitation(
         base = BaseMotion(rng.normal(0, 1.0, (n_samples, 3)), rng.normal(0, 5.0, (n_samples, 3)),
                           rng.normal(0, 10.0, (n_samples, 3)))
     else:
-        up = regressor.model.imu_rotation_in_base.T @ np.array([0.0, 0.0, 9.81])
+        up = regressor.model.imu_rotation_in_base.T @ np.array([0.0, 0.0, STANDARD_GRAVITY])
         base = BaseMotion.fixed(n_samples, up)
     return regressor.inverse_dynamics(q, dq, ddq, base)
 
@@ -202,7 +203,7 @@ def structural_base_parameters(
 
 
 def _significant(row: FloatArray) -> NDArray[np.bool_]:
-    return np.abs(row) > _TERM_RTOL * np.abs(row).max()
+    return np.asarray(np.abs(row) > _TERM_RTOL * np.abs(row).max())
 
 
 def _definition_1(row: FloatArray, links: IntArray) -> int:

@@ -1,38 +1,66 @@
 """``legid-analyze LOG``: identify every limb's base parameters and report them.
 
-Exit codes: 0 success, 1 bad data (the log, the URDF, the identification), 2 bad usage.
+The command line parses its arguments into :class:`~legid.options.AnalysisOptions` and an
+:class:`~legid.command.OutputRequest`, calls :func:`legid.command.analyze_log`, prints, and maps
+errors to exit codes: 0 success, 1 bad data (the log, the URDF, the identification), 2 bad
+usage. Only this module names flags: library messages name options by their Python names in
+backticks (`` `min_speed` ``), which :func:`in_flags` turns into flags (``--min-speed``).
+
+Importing it loads no numerical library, so that ``--help`` and usage errors answer at once.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import math
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from legid import _blas  # noqa: F401  (before numpy)
-from legid.analysis_types import (
+from legid.command import OutputRequest, analyze_log
+from legid.errors import LegidError, OutputError, UsageError
+from legid.friction import FRICTION_TERMS, TERM_MEANING, FrictionModel
+from legid.options import (
     CHUNK_SAMPLES,
     DEFAULT_BLOCK_SAMPLES,
-    FILTERS,
-    METHODS,
+    DEFAULT_MIN_SPEED,
+    FILTER_NAMES,
+    METHOD_NAMES,
     STREAM_ABOVE_VALUES,
     STREAM_MODES,
-    VELOCITY_CONVENTIONS,
+    VELOCITY_CHOICES,
     AnalysisOptions,
+    MethodName,
 )
-from legid.errors import LegidError, UsageError
-
-if TYPE_CHECKING:
-    from legid.contact_forces import FootForces
-    from legid.diagnostics import BackgroundRrdWriter
-    from legid.pipeline import Analysis
-from legid.regressors import FrictionModel
-from legid.sample_selection import DEFAULT_MIN_SPEED
 
 EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
+#: Option (Python name) -> its flag, for messages.
+FLAGS: dict[str, str] = {
+    "limbs": "--limb", "methods": "--methods", "filter": "--filter", "urdf": "--urdf",
+    "topics": "--topic", "topics_file": "--topics-file", "holdout": "--holdout",
+    "window_s": "--window", "friction": "--friction", "velocity": "--velocity",
+    "min_speed": "--min-speed", "encoder_resolution": "--encoder-resolution",
+    "imu_bias_std": "--imu-bias-std", "rotation": "--no-rotation", "use_imu": "--no-imu",
+    "params": "--params", "identify_swing": "--identify-swing",
+    "contact_method": "--contact-method", "contact_cutoff_hz": "--contact-cutoff",
+    "json": "--json", "rrd": "--rrd", "report": "--report", "stream": "--stream",
+    "block_samples": "--block-samples", "force": "--force", "log": "LOG",
+}
+_OPTION = re.compile(r"`([a-z_]+)(?:='([^']*)')?`")
+
+
+def in_flags(message: str) -> str:
+    """A library message with its option names (`` `min_speed` ``, `` `stream='off'` ``) given
+    as this command's flags (``--min-speed``, ``--stream off``)."""
+    def flag(match: re.Match[str]) -> str:
+        name, value = match.group(1), match.group(2)
+        if name not in FLAGS:
+            return match.group(0)
+        return FLAGS[name] if value is None else f"{FLAGS[name]} {value}"
+
+    return _OPTION.sub(flag, message)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,29 +84,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limb", action="append", dest="limbs", metavar="NAME",
                    help="analyze only this limb (repeatable; default: every limb)")
     p.add_argument("--methods", default=None,
-                   help=f"comma-separated subset of {','.join(METHODS)}, or 'none' (default: "
-                        "all; 'none' with --params)")
-    p.add_argument("--filter", choices=FILTERS, default="savgol",
+                   help=f"comma-separated subset of {','.join(METHOD_NAMES)}, or 'all' or "
+                        "'none' (default: all; 'none' with --params)")
+    p.add_argument("--filter", choices=FILTER_NAMES, default="savgol",
                    help="differentiation filter (default: savgol)")
     p.add_argument("--urdf", help="robot description to use instead of the one in the log")
     p.add_argument("--topic", action="append", default=[], metavar="KEY=TOPIC",
                    help="remap a topic, e.g. --topic imu=/body/imu (repeatable)")
     p.add_argument("--topics-file", help="TOML file of topic remappings")
-    p.add_argument("--holdout", type=float, default=0.25, metavar="F",
+    p.add_argument("--holdout", type=_number, default=0.25, metavar="F",
                    help="fraction at the end of the log kept for validation (default: 0.25)")
-    p.add_argument("--window", type=float, dest="window_s", metavar="SECONDS",
+    p.add_argument("--window", type=_number, dest="window_s", metavar="SECONDS",
                    help="integration window of the acceleration-free form")
-    p.add_argument("--friction", default="viscous,coulomb",
-                   help="friction terms: any of viscous,coulomb,offset,armature "
-                        "(default: viscous,coulomb)")
-    p.add_argument("--velocity", choices=VELOCITY_CONVENTIONS, default="auto",
+    p.add_argument("--friction", default="fv,fc",
+                   help="friction terms: any of "
+                        + ", ".join(f"{t} ({TERM_MEANING[t]})" for t in FRICTION_TERMS)
+                        + " (default: fv,fc)")
+    p.add_argument("--velocity", choices=VELOCITY_CHOICES, default="auto",
                    help="how the log's velocities (joints, gyro) relate in time to positions: "
                         "auto (the log's metadata, else instantaneous), instantaneous, or "
                         "backward_difference (half a sample late, as PyBullet and many drives)")
-    p.add_argument("--min-speed", type=float, default=DEFAULT_MIN_SPEED, metavar="RAD_S",
+    p.add_argument("--min-speed", type=_number, default=DEFAULT_MIN_SPEED, metavar="RAD_S",
                    help="leave out samples where a joint of the limb is slower than this "
                         f"(Coulomb friction is undefined at rest; default {DEFAULT_MIN_SPEED})")
-    p.add_argument("--encoder-resolution", type=float, default=None, metavar="RAD",
+    p.add_argument("--encoder-resolution", type=_number, default=None, metavar="RAD",
                    help="joint encoder step, whose quantization error direct corrects for "
                         "(errors in variables); default: found from the logged positions when "
                         "they lie on a grid; 0: no correction")
@@ -98,10 +127,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --params: also identify every limb from the swing phases of this "
                         "(walking) log, found where the contact force estimated with --params "
                         "is ~0")
-    p.add_argument("--contact-method", default="eb", choices=METHODS,
+    p.add_argument("--contact-method", default="eb", choices=METHOD_NAMES,
                    help="whose estimates give the contact forces (default: eb)")
-    p.add_argument("--contact-cutoff", type=float, default=None, metavar="HZ",
-                   help="low-pass cutoff of the contact forces (default: 10 Hz)")
+    p.add_argument("--contact-cutoff", type=_number, default=None, metavar="HZ",
+                   help="low-pass cutoff of the contact forces (default: 10 Hz; 0: none)")
     p.add_argument("--json", dest="json_out", metavar="OUT", help="write the results as JSON")
     p.add_argument("--rrd", metavar="OUT.rrd",
                    help="write the diagnostics for the Rerun viewer (default with --json: "
@@ -124,27 +153,53 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _number(text: str) -> float:
+    """A finite number (argparse type): NaN and infinities are usage errors."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _methods(text: str | None, has_params: bool) -> tuple[MethodName, ...]:
+    if text is None:
+        return () if has_params else METHOD_NAMES
+    if text in ("all", "none"):
+        return METHOD_NAMES if text == "all" else ()
+    names = tuple(m.strip() for m in text.split(",") if m.strip())
+    if not names:
+        raise UsageError("--methods is empty: give method names, 'all' or 'none'")
+    unknown = [m for m in names if m not in METHOD_NAMES]
+    if unknown:
+        raise UsageError(f"unknown method(s) {', '.join(unknown)}: expected a subset of "
+                         f"{', '.join(METHOD_NAMES)}, 'all' or 'none'")
+    return tuple(dict.fromkeys(m for n in names for m in METHOD_NAMES if m == n))
+
+
 def _friction(text: str) -> FrictionModel:
-    terms = {t.strip() for t in text.split(",") if t.strip()}
-    known = {"viscous", "coulomb", "offset", "armature"}
-    if terms - known:
+    # The names before the one vocabulary (fv, fc, fo, ia) are still understood.
+    former = {"viscous": "fv", "coulomb": "fc", "offset": "fo", "armature": "ia"}
+    return FrictionModel.from_terms(former.get(t.strip(), t.strip()) for t in text.split(","))
+
+
+def _imu_bias_std(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        gyro, accel = (float(v) for v in text.split(","))
+    except ValueError:
         raise UsageError(
-            f"unknown friction term(s) {', '.join(sorted(terms - known))}: "
-            f"expected any of {', '.join(sorted(known))}"
-        )
-    return FrictionModel(**{name: name in terms for name in known})
+            f"--imu-bias-std expects GYRO,ACCEL (two numbers, rad/s and m/s²), got {text!r}"
+        ) from None
+    return gyro, accel
 
 
 def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
     """Turn parsed arguments into validated :class:`AnalysisOptions`."""
-    if args.methods is None:
-        methods = () if args.params else METHODS
-    elif args.methods in ("all", "none"):
-        methods = METHODS if args.methods == "all" else ()
-    else:
-        methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
-        if not methods:
-            raise UsageError("--methods is empty: give method names, 'all' or 'none'")
+    methods = _methods(args.methods, bool(args.params))
     if not methods and not args.params:
         raise UsageError("--methods none needs --params FILE.json (there is nothing else to do)")
     options = AnalysisOptions(
@@ -170,141 +225,28 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
     return options
 
 
-def _imu_bias_std(text: str | None) -> tuple[float, float] | None:
-    if text is None:
-        return None
-    try:
-        gyro, accel = (float(v) for v in text.split(","))
-    except ValueError:
-        raise UsageError(
-            f"--imu-bias-std expects GYRO,ACCEL (two numbers, rad/s and m/s²), got {text!r}"
-        ) from None
-    return gyro, accel
-
-
-def _contact_forces(
-    analysis: Analysis, args: argparse.Namespace, notes: list[str]
-) -> dict[str, FootForces] | None:
-    """Foot contact forces: with --params, or with the log's own identification when the log has
-    true contact wrenches to compare with (not for a streamed log: they need every sample)."""
-    from legid.contact_forces import DEFAULT_CUTOFF_HZ, estimate_contact_forces, load_parameters
-
-    if analysis.streamed:  # --params was refused before the analysis
-        if analysis.recording.contacts:
-            notes.append("contact forces: not estimated (the log was analyzed block by block; "
-                         "--stream off estimates them)")
-        return None
-    if args.params:
-        parameters = load_parameters(args.params, method=args.contact_method)
-    elif analysis.recording.contacts and args.contact_method in analysis.options.methods:
-        parameters = None
-    else:
-        return None
-    cutoff = DEFAULT_CUTOFF_HZ if args.contact_cutoff is None else args.contact_cutoff
-    return estimate_contact_forces(
-        analysis, parameters, method=args.contact_method, cutoff_hz=cutoff
+def request_from_args(args: argparse.Namespace) -> OutputRequest:
+    """The outputs the arguments ask for: the .rrd is --rrd, else beside --json, else none;
+    --no-rrd wins."""
+    rrd, implied = None, False
+    if not args.no_rrd:
+        if args.rrd is not None:
+            rrd = str(args.rrd)
+        elif args.json_out:
+            rrd, implied = str(Path(args.json_out).with_suffix(".rrd")), True
+    return OutputRequest(
+        json=args.json_out, rrd=rrd, rrd_implied=implied, report=args.report,
+        params=args.params, identify_swing=args.identify_swing,
+        contact_method=args.contact_method, contact_cutoff_hz=args.contact_cutoff,
+        force=args.force, in_process=args.debug,
     )
 
 
-def _identify_swing(
-    args: argparse.Namespace, options: AnalysisOptions, forces: dict[str, FootForces] | None
-) -> Analysis:
-    """Re-analyze the log identifying each limb on its swing phases only."""
-    from legid.contact_forces import swing_windows
-    from legid.pipeline import analyze
-
-    if forces is None:
-        raise UsageError("--identify-swing needs --params FILE.json to find the swing phases")
-    methods = options.methods or METHODS
-    windows = swing_windows(forces)
-    swing = dataclasses.replace(options, methods=methods, sample_windows=windows)
-    return analyze(args.log, swing)
-
-
-def _rrd_path(args: argparse.Namespace) -> str | None:
-    """The .rrd to write: --rrd, else beside --json, else none; --no-rrd wins."""
-    if args.no_rrd:
-        return None
-    if args.rrd:
-        return str(args.rrd)
-    if args.json_out:
-        from legid.diagnostics import default_rrd_path
-
-        return str(default_rrd_path(args.log, args.json_out))
-    return None
-
-
-def _streaming_choice(
-    args: argparse.Namespace, options: AnalysisOptions, rrd_out: str | None, notes: list[str]
-) -> tuple[AnalysisOptions, str | None]:
-    """Options with the stream mode settled (on/off), and the .rrd still to write.
-
-    A streamed analysis keeps no whole-log signals: an explicit --rrd, --report, --params or
-    --identify-swing is refused; the .rrd implied by --json is skipped, with a note.
-    """
-    from legid.pipeline import streams
-
-    streamed = streams(args.log, options)
-    if not streamed:
-        return dataclasses.replace(options, stream="off"), rrd_out
-    wants = [flag for flag, given in (("--rrd", args.rrd and not args.no_rrd),
-                                      ("--report", args.report), ("--params", args.params),
-                                      ("--identify-swing", args.identify_swing)) if given]
-    if wants:
-        why = "" if options.stream == "on" else " (it is long: --stream auto chose blocks)"
-        raise UsageError(
-            f"{', '.join(wants)} need(s) the whole log in memory, and {args.log} is analyzed "
-            f"block by block{why}: drop {', '.join(wants)} or pass --stream off"
-        )
-    if rrd_out is not None:
-        notes.append(f"diagnostics: not written (the log was analyzed block by block; "
-                     f"--stream off writes {rrd_out})")
-    return dataclasses.replace(options, stream="on"), None
-
-
-def _background_writer(
-    rrd_out: str | None, *, force: bool, debug: bool
-) -> BackgroundRrdWriter | None:
-    """A forked .rrd writer, or None (no .rrd, no fork on this platform, or --debug: in-process
-    writing shows tracebacks)."""
-    if rrd_out is None or debug:
-        return None
-    from legid.diagnostics import BackgroundRrdWriter, can_write_in_background
-
-    return BackgroundRrdWriter(rrd_out, force=force) if can_write_in_background() else None
-
-
-def _write_outputs(
-    args: argparse.Namespace,
-    analysis: Analysis,
-    forces: dict[str, FootForces] | None,
-    rrd_out: str | None,
-    *,
-    in_process: bool,
-) -> list[str]:
-    """Write the JSON, the .rrd when ``in_process`` and the report; returns what was written."""
-    from legid.report import to_document, write_json
-
-    written: list[str] = []
-    if args.json_out:
-        write_json(to_document(analysis, contact_forces=forces), args.json_out, force=args.force)
-        written.append(f"results: {args.json_out}")
-    if (rrd_out and in_process) or args.report:
-        from legid.predictions import predict_torques
-
-        predictions = predict_torques(analysis)
-        if rrd_out and in_process:
-            from legid.diagnostics import write_rrd
-
-            write_rrd(analysis, rrd_out, force=args.force, predictions=predictions,
-                      contact_forces=forces)
-        if args.report:
-            from legid.plots import write_report
-
-            page = write_report(analysis, args.report, force=args.force,
-                                predictions=predictions, contact_forces=forces)
-            written.append(f"report: {page}")
-    return written
+def _message(err: LegidError) -> str:
+    """The error's one line, in this command's terms."""
+    if isinstance(err, OutputError) and err.exists:
+        return f"{err.target} exists: choose another path or pass --force"
+    return in_flags(str(err))
 
 
 def run(argv: Sequence[str] | None = None) -> int:
@@ -312,62 +254,27 @@ def run(argv: Sequence[str] | None = None) -> int:
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
     try:
         args = build_parser().parse_args(argv)
-        rrd_out = _rrd_path(args)
         options = options_from_args(args)
-        if not Path(args.log).exists():
-            raise UsageError(f"{args.log}: no such file or folder: give the path of a log")
-        notes: list[str] = []
-        options, rrd_out = _streaming_choice(args, options, rrd_out, notes)
-        for out in (args.json_out, rrd_out):
-            if out and Path(out).exists() and not args.force:
-                raise UsageError(f"{out} exists: choose another path or pass --force")
-        from legid.pipeline import analyze
-        from legid.report import format_summary
+        request = request_from_args(args)
+        from legid.terminal import format_summary
 
-        writer = _background_writer(rrd_out, force=args.force, debug=debug)
-        # The .rrd and the report show every method's torque prediction on every sample: the
-        # analysis keeps them from the regressor rows it evaluates anyway. A background writer
-        # evaluates them itself, on the other core, so then only --report needs them kept.
-        options = dataclasses.replace(
-            options, keep_predictions=bool(args.report or (rrd_out and writer is None)))
-        try:
-            # Limbs go to the writer as they are done, unless --identify-swing replaces them.
-            stream_limbs = writer is not None and not args.identify_swing
-            analysis = analyze(
-                args.log, options,
-                on_conditioned=writer.start if writer is not None else None,
-                on_limb=writer.limb_done if stream_limbs and writer is not None else None,
-            )
-            forces = _contact_forces(analysis, args, notes)
-            if args.identify_swing:
-                analysis = _identify_swing(args, options, forces)
-            if writer is not None:
-                writer.submit(analysis, forces)  # the child writes while this process goes on
-            written = _write_outputs(args, analysis, forces, rrd_out, in_process=writer is None)
-            summary = None if args.quiet else format_summary(
-                analysis, color=sys.stdout.isatty(), contact_forces=forces)
-            if writer is not None:
-                writer.wait()
-        finally:
-            if writer is not None:
-                writer.abort()
-        if rrd_out:
-            written.insert(1 if args.json_out else 0,
-                           f"diagnostics: {rrd_out} (open with `rerun {rrd_out}`)")
-        if summary is not None:
-            print(summary)
-            if written or notes:
-                print("\n" + "\n".join([*written, *notes]))
+        result = analyze_log(args.log, options, request)
+        if not args.quiet:
+            print(format_summary(result.analysis, color=sys.stdout.isatty(),
+                                 contact_forces=result.contact_forces))
+            lines = [*result.written, *(in_flags(n) for n in result.notes)]
+            if lines:
+                print("\n" + "\n".join(lines))
         return EXIT_OK
     except UsageError as err:
         if debug:
             raise
-        print(f"legid-analyze: error: {err}", file=sys.stderr)
+        print(f"legid-analyze: error: {_message(err)}", file=sys.stderr)
         return EXIT_USAGE
     except LegidError as err:
         if debug:
             raise
-        print(f"legid-analyze: error: {err}", file=sys.stderr)
+        print(f"legid-analyze: error: {_message(err)}", file=sys.stderr)
         return EXIT_DATA
     except KeyboardInterrupt:
         print("legid-analyze: interrupted", file=sys.stderr)
@@ -390,3 +297,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+

@@ -10,36 +10,33 @@ identity when the IMU is not used), and low-pass filtered — zero-phase Butterw
 filter on the simulator's ground truth — as the paper does before comparing.
 
 Every sample is estimated (the analysis's moving-sample selection is for identification only);
-the regressor is evaluated here in chunks, as :mod:`legid.predictions` does for torques.
+each limb's equations (``LimbDynamics``) are evaluated in chunks, as for the torques of
+:mod:`legid.predictions`.
 
 Parameters come from the analysis itself (``analysis.limbs[limb].methods[method]``) or from
-another log's ``legid-analyze --json`` file (:func:`load_parameters`). A base-parameter set found
-on another log is applied through a standard vector consistent with it: each base parameter's
-value on its leading standard parameter, every other standard parameter 0. That reproduces
-``W δ`` exactly for every direction the other log identified; directions only this log excites
-(e.g. rotation-only terms of a hang identification used on a walk) contribute nothing.
+another log's ``legid-analyze --json`` file (``legid.parameter_files``).
 """
 
 from __future__ import annotations
 
-import json
-import os
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import signal as sps
 
-from legid.analysis_types import require_whole_log
-from legid.errors import IdentificationError, RecordingError
+from legid.analysis import Analysis, Conditioned
+from legid.errors import IdentificationError
+from legid.limb_dynamics import LimbDynamics
 from legid.model import Limb
-from legid.pipeline import CHUNK_SAMPLES, Analysis, base_motion
-from legid.recording import ImuSamples, WrenchSamples
+from legid.options import CHUNK_SAMPLES, MethodName
+from legid.parameter_files import LimbParameters
+from legid.recording import WrenchSamples
 from legid.regressors import LimbRegressor
 from legid.sample_selection import windows_of
+from legid.schema import STANDARD_GRAVITY
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -58,94 +55,7 @@ STANCE_THRESHOLD_SHARE = 0.02
 #: zero-phase filter's edge transient lasts a few 1/cutoff, and a simulated log starts with the
 #: feet landing (a 1 ms impact no low-pass can follow).
 EDGE_S = 0.25
-_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z0-9_]+)+")
-
-
-@dataclass(frozen=True)
-class LimbParameters:
-    """Identified base parameters of one limb, as another log's JSON gives them.
-
-    Attributes:
-        names: (n_b,) base-parameter names (``b01``...).
-        terms: (n_b,) for each, the standard parameter names its expression contains.
-        values: (n_b,) estimates [SI]; 0 where the file has null.
-        leading: (n_b,) the standard parameter that leads each base parameter, when the file
-            says (else None: taken as the term that comes first in the regressor's order).
-    """
-
-    names: tuple[str, ...]
-    terms: tuple[tuple[str, ...], ...]
-    values: FloatArray
-    leading: tuple[str, ...] | None = None
-
-    def standard_vector(self, standard_names: tuple[str, ...]) -> FloatArray:
-        """(p,) a standard parameter vector consistent with these base parameters."""
-        index = {name: i for i, name in enumerate(standard_names)}
-        out = np.zeros(len(standard_names))
-        for k, name in enumerate(self.names):
-            if self.leading is not None:
-                lead = self.leading[k]
-            else:
-                known = [t for t in self.terms[k] if t in index]
-                if not known:
-                    raise IdentificationError(
-                        f"base parameter {name}: none of its terms {self.terms[k][:3]} is a "
-                        f"parameter of this limb; load parameters identified on the same robot"
-                    )
-                lead = min(known, key=index.__getitem__)
-            if lead not in index:
-                raise IdentificationError(
-                    f"base parameter {name} leads with {lead!r}, not a parameter of this limb; "
-                    "load parameters identified on the same robot with the same friction model"
-                )
-            out[index[lead]] = self.values[k]
-        return out
-
-
-def load_parameters(
-    json_path: str | os.PathLike[str], *, method: str = "eb"
-) -> dict[str, LimbParameters]:
-    """Limb name -> base parameters of ``method`` from a ``legid-analyze --json`` file."""
-    try:
-        with open(json_path, encoding="utf-8") as handle:
-            document = json.load(handle)
-    except (OSError, json.JSONDecodeError) as err:
-        raise RecordingError(
-            f"cannot read parameters from {json_path} ({err}); pass a legid-analyze --json file",
-            path=str(json_path),
-        ) from err
-    limbs = document.get("limbs") if isinstance(document, dict) else None
-    if not isinstance(limbs, dict) or not limbs:
-        raise RecordingError(
-            f"{json_path} has no 'limbs' object; expected a legid-analyze --json file",
-            path=str(json_path),
-        )
-    out: dict[str, LimbParameters] = {}
-    for limb, entry in limbs.items():
-        methods = entry.get("methods", {})
-        if method not in methods:
-            raise RecordingError(
-                f"{json_path}: limb {limb} has no method {method!r} (it has "
-                f"{', '.join(methods) or 'none'}); pick one of those",
-                path=str(json_path),
-            )
-        base = entry["base_parameters"]
-        estimates = methods[method]["estimates"]
-        if len(estimates) != len(base):
-            raise RecordingError(
-                f"{json_path}: limb {limb} has {len(base)} base parameters but {len(estimates)} "
-                f"{method} estimates; the file is inconsistent",
-                path=str(json_path),
-            )
-        leading = tuple(str(b["leading"]) for b in base) if all("leading" in b for b in base) \
-            else None
-        out[str(limb)] = LimbParameters(
-            names=tuple(str(b["name"]) for b in base),
-            terms=tuple(tuple(_NAME.findall(str(b["expression"]))) for b in base),
-            values=np.array([0.0 if v is None else float(v) for v in estimates]),
-            leading=leading,
-        )
-    return out
+Phase = Literal["all", "stance", "swing"]
 
 
 @dataclass(frozen=True)
@@ -173,7 +83,7 @@ class FootForces:
     evaluated: BoolArray
     weight_share: float = 0.0
 
-    def errors(self, part: str = "all") -> dict[str, float | None]:
+    def errors(self, part: Phase = "all") -> dict[str, float | None]:
         """RMS errors [N] on ``"all"``, ``"stance"`` or ``"swing"`` samples: vertical, 3-D,
         and the RMS of the true vertical force (None without truth or samples)."""
         phase = {"all": np.ones_like(self.stance), "stance": self.stance,
@@ -204,7 +114,7 @@ def estimate_contact_forces(
     analysis: Analysis,
     parameters: Mapping[str, LimbParameters] | None = None,
     *,
-    method: str = "eb",
+    method: MethodName = "eb",
     cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     chunk: int = CHUNK_SAMPLES,
 ) -> dict[str, FootForces]:
@@ -220,28 +130,24 @@ def estimate_contact_forces(
     Returns:
         foot link name -> :class:`FootForces`, in the analysis's limb order.
     """
-    require_whole_log(analysis, "contact-force estimation")
-    signals, options, model = analysis.signals, analysis.options, analysis.model
+    inputs = analysis.whole("contact-force estimation")
+    signals, model = inputs.signals, analysis.model
     n_total = signals.t_s.shape[0]
-    use_imu = options.use_imu and signals.omega is not None
-    world_from_base = _world_from_base(analysis) if use_imu else np.broadcast_to(
+    use_imu = analysis.setup.motion.from_imu
+    world_from_base = _world_from_base(analysis, inputs) if use_imu else np.broadcast_to(
         np.eye(3), (n_total, 3, 3))
     up_in_base = world_from_base[:, 2, :]  # row 2 of R = Rᵀ ẑ
-    base = base_motion(signals, options, slice(0, n_total), model)
     mass = _total_mass(analysis)
     t = signals.t_s
     evaluated = (t - t[0] >= EDGE_S) & (t[-1] - t >= EDGE_S)
     out: dict[str, FootForces] = {}
     for limb in _limbs(analysis):
         name = limb.name
-        regressor = LimbRegressor(model, name, friction=options.friction,
-                                  rotation=options.rotation)
-        standard = _standard_parameters(analysis, name, regressor, parameters, method)
-        columns = [signals.joint_names.index(j) for j in limb.joints]
-        q, dq, ddq, tau = (x[:, columns] for x in (signals.q, signals.dq, signals.ddq, signals.tau))
-        predicted = np.empty_like(tau)
-        for rows, W in regressor.iter_inverse_dynamics(q, dq, ddq, base, chunk=chunk):
-            predicted[rows] = W @ standard
+        dynamics = _dynamics(analysis, limb, inputs)
+        standard = _standard_parameters(analysis, name, dynamics, parameters, method)
+        q, _, _, tau = dynamics.joint_signals(signals, slice(None))
+        predicted = dynamics.predict_standard(signals, standard, chunk=chunk)
+        regressor = dynamics.regressor
         sphere = model.foot_sphere(name)
         _, jac = regressor.foot_kinematics(
             q, sphere.center, offset_in_base=-sphere.radius * up_in_base
@@ -249,8 +155,8 @@ def estimate_contact_forces(
         force_base = solve_foot_force(jac, predicted - tau)
         force = np.einsum("nij,nj->ni", world_from_base, force_base)
         foot = limb.foot
-        truth_raw = _truth(analysis.recording.contacts.get(foot), signals.t_ns)
-        share = mass * 9.80665 / max(len(analysis.model.limbs), 1)
+        truth_raw = _truth(inputs.recording.contacts.get(foot), signals.t_ns)
+        share = mass * STANDARD_GRAVITY / max(len(analysis.model.limbs), 1)
         if truth_raw is not None:
             stance = truth_raw[:, 2] > STANCE_THRESHOLD_SHARE * share
         else:
@@ -342,12 +248,23 @@ def lowpass(x: FloatArray, rate_hz: float, cutoff_hz: float) -> FloatArray:
     return np.asarray(sps.sosfiltfilt(sos, x, axis=0))
 
 
+def _dynamics(analysis: Analysis, limb: Limb, inputs: Conditioned) -> LimbDynamics:
+    """The limb's equations: the analysis's own, or built with its options (no identification
+    ran)."""
+    if limb.name in analysis.limbs:
+        return analysis.limbs[limb.name].dynamics
+    options = analysis.options
+    regressor = LimbRegressor(analysis.model, limb.name, friction=options.friction,
+                              rotation=options.rotation)
+    return LimbDynamics(regressor, analysis.setup.motion, inputs.signals.joint_names)
+
+
 def _standard_parameters(
     analysis: Analysis,
     limb: str,
-    regressor: LimbRegressor,
+    dynamics: LimbDynamics,
     parameters: Mapping[str, LimbParameters] | None,
-    method: str,
+    method: MethodName,
 ) -> FloatArray:
     if parameters is not None:
         if limb not in parameters:
@@ -355,11 +272,11 @@ def _standard_parameters(
                 f"the loaded parameters have no limb {limb} (they have "
                 f"{', '.join(parameters)}); load a file of the same robot"
             )
-        return parameters[limb].standard_vector(regressor.parameter_names)
+        return parameters[limb].standard_vector(dynamics.regressor.parameter_names)
     if limb not in analysis.limbs:
         raise IdentificationError(
-            f"limb {limb} was not identified in this analysis: pass parameters identified on "
-            f"another log (legid-analyze --params FILE.json)"
+            f"limb {limb} was not identified in this analysis: give parameters identified on "
+            "another log (`params`)"
         )
     outcome = analysis.limbs[limb].methods.get(method)
     if outcome is None:
@@ -368,21 +285,21 @@ def _standard_parameters(
             f"{', '.join(analysis.limbs[limb].methods)}); pick one of those"
         )
     base = analysis.limbs[limb].base
-    vector = np.zeros(regressor.n_parameters)
+    vector = np.zeros(dynamics.regressor.n_parameters)
     vector[base.independent] = outcome.result.fitted_parameters
     return vector
 
 
-def _world_from_base(analysis: Analysis) -> FloatArray:
+def _world_from_base(analysis: Analysis, inputs: Conditioned) -> FloatArray:
     """(N, 3, 3) world_from_base on the analysis clock, from the IMU's orientation."""
-    imu: ImuSamples | None = analysis.recording.imu
-    n = analysis.signals.t_ns.shape[0]
+    imu = inputs.recording.imu
+    stamps = inputs.signals.t_ns
+    n = stamps.shape[0]
     if imu is None or imu.orientation_xyzw is None:
         return np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
-    index = np.clip(np.searchsorted(imu.t_ns, analysis.signals.t_ns), 0, imu.t_ns.size - 1)
+    index = np.clip(np.searchsorted(imu.t_ns, stamps), 0, imu.t_ns.size - 1)
     previous = np.clip(index - 1, 0, imu.t_ns.size - 1)
-    closer = np.abs(imu.t_ns[previous] - analysis.signals.t_ns) < np.abs(
-        imu.t_ns[index] - analysis.signals.t_ns)
+    closer = np.abs(imu.t_ns[previous] - stamps) < np.abs(imu.t_ns[index] - stamps)
     index = np.where(closer, previous, index)
     world_from_imu = _quat_to_matrix(imu.orientation_xyzw[index])
     return np.asarray(world_from_imu @ analysis.model.imu_rotation_in_base.T)
@@ -415,40 +332,12 @@ def _total_mass(analysis: Analysis) -> float:
 
 
 
-def parameters_from_analysis(
-    analysis: Analysis, *, method: str = "eb"
-) -> dict[str, LimbParameters]:
-    """Limb name -> ``method``'s base parameters of an analysis, as :func:`load_parameters`
-    would read them back from its JSON (to apply one log's identification to another log)."""
-    out: dict[str, LimbParameters] = {}
-    for name, limb in analysis.limbs.items():
-        if method not in limb.methods:
-            raise IdentificationError(
-                f"limb {name}: the analysis ran no method {method!r}; pick one of "
-                f"{', '.join(limb.methods)}"
-            )
-        base = limb.base
-        terms = tuple(
-            tuple(base.standard_names[j] for j in np.flatnonzero(row)) for row in base.combination
-        )
-        out[name] = LimbParameters(
-            names=base.names,
-            terms=terms,
-            values=np.asarray(limb.methods[method].result.fitted_parameters, dtype=np.float64),
-            leading=tuple(base.standard_names[i] for i in base.independent),
-        )
-    return out
-
-
 __all__ = [
     "DEFAULT_CUTOFF_HZ",
     "EDGE_S",
     "FootForces",
-    "LimbParameters",
     "estimate_contact_forces",
-    "load_parameters",
     "lowpass",
-    "parameters_from_analysis",
     "solve_foot_force",
     "swing_windows",
 ]

@@ -62,7 +62,8 @@ def check_target(
                           target=text, exists=True)
     parent = target.parent
     if parent.exists() and not parent.is_dir():
-        raise OutputError(f"{parent} is not a folder: {target} cannot be created", target=text)
+        raise OutputError(f"cannot write {target}: {parent} is not a folder; choose a path in a "
+                          "folder", target=text)
     return target
 
 

@@ -35,9 +35,11 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from legid.errors import ModelError, SignalError
+from legid.friction import FrictionModel
 from legid.model import RobotModel
 from legid.schema import (
     INERTIAL_PARAMETER_SUFFIXES,
+    STANDARD_GRAVITY,
     inertial_parameter_name,
     joint_parameter_name,
 )
@@ -57,43 +59,13 @@ _FD_WEIGHTS = (1.0 / 12.0, -8.0 / 12.0, 8.0 / 12.0, -1.0 / 12.0)
 
 
 @dataclass(frozen=True)
-class FrictionModel:
-    """Which per-joint terms extend the parameter vector (Eq. 22, plus rotor inertia).
-
-    Attributes:
-        viscous: f_v q̇ [N·m·s/rad]; coulomb: f_c sgn(q̇) [N·m]; offset: f_o [N·m];
-        armature: rotor (reflected) inertia i_a q̈ [kg·m²].
-    """
-
-    viscous: bool = True
-    coulomb: bool = True
-    offset: bool = False
-    armature: bool = False
-
-    @property
-    def terms(self) -> tuple[str, ...]:
-        """The enabled suffixes, in parameter order (a subset of ``fv, fc, fo, ia``)."""
-        flags = (("fv", self.viscous), ("fc", self.coulomb), ("fo", self.offset),
-                 ("ia", self.armature))
-        return tuple(name for name, on in flags if on)
-
-    @classmethod
-    def from_terms(cls, terms: tuple[str, ...] | list[str]) -> FrictionModel:
-        """From suffixes such as ``["fv", "fc"]`` (the recording's ``friction_model``)."""
-        unknown = set(terms) - {"fv", "fc", "fo", "ia"}
-        if unknown:
-            raise ModelError(f"unknown friction terms {sorted(unknown)}; expected fv, fc, fo, ia")
-        return cls("fv" in terms, "fc" in terms, "fo" in terms, "ia" in terms)
-
-
-@dataclass(frozen=True)
 class BaseMotion:
     """The base's motion as the IMU measures it, in the IMU frame.
 
     Attributes:
         angular_velocity: (N, 3) gyro ω [rad/s].
         angular_acceleration: (N, 3) ω̇ [rad/s²].
-        specific_force: (N, 3) accelerometer f = Rᵀ(p̈ − g) [m/s²] (+9.81 up at rest).
+        specific_force: (N, 3) accelerometer f = Rᵀ(p̈ − g) [m/s²] (+g up at rest).
     """
 
     angular_velocity: FloatArray
@@ -113,7 +85,8 @@ class BaseMotion:
         return int(self.specific_force.shape[0])
 
     @classmethod
-    def fixed(cls, n: int, specific_force: ArrayLike = (0.0, 0.0, 9.81)) -> BaseMotion:
+    def fixed(cls, n: int, specific_force: ArrayLike = (0.0, 0.0, STANDARD_GRAVITY)
+              ) -> BaseMotion:
         """A base at rest for ``n`` samples, with a constant specific force [m/s²]."""
         f = np.broadcast_to(np.asarray(specific_force, dtype=np.float64), (n, 3)).copy()
         return cls(np.zeros((n, 3)), np.zeros((n, 3)), f)
@@ -160,6 +133,11 @@ def _window_groups(bounds: NDArray[np.intp], chunk: int) -> Iterator[tuple[int, 
             last += 1
         yield w, last
         w = last
+
+
+def _rebuild_regressor(model: RobotModel, limb: str, friction: FrictionModel, rotation: bool
+                       ) -> LimbRegressor:
+    return LimbRegressor(model, limb, friction=friction, rotation=rotation)
 
 
 class LimbRegressor:
@@ -221,6 +199,10 @@ class LimbRegressor:
         }
         self._imu_rotation = model.imu_rotation_in_base
         self._imu_position = model.imu_position_in_base
+
+    def __reduce__(self) -> tuple[object, tuple[RobotModel, str, FrictionModel, bool]]:
+        """Pickled as what builds it (the reduced pinocchio model is rebuilt on load)."""
+        return (_rebuild_regressor, (self.model, self.limb.name, self.friction, self.rotation))
 
     @property
     def reduced_model(self) -> pin.Model:

@@ -10,13 +10,28 @@ limb is slower than ``min_speed`` are left out, together with ``margin`` samples
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
 
+from legid.options import DEFAULT_MIN_SPEED
+
+if TYPE_CHECKING:
+    from legid.options import AnalysisOptions
+    from legid.signals import ConditionedSignals
+
 BoolArray = NDArray[np.bool_]
 
-#: Default speed below which a joint counts as stopped [rad/s].
-DEFAULT_MIN_SPEED = 0.02
+__all__ = [
+    "DEFAULT_MIN_SPEED",
+    "inside_windows",
+    "moving_samples",
+    "segments",
+    "usable_samples",
+    "windows_of",
+]
 
 
 def moving_samples(dq: NDArray[np.float64], *, min_speed: float, margin: int) -> BoolArray:
@@ -72,3 +87,23 @@ def windows_of(
         if stop - start >= min_s:
             out.append((start, stop))
     return tuple(out)
+
+
+def usable_samples(
+    signals: ConditionedSignals,
+    columns: Sequence[int],
+    *,
+    limb: str,
+    options: AnalysisOptions,
+    rate_hz: float,
+) -> BoolArray:
+    """(L,) the samples of ``signals`` that identification and validation may use for one limb:
+    every joint of the limb (``columns``) moving (:func:`moving_samples`, with the filter's
+    half-support at the analysis's ``rate_hz`` as margin), inside the limb's
+    ``options.sample_windows`` when it has some."""
+    margin = int(np.ceil(signals.settings.support_s() * rate_hz))
+    usable = moving_samples(signals.dq[:, list(columns)], min_speed=options.min_speed,
+                            margin=margin)
+    if options.sample_windows is not None and limb in options.sample_windows:
+        usable &= inside_windows(signals.t_s, options.sample_windows[limb])
+    return usable

@@ -5,7 +5,7 @@ Topics, message types and metadata keys live here and nowhere else; see ``docs/l
 
 from __future__ import annotations
 
-from typing import Final
+from typing import Final, Literal
 
 FORMAT_VERSION: Final = "1"
 
@@ -59,8 +59,12 @@ META_RECORDER_VERSION: Final = "recorder_version"
 # "backward_difference" (the mean over the previous sample interval, i.e. half a sample late: what
 # a semi-implicit-Euler simulator such as PyBullet integrates with, and what many drives report).
 META_VELOCITY_CONVENTION: Final = "velocity_convention"
+VelocityConvention = Literal["instantaneous", "backward_difference"]
 VELOCITY_INSTANTANEOUS: Final = "instantaneous"
 VELOCITY_BACKWARD_DIFFERENCE: Final = "backward_difference"
+VELOCITY_CONVENTIONS: Final[tuple[VelocityConvention, ...]] = (
+    VELOCITY_INSTANTANEOUS, VELOCITY_BACKWARD_DIFFERENCE,
+)
 
 # Metadata record "legid.truth": the simulator's true parameters, every value a JSON string.
 TRUTH_METADATA_NAME: Final = "legid.truth"

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from legid.pipeline import Analysis, LimbAnalysis
+from legid.analysis import Analysis, LimbAnalysis
+from legid.options import MethodName
 
 
 def markdown_summary(
@@ -36,15 +37,12 @@ def markdown_summary(
 
 def run_table(analysis: Analysis) -> str:
     """Inputs and options as a two-column table."""
-    rec, sig, opt = analysis.recording, analysis.signals, analysis.options
-    meta = rec.metadata
+    setup, opt = analysis.setup, analysis.options
+    log = setup.log
+    meta = log.metadata
     n, duration = analysis.n_samples, analysis.duration_s
-    settings = sig.settings
-    filt: str = settings.method
-    if settings.method == "savgol" and settings.window_s is not None:
-        filt += f" (window {1e3 * settings.window_s:.4g} ms, order {settings.polyorder})"
-    elif settings.method == "kalman":
-        filt += f" ({settings.model} model)"
+    settings = setup.settings
+    filt = settings.describe()
     if settings.bandwidth_hz:
         filt += f", bandwidth {settings.bandwidth_hz:.3g} Hz"
     friction = opt.friction.terms
@@ -52,18 +50,18 @@ def run_table(analysis: Analysis) -> str:
         ("log", f"`{analysis.source}`"),
         ("robot / scenario / profile / seed", " / ".join(
             meta.get(k, "?") for k in ("robot", "scenario", "sensor_profile", "seed"))),
-        ("samples", f"{n} at {sig.rate_hz:.5g} Hz ({duration:.4g} s): "
+        ("samples", f"{n} at {setup.rate_hz:.5g} Hz ({duration:.4g} s): "
                     f"{analysis.n_identification} identification, "
                     f"{n - analysis.n_identification} held out"),
-        ("IMU", f"`{sig.imu_frame_id}`" if sig.imu_frame_id else "none (body assumed fixed)"),
+        ("IMU", f"`{setup.imu_frame_id}`" if setup.imu_frame_id else "none (body assumed fixed)"),
         ("decoupling", ("IMU" if opt.use_imu else "none (fixed upright body)")
          + ("" if opt.rotation else ", rotation ignored")),
         ("filter", filt),
         ("friction terms", ", ".join(friction) or "none"),
         ("encoder errors in variables", _encoder_text(analysis)),
         ("methods", ", ".join(opt.methods)),
-        ("truth in the log", "yes" if rec.truth is not None else "no"),
-        ("contacts in the log", ", ".join(rec.contacts) or "none"),
+        ("truth in the log", "yes" if log.truth is not None else "no"),
+        ("contacts in the log", ", ".join(log.contacts) or "none"),
     ]
     return _table(("", ""), rows)
 
@@ -113,14 +111,14 @@ def parameter_table(limb: LimbAnalysis) -> str:
 
 
 def _encoder_text(analysis: Analysis) -> str:
-    steps = sorted(set(analysis.encoder_step.values()))
+    steps = sorted(set(analysis.setup.encoder_step.values()))
     if not steps:
-        return "not corrected (positions not on a grid, or --encoder-resolution 0)"
+        return "not corrected (positions not on a grid, or `encoder_resolution` 0)"
     shown = ", ".join(f"{s:.3g}" for s in steps[:3]) + (" …" if len(steps) > 3 else "")
     return f"direct corrected for an encoder step of {shown} rad"
 
 
-def max_sigma_error(limb: LimbAnalysis, method: str) -> float:
+def max_sigma_error(limb: LimbAnalysis, method: MethodName) -> float:
     """Largest |estimate − truth| / σ over the identifiable base parameters (NaN without truth)."""
     if limb.true_values is None:
         return math.nan

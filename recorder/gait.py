@@ -35,8 +35,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from legid.errors import SimulationError, UsageError
+from legid.friction import FrictionModel
 from legid.model import FootSphere, RobotModel
-from legid.regressors import BaseMotion, FrictionModel, LimbRegressor
+from legid.regressors import BaseMotion, LimbRegressor
 
 FloatArray = NDArray[np.float64]
 

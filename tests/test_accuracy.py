@@ -13,9 +13,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import Recorder
 
-from legid.pipeline import AnalysisOptions, LimbAnalysis, analyze
-from recorder.scenarios import ScenarioConfig, record
+from legid import AnalysisOptions, analyze
+from legid.analysis import LimbAnalysis
+from recorder.scenarios import ScenarioConfig
 
 #: The issue's tolerance: every base parameter within max(1 % relative, 1e-3 absolute). On the
 #: ideal 4 s Table II hang the worst parameter of LF sits at 0.014 (direct) and 0.074 (E-B) of
@@ -40,19 +42,14 @@ def _lf(path: Path, **options: object) -> LimbAnalysis:
 
 
 @pytest.fixture(scope="module")
-def logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    folder = tmp_path_factory.mktemp("accuracy")
+def logs(recorded: Recorder) -> dict[str, Path]:
     configs = {
         "ideal_hang": ScenarioConfig(scenario="hang", profile="ideal", duration_s=4.0),
         "realistic_hang": ScenarioConfig(scenario="hang", profile="realistic", seed=11,
                                          duration_s=20.0),
         "ideal_shake": ScenarioConfig(scenario="shake", profile="ideal", duration_s=4.0),
     }
-    paths = {}
-    for name, config in configs.items():
-        paths[name] = folder / f"{name}.mcap"
-        record(config, paths[name])
-    return paths
+    return {name: recorded(config) for name, config in configs.items()}
 
 
 @pytest.mark.parametrize("method", ["direct", "eb"])

@@ -11,12 +11,11 @@ import numpy as np
 import pytest
 from rrd_reading import column, read_chunks, scalars
 
+from legid import AnalysisOptions, analyze
 from legid.cli import run
 from legid.diagnostics import BackgroundRrdWriter, can_write_in_background, paths, write_rrd
 from legid.diagnostics.background import DiagnosticsError
 from legid.errors import UsageError
-from legid.pipeline import AnalysisOptions, analyze
-from recorder.scenarios import ScenarioConfig, record
 
 pytestmark = pytest.mark.skipif(not can_write_in_background(), reason="needs fork (Linux)")
 
@@ -25,10 +24,8 @@ OPTIONS = AnalysisOptions(limbs=("LF", "RH"), methods=("direct", "eb_accfree"),
 
 
 @pytest.fixture(scope="module")
-def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("log") / "hang.mcap"
-    record(ScenarioConfig(scenario="hang", duration_s=1.0, seed=11), out)
-    return out
+def log(short_hang: Path) -> Path:
+    return short_hang
 
 
 @pytest.mark.parametrize("keep", [True, False], ids=["kept", "child-evaluated"])
@@ -57,9 +54,9 @@ def test_background_file_has_the_in_process_content(log: Path, tmp_path: Path, k
     assert f"| samples | {analysis.n_samples} at" in str(
         column(a, paths.SUMMARY, "TextDocument:text")[0])
     # The torques are the analysis's own: the measured column is the filtered torque.
-    col = analysis.signals.joint_names.index("RH_KFE")
+    col = analysis.inputs.signals.joint_names.index("RH_KFE")
     np.testing.assert_array_equal(scalars(a, paths.torques("RH", "RH_KFE"))[:, 0],
-                                  analysis.signals.tau[:, col])
+                                  analysis.inputs.signals.tau[:, col])
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
 
 

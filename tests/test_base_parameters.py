@@ -18,8 +18,9 @@ from legid.base_parameters import (
     structural_excitation,
 )
 from legid.errors import IdentificationError
+from legid.friction import FrictionModel
 from legid.model import RobotModel
-from legid.regressors import BaseMotion, FrictionModel, LimbRegressor
+from legid.regressors import BaseMotion, LimbRegressor
 
 ROOT = Path(__file__).resolve().parents[1]
 EXTERNAL = Path(__file__).resolve().parents[2] / "shared" / "external"

@@ -14,18 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from legid.contact_forces import (
-    LimbParameters,
-    estimate_contact_forces,
-    load_parameters,
-    lowpass,
-    solve_foot_force,
-)
-from legid.errors import RecordingError
+from legid import AnalysisOptions, analyze
+from legid.analysis import Analysis
+from legid.contact_forces import estimate_contact_forces, lowpass, solve_foot_force
+from legid.errors import OptionError
 from legid.model import RobotModel
-from legid.pipeline import Analysis, AnalysisOptions, analyze
+from legid.parameter_files import LimbParameters, load_parameters
 from legid.regressors import LimbRegressor
-from recorder.scenarios import ScenarioConfig, record
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER16 = ROOT / "recorder" / "robots" / "paper16.urdf"
@@ -105,20 +100,18 @@ def test_lowpass_keeps_slow_and_removes_fast_signals() -> None:
 
 
 @pytest.fixture(scope="module")
-def trot_analysis(tmp_path_factory: pytest.TempPathFactory) -> Analysis:
-    out = tmp_path_factory.mktemp("trot") / "trot.mcap"
-    record(ScenarioConfig(scenario="trot", profile="ideal", duration_s=3.0), out)
-    return analyze(out, AnalysisOptions(methods=("eb",), min_speed=0.0, holdout=0.0))
+def trot_analysis(ideal_trot: Path) -> Analysis:
+    return analyze(ideal_trot, AnalysisOptions(methods=("eb",), min_speed=0.0, holdout=0.0))
 
 
 def _true_parameters(analysis: Analysis) -> dict[str, LimbParameters]:
-    assert analysis.recording.truth is not None
+    assert analysis.inputs.recording.truth is not None
     out = {}
     for name, limb in analysis.limbs.items():
         regressor = LimbRegressor(analysis.model, name, friction=analysis.options.friction)
-        values = limb.base.values(regressor.true_parameters(analysis.recording.truth))
+        values = limb.base.values(regressor.true_parameters(analysis.inputs.recording.truth))
         out[name] = LimbParameters(
-            names=limb.base.names, terms=(), values=values,
+            names=limb.base.names, values=values,
             leading=tuple(limb.base.standard_names[i] for i in limb.base.independent),
         )
     return out
@@ -151,8 +144,9 @@ def test_without_imu_the_estimate_is_worse(trot_analysis: Analysis) -> None:
 def test_load_parameters_reads_the_json_contract(tmp_path: Path) -> None:
     document = {"limbs": {"LF": {
         "base_parameters": [
-            {"name": "b01", "expression": "LF_HIP.I_xx + 0.0064*(LF_THIGH.m + LF_SHANK.m)"},
-            {"name": "b02", "expression": "LF_THIGH.mc_x"},
+            {"name": "b01", "expression": "LF_HIP.I_xx + 0.0064*(LF_THIGH.m + LF_SHANK.m)",
+             "leading": "LF_HIP.I_xx"},
+            {"name": "b02", "expression": "LF_THIGH.mc_x", "leading": "LF_THIGH.mc_x"},
         ],
         "methods": {"eb": {"estimates": [0.5, None]}},
     }}}
@@ -160,11 +154,21 @@ def test_load_parameters_reads_the_json_contract(tmp_path: Path) -> None:
     path.write_text(json.dumps(document))
     limb = load_parameters(path)["LF"]
     assert limb.names == ("b01", "b02")
-    assert limb.terms[0] == ("LF_HIP.I_xx", "LF_THIGH.m", "LF_SHANK.m")
+    assert limb.leading == ("LF_HIP.I_xx", "LF_THIGH.mc_x")
     names = ("LF_HIP.m", "LF_HIP.I_xx", "LF_THIGH.m", "LF_THIGH.mc_x", "LF_SHANK.m")
     np.testing.assert_array_equal(limb.standard_vector(names), [0.0, 0.5, 0.0, 0.0, 0.0])
-    with pytest.raises(RecordingError, match="no method"):
+    with pytest.raises(OptionError, match="no method"):
         load_parameters(path, method="direct")
+    # Identity comes from the structured "leading" field, never from the expression text.
+    del document["limbs"]["LF"]["base_parameters"][1]["leading"]  # type: ignore[index]
+    path.write_text(json.dumps(document))
+    with pytest.raises(OptionError, match="leading"):
+        load_parameters(path)
     (tmp_path / "bad.json").write_text("{")
-    with pytest.raises(RecordingError, match="cannot read"):
+    with pytest.raises(OptionError, match="not a JSON document"):
         load_parameters(tmp_path / "bad.json")
+    (tmp_path / "binary.json").write_bytes(bytes(range(256)))
+    with pytest.raises(OptionError, match="not a JSON document"):
+        load_parameters(tmp_path / "binary.json")
+    with pytest.raises(OptionError, match="cannot be read"):
+        load_parameters(tmp_path / "missing.json")

@@ -19,13 +19,13 @@ from rrd_reading import column as _column
 from rrd_reading import read_chunks
 from rrd_reading import scalars as _scalars
 
+from legid import AnalysisOptions, analyze
+from legid.analysis import Analysis
 from legid.diagnostics import default_rrd_path, paths, write_rrd
 from legid.diagnostics.robot import sanitize_urdf
 from legid.errors import UsageError
-from legid.pipeline import Analysis, AnalysisOptions, analyze
 from legid.predictions import TRUTH
 from legid.recording import WrenchSamples
-from recorder.scenarios import ScenarioConfig, record
 
 EXTERNAL = Path(__file__).resolve().parents[2] / "shared" / "external"
 #: Scalars are stored as float64 and read back bit for bit; the time column as int64 ns, so a
@@ -34,10 +34,8 @@ TIME_TOL_S = 1e-9
 
 
 @pytest.fixture(scope="module")
-def analysis(tmp_path_factory: pytest.TempPathFactory) -> Analysis:
-    log = tmp_path_factory.mktemp("log") / "hang.mcap"
-    record(ScenarioConfig(scenario="hang", duration_s=1.0, seed=3), log)
-    return analyze(log, AnalysisOptions())
+def analysis(short_hang: Path) -> Analysis:
+    return analyze(short_hang, AnalysisOptions())
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +77,7 @@ def test_every_limb_and_joint_has_its_entities(
 def test_series_have_as_many_samples_as_the_analysis(
     analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
 ) -> None:
-    n, n_raw = analysis.signals.t_s.shape[0], analysis.recording.joints.t_ns.shape[0]
+    n, n_raw = analysis.inputs.signals.t_s.shape[0], analysis.inputs.recording.joints.t_ns.shape[0]
     for name, limb in analysis.limbs.items():
         n_series = len(limb.methods) + 1  # methods + truth
         for joint in limb.limb.joints:
@@ -94,7 +92,7 @@ def test_series_have_as_many_samples_as_the_analysis(
 def test_values_are_the_analysis_arrays(
     analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
 ) -> None:
-    sig, raw = analysis.signals, analysis.recording.joints
+    sig, raw = analysis.inputs.signals, analysis.inputs.recording.joints
     name, limb = next(iter(analysis.limbs.items()))
     joint = limb.limb.joints[-1]
     col, col_raw = sig.joint_names.index(joint), raw.names.index(joint)
@@ -142,7 +140,7 @@ def test_truth_prediction_follows_the_measured_torque(
 def test_robot_is_animated_with_the_recorded_joints(
     analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]], tmp_path: Path
 ) -> None:
-    recording = analysis.recording
+    recording = analysis.inputs.recording
     urdf = tmp_path / "robot.urdf"
     urdf.write_text(sanitize_urdf(recording.urdf or "", None))
     tree = rru.UrdfTree.from_file_path(urdf, entity_path_prefix=paths.ROBOT)
@@ -194,13 +192,15 @@ def test_existing_output_is_refused_then_replaced_with_force(
 
 
 def test_contacts_are_logged_when_the_log_has_them(analysis: Analysis, tmp_path: Path) -> None:
-    t_ns = analysis.recording.joints.t_ns[::10]
+    t_ns = analysis.inputs.recording.joints.t_ns[::10]
     force = np.column_stack([np.sin(t_ns * 1e-9), np.cos(t_ns * 1e-9), 50.0 + 0 * t_ns])
     wrench = WrenchSamples(t_ns=t_ns, frame_id="world", force=force, torque=0 * force)
-    recording = dataclasses.replace(analysis.recording, contacts={"LF_FOOT": wrench})
+    assert analysis.inputs is not None
+    recording = dataclasses.replace(analysis.inputs.recording, contacts={"LF_FOOT": wrench})
     limbs = dict(list(analysis.limbs.items())[:1])
+    inputs = dataclasses.replace(analysis.inputs, recording=recording)
     out = tmp_path / "c.rrd"
-    write_rrd(dataclasses.replace(analysis, recording=recording, limbs=limbs), out)
+    write_rrd(dataclasses.replace(analysis, inputs=inputs, limbs=limbs), out)
     got = read_chunks(out)
     np.testing.assert_array_equal(_scalars(got, paths.contact("LF_FOOT", "true")), force)
 

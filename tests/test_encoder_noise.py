@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from legid import AnalysisOptions, analyze
 from legid.encoder_noise import (
     VELOCITY_DERIVATIVE,
     VELOCITY_FROM_DIFFERENCES,
@@ -17,9 +18,7 @@ from legid.encoder_noise import (
     quantization_step,
 )
 from legid.identification import LimbAccumulator, solve_direct
-from legid.pipeline import AnalysisOptions, analyze
-from legid.signals import FilterSettings, differentiate, smooth
-from recorder.scenarios import ScenarioConfig, record
+from legid.signals import FilterSettings, SavgolSettings, differentiate, smooth
 
 RATE_HZ = 1000.0
 STEP = 2 * np.pi / 2**19
@@ -36,8 +35,8 @@ def test_the_grid_step_of_quantised_positions_is_found() -> None:
 
 
 @pytest.mark.parametrize(("settings", "source"), [
-    (FilterSettings("savgol", window_s=0.037, polyorder=7), VELOCITY_FROM_DIFFERENCES),
-    (FilterSettings("savgol", window_s=0.051, polyorder=5), VELOCITY_DERIVATIVE),
+    (SavgolSettings(window_s=0.037, polyorder=7), VELOCITY_FROM_DIFFERENCES),
+    (SavgolSettings(window_s=0.051, polyorder=5), VELOCITY_DERIVATIVE),
 ])
 def test_noise_gain_matches_a_monte_carlo_of_filtered_white_noise(
     settings: FilterSettings, source: str
@@ -89,10 +88,8 @@ def test_corrected_least_squares_removes_the_attenuation_bias() -> None:
 
 
 @pytest.fixture(scope="module")
-def realistic_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("log") / "realistic.mcap"
-    record(ScenarioConfig(scenario="hang", profile="realistic", duration_s=10.0, seed=4), out)
-    return out
+def realistic_log(realistic_hang: Path) -> Path:
+    return realistic_hang
 
 
 def test_imu_biases_widen_the_standard_errors_they_concern(realistic_log: Path) -> None:
@@ -116,15 +113,15 @@ def test_imu_biases_widen_the_standard_errors_they_concern(realistic_log: Path) 
 
 
 def test_the_analysis_reports_the_encoder_step_it_corrected_for(realistic_log: Path) -> None:
-    from legid.report import to_document
+    from legid.json_output import to_document
 
     analysis = analyze(realistic_log, AnalysisOptions(limbs=("LF",), methods=("direct",)))
-    assert set(analysis.encoder_step) == set(analysis.signals.joint_names)
-    np.testing.assert_allclose(list(analysis.encoder_step.values()), STEP, rtol=1e-6)
-    assert to_document(analysis)["signals"]["encoder_step_rad"] == analysis.encoder_step
+    assert set(analysis.setup.encoder_step) == set(analysis.inputs.signals.joint_names)
+    np.testing.assert_allclose(list(analysis.setup.encoder_step.values()), STEP, rtol=1e-6)
+    assert to_document(analysis)["signals"]["encoder_step_rad"] == analysis.setup.encoder_step
     off = analyze(realistic_log, AnalysisOptions(limbs=("LF",), methods=("direct",),
                                                  encoder_resolution=0))
-    assert off.encoder_step == {}
+    assert off.setup.encoder_step == {}
     corrected = analysis.limbs["LF"].methods["direct"].result.estimates
     plain = off.limbs["LF"].methods["direct"].result.estimates
     assert not np.allclose(corrected, plain)  # the correction does something
@@ -137,12 +134,12 @@ def test_the_cheap_error_rows_match_the_full_ones(
     the estimates and standard errors of the full evaluation (every sample, q̇ and q̈ errors):
     the Gram is a smooth sum over the trajectory and the q̇ error moves torques ~100× less.
     Measured on 20 s logs: < 0.01 σ and < 0.4 %; 0.05 σ and 2 % leave room for a 10 s log."""
-    import legid.limb_identification as pipeline
+    import legid.limb_identification as identification
 
     options = AnalysisOptions(limbs=("LF",), methods=("direct",))
     cheap = analyze(realistic_log, options).limbs["LF"].methods["direct"].result
-    monkeypatch.setattr(pipeline, "ERROR_ROW_STRIDE", 1)
-    monkeypatch.setattr(pipeline, "ERROR_VELOCITY_TERMS", True)
+    monkeypatch.setattr(identification, "ERROR_ROW_STRIDE", 1)
+    monkeypatch.setattr(identification, "ERROR_VELOCITY_TERMS", True)
     full = analyze(realistic_log, options).limbs["LF"].methods["direct"].result
     assert np.max(np.abs(cheap.estimates - full.estimates) / full.std_errors) < 0.05
     np.testing.assert_allclose(cheap.std_errors, full.std_errors, rtol=0.02)

@@ -40,7 +40,8 @@ def test_record_then_analyze_writes_the_documented_json_and_rrd(
     code = run([str(hang_log), "--limb", "LF", "--json", str(json_out), "--quiet"])
     assert code == 0
     document = json.loads(json_out.read_text())
-    assert document["schema_version"] == 1
+    assert document["schema_version"] == 2
+    assert document["options"]["friction"] == ["fv", "fc"]
     limb = document["limbs"]["LF"]
     assert limb["joints"] == ["LF_HAA", "LF_HFE", "LF_KFE", "LF_AFE"]
     parameters = limb["base_parameters"]
@@ -100,6 +101,7 @@ def trot_and_params(hang_log: Path, tmp_path_factory: pytest.TempPathFactory) ->
     return trot, params
 
 
+@pytest.mark.slow
 def test_contact_forces_from_parameters_of_another_log(
     trot_and_params: tuple[Path, Path], tmp_path: Path
 ) -> None:
@@ -148,7 +150,7 @@ RECORDINGS = Path(__file__).resolve().parents[1] / "recordings"
 
 
 def test_poor_held_out_prediction_is_reported_by_joint() -> None:
-    from legid.pipeline import AnalysisOptions, analyze
+    from legid import AnalysisOptions, analyze
 
     options = AnalysisOptions(limbs=("LF",), methods=("eb",))
     ideal = analyze(RECORDINGS / "paper16_hang.mcap", options)

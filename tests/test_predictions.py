@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from legid.pipeline import Analysis, AnalysisOptions, analyze
+from legid import AnalysisOptions, analyze
+from legid.analysis import Analysis
 from legid.predictions import TRUTH, predict_torques
-from recorder.scenarios import ScenarioConfig, record
 
 #: Median |τ − τ̂| relative to the torque RMS. The residual of the truth on filtered signals is
 #: differentiation error (≈1e-4 of the RMS away from velocity reversals, where Coulomb stiction
@@ -16,16 +18,14 @@ MEDIAN_REL_TOL = 0.01
 
 
 @pytest.fixture(scope="module")
-def analysis(tmp_path_factory: pytest.TempPathFactory) -> Analysis:
-    log = tmp_path_factory.mktemp("log") / "hang.mcap"
-    record(ScenarioConfig(scenario="hang", duration_s=1.0, seed=5), log)
-    return analyze(log, AnalysisOptions(limbs=("LF",), methods=("direct", "eb")))
+def analysis(short_hang: Path) -> Analysis:
+    return analyze(short_hang, AnalysisOptions(limbs=("LF",), methods=("direct", "eb")))
 
 
 def test_shapes_and_parts(analysis: Analysis) -> None:
     pred = predict_torques(analysis, chunk=97)  # chunks that do not divide N
     lf = pred["LF"]
-    n = analysis.signals.t_s.shape[0]
+    n = analysis.inputs.signals.t_s.shape[0]
     assert set(lf.predicted) == {"direct", "eb", TRUTH}
     for values in lf.predicted.values():
         assert values.shape == (n, 4) and np.isfinite(values).all()
@@ -50,14 +50,13 @@ def test_chunking_does_not_change_the_result(analysis: Analysis) -> None:
 
 @pytest.mark.parametrize("methods", [("direct", "eb"), ("eb_accfree",)])
 def test_kept_predictions_equal_a_fresh_evaluation(
-    tmp_path_factory: pytest.TempPathFactory, methods: tuple[str, ...]
+    short_hang: Path, methods: tuple[str, ...]
 ) -> None:
     """The rows the analysis stored (identification and held-out parts) give the same torques
     as evaluating the regressor again; with acc-free methods only nothing is stored for the
     identification part and the analysis evaluates it itself."""
-    log = tmp_path_factory.mktemp("keep") / "hang.mcap"
-    record(ScenarioConfig(scenario="hang", duration_s=1.0, seed=6), log)
-    kept = analyze(log, AnalysisOptions(limbs=("LF",), methods=methods, keep_predictions=True))
+    kept = analyze(short_hang, AnalysisOptions(limbs=("LF",), methods=methods,
+                                               keep_predictions=True))
     assert kept.limbs["LF"].predictions is not None
     again = predict_torques(kept, reuse=False)["LF"]
     reused = predict_torques(kept)["LF"]

@@ -16,8 +16,9 @@ import pytest
 
 from legid.base_parameters import structural_base_parameters
 from legid.errors import ModelError, SignalError
+from legid.friction import FrictionModel
 from legid.model import RobotModel
-from legid.regressors import BaseMotion, FrictionModel, LimbRegressor, window_boundaries
+from legid.regressors import BaseMotion, LimbRegressor, window_boundaries
 
 ROOT = Path(__file__).resolve().parents[1]
 EXTERNAL = Path(__file__).resolve().parents[2] / "shared" / "external"

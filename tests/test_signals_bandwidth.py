@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 
 from legid.errors import SignalError
-from legid.signals import bandwidth as bw
 from legid.signals import (
+    FILTER_TYPES,
     choose_settings,
     estimate_bandwidth,
     estimate_noise_std,
     settings_for_bandwidth,
 )
+from legid.signals import bandwidth as bw
 
 RATE_HZ = 1000.0
 N = 8000
@@ -53,7 +54,7 @@ def test_bandwidth_weights_the_derivative_asked_for() -> None:
 def test_pure_noise_has_no_bandwidth_and_gets_the_lowest_cutoff() -> None:
     x = 1e-4 * np.random.default_rng(3).standard_normal((N, 2))
     assert np.isnan(estimate_bandwidth(x, RATE_HZ)).all()
-    s = choose_settings(x, RATE_HZ, method="kalman")
+    s = choose_settings(x, RATE_HZ, kind="kalman")
     assert s.bandwidth_hz == 0.0
     lowest = max(bw.MIN_CUTOFF_HZ, 2 * RATE_HZ / bw._segment_length(N))
     assert s.cutoff_hz(RATE_HZ) == pytest.approx(lowest, rel=1e-9)
@@ -62,7 +63,7 @@ def test_pure_noise_has_no_bandwidth_and_gets_the_lowest_cutoff() -> None:
 def test_a_static_signal_of_a_long_log_gets_a_bounded_window() -> None:
     # 10 minutes of gyro noise: the window must not grow with the log (it did, to 212 s).
     x = 1e-3 * np.random.default_rng(4).standard_normal((600_000, 1))
-    s = choose_settings(x, RATE_HZ, method="savgol", deriv=1)
+    s = choose_settings(x, RATE_HZ, kind="savgol", deriv=1)
     # Odd window lengths put the −6 dB point within ~1/W below the asked cutoff.
     assert s.cutoff_hz(RATE_HZ) >= bw.MIN_CUTOFF_HZ * (1 - 2.0 / s.window_samples(RATE_HZ))
     assert s.window_s is not None and s.window_s < 5.0
@@ -70,8 +71,8 @@ def test_a_static_signal_of_a_long_log_gets_a_bounded_window() -> None:
 
 @pytest.mark.parametrize("method", ["savgol", "kalman"])
 def test_cutoff_is_the_method_factor_times_the_bandwidth(method: str) -> None:
-    s = settings_for_bandwidth(5.0, RATE_HZ, method=method, noise_std=1e-4)
-    expected = bw.CUTOFF_FACTOR[method] * 5.0
+    s = settings_for_bandwidth(5.0, RATE_HZ, kind=method, noise_std=1e-4)
+    expected = FILTER_TYPES[method].cutoff_factor * 5.0
     # Savitzky–Golay windows come in odd sample counts: the −6 dB point moves by ~1/W per step.
     tol = 2.0 / s.window_samples(RATE_HZ) if method == "savgol" else 1e-9
     assert s.cutoff_hz(RATE_HZ) == pytest.approx(expected, rel=tol)
@@ -83,7 +84,7 @@ def test_multichannel_takes_the_widest_band() -> None:
     x = np.stack([tones([1.0], [0.3]), tones([8.0], [0.3])], axis=1)
     x += 1e-4 * rng.standard_normal(x.shape)
     bands = estimate_bandwidth(x, RATE_HZ)
-    s = choose_settings(x, RATE_HZ, method="savgol")
+    s = choose_settings(x, RATE_HZ, kind="savgol")
     assert s.bandwidth_hz == pytest.approx(bands.max())
 
 
@@ -94,8 +95,8 @@ def test_estimates_refuse_short_or_nan_signals() -> None:
     x[3] = np.nan
     with pytest.raises(SignalError, match="NaN"):
         estimate_bandwidth(x, RATE_HZ)
-    with pytest.raises(SignalError, match="method"):
-        settings_for_bandwidth(5.0, RATE_HZ, method="butterworth")
+    with pytest.raises(SignalError, match="filter kind"):
+        settings_for_bandwidth(5.0, RATE_HZ, kind="butterworth")  # type: ignore[arg-type]
 
 
 def test_noise_std_of_quantized_slow_motion() -> None:

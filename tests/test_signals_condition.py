@@ -9,7 +9,7 @@ import pytest
 
 from legid.errors import SignalError
 from legid.recording import ImuSamples, JointSamples, Recording
-from legid.signals import FilterSettings, condition, smooth
+from legid.signals import SavgolSettings, condition, smooth
 
 RATE_HZ = 1000.0
 N = 6000
@@ -78,7 +78,7 @@ def _rel_rms(est: np.ndarray, ref: np.ndarray) -> float:
 @pytest.mark.parametrize("method", ["savgol", "kalman"])
 def test_condition_recovers_analytic_derivatives(method: str) -> None:
     rec, truth = make_recording()
-    sig = condition(rec, method=method)
+    sig = condition(rec, kind=method)
     rows = (sig.t_ns // 1_000_000).astype(int)  # joint sample index of every output row
     assert sig.imu_settings is not None
     n_trim = sig.settings.trim_samples(RATE_HZ)
@@ -108,14 +108,14 @@ def test_condition_recovers_analytic_derivatives(method: str) -> None:
 def test_parallel_filtering_gives_torques_the_same_attenuation(method: str) -> None:
     # τ = a·q_measured + b exactly: a linear filter that passes constants gives τ_f = a·q_f + b.
     rec, _ = make_recording(imu=False)
-    sig = condition(rec, method=method)
+    sig = condition(rec, kind=method)
     assert np.abs(sig.tau - (TAU_GAIN * sig.q + TAU_OFFSET)).max() <= 1e-9
     assert sig.omega is None and sig.omega_dot is None and sig.specific_force is None
 
 
 def test_explicit_settings_trim_and_decimation() -> None:
     rec, _ = make_recording(imu=False)
-    settings = FilterSettings(method="savgol", window_s=0.101, polyorder=7)
+    settings = SavgolSettings(window_s=0.101, polyorder=7)
     sig = condition(rec, settings=settings, trim_s=0.2, decimate=4)
     assert sig.settings is settings
     assert sig.rate_hz == RATE_HZ / 4

@@ -12,7 +12,15 @@ import pytest
 from scipy.signal import savgol_filter
 
 from legid.errors import SignalError
-from legid.signals import FilterSettings, choose_settings, differentiate, kalman, savgol, smooth
+from legid.signals import (
+    KalmanSettings,
+    SavgolSettings,
+    choose_settings,
+    differentiate,
+    kalman,
+    savgol,
+    smooth,
+)
 
 RATE_HZ = 1000.0
 DT = 1.0 / RATE_HZ
@@ -75,8 +83,8 @@ def test_kalman_response_is_the_wiener_smoother(model: str) -> None:
     # one half; the discrete filter deviates from the continuous formula by O((f_c·dt)²) ≈ 1e-3.
     n = 3 if model == "ca" else 4
     cutoff = 10.0
-    settings = FilterSettings(
-        method="kalman", model=model,  # type: ignore[arg-type]
+    settings = KalmanSettings(
+        model=model,  # type: ignore[arg-type]
         process_noise=kalman.process_noise_for_cutoff(n, cutoff, 1e-3, DT),
         measurement_noise=1e-3,
     )
@@ -94,7 +102,7 @@ def test_savgol_is_zero_phase_and_half_amplitude_at_cutoff() -> None:
     window = 101
     cutoff = savgol.cutoff_hz(window, 7, RATE_HZ)
     t = np.arange(4000) * DT
-    settings = FilterSettings(method="savgol", window_s=window / RATE_HZ, polyorder=7)
+    settings = SavgolSettings(window_s=window / RATE_HZ, polyorder=7)
     y = smooth(np.sin(2 * np.pi * cutoff * t), RATE_HZ, settings)
     basis = np.stack([np.sin(2 * np.pi * cutoff * t), np.cos(2 * np.pi * cutoff * t)], axis=1)
     (a, b), *_ = np.linalg.lstsq(basis[200:-200], y[200:-200], rcond=None)
@@ -114,7 +122,7 @@ def test_auto_settings_differentiate_multisines(method: str, f_max: float) -> No
     t = np.arange(8000) * DT
     q, ddq = multisine(t, f_max)
     z = q + 1e-4 * np.random.default_rng(5).standard_normal(q.shape)
-    settings = choose_settings(z, RATE_HZ, method=method)
+    settings = choose_settings(z, RATE_HZ, kind=method)
     k = settings.trim_samples(RATE_HZ)
     est = differentiate(z, RATE_HZ, settings).second
     err = np.sqrt(np.mean((est - ddq)[k:-k] ** 2))
@@ -125,7 +133,7 @@ def test_auto_settings_differentiate_multisines(method: str, f_max: float) -> No
 
 
 def test_differentiate_keeps_shape_and_refuses_bad_input() -> None:
-    settings = FilterSettings(method="savgol", window_s=0.05, polyorder=5)
+    settings = SavgolSettings(window_s=0.05, polyorder=5)
     x = np.sin(np.arange(500) * DT)
     assert differentiate(x, RATE_HZ, settings).second.shape == (500,)
     assert differentiate(np.stack([x, x], 1), RATE_HZ, settings).first.shape == (500, 2)
@@ -138,6 +146,6 @@ def test_differentiate_keeps_shape_and_refuses_bad_input() -> None:
     with pytest.raises(SignalError, match="rate"):
         differentiate(x, 0.0, settings)
     with pytest.raises(SignalError, match="window_s"):
-        FilterSettings(method="savgol")
+        SavgolSettings(window_s=0.0)
     with pytest.raises(SignalError, match="process_noise"):
-        FilterSettings(method="kalman", measurement_noise=1e-4)
+        KalmanSettings(process_noise=float("nan"), measurement_noise=1e-4)

@@ -16,25 +16,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from legid import io
-from legid.analysis_types import AnalysisOptions
+from legid import analyze, io
 from legid.cli import run
 from legid.errors import UsageError
-from legid.pipeline import analyze
+from legid.options import AnalysisOptions
 from legid.predictions import predict_torques
-from legid.signals import FilterSettings
+from legid.signals import FilterSettings, SavgolSettings
 from legid.signals.bandwidth import settings_for_bandwidth
-from legid.streaming import influence_s
 from recorder.scenarios import ScenarioConfig, record
 
 LIMBS = ("LF", "RH")
 
 
 @pytest.fixture(scope="module")
-def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("stream") / "hang_12s.mcap"
-    record(ScenarioConfig(scenario="hang", profile="realistic", duration_s=12.0, seed=7), out)
-    return out
+def log(realistic_hang: Path) -> Path:
+    return realistic_hang
 
 
 def test_time_ranges_read_exactly_the_messages_in_them(log: Path) -> None:
@@ -50,9 +46,10 @@ def test_time_ranges_read_exactly_the_messages_in_them(log: Path) -> None:
     assert all(p.urdf == whole.urdf and p.truth == whole.truth for p in parts)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("settings", [
-    FilterSettings("savgol", window_s=0.051, polyorder=7),
-    settings_for_bandwidth(8.0, 1000.0, method="kalman", noise_std=1e-5),
+    SavgolSettings(window_s=0.051, polyorder=7),
+    settings_for_bandwidth(8.0, 1000.0, kind="kalman", noise_std=1e-5),
 ], ids=["savgol", "kalman"])
 def test_a_stream_of_blocks_gives_the_whole_log_answer(log: Path, settings: FilterSettings
                                                        ) -> None:
@@ -64,7 +61,7 @@ def test_a_stream_of_blocks_gives_the_whole_log_answer(log: Path, settings: Filt
     assert streamed.n_samples == whole.n_samples > 2 * 4096
     assert streamed.n_identification == whole.n_identification
     assert streamed.duration_s == pytest.approx(whole.duration_s, abs=1e-12)
-    assert streamed.encoder_step == whole.encoder_step and whole.encoder_step
+    assert streamed.setup.encoder_step == whole.setup.encoder_step and whole.setup.encoder_step
     assert set(streamed.warnings) == set(whole.warnings)
     for name in LIMBS:
         a, b = whole.limbs[name], streamed.limbs[name]
@@ -83,13 +80,13 @@ def test_a_stream_of_blocks_gives_the_whole_log_answer(log: Path, settings: Filt
 
 def test_kalman_influence_reaches_the_impulse_response_floor() -> None:
     """The margin of a Kalman/RTS block grows as its cutoff falls (≈ 1/f_c)."""
-    fast = settings_for_bandwidth(8.0, 1000.0, method="kalman", noise_std=1e-5)
-    slow = settings_for_bandwidth(1.0, 1000.0, method="kalman", noise_std=1e-5)
-    ratio = influence_s(slow, 1000.0) / influence_s(fast, 1000.0)
+    fast = settings_for_bandwidth(8.0, 1000.0, kind="kalman", noise_std=1e-5)
+    slow = settings_for_bandwidth(1.0, 1000.0, kind="kalman", noise_std=1e-5)
+    ratio = slow.reach_s(1000.0) / fast.reach_s(1000.0)
     cutoffs = fast.cutoff_hz(1000.0) / slow.cutoff_hz(1000.0)
     assert 0.7 * cutoffs < ratio < 1.3 * cutoffs
-    sg = FilterSettings("savgol", window_s=0.051, polyorder=7)
-    assert influence_s(sg, 1000.0) == pytest.approx(0.026)
+    sg = SavgolSettings(window_s=0.051, polyorder=7)
+    assert sg.reach_s(1000.0) == pytest.approx(0.026)
 
 
 def test_whole_log_consumers_refuse_a_streamed_analysis(log: Path) -> None:
@@ -137,15 +134,16 @@ def test_a_log_without_a_chunk_index_cannot_be_streamed(
 
 
 def test_auto_streams_only_long_logs(log: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import legid.pipeline as pipeline
+    import legid.streaming as streaming
 
     options = AnalysisOptions(limbs=("LF",), methods=("direct",))
-    assert not pipeline.streams(log, options)
-    monkeypatch.setattr(pipeline, "STREAM_ABOVE_VALUES", 64 * 1000)
-    assert pipeline.streams(log, options)
-    assert not pipeline.streams(log, AnalysisOptions(keep_predictions=True))
+    assert not streaming.streams(log, options)
+    monkeypatch.setattr(streaming, "STREAM_ABOVE_VALUES", 64 * 1000)
+    assert streaming.streams(log, options)
+    assert not streaming.streams(log, AnalysisOptions(keep_predictions=True))
 
 
+@pytest.mark.slow
 def test_a_streamed_walking_log_skips_the_contact_forces_with_a_note(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -162,10 +160,11 @@ def test_a_streamed_walking_log_skips_the_contact_forces_with_a_note(
 
 def test_without_message_counts_the_rate_comes_from_the_first_second(log: Path) -> None:
     """A summary without a statistics record must not make the survey read the whole log."""
-    from legid.streaming import _rate_guess
+    from legid.streaming import StreamedBlocks
 
     index = io.log_index(log)
     assert index is not None
+    blocks = StreamedBlocks(log, AnalysisOptions(stream="on", block_samples=4096))
     bare = io.LogIndex(index.start_ns, index.stop_ns, {})
-    assert _rate_guess(str(log), None, bare) == pytest.approx(1000.0, rel=1e-6)
-    assert _rate_guess(str(log), None, index) == pytest.approx(1000.0, rel=1e-3)
+    assert blocks._rate_guess(bare) == pytest.approx(1000.0, rel=1e-6)
+    assert blocks._rate_guess(index) == pytest.approx(1000.0, rel=1e-3)

@@ -8,12 +8,12 @@ the analysis kept them) and logs its fits and parameters while the parent goes o
 next; with the final results the child logs the summary and the blueprint and renames the file
 into place.
 
-The child is forked right after conditioning (:func:`legid.pipeline.analyze`'s
-``on_conditioned``), so it inherits the recording, the signals and the model without copying
-them. This module does not import rerun: fork before this process uses rerun itself (Rerun
-warns against forking an initialized SDK, rerun-io/rerun#6223; ``legid-analyze`` never imports
-it in the parent). Where ``fork`` is not available (:func:`can_write_in_background` is False),
-callers write in-process with :func:`legid.diagnostics.write_rrd`.
+The child is forked once the analysis is set up (``legid.analyze``'s ``on_conditioned``), so it
+inherits the recording, the signals and the model without copying them. This module does not
+import rerun: fork before this process uses rerun itself (Rerun warns against forking an
+initialized SDK, rerun-io/rerun#6223; ``legid-analyze`` never imports it in the parent). Where
+``fork`` is not available (:func:`can_write_in_background` is False), callers write in-process
+with :func:`legid.diagnostics.write_rrd`.
 """
 
 from __future__ import annotations
@@ -32,9 +32,9 @@ from multiprocessing.connection import Connection
 from multiprocessing.reduction import ForkingPickler
 from typing import TYPE_CHECKING, Any
 
+from legid.analysis import Analysis, Conditioned, LimbAnalysis, Setup
 from legid.diagnostics.paths import check_rrd_target
 from legid.errors import LegidError, UsageError
-from legid.pipeline import Analysis, AnalysisOptions, Conditioned, LimbAnalysis
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
@@ -60,15 +60,13 @@ def can_write_in_background() -> bool:
 
 @dataclass(frozen=True)
 class _Results:
-    """What the child needs beyond what it inherited at the fork."""
+    """What the child needs beyond the inputs it inherited at the fork (the setup too: a
+    re-analysis such as ``--identify-swing`` has its own options)."""
 
-    options: AnalysisOptions
-    n_identification: int
+    setup: Setup
     limbs: Mapping[str, LimbAnalysis]
-    body_rotates: bool
     warnings: tuple[str, ...]
     contact_forces: Mapping[str, FootForces]
-    encoder_step: Mapping[str, float]
 
 
 class BackgroundRrdWriter:
@@ -97,14 +95,15 @@ class BackgroundRrdWriter:
         self._outbox: queue.Queue[bytes | memoryview | None] = queue.Queue()
         self._sender: threading.Thread | None = None
 
-    def start(self, conditioned: Conditioned) -> None:
-        """Fork the child, which starts logging the inputs at once."""
+    def start(self, setup: Setup, inputs: Conditioned) -> None:
+        """Fork the child, which starts logging the inputs at once (``analyze``'s
+        ``on_conditioned``)."""
         if self._process is not None:
             return
         context = mp.get_context("fork")
         parent, child = context.Pipe()
         self._process = context.Process(
-            target=_child_main, args=(child, conditioned, self.path, self.force),
+            target=_child_main, args=(child, setup, inputs, self.path, self.force),
             name="legid-rrd", daemon=True,
         )
         self._process.start()
@@ -156,9 +155,7 @@ class BackgroundRrdWriter:
             name: dataclasses.replace(limb, predictions=None) if name in self._sent else limb
             for name, limb in analysis.limbs.items()
         }
-        results = _Results(analysis.options, analysis.n_identification, limbs,
-                           analysis.body_rotates, analysis.warnings, contact_forces or {},
-                           analysis.encoder_step)
+        results = _Results(analysis.setup, limbs, analysis.warnings, contact_forces or {})
         self._post(("results", results))
         self._submitted = True
 
@@ -224,7 +221,8 @@ def _probe_writable(path: str) -> None:
                          ) from err
 
 
-def _child_main(conn: Connection, conditioned: Conditioned, path: str, force: bool) -> None:
+def _child_main(conn: Connection, setup: Setup, inputs: Conditioned, path: str,
+                force: bool) -> None:
     """The forked child: inputs now, results when they come, then rename into place."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it aborts the child
     with contextlib.suppress(OSError):
@@ -234,25 +232,14 @@ def _child_main(conn: Connection, conditioned: Conditioned, path: str, force: bo
 
         session = RrdSession(path, force=force)
         try:
-            session.log_inputs(conditioned)
+            session.log_inputs(setup, inputs)
             kind, results = conn.recv()
             while kind == "limb":
-                session.log_limb(results, conditioned)
+                session.log_limb(results, setup, inputs)
                 kind, results = conn.recv()
             if kind != "results":
                 return
-            analysis = Analysis(
-                source=conditioned.source,
-                options=results.options,
-                recording=conditioned.recording,
-                model=conditioned.model,
-                signals=conditioned.signals,
-                n_identification=results.n_identification,
-                limbs=results.limbs,
-                body_rotates=results.body_rotates,
-                warnings=results.warnings,
-                encoder_step=results.encoder_step,
-            )
+            analysis = Analysis(results.setup, results.limbs, results.warnings, inputs)
             session.log_results(analysis, None, results.contact_forces)
             session.commit()
         finally:

@@ -16,21 +16,22 @@ from collections.abc import Sequence
 
 import rerun.blueprint as rrb
 
+from legid.analysis import TRUTH, Setup
 from legid.diagnostics import paths
 from legid.model import Limb
-from legid.pipeline import METHODS, Conditioned
-from legid.predictions import TRUTH
+from legid.options import METHOD_NAMES
 
 
-def default_blueprint(conditioned: Conditioned, *, has_robot: bool) -> rrb.Blueprint:
+def default_blueprint(setup: Setup, *, has_robot: bool) -> rrb.Blueprint:
     """The blueprint saved in the ``.rrd`` (the viewer opens on it). It depends only on what
-    is known at conditioning (limbs, methods, streams), so it can be sent before the results."""
-    methods = [m for m in METHODS if m in conditioned.options.methods]
-    has_truth = conditioned.recording.truth is not None
-    limbs = conditioned.limbs
+    is known before identification (limbs, methods, streams), so it can be sent before the
+    results."""
+    methods = [m for m in METHOD_NAMES if m in setup.options.methods]
+    has_truth = setup.log.truth is not None
+    limbs = setup.limbs
     tabs: list[rrb.Container | rrb.View] = [_overview(limbs, has_robot=has_robot)]
     tabs += [_limb_tab(limb, methods, has_truth=has_truth) for limb in limbs]
-    tabs.append(_imu_tab(conditioned))
+    tabs.append(_imu_tab(setup))
     return rrb.Blueprint(
         rrb.Tabs(*tabs, name="legid"),
         rrb.TimePanel(timeline="time"),
@@ -88,10 +89,9 @@ def _limb_tab(limb: Limb, methods: Sequence[str], *, has_truth: bool) -> rrb.Con
     return rrb.Tabs(fits, signals, parameters, name=name)
 
 
-def _imu_tab(conditioned: Conditioned) -> rrb.Container:
+def _imu_tab(setup: Setup) -> rrb.Container:
     views: list[rrb.Container | rrb.View] = []
-    recording = conditioned.recording
-    if recording.imu is not None:
+    if setup.log.has_imu:
         views += [
             rrb.TimeSeriesView(origin=f"{paths.IMU}/angular_velocity", name="gyro ω [rad/s]"),
             rrb.TimeSeriesView(origin=f"{paths.IMU}/angular_acceleration",
@@ -100,7 +100,7 @@ def _imu_tab(conditioned: Conditioned) -> rrb.Container:
                                name="specific force f [m/s²]"),
         ]
     views += [rrb.TimeSeriesView(origin=f"contacts/{foot}", name=f"{foot} contact force [N]")
-              for foot in recording.contacts]
+              for foot in setup.log.contacts]
     if not views:
         views.append(rrb.TextDocumentView(origin=paths.SUMMARY, name="no IMU, no contacts"))
     return rrb.Vertical(*views, name="IMU & contacts")

@@ -12,15 +12,16 @@ from collections.abc import Sequence
 
 import numpy as np
 import rerun as rr
+from numpy.typing import NDArray
 
+from legid.analysis import TRUTH, Analysis, LimbAnalysis
 from legid.diagnostics import paths
 from legid.diagnostics.style import rgb
-from legid.pipeline import Analysis, LimbAnalysis
-from legid.predictions import TRUTH, series_color
+from legid.predictions import series_color
 from legid.summary import markdown_summary, parameter_table
 
 
-def _bars(values: np.ndarray) -> np.ndarray:
+def _bars(values: NDArray[np.float64]) -> NDArray[np.float64]:
     v = np.asarray(values, dtype=np.float64)
     return np.where(np.isfinite(v), v, 0.0)
 

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 import rerun as rr
 
-from legid.analysis_types import require_whole_log
+from legid.analysis import Analysis, Conditioned, LimbAnalysis, Setup
 from legid.diagnostics.blueprint import default_blueprint
 from legid.diagnostics.charts import log_limb_parameters, log_summary
 from legid.diagnostics.paths import check_rrd_target, default_rrd_path
@@ -33,11 +33,10 @@ from legid.diagnostics.series import (
     log_true_contacts,
 )
 from legid.errors import UsageError
-from legid.pipeline import Analysis, Conditioned, LimbAnalysis
+from legid.predictions import LimbPredictions, predict_limb
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
-from legid.predictions import LimbPredictions, predict_limb
 
 APPLICATION_ID = "legid"
 
@@ -68,31 +67,31 @@ class RrdSession:
         self._robot_warnings: list[str] = []
         self._limbs_logged: set[str] = set()
 
-    def log_inputs(self, conditioned: Conditioned) -> None:
+    def log_inputs(self, setup: Setup, inputs: Conditioned) -> None:
         """The robot and its recorded motion, raw and filtered joint signals of the limbs to be
         analyzed, IMU signals, true contact forces, the hold-out marker, the blueprint."""
         rec = self.rec
-        rec.send_recording_name(Path(conditioned.source).name)
-        self._frame, self._robot_warnings = log_robot(
-            rec, conditioned.recording, conditioned.options.urdf
-        )
-        log_holdout_marker(rec, conditioned.signals, conditioned.n_identification)
-        log_joint_signals(rec, conditioned.recording, conditioned.signals,
-                          {limb.name: limb.joints for limb in conditioned.limbs})
-        log_imu(rec, conditioned.recording, conditioned.signals)
-        log_true_contacts(rec, conditioned.recording)
-        rec.send_blueprint(default_blueprint(conditioned, has_robot=self._frame is not None))
+        rec.send_recording_name(Path(setup.source).name)
+        self._frame, self._robot_warnings = log_robot(rec, inputs.recording, setup.options.urdf)
+        log_holdout_marker(rec, inputs.signals, setup.n_identification)
+        log_joint_signals(rec, inputs.recording, inputs.signals,
+                          {limb.name: limb.joints for limb in setup.limbs})
+        log_imu(rec, inputs.recording, inputs.signals)
+        log_true_contacts(rec, inputs.recording)
+        rec.send_blueprint(default_blueprint(setup, has_robot=self._frame is not None))
         rec.flush()  # encode and write the bulk now, not after the results
+
     def log_limb(
         self,
         limb: LimbAnalysis,
-        context: Analysis | Conditioned,
+        setup: Setup,
+        inputs: Conditioned,
         predictions: LimbPredictions | None = None,
     ) -> None:
         """One limb's measured vs predicted torques and residuals, parameters and condition
         numbers (``predictions`` from :func:`legid.predictions.predict_limb` when None)."""
         name = limb.limb.name
-        log_torques(self.rec, {name: predictions or predict_limb(context, limb)})
+        log_torques(self.rec, {name: predictions or predict_limb(setup, inputs, limb)})
         log_limb_parameters(self.rec, name, limb)
         self._limbs_logged.add(name)
 
@@ -105,9 +104,11 @@ class RrdSession:
         """Every limb not yet logged with :meth:`log_limb`, the estimated contact forces and the
         Markdown summary."""
         rec = self.rec
+        inputs = analysis.whole("the .rrd")
         for name, limb in analysis.limbs.items():
             if name not in self._limbs_logged:
-                self.log_limb(limb, analysis, predictions[name] if predictions else None)
+                self.log_limb(limb, analysis.setup, inputs,
+                              predictions[name] if predictions else None)
         log_estimated_contacts(rec, contact_forces)
         log_summary(rec, analysis, self._robot_warnings)
 
@@ -126,19 +127,6 @@ class RrdSession:
             os.unlink(self._tmp)
 
 
-def conditioned_part(analysis: Analysis) -> Conditioned:
-    """What :meth:`RrdSession.log_inputs` needs, from a finished analysis."""
-    return Conditioned(
-        source=analysis.source,
-        options=analysis.options,
-        recording=analysis.recording,
-        model=analysis.model,
-        signals=analysis.signals,
-        n_identification=analysis.n_identification,
-        limbs=tuple(limb.limb for limb in analysis.limbs.values()),
-    )
-
-
 def write_rrd(
     analysis: Analysis,
     path: str | os.PathLike[str],
@@ -150,7 +138,7 @@ def write_rrd(
     """Write the analysis as a Rerun recording, opened with ``rerun PATH``.
 
     Args:
-        analysis: what :func:`legid.pipeline.analyze` returned.
+        analysis: what :func:`legid.analyze` returned (a whole log).
         path: the ``.rrd`` to create (through a temporary file in the same folder and a rename).
         force: replace an existing file.
         predictions: torques from :func:`legid.predictions.predict_torques`, to share them with
@@ -158,12 +146,13 @@ def write_rrd(
         contact_forces: foot contact forces estimated from the identified dynamics
             (:func:`legid.contact_forces.estimate_contact_forces`), logged beside the truth.
     Raises:
-        UsageError: ``path`` exists and ``force`` is False, or the folder is not writable.
+        UsageError: ``path`` exists and ``force`` is False, or the folder is not writable; the
+            log was analyzed block by block.
     """
-    require_whole_log(analysis, "the .rrd")
+    inputs = analysis.whole("the .rrd")
     session = RrdSession(path, force=force)
     try:
-        session.log_inputs(conditioned_part(analysis))
+        session.log_inputs(analysis.setup, inputs)
         session.log_results(analysis, predictions, contact_forces or {})
         session.commit()
     finally:
@@ -174,7 +163,6 @@ __all__ = [
     "APPLICATION_ID",
     "RrdSession",
     "check_rrd_target",
-    "conditioned_part",
     "default_rrd_path",
     "write_rrd",
 ]

@@ -67,7 +67,7 @@ class _StreamReader(StreamReader):
         if opcode in _SKIPPED:
             self._stream.read(length)
             return None
-        return super()._read_record(opcode, length)  # type: ignore[no-any-return]
+        return super()._read_record(opcode, length)
 
 
 class _RawIndex(McapRecord):

@@ -1,8 +1,10 @@
 """Signal conditioning: resampling, and zero-phase filtering and differentiation.
 
-Two interchangeable filters behind one interface (:class:`FilterSettings`): Savitzky–Golay
-(:mod:`legid.signals.savgol`) and a Kalman/RTS smoother on constant-acceleration or
-constant-jerk models (:mod:`legid.signals.kalman`, the only module that imports filterpy).
+Two interchangeable filters behind one protocol (:class:`Filter`): Savitzky–Golay
+(:class:`SavgolSettings`, :mod:`legid.signals.savgol`) and a Kalman/RTS smoother on
+constant-acceleration or constant-jerk models (:class:`KalmanSettings`,
+:mod:`legid.signals.kalman`, the only module that imports filterpy); ``FilterSettings`` is
+either.
 :func:`choose_settings` picks either from the signal's bandwidth
 (:mod:`legid.signals.bandwidth`); :func:`condition` turns a whole
 :class:`~legid.recording.Recording` into :class:`ConditionedSignals` with the same filter on
@@ -19,12 +21,28 @@ from legid.signals.bandwidth import (
 from legid.signals.conditioning import ConditionedSignals, condition
 from legid.signals.differentiation import differentiate, smooth
 from legid.signals.resample import resample
-from legid.signals.settings import Derivatives, FilterSettings
+from legid.signals.settings import (
+    FILTER_KINDS,
+    FILTER_TYPES,
+    Derivatives,
+    Filter,
+    FilterKind,
+    FilterSettings,
+    KalmanSettings,
+    SavgolSettings,
+    settings_from_dict,
+)
 
 __all__ = [
+    "FILTER_KINDS",
+    "FILTER_TYPES",
     "ConditionedSignals",
     "Derivatives",
+    "Filter",
+    "FilterKind",
     "FilterSettings",
+    "KalmanSettings",
+    "SavgolSettings",
     "choose_settings",
     "condition",
     "differentiate",
@@ -34,5 +52,6 @@ __all__ = [
     "resample",
     "savgol",
     "settings_for_bandwidth",
+    "settings_from_dict",
     "smooth",
 ]

@@ -18,7 +18,8 @@ The rule (justified by the sweep in ``benchmarks/bench_differentiation.py``, fig
    on the realistic hang logs after their first minute (lines at 50–190 Hz, 16–23× the floor,
    3 % of the weighted power; noise-free logs have them too).
 3. Filter. The cutoff (−6 dB frequency of the smoothing response) is f_c = κ·f_b, with κ from
-   ``CUTOFF_FACTOR`` (4 for Savitzky–Golay of order 7, 3 for the constant-jerk Kalman smoother).
+   the filter's ``cutoff_factor`` (4 for Savitzky–Golay of order 7, 3 for the constant-jerk
+   Kalman smoother).
    Savitzky–Golay takes the smallest odd window whose −6 dB point is at or below f_c; the
    Kalman/RTS smoother takes q = r²·dt·(2π f_c)^(2n), which puts its −6 dB point at f_c.
 """
@@ -32,15 +33,14 @@ from numpy.typing import ArrayLike
 from scipy.signal import welch
 
 from legid.errors import SignalError
-from legid.signals import kalman, savgol
 from legid.signals._checks import as_channels, check_finite, check_length, check_rate
-from legid.signals.settings import FilterSettings, FloatArray, KalmanModel
+from legid.signals.settings import FILTER_TYPES, FilterKind, FilterSettings, FloatArray
 
 POWER_FRACTION = 0.99
 SNR_THRESHOLD = 10.0
-# f_c / f_b per method, from the sweep in docs/signals.md: Savitzky–Golay's passband is less
-# flat than the Kalman/RTS smoother's for the same −6 dB point, so it needs more margin.
-CUTOFF_FACTOR: dict[str, float] = {"savgol": 4.0, "kalman": 3.0}
+# The largest f_c / f_b of the filters (Savitzky–Golay's): the noise a band edge costs is
+# counted for the filter that passes the most.
+_WIDEST_CUTOFF_FACTOR = max(t.cutoff_factor for t in FILTER_TYPES.values())
 WELCH_SEGMENTS = 8
 MIN_SAMPLES = 64
 # The cutoff is kept at or below this fraction of the sample rate (filters need a few samples
@@ -51,8 +51,6 @@ MAX_CUTOFF_FRACTION = 0.2
 # that grew with the window's square. 1 Hz keeps the windows of order 7 under ~3 s and the
 # angular-acceleration noise of a MEMS gyro below 1e-3 rad/s².
 MIN_CUTOFF_HZ = 1.0
-DEFAULT_POLYORDER = 7
-DEFAULT_KALMAN_MODEL: KalmanModel = "cj"
 
 # A MAD-based σ below this fraction of the RMS-based one means non-Gaussian (quantized) noise;
 # for Gaussian noise the two agree within a few per cent.
@@ -118,7 +116,7 @@ def estimate_bandwidth(
     # The noise power a filter with its cutoff at κ·f lets through (κ of Savitzky–Golay, the
     # larger factor), for every candidate band edge f.
     passed = np.cumsum(floor, axis=0)[
-        np.minimum(np.searchsorted(f, max(CUTOFF_FACTOR.values()) * f), f.size - 1)
+        np.minimum(np.searchsorted(f, _WIDEST_CUTOFF_FACTOR * f), f.size - 1)
     ]
     for c in np.flatnonzero(total > 0.0):
         signal = np.cumsum(weighted[:, c])
@@ -136,15 +134,13 @@ def settings_for_bandwidth(
     bandwidth_hz: float,
     rate_hz: float,
     *,
-    method: str,
+    kind: FilterKind,
     noise_std: float = 1.0,
     duration_s: float | None = None,
-    polyorder: int = DEFAULT_POLYORDER,
-    model: KalmanModel = DEFAULT_KALMAN_MODEL,
     cutoff_factor: float | None = None,
 ) -> FilterSettings:
-    """Settings whose −6 dB cutoff is κ × ``bandwidth_hz`` (clipped), κ = ``cutoff_factor``
-    or the method's ``CUTOFF_FACTOR``.
+    """Settings of filter ``kind`` whose −6 dB cutoff is κ × ``bandwidth_hz`` (clipped), κ =
+    ``cutoff_factor`` or the filter's own.
 
     ``noise_std`` [unit] becomes the Kalman measurement noise (the gains depend only on the
     cutoff); the cutoff is at least :data:`MIN_CUTOFF_HZ`, and ``duration_s`` bounds it to two PSD
@@ -156,35 +152,25 @@ def settings_for_bandwidth(
         lowest = max(
             lowest, 2.0 * rate / _segment_length(max(int(duration_s * rate), MIN_SAMPLES))
         )
-    if method not in CUTOFF_FACTOR:
-        raise SignalError(f"filter method must be 'savgol' or 'kalman', got {method!r}")
-    kappa = CUTOFF_FACTOR[method] if cutoff_factor is None else cutoff_factor
+    if kind not in FILTER_TYPES:
+        raise SignalError(f"filter kind must be one of {', '.join(FILTER_TYPES)}, got {kind!r}")
+    settings_type = FILTER_TYPES[kind]
+    kappa = settings_type.cutoff_factor if cutoff_factor is None else cutoff_factor
     cutoff = float(np.clip(kappa * bandwidth_hz, lowest, MAX_CUTOFF_FRACTION * rate))
     if not cutoff > 0.0:
         raise SignalError(
             f"cannot choose a filter for bandwidth {bandwidth_hz!r} Hz; give a positive "
             "bandwidth or explicit settings"
         )
-    if method == "savgol":
-        window = savgol.window_for_cutoff(cutoff, rate, polyorder)
-        return FilterSettings(
-            method="savgol", window_s=window / rate, polyorder=polyorder,
-            bandwidth_hz=float(bandwidth_hz),
-        )
-    n = 3 if model == "ca" else 4
-    r = float(noise_std) if noise_std > 0.0 else 1.0
-    q = kalman.process_noise_for_cutoff(n, cutoff, r, 1.0 / rate)
-    return FilterSettings(
-        method="kalman", model=model, process_noise=q, measurement_noise=r,
-        bandwidth_hz=float(bandwidth_hz),
-    )
+    return settings_type.for_cutoff(cutoff, rate, noise_std=noise_std,
+                                    bandwidth_hz=float(bandwidth_hz))
 
 
 def choose_settings(
     x: ArrayLike,
     rate_hz: float,
     *,
-    method: str,
+    kind: FilterKind,
     noise_std: float | ArrayLike | None = None,
     deriv: int = 2,
 ) -> FilterSettings:
@@ -193,7 +179,7 @@ def choose_settings(
     Args:
         x: the signal whose ``deriv``-th derivative is wanted (q: 2, gyro: 1).
         rate_hz: sample rate [Hz].
-        method: ``"savgol"`` or ``"kalman"``.
+        kind: ``"savgol"`` or ``"kalman"``.
         noise_std: white-noise std [unit] (scalar or per channel); estimated when None.
     """
     a, _ = as_channels(x)
@@ -203,6 +189,6 @@ def choose_settings(
     duration = a.shape[0] / rate
     band = float(np.nanmax(bands)) if np.isfinite(bands).any() else 0.0
     return settings_for_bandwidth(
-        band, rate, method=method, noise_std=float(np.median(np.asarray(sigma))),
+        band, rate, kind=kind, noise_std=float(np.median(np.asarray(sigma))),
         duration_s=duration,
     )

@@ -28,12 +28,17 @@ from numpy.typing import NDArray
 
 from legid.errors import SignalError
 from legid.recording import ImuSamples, JointSamples, Recording
-from legid.schema import VELOCITY_BACKWARD_DIFFERENCE, VELOCITY_INSTANTANEOUS
+from legid.schema import (
+    VELOCITY_BACKWARD_DIFFERENCE,
+    VELOCITY_CONVENTIONS,
+    VELOCITY_INSTANTANEOUS,
+    VelocityConvention,
+)
 from legid.signals._checks import check_finite
 from legid.signals.bandwidth import estimate_bandwidth, estimate_noise_std, settings_for_bandwidth
 from legid.signals.differentiation import differentiate, smooth
 from legid.signals.resample import resample
-from legid.signals.settings import FilterSettings, FloatArray
+from legid.signals.settings import FilterKind, FilterSettings, FloatArray
 
 IntArray = NDArray[np.int64]
 
@@ -182,7 +187,7 @@ def _choose(
     q: FloatArray,
     rate_hz: float,
     imu: ImuSamples | None,
-    method: str,
+    kind: FilterKind,
     warnings: list[str],
 ) -> tuple[FilterSettings, FilterSettings | None]:
     """Joint and IMU settings by the bandwidth rule (see the module docstring)."""
@@ -206,13 +211,13 @@ def _choose(
             "lowest cutoff the recording resolves (is the robot excited?)"
         )
     joint = settings_for_bandwidth(
-        joint_band, rate_hz, method=method, noise_std=float(np.median(sigma)),
+        joint_band, rate_hz, kind=kind, noise_std=float(np.median(sigma)),
         duration_s=duration,
     )
     if imu is None:
         return joint, None
     return joint, settings_for_bandwidth(
-        top(gyro_band), rate_hz, method=method, noise_std=gyro_sigma, duration_s=duration
+        top(gyro_band), rate_hz, kind=kind, noise_std=gyro_sigma, duration_s=duration
     )
 
 
@@ -233,19 +238,20 @@ def _half_sample_earlier(x: FloatArray) -> FloatArray:
 def condition(
     recording: Recording,
     *,
-    method: str = "savgol",
+    kind: FilterKind = "savgol",
     settings: FilterSettings | None = None,
     decimate: int = 1,
     trim_s: float | None = None,
     use_measured_velocity: bool = False,
-    velocity_convention: str = VELOCITY_INSTANTANEOUS,
+    velocity_convention: VelocityConvention = VELOCITY_INSTANTANEOUS,
     imu_settings: FilterSettings | None = None,
 ) -> ConditionedSignals:
     """Filter and differentiate a recording's joints, torques and IMU on the joint clock.
 
     Args:
         recording: what ``legid.io`` read.
-        method: ``"savgol"`` or ``"kalman"`` when ``settings`` is None (ignored otherwise).
+        kind: the filter, ``"savgol"`` or ``"kalman"``, when ``settings`` is None (ignored
+            otherwise).
         settings: an explicit filter for every stream; None chooses a joint and an IMU filter
             by the bandwidth rule.
         decimate: keep every ``decimate``-th sample after filtering (the filter is the
@@ -310,7 +316,7 @@ def condition(
         check_finite(np.asarray(velocity), "joint velocities")
 
     if settings is None:
-        settings, imu_settings = _choose(q, rate, imu, method, warnings)
+        settings, imu_settings = _choose(q, rate, imu, kind, warnings)
     else:
         imu_settings = None if imu is None else (imu_settings or settings)
     # The joint filter sets the trim. The IMU filter can be far longer (a body at rest has no
@@ -328,7 +334,7 @@ def condition(
             "longer recording, a shorter filter or a smaller trim_s"
         )
 
-    if velocity_convention not in (VELOCITY_INSTANTANEOUS, VELOCITY_BACKWARD_DIFFERENCE):
+    if velocity_convention not in VELOCITY_CONVENTIONS:
         raise SignalError(
             f"unknown velocity convention {velocity_convention!r}: expected "
             f"{VELOCITY_INSTANTANEOUS!r} or {VELOCITY_BACKWARD_DIFFERENCE!r}"

@@ -8,12 +8,15 @@ last windows); those samples are noisier and ``condition`` trims half a window a
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import fftconvolve
 
 from legid.errors import SignalError
+from legid.signals.filter import FilterKind, check_trim
 
 FloatArray = NDArray[np.float64]
 
@@ -53,7 +56,9 @@ def kernel(window: int, polyorder: int, deriv: int, rate_hz: float) -> FloatArra
     """(W,) weights w: ``deriv``-th derivative estimate ``y[k] = Σ_m w[m]·x[k − W//2 + m]``."""
     _u, fit = _fit_operator(window, polyorder)
     scale = (max(window // 2, 1) / rate_hz) ** deriv  # du/dt = 1 / (half · dt)
-    return np.asarray(_evaluation(np.zeros(1), polyorder, deriv) @ fit, dtype=np.float64)[0] / scale
+    weights: FloatArray = np.asarray(_evaluation(np.zeros(1), polyorder, deriv) @ fit,
+                                     dtype=np.float64)[0] / scale
+    return weights
 
 
 def derivatives(
@@ -144,3 +149,91 @@ def window_for_cutoff(cutoff_hz_: float, rate_hz: float, polyorder: int) -> int:
         else:
             hi = mid
     return hi
+
+
+#: Default polynomial order: flat enough a passband to follow q̈ (docs/signals.md).
+DEFAULT_POLYORDER = 7
+
+
+@dataclass(frozen=True)
+class SavgolSettings:
+    """A Savitzky–Golay filter (:class:`legid.signals.filter.Filter`).
+
+    Attributes:
+        window_s: window length [s] (rounded to an odd number of samples).
+        polyorder: polynomial order (>= 2 for a second derivative).
+        trim_s: samples within this time [s] of either edge are dropped by ``condition``;
+            None: half a window.
+        bandwidth_hz: the signal bandwidth the settings were chosen for (informational).
+    """
+
+    window_s: float
+    polyorder: int = DEFAULT_POLYORDER
+    trim_s: float | None = None
+    bandwidth_hz: float | None = None
+
+    kind: ClassVar[FilterKind] = "savgol"
+    #: κ = cutoff / band of the bandwidth rule: Savitzky–Golay's passband is less flat than the
+    #: Kalman/RTS smoother's for the same −6 dB point, so it needs more margin (docs/signals.md).
+    cutoff_factor: ClassVar[float] = 4.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.window_s, float | int) and self.window_s > 0.0
+                and math.isfinite(self.window_s)):
+            raise SignalError(
+                f"Savitzky–Golay needs a finite window_s > 0 [s], got {self.window_s!r}; "
+                "set it or let the bandwidth rule choose it"
+            )
+        if self.polyorder < 2:
+            raise SignalError(
+                f"Savitzky–Golay polyorder must be >= 2 for a second derivative, got "
+                f"{self.polyorder}; use 3 to 7"
+            )
+        check_trim(self.trim_s)
+
+    @classmethod
+    def for_cutoff(cls, cutoff_hz_: float, rate_hz: float, *, noise_std: float,
+                   bandwidth_hz: float, polyorder: int = DEFAULT_POLYORDER) -> SavgolSettings:
+        """The smallest window whose −6 dB point is at or below ``cutoff_hz_`` (``noise_std``
+        does not matter to Savitzky–Golay)."""
+        window = window_for_cutoff(cutoff_hz_, rate_hz, polyorder)
+        return cls(window_s=window / rate_hz, polyorder=polyorder,
+                   bandwidth_hz=float(bandwidth_hz))
+
+    def window_samples(self, rate_hz: float) -> int:
+        """Window length in samples (odd, > polyorder) at ``rate_hz``."""
+        return window_samples(self.window_s, rate_hz, self.polyorder)
+
+    def derivatives(self, x: FloatArray, rate_hz: float, orders: tuple[int, ...]
+                    ) -> tuple[FloatArray, ...]:
+        """The ``orders``-th derivatives of ``x`` (N, C) (see :func:`derivatives`)."""
+        return derivatives(x, rate_hz, self.window_samples(rate_hz), self.polyorder, orders)
+
+    def min_samples(self, rate_hz: float) -> int:
+        """One window."""
+        return self.window_samples(rate_hz)
+
+    def cutoff_hz(self, rate_hz: float) -> float:
+        """−6 dB frequency [Hz] of the smoothing kernel."""
+        return cutoff_hz(self.window_samples(rate_hz), self.polyorder, rate_hz)
+
+    def trim_samples(self, rate_hz: float) -> int:
+        """``trim_s``, else half a window."""
+        if self.trim_s is not None:
+            return math.ceil(self.trim_s * rate_hz - 1e-9)
+        return self.window_samples(rate_hz) // 2
+
+    def support_s(self) -> float:
+        """Half the window [s]."""
+        return 0.5 * self.window_s
+
+    def reach_s(self, rate_hz: float) -> float:
+        """Half the window plus one sample [s]: samples beyond it have zero weight."""
+        return (self.window_samples(rate_hz) // 2 + 1) / rate_hz
+
+    def describe(self) -> str:
+        return f"savgol (window {1e3 * self.window_s:.4g} ms, order {self.polyorder})"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"method": self.kind, "window_s": self.window_s, "polyorder": self.polyorder,
+                "trim_s": self.trim_s, "bandwidth_hz": self.bandwidth_hz}

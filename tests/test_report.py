@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from legid import AnalysisOptions, analyze
+from legid.analysis import Analysis
 from legid.errors import UsageError
-from legid.pipeline import Analysis, AnalysisOptions, analyze
-from legid.plots import write_report
-from recorder.scenarios import ScenarioConfig, record
+from legid.report import write_report
 
 matplotlib_image = pytest.importorskip("matplotlib.image")
 
@@ -26,10 +26,8 @@ MIN_PIXEL_STD = 0.05
 
 
 @pytest.fixture(scope="module")
-def analysis(tmp_path_factory: pytest.TempPathFactory) -> Analysis:
-    log = tmp_path_factory.mktemp("log") / "hang.mcap"
-    record(ScenarioConfig(scenario="hang", duration_s=1.0, seed=4), log)
-    return analyze(log, AnalysisOptions(limbs=("LF", "RH")))
+def analysis(short_hang: Path) -> Analysis:
+    return analyze(short_hang, AnalysisOptions(limbs=("LF", "RH")))
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +72,7 @@ def test_existing_folders(analysis: Analysis, report: Path, tmp_path: Path) -> N
     other = tmp_path / "mine"
     other.mkdir()
     (other / "notes.txt").write_text("keep")
-    with pytest.raises(UsageError, match="not a legid report"):
+    with pytest.raises(UsageError, match="not an earlier output"):
         write_report(analysis, other, force=True)
     assert (other / "notes.txt").read_text() == "keep"
     small = dataclasses.replace(analysis, limbs=dict(list(analysis.limbs.items())[:1]))

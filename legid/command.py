@@ -1,0 +1,274 @@
+"""``legid-analyze`` as a typed function: analyze a log, estimate contact forces, write outputs.
+
+:func:`analyze_log` is what the command line calls once it has parsed its arguments
+(``legid.cli``); it takes the analysis options and an :class:`OutputRequest` and returns what it
+found and wrote. It names options by their Python names; only ``cli.py`` speaks in flags.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from legid.errors import OptionError
+from legid.options import METHOD_NAMES, AnalysisOptions, MethodName
+from legid.outputs import check_target, probe_writable
+
+if TYPE_CHECKING:
+    from legid.analysis import Analysis, LimbAnalysis
+    from legid.contact_forces import FootForces
+    from legid.diagnostics import BackgroundRrdWriter
+
+
+@dataclass(frozen=True)
+class OutputRequest:
+    """What to write and estimate besides the analysis.
+
+    Attributes:
+        json: the JSON document's path, or None.
+        rrd: the ``.rrd``'s path, or None.
+        rrd_implied: the ``.rrd`` was not asked for explicitly (it goes beside ``json``): a
+            streamed log skips it with a note instead of refusing.
+        report: the static report's folder, or None.
+        params: a ``legid-analyze --json`` file whose parameters give the contact forces.
+        identify_swing: with ``params``, identify every limb again on the swing phases found
+            from the estimated contact forces.
+        contact_method: whose estimates give the contact forces.
+        contact_cutoff_hz: low-pass cutoff of the contact forces [Hz] (None: the default).
+        force: replace existing outputs.
+        in_process: write the ``.rrd`` in this process (no forked writer).
+    """
+
+    json: str | None = None
+    rrd: str | None = None
+    rrd_implied: bool = False
+    report: str | None = None
+    params: str | None = None
+    identify_swing: bool = False
+    contact_method: MethodName = "eb"
+    contact_cutoff_hz: float | None = None
+    force: bool = False
+    in_process: bool = False
+
+
+@dataclass
+class CommandResult:
+    """What :func:`analyze_log` found and wrote.
+
+    Attributes:
+        analysis: the analysis (of the swing phases with ``identify_swing``).
+        contact_forces: foot -> estimated contact forces, or None.
+        written: one line per output written (``"results: out.json"``).
+        notes: what was skipped and why.
+    """
+
+    analysis: Analysis
+    contact_forces: dict[str, FootForces] | None
+    written: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def analyze_log(
+    log: str | os.PathLike[str],
+    options: AnalysisOptions,
+    request: OutputRequest,
+    *,
+    on_limb: Callable[[LimbAnalysis], None] | None = None,
+) -> CommandResult:
+    """Analyze ``log``, estimate its contact forces where asked or possible, write the outputs.
+
+    Raises:
+        OptionError, OutputError: the request cannot work (checked before any work).
+        LegidError: the log, the model or the identification fails.
+    """
+    from legid.pipeline import analyze
+
+    options.validate()
+    if not Path(log).exists():
+        raise OptionError(f"{log}: no such file or folder: give the path of a log",
+                          option="log", value=str(log))
+    _check_request(request)
+    notes: list[str] = []
+    options, request = _settle_streaming(log, options, request, notes)
+    _check_outputs(request)
+    writer = _background_writer(request)
+    # The .rrd and the report show every method's torque prediction on every sample: the
+    # analysis keeps them from the regressor rows it evaluates anyway. A background writer
+    # evaluates them itself, on the other core, so then only the report needs them kept.
+    options = dataclasses.replace(options, keep_predictions=bool(
+        request.report or (request.rrd and writer is None)))
+    try:
+        # Limbs go to the writer as they are done, unless identify_swing replaces them.
+        send_limbs = writer is not None and not request.identify_swing
+
+        def limb_done(limb: LimbAnalysis) -> None:
+            if send_limbs and writer is not None:
+                writer.limb_done(limb)
+            if on_limb is not None:
+                on_limb(limb)
+
+        analysis = analyze(log, options,
+                           on_conditioned=writer.start if writer is not None else None,
+                           on_limb=limb_done)
+        forces = _contact_forces(analysis, request, notes)
+        if request.identify_swing:
+            analysis = _identify_swing(log, options, forces)
+        if writer is not None:
+            writer.submit(analysis, forces)  # the child writes while this process goes on
+        result = CommandResult(analysis, forces, notes=notes)
+        _write_outputs(result, request, in_process=writer is None)
+        if writer is not None:
+            writer.wait()
+    finally:
+        if writer is not None:
+            writer.abort()
+    if request.rrd:
+        result.written.insert(1 if request.json else 0,
+                              f"diagnostics: {request.rrd} (open with `rerun {request.rrd}`)")
+    return result
+
+
+def _check_request(request: OutputRequest) -> None:
+    if request.contact_method not in METHOD_NAMES:
+        raise OptionError(f"unknown `contact_method` {request.contact_method!r}: expected one "
+                          f"of {', '.join(METHOD_NAMES)}", option="contact_method",
+                          value=request.contact_method)
+    cutoff = request.contact_cutoff_hz
+    if cutoff is not None and not (cutoff >= 0 and cutoff < float("inf")):
+        raise OptionError(f"`contact_cutoff_hz` must be a finite frequency ≥ 0 [Hz] (0: no "
+                          f"filter), got {cutoff}", option="contact_cutoff_hz", value=cutoff)
+    if request.identify_swing and not request.params:
+        raise OptionError("`identify_swing` needs `params` (parameters identified on another "
+                          "log) to find the swing phases", option="identify_swing", value=True)
+    if request.params and not Path(request.params).is_file():
+        raise OptionError(f"{request.params}: no such file: give a JSON document a previous "
+                          "legid-analyze wrote", option="params", value=request.params)
+
+
+def _check_outputs(request: OutputRequest) -> None:
+    """Refuse unusable output paths before any work (exists, folder, symlink, not writable)."""
+    targets: list[tuple[str | None, str]] = [
+        (request.json, "file"), (request.rrd, "file"), (request.report, "folder")]
+    paths = [os.path.abspath(p) for p, _ in targets if p]
+    if len(set(paths)) != len(paths):
+        raise OptionError("two outputs have the same path: give each its own",
+                          option="json", value=request.json)
+    for path, kind in targets:
+        if path is not None:
+            target = check_target(path, force=request.force,
+                                  kind="folder" if kind == "folder" else "file")
+            probe_writable(target)
+
+
+def _settle_streaming(log: str | os.PathLike[str], options: AnalysisOptions,
+                      request: OutputRequest, notes: list[str]
+                      ) -> tuple[AnalysisOptions, OutputRequest]:
+    """Options with the stream mode settled (on/off), and the outputs still to write.
+
+    A streamed analysis keeps no whole-log signals: an explicit ``rrd``, ``report``, ``params``
+    or ``identify_swing`` is refused; the ``.rrd`` implied by ``json`` is skipped, with a note.
+    """
+    from legid.streaming import streams
+
+    if not streams(log, options):
+        return dataclasses.replace(options, stream="off"), request
+    wants = [name for name, given in (("rrd", request.rrd and not request.rrd_implied),
+                                      ("report", request.report), ("params", request.params),
+                                      ("identify_swing", request.identify_swing)) if given]
+    if wants:
+        why = "" if options.stream == "on" else " (it is long: streaming was chosen for it)"
+        listed = ", ".join(f"`{w}`" for w in wants)
+        raise OptionError(
+            f"{listed} need(s) the whole log in memory, and {log} is analyzed block by "
+            f"block{why}: drop {listed} or analyze it whole (`stream='off'`)",
+            option=wants[0], value=True,
+        )
+    if request.rrd is not None:
+        notes.append(f"diagnostics: not written (the log was analyzed block by block; "
+                     f"`stream='off'` writes {request.rrd})")
+    return dataclasses.replace(options, stream="on"), dataclasses.replace(request, rrd=None)
+
+
+def _background_writer(request: OutputRequest) -> BackgroundRrdWriter | None:
+    """A forked .rrd writer, or None (no .rrd, no fork on this platform, or in-process
+    writing asked for)."""
+    if request.rrd is None or request.in_process:
+        return None
+    from legid.diagnostics import BackgroundRrdWriter, can_write_in_background
+
+    if not can_write_in_background():
+        return None
+    return BackgroundRrdWriter(request.rrd, force=request.force)
+
+
+def _contact_forces(analysis: Analysis, request: OutputRequest, notes: list[str]
+                    ) -> dict[str, FootForces] | None:
+    """Foot contact forces: with ``params``, or with the log's own identification when the log
+    has true contact wrenches to compare with (not for a streamed log: they need every
+    sample)."""
+    from legid.contact_forces import DEFAULT_CUTOFF_HZ, estimate_contact_forces
+    from legid.parameter_files import load_parameters
+
+    if analysis.streamed:  # params was refused before the analysis
+        if analysis.setup.log.contacts:
+            notes.append("contact forces: not estimated (the log was analyzed block by block; "
+                         "`stream='off'` estimates them)")
+        return None
+    if request.params:
+        parameters = load_parameters(request.params, method=request.contact_method)
+    elif analysis.setup.log.contacts and request.contact_method in analysis.options.methods:
+        parameters = None
+    else:
+        return None
+    cutoff = (DEFAULT_CUTOFF_HZ if request.contact_cutoff_hz is None
+              else request.contact_cutoff_hz)
+    return estimate_contact_forces(analysis, parameters, method=request.contact_method,
+                                   cutoff_hz=cutoff)
+
+
+def _identify_swing(log: str | os.PathLike[str], options: AnalysisOptions,
+                    forces: dict[str, FootForces] | None) -> Analysis:
+    """Re-analyze the log identifying each limb on its swing phases only."""
+    from legid.contact_forces import swing_windows
+    from legid.pipeline import analyze
+
+    if forces is None:
+        raise OptionError("`identify_swing` needs `params` to find the swing phases",
+                          option="identify_swing", value=True)
+    swing = dataclasses.replace(options, methods=options.methods or METHOD_NAMES,
+                                sample_windows=swing_windows(forces))
+    return analyze(log, swing)
+
+
+def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process: bool) -> None:
+    """Write the JSON, the .rrd when ``in_process`` and the report."""
+    from legid.json_output import to_document, write_json
+
+    analysis, forces = result.analysis, result.contact_forces
+    if request.json:
+        write_json(to_document(analysis, contact_forces=forces), request.json,
+                   force=request.force)
+        result.written.append(f"results: {request.json}")
+    rrd_here = bool(request.rrd and in_process)
+    if rrd_here or request.report:
+        from legid.predictions import predict_torques
+
+        predictions = predict_torques(analysis)
+        if rrd_here and request.rrd is not None:
+            from legid.diagnostics import write_rrd
+
+            write_rrd(analysis, request.rrd, force=request.force, predictions=predictions,
+                      contact_forces=forces)
+        if request.report:
+            from legid.report import write_report
+
+            page = write_report(analysis, request.report, force=request.force,
+                                predictions=predictions, contact_forces=forces)
+            result.written.append(f"report: {page}")
+
+
+__all__ = ["CommandResult", "OutputRequest", "analyze_log"]

@@ -1,0 +1,195 @@
+"""What an analysis is asked to do: :class:`AnalysisOptions` and the names of its choices.
+
+This module stays light (no numpy, scipy or pinocchio): the command line imports it to build its
+``--help`` before any heavy library loads.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Literal, get_args
+
+from legid.errors import OptionError
+from legid.friction import FrictionModel
+from legid.schema import VelocityConvention
+
+if TYPE_CHECKING:
+    from legid.signals.settings import FilterKind, FilterSettings
+
+MethodName = Literal["direct", "eb", "eb_accfree", "direct_accfree"]
+#: Every identification method, in the order results are shown (``legid.methods``).
+METHOD_NAMES: tuple[MethodName, ...] = get_args(MethodName)
+#: The filters (``legid.signals``).
+FILTER_NAMES: tuple[FilterKind, ...] = ("savgol", "kalman")
+VelocityChoice = Literal["auto", "instantaneous", "backward_difference"]
+VELOCITY_CHOICES: tuple[VelocityChoice, ...] = get_args(VelocityChoice)
+StreamMode = Literal["auto", "on", "off"]
+STREAM_MODES: tuple[StreamMode, ...] = get_args(StreamMode)
+
+#: Rows per regressor chunk: bounds memory on long logs ((chunk, n, p) floats per limb).
+CHUNK_SAMPLES = 4096
+#: Samples per block of a streamed analysis (16 chunks: 65.5 s at 1 kHz).
+DEFAULT_BLOCK_SAMPLES = 16 * CHUNK_SAMPLES
+#: ``stream="auto"`` streams logs with more joint values (samples × joints) than this: about
+#: 17 minutes of 16 joints at 1 kHz, where the whole-log analysis would peak near 3.5 GB.
+STREAM_ABOVE_VALUES = 2**24
+#: Default speed below which a joint counts as stopped [rad/s] (``legid.sample_selection``).
+DEFAULT_MIN_SPEED = 0.02
+#: Largest held-out fraction.
+MAX_HOLDOUT = 0.9
+
+
+@dataclass(frozen=True)
+class AnalysisOptions:
+    """What an analysis is asked to do.
+
+    Attributes:
+        limbs: limbs to analyze (None: all).
+        methods: a subset of :data:`METHOD_NAMES`; empty: no identification (read, condition and
+            model only, e.g. to apply parameters identified on another log).
+        filter: the differentiation filter, ``"savgol"`` or ``"kalman"``.
+        holdout: fraction of the log, at its end, kept for validation (0 ≤ holdout < 0.9).
+        urdf: path of a URDF that replaces the one in the log.
+        topics: topic remapping, as ``key=topic`` pairs (see ``legid.io.TopicMap``).
+        topics_file: a TOML file of topic remappings.
+        friction: which friction terms to identify.
+        rotation: decouple with the IMU's rotation (False: the §2 simplification ω = ω̇ = 0).
+        use_imu: decouple with the IMU (False: the body is assumed fixed and upright).
+        window_s: window of the acceleration-free form [s] (None: the regressors' default).
+        min_speed: samples where a joint of the limb is slower than this [rad/s] are left out
+            (see ``legid.sample_selection``); 0 keeps every sample.
+        velocity: the log's velocity convention, ``"auto"`` (from its metadata, else
+            instantaneous), ``"instantaneous"`` or ``"backward_difference"`` (see
+            ``legid.signals.condition``).
+        filter_settings: explicit settings of the joint signals' filter (None: chosen by the
+            bandwidth rule of ``legid.signals``).
+        sample_windows: limb -> time intervals ``(start_s, stop_s)`` (seconds since the log's
+            first joint stamp) that identification and validation may use, e.g. the swing
+            phases of a walking log (``legid.contact_forces.swing_windows``); limbs not named
+            use every moving sample.
+        keep_predictions: also return every method's (and the truth's) torque prediction on
+            every sample (``LimbAnalysis.predictions``, (N, n) floats per method).
+        encoder_resolution: position step of the joint encoders [rad], whose quantisation
+            error (variance step²/12) the ``direct`` method corrects for (errors in variables,
+            ``legid.encoder_noise``); None: found from the logged positions when they lie on a
+            grid; 0: no correction.
+        imu_bias_std: (gyro [rad/s], accelerometer [m/s²]) 1σ per axis of the IMU's constant
+            residual biases (after calibration); their effect on every estimate is propagated
+            (first order) and added to the covariance. None: not added.
+        stream: ``"auto"``, ``"on"`` or ``"off"``: analyze the log block by block in bounded
+            memory (``legid.streaming``; an indexed MCAP file only). ``"auto"`` streams logs of
+            more than :data:`STREAM_ABOVE_VALUES` joint values.
+        block_samples: samples per block when streaming (a multiple of :data:`CHUNK_SAMPLES`).
+    """
+
+    limbs: tuple[str, ...] | None = None
+    methods: tuple[MethodName, ...] = METHOD_NAMES
+    filter: FilterKind = "savgol"
+    holdout: float = 0.25
+    urdf: str | None = None
+    topics: tuple[str, ...] = ()
+    topics_file: str | None = None
+    friction: FrictionModel = field(default_factory=FrictionModel)
+    rotation: bool = True
+    use_imu: bool = True
+    window_s: float | None = None
+    min_speed: float = DEFAULT_MIN_SPEED
+    velocity: VelocityChoice = "auto"
+    filter_settings: FilterSettings | None = None
+    sample_windows: Mapping[str, tuple[tuple[float, float], ...]] | None = None
+    keep_predictions: bool = False
+    encoder_resolution: float | None = None
+    imu_bias_std: tuple[float, float] | None = None
+    stream: StreamMode = "auto"
+    block_samples: int = DEFAULT_BLOCK_SAMPLES
+
+    def validate(self) -> None:
+        """Raise :class:`OptionError` (naming the option) for options that cannot work."""
+        unknown = [m for m in self.methods if m not in METHOD_NAMES]
+        if unknown:
+            raise OptionError(
+                f"unknown method(s) {', '.join(unknown)}: expected a subset of "
+                f"{', '.join(METHOD_NAMES)}", option="methods", value=self.methods,
+            )
+        _choice("filter", self.filter, FILTER_NAMES)
+        _choice("velocity", self.velocity, VELOCITY_CHOICES)
+        _choice("stream", self.stream, STREAM_MODES)
+        if not 0.0 <= self.holdout < MAX_HOLDOUT:
+            raise OptionError(f"`holdout` must be in [0, {MAX_HOLDOUT:g}), got {self.holdout}",
+                              option="holdout", value=self.holdout)
+        if not (self.min_speed >= 0 and math.isfinite(self.min_speed)):
+            raise OptionError(f"`min_speed` must be a finite speed ≥ 0 [rad/s], got "
+                              f"{self.min_speed}", option="min_speed", value=self.min_speed)
+        if self.window_s is not None and not (self.window_s > 0 and math.isfinite(self.window_s)):
+            raise OptionError(f"`window_s` must be a finite duration > 0 [s], got "
+                              f"{self.window_s}", option="window_s", value=self.window_s)
+        if self.encoder_resolution is not None and not (
+            self.encoder_resolution >= 0 and math.isfinite(self.encoder_resolution)
+        ):
+            raise OptionError(
+                f"`encoder_resolution` must be a finite step ≥ 0 [rad], got "
+                f"{self.encoder_resolution}", option="encoder_resolution",
+                value=self.encoder_resolution,
+            )
+        if self.block_samples < CHUNK_SAMPLES or self.block_samples % CHUNK_SAMPLES:
+            raise OptionError(
+                f"`block_samples` must be a positive multiple of {CHUNK_SAMPLES}, got "
+                f"{self.block_samples}", option="block_samples", value=self.block_samples,
+            )
+        if self.imu_bias_std is not None and (
+            len(self.imu_bias_std) != 2
+            or not all(s >= 0 and math.isfinite(s) for s in self.imu_bias_std)
+        ):
+            raise OptionError(
+                f"`imu_bias_std` must be two finite values (gyro ≥ 0 [rad/s], accel ≥ 0 "
+                f"[m/s²]), got {self.imu_bias_std}", option="imu_bias_std",
+                value=self.imu_bias_std,
+            )
+
+
+def _choice(option: str, value: object, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise OptionError(f"unknown `{option}` {value!r}: expected one of {', '.join(choices)}",
+                          option=option, value=value)
+
+
+def velocity_convention(choice: VelocityChoice, metadata: Mapping[str, str]
+                        ) -> VelocityConvention:
+    """The velocity convention to analyze with: the choice, or the log's metadata for
+    ``"auto"`` (instantaneous when the log does not say).
+
+    Raises:
+        RecordingError: the log's metadata names an unknown convention.
+    """
+    from legid.errors import RecordingError
+    from legid.schema import META_VELOCITY_CONVENTION, VELOCITY_CONVENTIONS
+
+    if choice != "auto":
+        return choice
+    stated = metadata.get(META_VELOCITY_CONVENTION, "instantaneous")
+    for known in VELOCITY_CONVENTIONS:
+        if stated == known:
+            return known
+    raise RecordingError(
+        f"the log's metadata gives the velocity convention {stated!r}, expected one of "
+        f"{', '.join(VELOCITY_CONVENTIONS)}: set `velocity` explicitly"
+    )
+
+
+__all__ = [
+    "CHUNK_SAMPLES",
+    "DEFAULT_BLOCK_SAMPLES",
+    "DEFAULT_MIN_SPEED",
+    "FILTER_NAMES",
+    "METHOD_NAMES",
+    "STREAM_ABOVE_VALUES",
+    "STREAM_MODES",
+    "VELOCITY_CHOICES",
+    "AnalysisOptions",
+    "MethodName",
+    "StreamMode",
+    "VelocityChoice",
+    "velocity_convention",
+]

@@ -1,0 +1,218 @@
+"""The steps that set an analysis up, shared by the whole-log and the streamed analysis.
+
+Reading (topic remapping; the commanded torques only when the efforts are missing), the robot
+model and the limbs to analyze, the identification part, the encoders' error model, the
+body-rotation test and the excitation check.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from legid import io
+from legid.encoder_noise import (
+    EncoderNoise,
+    derivative_noise_gain,
+    quantization_step,
+    velocity_source,
+)
+from legid.errors import IdentificationError, ModelError, OptionError, RecordingError
+from legid.model import Limb, RobotModel
+from legid.options import AnalysisOptions
+from legid.recording import Recording
+from legid.sampling import GyroValues, StrideSample, rotation_spread
+from legid.signals import ConditionedSignals
+
+#: Spread (RMS about the mean) of the filtered gyro [rad/s] above which the body counts as
+#: rotating, so that parameters excited only by body rotation are sought. Gyro noise of a MEMS IMU
+#: after filtering is ~1e-3 rad/s and biases are constant; a shaken or walking body exceeds 0.1.
+ROTATION_EXCITATION_RAD_S = 0.05
+#: Fewest moving identification samples per joint of a limb.
+MIN_SAMPLES_PER_JOINT = 10
+#: Below this share of moving identification samples a limb gets a warning.
+LOW_MOVING_SHARE = 0.3
+
+
+def topic_map(options: AnalysisOptions) -> io.TopicMap | None:
+    """The topics to read: the options' remapping (``topics`` pairs override ``topics_file``,
+    key by key), or None for the log contract's."""
+    if options.topics_file is None and not options.topics:
+        return None
+    if options.topics_file is None:
+        return io.TopicMap.from_pairs(options.topics)
+    from_file = io.TopicMap.from_file(options.topics_file)
+    if not options.topics:
+        return from_file
+    overrides, default = io.TopicMap.from_pairs(options.topics), io.TopicMap()
+    changed = {
+        f.name: getattr(overrides, f.name)
+        for f in dataclasses.fields(io.TopicMap)
+        if getattr(overrides, f.name) != getattr(default, f.name)
+    }
+    return dataclasses.replace(from_file, **changed)
+
+
+def read_log(path: str | os.PathLike[str], topics: io.TopicMap | None,
+             time_range: tuple[int, int] | None = None) -> Recording:
+    """The log (or the messages logged in ``time_range`` [ns]); the commanded torques are read
+    only when the joint states carry no effort (they only stand in for it)."""
+    recording = io.read_recording(path, topics=topics, commanded=False, time_range=time_range)
+    if recording.joints.effort is None:
+        recording = io.read_recording(path, topics=topics, time_range=time_range)
+    return recording
+
+
+def robot_model(recording: Recording, options: AnalysisOptions) -> RobotModel:
+    """The robot model from ``options.urdf`` or the log's own description.
+
+    Raises:
+        OptionError: ``urdf`` cannot be read.
+        ModelError: the log has no description, or it cannot be modelled.
+        RecordingError: the log lacks joints of the model.
+    """
+    if options.urdf is not None:
+        try:
+            urdf = Path(options.urdf).read_text(encoding="utf-8")
+        except OSError as err:
+            raise OptionError(f"cannot read the URDF {options.urdf}: {err.strerror}; give an "
+                              "existing file", option="urdf", value=options.urdf) from err
+        except UnicodeDecodeError as err:
+            raise OptionError(f"the URDF {options.urdf} is not UTF-8 text ({err.reason}); give "
+                              "a URDF (XML) file", option="urdf", value=options.urdf) from err
+    elif recording.urdf is not None:
+        urdf = recording.urdf
+    else:
+        raise ModelError(
+            f"{recording.source} carries no robot description (no robot.urdf attachment, no "
+            "/robot_description message): give the robot's URDF (`urdf`)"
+        )
+    imu_link = recording.imu.frame_id if recording.imu is not None else None
+    model = RobotModel.from_urdf(urdf, imu_link=imu_link or None,
+                                 limbs=_limb_table(recording.metadata.get("limbs")))
+    missing = [j for limb in model.limbs for j in limb.joints if j not in recording.joints.names]
+    if missing:
+        raise RecordingError(
+            f"the log's joint states have no data for joint(s) {', '.join(missing)} of the URDF; "
+            f"the log has {', '.join(recording.joints.names)}: give the matching URDF (`urdf`)",
+            path=recording.source,
+        )
+    return model
+
+
+def _limb_table(text: str | None) -> dict[str, list[str]] | None:
+    """The log's limb table (limb -> joints), or None when it has none or a malformed one."""
+    if not text:
+        return None
+    try:
+        table = json.loads(text)
+    except json.JSONDecodeError:
+        return None
+    if not isinstance(table, dict) or not all(
+        isinstance(v, list) and all(isinstance(j, str) for j in v) for v in table.values()
+    ):
+        return None
+    return {str(k): [str(j) for j in v] for k, v in table.items()}
+
+
+def selected_limbs(model: RobotModel, options: AnalysisOptions) -> tuple[Limb, ...]:
+    """The limbs to analyze (``options.limbs``, else all), in the model's order.
+
+    Raises:
+        OptionError: an unknown limb name (option ``limbs``).
+    """
+    if options.limbs is None:
+        return model.limbs
+    known = {limb.name: limb for limb in model.limbs}
+    unknown = [name for name in options.limbs if name not in known]
+    if unknown:
+        folded = {name.lower(): name for name in known}
+        hints = [f"{u} (did you mean {folded[u.lower()]}?)" if u.lower() in folded else u
+                 for u in unknown]
+        raise OptionError(
+            f"unknown limb(s) {', '.join(hints)}: the robot's limbs are {', '.join(known)}",
+            option="limbs", value=options.limbs,
+        )
+    return tuple(known[name] for name in options.limbs)
+
+
+def identification_samples(n: int, options: AnalysisOptions, path: str) -> int:
+    """Samples of the identification part (the first ones) of an N-sample log.
+
+    Raises:
+        RecordingError: fewer than 10 remain (with methods to run).
+    """
+    n_identification = n if options.holdout == 0 else round(n * (1.0 - options.holdout))
+    if n_identification < 10 and options.methods:
+        raise RecordingError(
+            f"only {n_identification} samples remain for identification after trimming and the "
+            "hold-out: record a longer log or lower the held-out fraction (`holdout`)",
+            path=path,
+        )
+    return n_identification
+
+
+def encoder_noise(recording: Recording, signals: ConditionedSignals, options: AnalysisOptions,
+                  *, backward: bool) -> EncoderNoise | None:
+    """The encoders' error model, or None when the positions are exact (or not corrected)."""
+    if not options.methods or options.encoder_resolution == 0:
+        return None
+    joints = recording.joints
+    position = np.asarray(joints.position, dtype=np.float64)
+    if options.encoder_resolution is None:
+        step = quantization_step(position)
+    else:
+        step = np.full(position.shape[1], options.encoder_resolution)
+    if not np.any(step > 0):
+        return None
+    source = velocity_source(position, joints.velocity, signals.rate_hz, backward)
+    gain = derivative_noise_gain(signals.settings, signals.rate_hz, source)
+    by_name = dict(zip(joints.names, step**2 / 12.0, strict=True))
+    return EncoderNoise(np.array([by_name[j] for j in signals.joint_names]), gain)
+
+
+def rotates(sample: StrideSample[GyroValues], options: AnalysisOptions, n_identification: int,
+            has_imu: bool) -> bool:
+    """Whether the body's rotation during identification is more than gyro noise and bias."""
+    if not options.use_imu or not options.rotation or not has_imu:
+        return False
+    return rotation_spread(sample, n_identification) > ROTATION_EXCITATION_RAD_S
+
+
+def check_excitation(limb: Limb, n_moving: int, n_identification: int,
+                     options: AnalysisOptions) -> list[str]:
+    """Refuse a limb with too few moving identification samples; warn when they are few.
+
+    Returns:
+        The warnings.
+    Raises:
+        IdentificationError: fewer than 10 moving samples per joint.
+    """
+    if n_moving < MIN_SAMPLES_PER_JOINT * len(limb.joints):
+        raise IdentificationError(
+            f"limb {limb.name}: only {n_moving} of {n_identification} samples have "
+            f"every joint moving faster than {options.min_speed} rad/s: the log does not "
+            "excite the limb; record a richer motion or lower the minimum speed (`min_speed`)"
+        )
+    kept = n_moving / n_identification
+    if kept < LOW_MOVING_SHARE:
+        return [f"only {100 * kept:.0f}% of the identification samples have every joint moving "
+                f"(|q̇| ≥ {options.min_speed} rad/s)"]
+    return []
+
+
+__all__ = [
+    "ROTATION_EXCITATION_RAD_S",
+    "check_excitation",
+    "encoder_noise",
+    "identification_samples",
+    "read_log",
+    "robot_model",
+    "rotates",
+    "selected_limbs",
+    "topic_map",
+]

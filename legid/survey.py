@@ -1,0 +1,107 @@
+"""Pass 1 over the blocks of a log: what must be known before any limb is identified.
+
+The survey counts the conditioned samples (N, hence the identification part), keeps the stamp of
+every block boundary (a streamed log's second pass cuts its blocks there), and samples — with
+:class:`~legid.sampling.StrideSample`, so that a whole log and a streamed one keep the same
+samples — the gyro for the body-rotation test and each limb's moving samples for its
+base-parameter structure. A whole log is surveyed as one block.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from legid.blocks import Block
+from legid.limb_dynamics import LimbDynamics
+from legid.options import AnalysisOptions
+from legid.sample_selection import usable_samples
+from legid.sampling import GyroValues, StrideSample, StructureValues
+
+IntArray = NDArray[np.int64]
+
+
+class Survey:
+    """What pass 1 found (fed the blocks in order with :meth:`add`).
+
+    Args:
+        dynamics: limb name -> its equations (without base parameters yet), for the limbs to
+            analyze.
+        options: the analysis options.
+        rate_hz: the analysis's sample rate [Hz].
+        block_samples: the blocks of pass 2 (boundaries are kept at its multiples); None for a
+            whole log.
+
+    Attributes:
+        n_samples: conditioned samples so far.
+        boundary_ns: the stamp of every global multiple of ``block_samples``.
+        first_ns, last_ns: stamps of the first and last conditioned samples.
+        rotation: the sampled gyro.
+        structure: limb -> its sampled moving samples.
+        moving_runs: limb -> (start, stop) global runs of its moving samples.
+        warnings: the readers' warnings of every block, and the signal stage's of the first and
+            last blocks (the edges of inner blocks are not the log's).
+    """
+
+    def __init__(self, dynamics: Mapping[str, LimbDynamics], options: AnalysisOptions,
+                 rate_hz: float, block_samples: int | None = None) -> None:
+        self.dynamics = dynamics
+        self.options = options
+        self.rate_hz = rate_hz
+        self.block_samples = block_samples
+        self.n_samples = 0
+        self.boundary_ns: list[int] = []
+        self.first_ns = 0
+        self.last_ns = 0
+        self.rotation: StrideSample[GyroValues] = StrideSample()
+        self.structure: dict[str, StrideSample[StructureValues]] = {
+            name: StrideSample() for name in dynamics}
+        self.moving_runs: dict[str, list[tuple[int, int]]] = {name: [] for name in dynamics}
+        self.warnings: list[str] = []
+
+    def add(self, block: Block, reader_warnings: Sequence[str] = ()) -> None:
+        """Survey the next block's core."""
+        self.warnings.extend(reader_warnings)
+        if self.n_samples == 0 or block.last:
+            self.warnings.extend(block.signals.warnings)
+        core = block.core
+        signals = block.signals
+        t = signals.t_ns[core]
+        g = self.n_samples + np.arange(t.shape[0])
+        if self.block_samples is not None:
+            self.boundary_ns.extend(int(x) for x in t[g % self.block_samples == 0])
+        if self.n_samples == 0:
+            self.first_ns = int(t[0])
+        self.n_samples += t.shape[0]
+        self.last_ns = int(t[-1])
+        if signals.omega is not None:
+            self.rotation.add(g, GyroValues(signals.omega[core]))
+        for name, dynamics in self.dynamics.items():
+            usable = usable_samples(signals, dynamics.columns, limb=name, options=self.options,
+                                    rate_hz=self.rate_hz)[core]
+            rows = np.flatnonzero(usable) + core.start  # local rows of the moving samples
+
+            def values(kept: IntArray, dynamics: LimbDynamics = dynamics,
+                       rows: IntArray = rows) -> StructureValues:
+                return dynamics.structure_values(signals, rows[kept])
+
+            self.structure[name].add(rows - core.start + g[0], values)
+            padded = np.concatenate(([False], usable, [False])).astype(np.int8)
+            edges = np.flatnonzero(np.diff(padded))
+            self.moving_runs[name].extend(
+                (int(g[0] + a), int(g[0] + b))
+                for a, b in zip(edges[::2], edges[1::2], strict=True)
+            )
+
+    def moving_identification(self, limb: str, n_identification: int) -> int:
+        """Moving samples of ``limb`` in the identification part."""
+        return sum(max(0, min(b, n_identification) - a) for a, b in self.moving_runs[limb])
+
+    def duration_s(self) -> float:
+        """Time the conditioned samples span [s]."""
+        return (self.last_ns - self.first_ns) * 1e-9 if self.n_samples > 1 else 0.0
+
+
+__all__ = ["Survey"]
