@@ -18,6 +18,7 @@ standard errors do. Both solves are then corrected least squares, ``(Σ_s w_s² 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,13 +31,13 @@ from legid.identification.common import (
     joint_rss,
     weak_warnings,
 )
-from legid.identification.linear import RANK_RTOL, solve_lstsq
+from legid.identification.linear import RANK_RTOL, LstsqSolution, solve_lstsq
 from legid.identification.result import MethodResult
 
 FloatArray = NDArray[np.float64]
 
 
-def _stack(factors: FloatArray, weights: FloatArray) -> tuple[FloatArray, FloatArray]:
+def stacked_system(factors: FloatArray, weights: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Weighted stacked system (n·k, n_b), (n·k,) from per-joint factors (n, k, k)."""
     weighted = factors * weights[:, None, None]
     p = factors.shape[-1] - 1
@@ -54,7 +55,7 @@ def joint_weights(factors: FloatArray, x: FloatArray, n_samples: int) -> FloatAr
     return np.asarray(1.0 / np.maximum(sigma, floor))
 
 
-def _corrected(
+def corrected_system(
     factors: FloatArray, error_gram: FloatArray, weights: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """Square system (p, p), (p,) with AᵀA = Σ w_s² (W_sᵀW_s − D_s) and Aᵀb = Σ w_s² W_sᵀy_s.
@@ -72,6 +73,62 @@ def _corrected(
     A = np.linalg.cholesky(G / np.outer(d, d)).T * d[None, :]
     b = np.linalg.solve(A.T, gram[:p, p])
     return A, b
+
+
+@dataclass(frozen=True)
+class WeightedRows:
+    """The weighted (and, with error Grams, corrected) least-squares system of a limb.
+
+    Attributes:
+        weights: (n,) ``1/σ_s`` per joint from the first, unweighted (corrected) solve.
+        error_grams: (K, n, n_b, n_b) the batches' error Grams when corrected, else None.
+        A, b: the system: ``||A x − b||² = Σ_s w_s² ||W_s x − y_s||²`` (minus
+            ``Σ_s w_s² xᵀD_s x`` when corrected) up to a constant.
+        unweighted: the unweighted, uncorrected solve (its condition number is the paper's).
+        warnings: what the construction noticed (a corrected Gram that is not definite).
+    """
+
+    weights: FloatArray
+    error_grams: FloatArray | None
+    A: FloatArray
+    b: FloatArray
+    unweighted: LstsqSolution
+    warnings: tuple[str, ...]
+
+
+def weighted_rows(
+    acc: LimbAccumulator,
+    *,
+    method: str = "direct",
+    rank_rtol: float = RANK_RTOL,
+    errors_in_variables: bool = True,
+) -> WeightedRows:
+    """Direct's two-step weighting of the accumulated rows (and its errors-in-variables
+    correction when the accumulator carries error Grams), shared by every method fitted to
+    the same rows."""
+    factors = acc.triangular_factors()
+    n = acc.n_joints
+    unweighted = solve_lstsq(*stacked_system(factors, np.ones(n)), rank_rtol=rank_rtol)
+    warnings: list[str] = []
+    grams = acc.batch_error_grams() if acc.has_errors and errors_in_variables else None
+    first = unweighted.x
+    if grams is not None:
+        try:
+            first = solve_lstsq(*corrected_system(factors, grams.sum(axis=0), np.ones(n)),
+                                rank_rtol=rank_rtol).x
+        except np.linalg.LinAlgError:
+            grams = None
+            warnings.append(
+                f"{method}: the corrected Gram matrix is not positive definite (a lost "
+                "parameter, or encoder errors beyond the excitation along some direction); "
+                "errors in variables not corrected, estimates biased towards zero"
+            )
+    weights = joint_weights(factors, first, acc.n_samples)
+    if grams is None:
+        A, b = stacked_system(factors, weights)
+    else:
+        A, b = corrected_system(factors, grams.sum(axis=0), weights)
+    return WeightedRows(weights, grams, A, b, unweighted, tuple(warnings))
 
 
 def solve_direct(
@@ -96,38 +153,22 @@ def solve_direct(
             False solves plain least squares on the same rows.
     """
     labels = check_names(acc, names)
-    factors = acc.triangular_factors()
-    n, p = acc.n_joints, acc.n_params
-    unweighted = solve_lstsq(*_stack(factors, np.ones(n)), rank_rtol=rank_rtol)
-    warnings: list[str] = []
-    grams = acc.batch_error_grams() if acc.has_errors and errors_in_variables else None
-    first = unweighted.x
-    if grams is not None:
-        try:
-            first = solve_lstsq(*_corrected(factors, grams.sum(axis=0), np.ones(n)),
-                                rank_rtol=rank_rtol).x
-        except np.linalg.LinAlgError:
-            grams = None
-            warnings.append(
-                f"{method}: the corrected Gram matrix is not positive definite (a lost "
-                "parameter, or encoder errors beyond the excitation along some direction); "
-                "errors in variables not corrected, estimates biased towards zero"
-            )
-    weights = joint_weights(factors, first, acc.n_samples)
-    if grams is None:
-        A, b = _stack(factors, weights)
-    else:
-        A, b = _corrected(factors, grams.sum(axis=0), weights)
+    p = acc.n_params
+    rows = weighted_rows(acc, method=method, rank_rtol=rank_rtol,
+                         errors_in_variables=errors_in_variables)
+    weights, grams, unweighted = rows.weights, rows.error_grams, rows.unweighted
+    warnings = list(rows.warnings)
+    A, b = rows.A, rows.b
     solution = solve_lstsq(A, b, rank_rtol=rank_rtol)
     rank = solution.rank
 
     def estimator(f: FloatArray, error_gram: FloatArray | None = None) -> FloatArray:
         if error_gram is not None:
             try:
-                return solve_lstsq(*_corrected(f, error_gram, weights), rank=rank).x
+                return solve_lstsq(*corrected_system(f, error_gram, weights), rank=rank).x
             except np.linalg.LinAlgError:
                 pass  # this replicate's corrected Gram is not definite: plain least squares
-        return solve_lstsq(*_stack(f, weights), rank=rank).x
+        return solve_lstsq(*stacked_system(f, weights), rank=rank).x
 
     columns = list(range(p))
     warnings += weak_warnings(labels, columns, solution.weak_directions, method)

@@ -1,0 +1,118 @@
+"""The per-limb state of a ``legid.pipeline.analyze`` run, for methods not yet in the pipeline.
+
+``analyze_limbs(path, options)`` runs the whole-log analysis and keeps, per limb, what the
+pipeline built: the accumulator of inverse-dynamics rows (with its error Grams), the base
+parameters, the regressor and ``direct``'s result, so that a new method can be fitted to exactly
+the rows ``direct`` was, and its held-out torques computed on the same samples. It wraps
+``legid.pipeline.limb_identifier`` for the duration of the call (the pipeline exposes no hook for
+the accumulators yet); it is test and benchmark scaffolding until the method is registered.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+import legid.pipeline as pipeline
+from legid.analysis_types import Analysis, AnalysisOptions
+from legid.base_parameters import BaseParameters
+from legid.identification import LimbAccumulator, MethodResult, predict
+from legid.limb_identification import Block, LimbIdentifier, moving_mask
+from legid.regressors import LimbRegressor
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class LimbRun:
+    """One limb of an analysis, with the pipeline's state.
+
+    Attributes:
+        accumulator: inverse-dynamics rows of the identification part (direct's).
+        base: the base parameters; regressor: the limb regressor.
+        direct: direct's result (with the IMU-bias term when the options ask for it).
+        truth: (p,) the recording's true standard parameters, or None.
+        torque_rms: (n,) held-out torque RMS [N·m], or None.
+        direct_holdout: (n,) direct's held-out torque error RMS [N·m], or None.
+    """
+
+    identifier: LimbIdentifier
+    analysis: Analysis
+    accumulator: LimbAccumulator
+    base: BaseParameters
+    regressor: LimbRegressor
+    direct: MethodResult
+    truth: FloatArray | None
+    torque_rms: FloatArray | None
+    direct_holdout: FloatArray | None
+
+    def holdout_rms(self, base_values: FloatArray) -> FloatArray:
+        """(n,) held-out torque error RMS [N·m] of base parameters (n_b,), on the samples the
+        pipeline validates ``direct`` on."""
+        analysis = self.analysis
+        block = Block.whole(analysis.signals)
+        limb = self.identifier.limb
+        mask = moving_mask(block, limb, analysis.options, analysis.signals.rate_hz)
+        mask[: analysis.n_identification] = False
+        index = np.flatnonzero(mask)
+        columns = self.identifier.columns
+        tau = analysis.signals.tau[index][:, columns]
+        error = np.zeros(len(columns))
+        for start in range(0, index.size, 4096):
+            rows = index[start : start + 4096]
+            W_b = self.identifier._rows(block, rows, None)
+            error += np.sum((tau[start : start + rows.size] - predict(W_b, base_values)) ** 2,
+                            axis=0)
+        return np.asarray(np.sqrt(error / max(index.size, 1)))
+
+
+@contextlib.contextmanager
+def _captured() -> Iterator[dict[str, LimbIdentifier]]:
+    got: dict[str, LimbIdentifier] = {}
+    original = pipeline.limb_identifier
+
+    def keep(*args: object, **kwargs: object) -> LimbIdentifier:
+        identifier = original(*args, **kwargs)  # type: ignore[arg-type]
+        got[identifier.limb.name] = identifier
+        return identifier
+
+    pipeline.limb_identifier = keep  # type: ignore[assignment]
+    try:
+        yield got
+    finally:
+        pipeline.limb_identifier = original  # type: ignore[assignment]
+
+
+def analyze_limbs(path: str | os.PathLike[str], options: AnalysisOptions
+                  ) -> tuple[Analysis, dict[str, LimbRun]]:
+    """``analyze(path, options)`` (whole log, ``direct`` included) and every limb's state."""
+    methods = options.methods if "direct" in options.methods else (*options.methods, "direct")
+    import dataclasses
+
+    options = dataclasses.replace(options, methods=methods, stream="off")
+    with _captured() as got:
+        analysis = pipeline.analyze(path, options)
+    runs: dict[str, LimbRun] = {}
+    for name, identifier in got.items():
+        accumulator = identifier.variants[0].inverse
+        assert accumulator is not None and identifier.results is not None
+        limb = analysis.limbs[name]
+        truth = (identifier.regressor.true_parameters(analysis.recording.truth)
+                 if analysis.recording.truth is not None else None)
+        runs[name] = LimbRun(
+            identifier=identifier,
+            analysis=analysis,
+            accumulator=accumulator,
+            base=identifier.base,
+            regressor=identifier.regressor,
+            direct=identifier.results["direct"],
+            truth=truth,
+            torque_rms=limb.torque_rms,
+            direct_holdout=limb.methods["direct"].holdout_rms,
+        )
+    return analysis, runs
