@@ -133,7 +133,7 @@ def whitening(layout: StandardLayout, prior: FloatArray) -> Whitening:
         G[layout.inertial[k], 16 * k : 16 * (k + 1)] = from_pseudo_inertia(
             L @ units @ L.T).T
     G[layout.terms, 16 * n_bodies + np.arange(n_terms)] = 1.0
-    return Whitening(factors, G)
+    return Whitening(np.asarray(factors, dtype=np.float64), G)
 
 
 @dataclass(frozen=True)

@@ -174,6 +174,6 @@ def check_body(phi: ArrayLike, name: str = "") -> BodyConsistency:
         mass=m,
         min_eigenvalue=float(eig[0]),
         relative_min_eigenvalue=float(eig[0] / scale),
-        principal_moments=moments,
+        principal_moments=np.asarray(moments, dtype=np.float64),
         triangle_margin=margin,
     )
