@@ -18,7 +18,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("numpy", "scipy", "pin", "pybullet", "mcap", "rosbags", "rerun-sdk", "filterpy")
+PACKAGES = ("numpy", "scipy", "pin", "pybullet", "mcap", "rosbags", "rerun-sdk", "filterpy",
+            "cvxpy", "clarabel")
 
 
 def _machine() -> str:

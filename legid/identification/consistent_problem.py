@@ -27,8 +27,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
+from typing import Any
 
-import cvxpy as cp
 import numpy as np
 from numpy.typing import NDArray
 
@@ -138,19 +138,24 @@ def whitening(layout: StandardLayout, prior: FloatArray) -> Whitening:
 
 @dataclass(frozen=True)
 class _Compiled:
-    problem: cp.Problem
-    data: cp.Parameter
-    target: cp.Parameter
-    weight: cp.Parameter
-    ridge: cp.Parameter
-    terms_prior: cp.Parameter
-    bodies: tuple[cp.Variable, ...]
-    terms: cp.Variable | None
+    """A cvxpy problem with its parameters and variables (cvxpy is imported on first use:
+    it takes seconds to import)."""
+
+    problem: Any
+    data: Any
+    target: Any
+    weight: Any
+    ridge: Any
+    terms_prior: Any
+    bodies: tuple[Any, ...]
+    terms: Any
 
 
 @cache
 def _compiled(p: int, n_bodies: int, nonnegative: tuple[bool, ...]) -> _Compiled:
     """The parametrized (DPP) problem of a limb shape; compiled on first solve, then reused."""
+    import cvxpy as cp
+
     n_terms = len(nonnegative)
     bodies = tuple(cp.Variable((4, 4), symmetric=True) for _ in range(n_bodies))
     terms = cp.Variable(n_terms) if n_terms else None
@@ -220,6 +225,8 @@ class ConvexProgram:
         Raises:
             IdentificationError: the solver did not reach an optimal solution.
         """
+        import cvxpy as cp
+
         layout = self.layout
         prog = _compiled(len(layout.names), len(layout.bodies), tuple(layout.nonnegative))
         # The solver sees the objective divided by σ_max(R G)²: data curvature ≤ 1.
