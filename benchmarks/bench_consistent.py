@@ -19,7 +19,7 @@ folder, except the shipped ideal log), limb LF of paper16 unless said otherwise:
    feasible parameters p̂ (supplementary Tables VIII–IX) as inertials and prior; friction
    fv, fc, fo. Held-out torque error of direct, consistent and the prior itself.
 
-``--quick``: 3 seeds instead of 20.
+``--quick``: 3 seeds instead of 20 (``--seeds N``: N). Run with ``OPENBLAS_NUM_THREADS=1``.
 """
 
 from __future__ import annotations
@@ -310,8 +310,9 @@ def panda_section(folder: Path) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_consistent")
     parser.add_argument("--quick", action="store_true", help="3 seeds instead of 20")
+    parser.add_argument("--seeds", type=int, default=None, help="number of seeds")
     args = parser.parse_args(argv)
-    seeds = list(range(1, 4 if args.quick else 21))
+    seeds = list(range(1, 1 + (args.seeds or (3 if args.quick else 20))))
     start = time.perf_counter()
     sections = ["# Physically consistent parameters (`consistent`, issue 16)", ""]
     with tempfile.TemporaryDirectory() as tmp:

@@ -152,13 +152,24 @@ def test_realistic_cad_prior(realistic: LimbRun, realistic_cad: ConsistentResult
 
 
 def test_weight_rule(realistic: LimbRun, realistic_cad: ConsistentResult) -> None:
+    """Recomputed independently: at the chosen λ the base parameters are within one standard
+    error (RMS) of the least-regularized fit, at 10 λ they are not."""
     choice = realistic_cad.weight
-    assert choice.rule == "rms_shift" and choice.shift <= 1.0
-    n_rows = realistic.accumulator.n_samples * realistic.accumulator.n_joints
+    acc, K = realistic.accumulator, realistic.base.combination
+    n_rows = acc.n_samples * acc.n_joints
+    assert choice.rule == "rms_shift"
     assert WEIGHT_RANGE[0] * n_rows < choice.weight < WEIGHT_RANGE[1] * n_rows
-    # Every evaluated weight above the chosen one moved the base parameters too far.
-    above = [s for w, s in choice.path if w > choice.weight]
-    assert above and all(s > 1.0 for s in above)
+    rows = weighted_rows(acc)
+    layout = StandardLayout.from_names(realistic.base.standard_names)
+    program = ConvexProgram(layout, realistic_cad.prior, *reduced_system(rows.A, rows.b, K))
+    reference = K @ program.solve(WEIGHT_RANGE[0] * n_rows)
+    sigma = realistic.direct.std_errors
+
+    def shift(weight: float) -> float:
+        return float(np.sqrt(np.mean(((K @ program.solve(weight) - reference) / sigma) ** 2)))
+
+    assert shift(choice.weight) <= 1.0 + 1e-3
+    assert shift(10 * choice.weight) > 1.0
 
 
 def test_jackknife_replicate_is_the_solvers_solution(
