@@ -36,10 +36,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from benchmarks.limb_capture import LimbRun, analyze_limbs
-from legid.analysis_types import AnalysisOptions
 from legid.identification.consistent import ConsistentResult, solve_consistent
 from legid.identification.consistent_problem import StandardLayout
 from legid.identification.pseudo_inertia import inertia_tensor
+from legid.options import AnalysisOptions
 from legid.regressors import FrictionModel
 from recorder.scenarios import ScenarioConfig, record
 from recorder.sensors import PROFILES

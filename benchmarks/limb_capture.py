@@ -4,7 +4,7 @@
 pipeline built: the accumulator of inverse-dynamics rows (with its error Grams), the base
 parameters, the regressor and ``direct``'s result, so that a new method can be fitted to exactly
 the rows ``direct`` was, and its held-out torques computed on the same samples. It wraps
-``legid.pipeline.limb_identifier`` for the duration of the call (the pipeline exposes no hook for
+``legid.pipeline._identifier`` for the duration of the call (the pipeline exposes no hook for
 the accumulators yet); it is test and benchmark scaffolding until the method is registered.
 """
 
@@ -19,11 +19,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 import legid.pipeline as pipeline
-from legid.analysis_types import Analysis, AnalysisOptions
+from legid.analysis import Analysis
 from legid.base_parameters import BaseParameters
 from legid.identification import LimbAccumulator, MethodResult, predict
-from legid.limb_identification import Block, LimbIdentifier, moving_mask
+from legid.limb_identification import LimbIdentifier
+from legid.options import AnalysisOptions
 from legid.regressors import LimbRegressor
+from legid.sample_selection import usable_samples
 
 FloatArray = NDArray[np.float64]
 
@@ -55,17 +57,18 @@ class LimbRun:
         """(n,) held-out torque error RMS [N·m] of base parameters (n_b,), on the samples the
         pipeline validates ``direct`` on."""
         analysis = self.analysis
-        block = Block.whole(analysis.signals)
-        limb = self.identifier.limb
-        mask = moving_mask(block, limb, analysis.options, analysis.signals.rate_hz)
+        signals = analysis.whole("held-out torques").signals
+        dynamics = self.identifier.dynamics
+        mask = usable_samples(signals, dynamics.columns, limb=dynamics.limb.name,
+                              options=analysis.options, rate_hz=analysis.setup.rate_hz)
         mask[: analysis.n_identification] = False
         index = np.flatnonzero(mask)
-        columns = self.identifier.columns
-        tau = analysis.signals.tau[index][:, columns]
+        columns = dynamics.columns
+        tau = signals.tau[index][:, columns]
         error = np.zeros(len(columns))
         for start in range(0, index.size, 4096):
             rows = index[start : start + 4096]
-            W_b = self.identifier._rows(block, rows, None)
+            W_b = dynamics.base_rows(signals, rows)
             error += np.sum((tau[start : start + rows.size] - predict(W_b, base_values)) ** 2,
                             axis=0)
         return np.asarray(np.sqrt(error / max(index.size, 1)))
@@ -74,18 +77,18 @@ class LimbRun:
 @contextlib.contextmanager
 def _captured() -> Iterator[dict[str, LimbIdentifier]]:
     got: dict[str, LimbIdentifier] = {}
-    original = pipeline.limb_identifier
+    original = pipeline._identifier
 
     def keep(*args: object, **kwargs: object) -> LimbIdentifier:
         identifier = original(*args, **kwargs)  # type: ignore[arg-type]
         got[identifier.limb.name] = identifier
         return identifier
 
-    pipeline.limb_identifier = keep  # type: ignore[assignment]
+    pipeline._identifier = keep  # type: ignore[assignment]
     try:
         yield got
     finally:
-        pipeline.limb_identifier = original  # type: ignore[assignment]
+        pipeline._identifier = original
 
 
 def analyze_limbs(path: str | os.PathLike[str], options: AnalysisOptions
@@ -99,17 +102,18 @@ def analyze_limbs(path: str | os.PathLike[str], options: AnalysisOptions
         analysis = pipeline.analyze(path, options)
     runs: dict[str, LimbRun] = {}
     for name, identifier in got.items():
-        accumulator = identifier.variants[0].inverse
-        assert accumulator is not None and identifier.results is not None
+        accumulator = identifier.variants[0].accumulators["inverse_dynamics"]
+        assert identifier.results is not None
         limb = analysis.limbs[name]
-        truth = (identifier.regressor.true_parameters(analysis.recording.truth)
-                 if analysis.recording.truth is not None else None)
+        regressor = identifier.dynamics.regressor
+        log_truth = analysis.setup.log.truth
+        truth = regressor.true_parameters(log_truth) if log_truth is not None else None
         runs[name] = LimbRun(
             identifier=identifier,
             analysis=analysis,
             accumulator=accumulator,
-            base=identifier.base,
-            regressor=identifier.regressor,
+            base=identifier.dynamics.base,
+            regressor=regressor,
             direct=identifier.results["direct"],
             truth=truth,
             torque_rms=limb.torque_rms,

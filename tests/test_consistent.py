@@ -10,7 +10,6 @@ import pinocchio as pin
 import pytest
 
 from benchmarks.limb_capture import LimbRun, analyze_limbs
-from legid.analysis_types import AnalysisOptions
 from legid.errors import IdentificationError
 from legid.identification.consistent import (
     WEIGHT_RANGE,
@@ -28,6 +27,7 @@ from legid.identification.pseudo_inertia import (
     pseudo_inertia,
 )
 from legid.identification.uncertainty import leave_one_out_factors
+from legid.options import AnalysisOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 IDEAL = ROOT / "recordings" / "paper16_hang.mcap"

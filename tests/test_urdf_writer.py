@@ -12,11 +12,11 @@ import pybullet as pb
 import pytest
 
 from benchmarks.limb_capture import analyze_limbs
-from legid.analysis_types import AnalysisOptions
 from legid.errors import OutputError
 from legid.identification import predict
 from legid.identification.consistent import ConsistentResult, solve_consistent
 from legid.model import RobotModel
+from legid.options import AnalysisOptions
 from legid.regressors import BaseMotion, LimbRegressor
 from legid.schema import STANDARD_GRAVITY
 from legid.urdf_writer import identified_urdf, urdf_values, write_urdf

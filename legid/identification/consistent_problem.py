@@ -166,7 +166,8 @@ def _compiled(p: int, n_bodies: int, nonnegative: tuple[bool, ...]) -> _Compiled
     weight = cp.Parameter(nonneg=True)
     ridge = cp.Parameter(nonneg=True)  # √ρ
     terms_prior = cp.Parameter(max(n_terms, 1))  # √ρ f₀
-    divergence = sum((cp.trace(J) - cp.log_det(J) for J in bodies), cp.Constant(0.0))
+    divergence = sum((cp.trace(J) - cp.log_det(J) for J in bodies),  # type: ignore[no-untyped-call]
+                     cp.Constant(0.0))
     objective = cp.sum_squares(data @ z - target) + weight * divergence
     constraints = [J >> MIN_EIGENVALUE_RATIO * np.eye(4) for J in bodies]
     if terms is not None:
