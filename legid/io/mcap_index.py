@@ -114,7 +114,7 @@ def open_mcap_range(path: Path, start_ns: int, stop_ns: int) -> LogSource:
         if summary is None:
             raise RecordingError(
                 f"{path} has no intact chunk index (written unindexed, cut short or damaged at "
-                "the end), so it cannot be read by time range; analyze it whole (--stream off) "
+                "the end), so it cannot be read by time range; analyze it whole (`stream='off'`) "
                 "or re-index it with `mcap recover`",
                 path=str(path),
             )

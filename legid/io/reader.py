@@ -61,7 +61,7 @@ def open_log(
         if not p.is_file():
             raise RecordingError(
                 f"{p} is a folder: reading by time range needs a single indexed MCAP file; "
-                "analyze it whole (--stream off)",
+                "analyze it whole (`stream='off'`)",
                 path=str(p),
             )
         return open_mcap_range(p, *time_range)
@@ -183,7 +183,7 @@ def read_recording(
         damage = f"; while reading: {source.warnings[0]}" if source.warnings else ""
         raise RecordingError(
             f"{path}: required topic(s) {', '.join(missing)} missing or empty; "
-            f"{_describe(present)}; remap with --topic KEY=/topic{damage}",
+            f"{_describe(present)}; remap it (`topics` KEY=/topic){damage}",
             path=str(path),
         )
     warnings = list(source.warnings)
@@ -248,7 +248,7 @@ def _decoder(info: ChannelInfo, expected: str) -> ChannelDecoder:
     if info.msgtype != expected:
         raise SchemaError(
             f"topic {info.topic!r} has type {info.msgtype!r}, expected {expected!r}; "
-            "remap the topic (--topic KEY=/topic)"
+            "remap the topic (`topics` KEY=/topic)"
         )
     return ChannelDecoder(info, KINDS[expected])
 

@@ -78,7 +78,7 @@ class TopicMap:
                 raise UsageError(f"topic remap {pair!r}: expected KEY=/topic, e.g. imu=/my/imu")
             key, value = key.strip(), value.strip()
             mapping[key] = [v.strip() for v in value.split(",")] if key == "joints" else value
-        return cls.from_mapping(mapping, origin="--topic")
+        return cls.from_mapping(mapping, origin="`topics`")
 
     @classmethod
     def from_file(cls, path: str | os.PathLike[str]) -> TopicMap:
