@@ -12,7 +12,6 @@ the expression text.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -23,6 +22,7 @@ from numpy.typing import NDArray
 from legid.analysis import Analysis
 from legid.errors import IdentificationError, OptionError
 from legid.options import MethodName
+from legid.text_input import read_json_file
 
 FloatArray = NDArray[np.float64]
 
@@ -73,13 +73,9 @@ def load_parameters(
         return OptionError(f"{json_path}: {what}; give a JSON document legid-analyze wrote",
                            option="params", value=str(json_path))
 
-    try:
-        with open(json_path, encoding="utf-8") as handle:
-            document = json.load(handle)
-    except OSError as err:
-        raise bad(f"cannot be read ({err.strerror})") from err
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise bad(f"is not a JSON document ({err})") from err
+    # Refuses FIFOs (opening one blocks), folders, binary, non-UTF-8 and non-JSON files.
+    document = read_json_file(json_path, option="params",
+                              what="a JSON document legid-analyze wrote")
     limbs = document.get("limbs") if isinstance(document, dict) else None
     if not isinstance(limbs, dict) or not limbs:
         raise bad("has no 'limbs' object")

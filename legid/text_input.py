@@ -38,15 +38,15 @@ def read_text_file(path: str | os.PathLike[str], *, option: str, what: str) -> s
         info = p.stat()
     except OSError as err:
         raise OptionError(
-            f"cannot read {p} ({err.strerror}); expected {what}", option=option, value=str(p)
+            f"{p} cannot be read ({err.strerror}); expected {what}", option=option, value=str(p)
         ) from err
     if not stat.S_ISREG(info.st_mode):
         kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
-        raise OptionError(f"{p} is {kind}; expected {what}", option=option, value=str(p))
+        raise OptionError(f"{p} is not {what}: it is {kind}", option=option, value=str(p))
     if info.st_size > MAX_TEXT_BYTES:
         raise OptionError(
-            f"{p} is {info.st_size / 2**20:.0f} MB, more than the {MAX_TEXT_BYTES // 2**20} MB "
-            f"accepted; expected {what}",
+            f"{p} is not {what}: it is {info.st_size / 2**20:.0f} MB, more than the "
+            f"{MAX_TEXT_BYTES // 2**20} MB accepted",
             option=option,
             value=str(p),
         )
@@ -54,13 +54,13 @@ def read_text_file(path: str | os.PathLike[str], *, option: str, what: str) -> s
         data = p.read_bytes()
     except OSError as err:
         raise OptionError(
-            f"cannot read {p} ({err.strerror}); expected {what}", option=option, value=str(p)
+            f"{p} cannot be read ({err.strerror}); expected {what}", option=option, value=str(p)
         ) from err
     nul = data.find(b"\x00")
     if nul >= 0:
         raise OptionError(
-            f"{p} is a binary file (it holds NUL bytes, the first at byte {nul}); "
-            f"expected {what}",
+            f"{p} is not {what}: it is a binary file (it holds NUL bytes, the first at byte "
+            f"{nul})",
             option=option,
             value=str(p),
         )
@@ -68,8 +68,8 @@ def read_text_file(path: str | os.PathLike[str], *, option: str, what: str) -> s
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
         raise OptionError(
-            f"{p} is not UTF-8 text (byte 0x{data[err.start]:02x} at offset {err.start}); "
-            f"expected {what}; convert it to UTF-8",
+            f"{p} is not {what}: it is not UTF-8 text (byte 0x{data[err.start]:02x} at offset "
+            f"{err.start}); convert it to UTF-8",
             option=option,
             value=str(p),
         ) from err
@@ -86,8 +86,8 @@ def read_json_file(path: str | os.PathLike[str], *, option: str, what: str) -> A
         return json.loads(text)
     except json.JSONDecodeError as err:
         raise OptionError(
-            f"{path} is not valid JSON ({err.msg} at line {err.lineno}, column {err.colno}); "
-            f"expected {what}",
+            f"{path} is not {what}: invalid JSON ({err.msg} at line {err.lineno}, column "
+            f"{err.colno})",
             option=option,
             value=str(path),
         ) from err

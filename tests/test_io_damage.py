@@ -344,7 +344,7 @@ def test_topic_files_that_are_not_toml_text_are_option_errors(
 
 @pytest.mark.parametrize(
     ("content", "fragment"),
-    [(b"\x1f\x8b\x08\x00\x00\x00", "is a binary file"), (b'{"limbs": ', "is not valid JSON"),
+    [(b"\x1f\x8b\x08\x00\x00\x00", "is a binary file"), (b'{"limbs": ', "invalid JSON"),
      (b"\xff\xfe{}", "is not UTF-8 text")],
 )
 def test_json_inputs_that_are_not_json_text_are_option_errors(
@@ -355,7 +355,7 @@ def test_json_inputs_that_are_not_json_text_are_option_errors(
     with pytest.raises(OptionError, match=fragment) as info:
         read_json_file(path, option="params", what="a legid-analyze --json file")
     assert info.value.option == "params"
-    with pytest.raises(OptionError, match="cannot read"):
+    with pytest.raises(OptionError, match="cannot be read"):
         read_json_file(tmp_path / "none.json", option="params", what="a JSON file")
 
 
