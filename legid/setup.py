@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+from typing import Any
 
 import numpy as np
 
@@ -20,12 +21,12 @@ from legid.encoder_noise import (
     quantization_step,
     velocity_source,
 )
-from legid.errors import IdentificationError, ModelError, OptionError, RecordingError
+from legid.errors import IdentificationError, ModelError, OptionError, RecordingError, SignalError
 from legid.model import Limb, RobotModel
 from legid.options import AnalysisOptions
 from legid.recording import Recording
 from legid.sampling import GyroValues, StrideSample, rotation_spread
-from legid.signals import ConditionedSignals
+from legid.signals import ConditionedSignals, condition
 from legid.text_input import read_text_file
 
 #: Spread (RMS about the mean) of the filtered gyro [rad/s] above which the body counts as
@@ -65,6 +66,17 @@ def read_log(path: str | os.PathLike[str], topics: io.TopicMap | None,
     if recording.joints.effort is None:
         recording = io.read_recording(path, topics=topics, time_range=time_range)
     return recording
+
+
+def condition_explained(recording: Recording, **kwargs: Any) -> ConditionedSignals:
+    """``legid.signals.condition(recording, **kwargs)``; when it fails, its message says what
+    the reader noticed too (a damaged chunk skipped is what makes a gap, say)."""
+    try:
+        return condition(recording, **kwargs)
+    except SignalError as err:
+        if not recording.warnings:
+            raise
+        raise SignalError(f"{err} (the reader: {'; '.join(recording.warnings)})") from err
 
 
 def robot_model(recording: Recording, options: AnalysisOptions) -> RobotModel:

@@ -37,8 +37,7 @@ from legid.options import STREAM_ABOVE_VALUES, AnalysisOptions, velocity_convent
 from legid.recording import Recording
 from legid.regressors import DEFAULT_WINDOW_S
 from legid.schema import VelocityConvention
-from legid.setup import read_log, topic_map
-from legid.signals import condition
+from legid.setup import condition_explained, read_log, topic_map
 from legid.signals.conditioning import MAX_JITTER_FRACTION, needs_resampling
 from legid.survey import Survey
 
@@ -114,8 +113,9 @@ class StreamedBlocks:
         self._refuse_jitter(recording)
         self.velocity_convention: VelocityConvention = velocity_convention(
             options.velocity, recording.metadata)
-        signals = condition(recording, kind=options.filter, settings=options.filter_settings,
-                            velocity_convention=self.velocity_convention)
+        signals = condition_explained(
+            recording, kind=options.filter, settings=options.filter_settings,
+            velocity_convention=self.velocity_convention)
         self.first = Conditioned(recording, signals)
         self.rate_hz = signals.rate_hz
         self.settings, self.imu_settings = signals.settings, signals.imu_settings
@@ -169,7 +169,7 @@ class StreamedBlocks:
         read_to = self.stop_ns if last_ns is None or at_end else last_ns + self.pad_ns
         recording = self.read(read_from, read_to)
         self._refuse_jitter(recording)
-        signals = condition(
+        signals = condition_explained(
             recording, settings=self.settings, imu_settings=self.imu_settings,
             velocity_convention=self.velocity_convention,
         )

@@ -9,8 +9,7 @@ from legid.analysis import Conditioned
 from legid.blocks import Block
 from legid.options import AnalysisOptions, velocity_convention
 from legid.schema import VelocityConvention
-from legid.setup import read_log, topic_map
-from legid.signals import condition
+from legid.setup import condition_explained, read_log, topic_map
 from legid.survey import Survey
 
 
@@ -31,8 +30,9 @@ class WholeLogBlocks:
         recording = read_log(path, topic_map(options))
         self.velocity_convention: VelocityConvention = velocity_convention(
             options.velocity, recording.metadata)
-        signals = condition(recording, kind=options.filter, settings=options.filter_settings,
-                            velocity_convention=self.velocity_convention)
+        signals = condition_explained(
+            recording, kind=options.filter, settings=options.filter_settings,
+            velocity_convention=self.velocity_convention)
         self.first = Conditioned(recording, signals)
         self.whole: Conditioned | None = self.first
         self.rate_hz = signals.rate_hz

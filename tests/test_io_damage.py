@@ -389,3 +389,4 @@ def test_the_analysis_sees_a_lost_chunk_as_a_gap(tmp_path: Path) -> None:
     with pytest.raises(SignalError, match=r"joint_states has a gap of (\d+)\.\d+ ms") as info:
         analyze(path)
     assert abs(float(str(info.value).split("gap of ")[1].split(" ms")[0]) - gap_ms) <= 2.0
+    assert "the reader: " in str(info.value) and "damaged" in str(info.value)  # the cause
