@@ -28,21 +28,22 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from legid.base_motion import BaseMotion, window_boundaries, window_groups
 from legid.errors import ModelError, SignalError
 from legid.friction import FrictionModel
 from legid.model import RobotModel
 from legid.schema import (
     INERTIAL_PARAMETER_SUFFIXES,
-    STANDARD_GRAVITY,
     inertial_parameter_name,
     joint_parameter_name,
 )
+
+__all__ = ["DEFAULT_CHUNK", "DEFAULT_WINDOW_S", "BaseMotion", "LimbRegressor", "window_boundaries"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -56,83 +57,6 @@ DEFAULT_WINDOW_S = 1.0
 _FD_STEP = 1e-3
 _FD_OFFSETS = (-2.0, -1.0, 1.0, 2.0)
 _FD_WEIGHTS = (1.0 / 12.0, -8.0 / 12.0, 8.0 / 12.0, -1.0 / 12.0)
-
-
-@dataclass(frozen=True)
-class BaseMotion:
-    """The base's motion as the IMU measures it, in the IMU frame.
-
-    Attributes:
-        angular_velocity: (N, 3) gyro ω [rad/s].
-        angular_acceleration: (N, 3) ω̇ [rad/s²].
-        specific_force: (N, 3) accelerometer f = Rᵀ(p̈ − g) [m/s²] (+g up at rest).
-    """
-
-    angular_velocity: FloatArray
-    angular_acceleration: FloatArray
-    specific_force: FloatArray
-
-    def __post_init__(self) -> None:
-        shapes = {a.shape for a in (self.angular_velocity, self.angular_acceleration,
-                                    self.specific_force)}
-        f = self.specific_force
-        if len(shapes) != 1 or np.ndim(f) != 2 or f.shape[1] != 3:
-            raise SignalError(
-                f"base motion arrays must all be (N, 3); found shapes {sorted(shapes)}"
-            )
-
-    def __len__(self) -> int:
-        return int(self.specific_force.shape[0])
-
-    @classmethod
-    def fixed(cls, n: int, specific_force: ArrayLike = (0.0, 0.0, STANDARD_GRAVITY)
-              ) -> BaseMotion:
-        """A base at rest for ``n`` samples, with a constant specific force [m/s²]."""
-        f = np.broadcast_to(np.asarray(specific_force, dtype=np.float64), (n, 3)).copy()
-        return cls(np.zeros((n, 3)), np.zeros((n, 3)), f)
-
-    def take(self, index: slice | NDArray[np.intp]) -> BaseMotion:
-        """The samples at ``index`` (a slice or index array)."""
-        return BaseMotion(self.angular_velocity[index], self.angular_acceleration[index],
-                          self.specific_force[index])
-
-
-def window_boundaries(t_s: ArrayLike, window_s: float) -> NDArray[np.intp]:
-    """Sample indices where acceleration-free windows start, plus the last sample.
-
-    Window w spans samples ``b[w] .. b[w+1]`` (consecutive windows share their boundary sample),
-    each at least ``window_s`` long except possibly the last.
-
-    Args:
-        t_s: (N,) sample times [s], increasing.
-        window_s: window length [s], > 0.
-    Returns:
-        (W + 1,) boundaries, b[0] = 0 and b[-1] = N − 1.
-    """
-    t = np.asarray(t_s, dtype=np.float64)
-    if t.ndim != 1 or t.size < 2:
-        raise SignalError(f"expected at least 2 sample times, found shape {t.shape}")
-    if not np.all(np.diff(t) > 0):
-        raise SignalError("sample times must increase strictly; resample the signals first")
-    if not window_s > 0:
-        raise SignalError(f"window length must be > 0 s, found {window_s}")
-    bounds = [0]
-    while bounds[-1] < t.size - 1:
-        nxt = int(np.searchsorted(t, t[bounds[-1]] + window_s * (1 - 1e-9), side="left"))
-        bounds.append(min(max(nxt, bounds[-1] + 1), t.size - 1))
-    return np.asarray(bounds, dtype=np.intp)
-
-
-def _window_groups(bounds: NDArray[np.intp], chunk: int) -> Iterator[tuple[int, int]]:
-    """Consecutive runs of whole windows ``(first, last)`` (indices into ``bounds``) spanning at
-    most ``chunk`` samples each (at least one window), so a chunk never cuts a window."""
-    w = 0
-    while w < len(bounds) - 1:
-        last = w + 1
-        while last < len(bounds) - 1 and bounds[last + 1] - bounds[w] <= chunk:
-            last += 1
-        yield w, last
-        w = last
 
 
 def _rebuild_regressor(model: RobotModel, limb: str, friction: FrictionModel, rotation: bool
@@ -168,7 +92,7 @@ class LimbRegressor:
         self._pin = reduced
         self._data = reduced.createData()
         ids = [reduced.getJointId(name) for name in self.limb.joints]
-        self._rows = np.array([reduced.joints[j].idx_v for j in ids], dtype=np.intp)
+        self.velocity_indices = np.array([reduced.joints[j].idx_v for j in ids], dtype=np.intp)
         self._inertial_cols = np.concatenate([10 * (j - 1) + np.arange(10) for j in ids])
         self._idx_q = [reduced.joints[j].idx_q for j in ids]
         self._continuous = [reduced.joints[j].nq == 2 for j in ids]
@@ -209,7 +133,7 @@ class LimbRegressor:
         return len(self.parameter_names)
 
     # ------------------------------------------------------------------ inputs
-    def _check(self, name: str, x: ArrayLike, n_samples: int | None = None) -> FloatArray:
+    def check_samples(self, name: str, x: ArrayLike, n_samples: int | None = None) -> FloatArray:
         a = np.asarray(x, dtype=np.float64)
         if a.ndim != 2 or a.shape[1] != self.n_joints or (
             n_samples is not None and a.shape[0] != n_samples
@@ -221,7 +145,7 @@ class LimbRegressor:
             )
         return a
 
-    def _configurations(self, q: FloatArray) -> FloatArray:
+    def configurations(self, q: FloatArray) -> FloatArray:
         """(N, nq) pinocchio configurations: base at identity, limb joints from angles."""
         out = np.zeros((q.shape[0], self._pin.nq))
         out[:, 6] = 1.0
@@ -249,14 +173,14 @@ class LimbRegressor:
     def _velocity(self, w: FloatArray, dq: FloatArray) -> FloatArray:
         v = np.zeros((dq.shape[0], self._pin.nv))
         v[:, 3:6] = w
-        v[:, self._rows] = dq
+        v[:, self.velocity_indices] = dq
         return v
 
     def _acceleration(self, a_lin: FloatArray, dw: FloatArray, ddq: FloatArray) -> FloatArray:
         a = np.zeros((ddq.shape[0], self._pin.nv))
         a[:, 0:3] = a_lin
         a[:, 3:6] = dw
-        a[:, self._rows] = ddq
+        a[:, self.velocity_indices] = ddq
         return a
 
     def _torque_rows(self, qp: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
@@ -265,7 +189,7 @@ class LimbRegressor:
         full = np.empty((qp.shape[0], self._pin.nv, 10 * (model.njoints - 1)))
         for i in range(qp.shape[0]):
             full[i] = pin.computeJointTorqueRegressor(model, data, qp[i], v[i], a[i])
-        return full[:, self._rows][:, :, self._inertial_cols]
+        return full[:, self.velocity_indices][:, :, self._inertial_cols]
 
     def _assemble(self, inertial: FloatArray, columns: Mapping[str, FloatArray]) -> FloatArray:
         """Place (N, n, 10n) inertial rows and per-joint (N, n) friction columns in (N, n, p)."""
@@ -291,12 +215,12 @@ class LimbRegressor:
         Returns:
             (N, n, p) regressor rows.
         """
-        q_ = self._check("q", q)
+        q_ = self.check_samples("q", q)
         n = q_.shape[0]
-        dq_, ddq_ = self._check("dq", dq, n), self._check("ddq", ddq, n)
+        dq_, ddq_ = self.check_samples("dq", dq, n), self.check_samples("ddq", ddq, n)
         self._check_base(base, n)
         w, dw, a0 = self.base_in_base_frame(base)
-        inertial = self._torque_rows(self._configurations(q_), self._velocity(w, dq_),
+        inertial = self._torque_rows(self.configurations(q_), self._velocity(w, dq_),
                                      self._acceleration(a0, dw, ddq_))
         columns = {"fv": dq_, "fc": np.sign(dq_), "fo": np.ones_like(dq_), "ia": ddq_}
         return self._assemble(inertial, columns)
@@ -306,14 +230,14 @@ class LimbRegressor:
 
         Returns (N, n, p); the ``ia`` column is q̇ (rotor momentum), other friction columns 0.
         """
-        q_ = self._check("q", q)
+        q_ = self.check_samples("q", q)
         n = q_.shape[0]
-        dq_ = self._check("dq", dq, n)
+        dq_ = self.check_samples("dq", dq, n)
         self._check_base(base, n)
         w, _, _ = self.base_in_base_frame(base)
         zero_v = np.zeros((n, self._pin.nv))
         nu = self._velocity(w, dq_)
-        inertial = self._torque_rows(self._configurations(q_), zero_v, nu)
+        inertial = self._torque_rows(self.configurations(q_), zero_v, nu)
         return self._assemble(inertial, {"ia": dq_})
 
     def lagrangian_gradient(self, q: ArrayLike, dq: ArrayLike, base: BaseMotion) -> FloatArray:
@@ -324,22 +248,22 @@ class LimbRegressor:
 
         Returns (N, n, p); friction columns are 0.
         """
-        q_ = self._check("q", q)
+        q_ = self.check_samples("q", q)
         n = q_.shape[0]
-        dq_ = self._check("dq", dq, n)
+        dq_ = self.check_samples("dq", dq, n)
         self._check_base(base, n)
         w, _, a0 = self.base_in_base_frame(base)
         model, data = self._pin, self._data
         nu = self._velocity(w, dq_)
         zero = np.zeros((n, self._pin.nv))
-        gravity = self._torque_rows(self._configurations(q_), zero,
+        gravity = self._torque_rows(self.configurations(q_), zero,
                                     self._acceleration(a0, np.zeros_like(a0), np.zeros_like(q_)))
         stencil = []
         for k in range(self.n_joints):
             for offset in _FD_OFFSETS:
                 shifted = q_.copy()
                 shifted[:, k] += offset * _FD_STEP
-                stencil.append(self._configurations(shifted))
+                stencil.append(self.configurations(shifted))
         n_cols = 10 * (model.njoints - 1)
         energy = np.empty((len(stencil), n, n_cols))
         for i in range(n):
@@ -386,22 +310,22 @@ class LimbRegressor:
         chunk: int = DEFAULT_CHUNK,
     ) -> Iterator[tuple[slice, FloatArray]]:
         """Yield (sample slice, (len, n, p) rows) of :meth:`inverse_dynamics` in chunks."""
-        q_ = self._check("q", q)
+        q_ = self.check_samples("q", q)
         n = q_.shape[0]
-        dq_, ddq_ = self._check("dq", dq, n), self._check("ddq", ddq, n)
+        dq_, ddq_ = self.check_samples("dq", dq, n), self.check_samples("ddq", ddq, n)
         self._check_base(base, n)
         for start in range(0, n, max(int(chunk), 1)):
             s = slice(start, min(start + int(chunk), n))
             yield s, self.inverse_dynamics(q_[s], dq_[s], ddq_[s], base.take(s))
 
-    def _integration_inputs(
+    def integration_inputs(
         self, t_s: ArrayLike, q: ArrayLike, dq: ArrayLike, tau: ArrayLike, base: BaseMotion
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Checked (N,) times and (N, n) q, q̇, τ of the acceleration-free forms."""
         t = np.asarray(t_s, dtype=np.float64)
-        q_ = self._check("q", q)
+        q_ = self.check_samples("q", q)
         n = q_.shape[0]
-        dq_, tau_ = self._check("dq", dq, n), self._check("tau", tau, n)
+        dq_, tau_ = self.check_samples("dq", dq, n), self.check_samples("tau", tau, n)
         self._check_base(base, n)
         if t.shape != (n,):
             raise SignalError(f"expected {n} sample times, found shape {t.shape}")
@@ -419,9 +343,9 @@ class LimbRegressor:
         chunk: int = DEFAULT_CHUNK,
     ) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
         """Yield (row slice, K, ∫τ) of :meth:`acceleration_free`, whole windows per chunk."""
-        t, q_, dq_, tau_ = self._integration_inputs(t_s, q, dq, tau, base)
+        t, q_, dq_, tau_ = self.integration_inputs(t_s, q, dq, tau, base)
         bounds = window_boundaries(t, window_s)
-        for w, last in _window_groups(bounds, chunk):
+        for w, last in window_groups(bounds, chunk):
             s = slice(int(bounds[w]), int(bounds[last]) + 1)
             k_rows, y_rows = self._integrate(
                 t[s], q_[s], dq_[s], tau_[s], base.take(s), bounds[w:last + 1] - bounds[w]
@@ -439,40 +363,12 @@ class LimbRegressor:
         window_s: float,
         chunk: int = DEFAULT_CHUNK,
     ) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
-        """The acceleration-free form discretized for backward-difference velocities.
+        """The acceleration-free form for backward-difference velocities, as
+        :meth:`iter_acceleration_free` yields: see :func:`legid.discrete_momentum.rows`."""
+        from legid.discrete_momentum import rows
 
-        Eq. (16) before the integration by parts reads ∫M(q) dq̇ + ∫(C q̇ + G + friction) dt =
-        ∫τ dt: a Stieltjes integral in q̇ that needs velocity increments, never a differentiated
-        signal, and whose noise telescopes (Σ M_k (e_{k+1} − e_k) stays O(e), not O(e/dt)). With
-        the left-point rule it is exactly what a semi-implicit-Euler integrator (PyBullet)
-        satisfies sample by sample, where the momentum form of :meth:`iter_acceleration_free`
-        closes only to O(dt): row r of a window starting at sample a is
-        K_r = Σ_{k=a}^{r−1} dt_k · H(q_k, q̇_k, Δq̇_k/dt_k; ω_k, Δω_k/dt_k, f_k) and
-        Y_r = Σ_{k=a}^{r−1} dt_k · τ_k.
-
-        Args and yields: as :meth:`iter_acceleration_free` (``dq`` and the gyro are the
-        backward-difference velocities; ``base.angular_acceleration`` is not used).
-        """
-        t, q_, dq_, tau_ = self._integration_inputs(t_s, q, dq, tau, base)
-        bounds = window_boundaries(t, window_s)
-        for w, last in _window_groups(bounds, chunk):
-            start, stop = int(bounds[w]), int(bounds[last])
-            k = slice(start, stop)  # the terms: samples start .. stop-1
-            dt = np.diff(t[start:stop + 1])
-            ddq_fwd = np.diff(dq_[start:stop + 1], axis=0) / dt[:, None]
-            omega = base.angular_velocity[start:stop + 1]
-            step_base = BaseMotion(
-                omega[:-1], np.diff(omega, axis=0) / dt[:, None], base.specific_force[k]
-            )
-            terms = dt[:, None, None] * self.inverse_dynamics(q_[k], dq_[k], ddq_fwd, step_base)
-            torques = dt[:, None] * tau_[k]
-            k_rows = np.empty_like(terms)
-            y_rows = np.empty_like(torques)
-            for b0, b1 in zip(bounds[w:last], bounds[w + 1:last + 1], strict=True):
-                rows = slice(int(b0) - start, int(b1) - start)
-                k_rows[rows] = np.cumsum(terms[rows], axis=0)
-                y_rows[rows] = np.cumsum(torques[rows], axis=0)
-            yield slice(start, stop), k_rows, y_rows
+        inputs = self.integration_inputs(t_s, q, dq, tau, base)
+        return rows(self, *inputs, base, window_s=window_s, chunk=chunk)
 
     def _integrate(
         self,
@@ -507,20 +403,6 @@ class LimbRegressor:
         return k_rows, y_rows
 
     # ------------------------------------------------------------------ foot kinematics
-    def _foot_frame(self) -> int:
-        return self.model.body_frame(self._pin, self.limb.foot)
-
-    def _foot_points(self, n: int, point: ArrayLike) -> FloatArray:
-        p = np.asarray(point, dtype=np.float64)
-        if p.shape == (3,):
-            return np.broadcast_to(p, (n, 3))
-        if p.shape == (n, 3):
-            return p
-        raise SignalError(
-            f"limb {self.limb.name}: expected a foot point of shape (3,) or ({n}, 3), "
-            f"found {p.shape}"
-        )
-
     def foot_kinematics(
         self,
         q: ArrayLike,
@@ -528,41 +410,11 @@ class LimbRegressor:
         *,
         offset_in_base: ArrayLike | None = None,
     ) -> tuple[FloatArray, FloatArray]:
-        """Position and translational Jacobian of a point of the foot, in the base frame.
+        """Position (N, 3) [m] and translational Jacobian (N, 3, n) [m/rad] of a foot point, in
+        the base frame: see :func:`legid.foot_kinematics.foot_kinematics`."""
+        from legid.foot_kinematics import foot_kinematics
 
-        The point is ``R_foot · point + offset_in_base`` from the foot frame origin: e.g. for a
-        spherical foot of centre c and radius r, ``point = c`` and ``offset_in_base = −r·up``
-        (up in the base frame) give the contact point. The Jacobian is that of the foot's
-        material point there (the one the ground force acts on), with the base at rest.
-
-        Args:
-            q: (N, n) joint positions [rad], the limb's joint order.
-            point: (3,) or (N, 3) in the foot link's frame [m]; default the frame origin.
-            offset_in_base: (3,) or (N, 3) added in the base frame [m]; default none.
-        Returns:
-            position (N, 3) [m] and Jacobian (N, 3, n) [m/rad] with ṗ = J q̇, in the base frame.
-        """
-        q_ = self._check("q", q)
-        n = q_.shape[0]
-        points = self._foot_points(n, point)
-        offsets = self._foot_points(n, (0.0, 0.0, 0.0) if offset_in_base is None
-                                    else offset_in_base)
-        model, data = self._pin, self._data
-        frame = self._foot_frame()
-        qp = self._configurations(q_)
-        position = np.empty((n, 3))
-        jacobian = np.empty((n, 3, self.n_joints))
-        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        for i in range(n):
-            full = pin.computeFrameJacobian(model, data, qp[i], frame, world)[:, self._rows]
-            placement = data.oMf[frame]
-            offset = placement.rotation @ points[i] + offsets[i]
-            position[i] = placement.translation + offset
-            # v_point = v_origin + ω × r = J_lin q̇ − [r]× J_ang q̇.
-            x, y, z = offset
-            skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-            jacobian[i] = full[:3] - skew @ full[3:]
-        return position, jacobian
+        return foot_kinematics(self, q, point, offset_in_base=offset_in_base)
 
     # ------------------------------------------------------------------ parameters
     def true_parameters(self, truth: Mapping[str, float] | None = None) -> FloatArray:

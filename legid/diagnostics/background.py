@@ -217,7 +217,7 @@ def _probe_writable(path: str) -> None:
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".legid-probe-"):
             pass
     except OSError as err:
-        raise UsageError(f"cannot write {path}: {err.strerror}; choose a writable --rrd path"
+        raise UsageError(f"cannot write {path}: {err.strerror}; choose a writable `rrd` path"
                          ) from err
 
 

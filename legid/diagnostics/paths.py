@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from legid.errors import UsageError
+from legid.errors import OutputError, UsageError
 
 
 def default_rrd_path(
@@ -24,7 +24,8 @@ def check_rrd_target(path: str | os.PathLike[str], *, force: bool) -> Path:
     folder."""
     target = Path(path)
     if target.exists() and not force:
-        raise UsageError(f"{target} exists: choose another --rrd path or pass --force")
+        raise OutputError(f"{target} exists: choose another `rrd` path or overwrite it (`force`)",
+                          target=str(target), exists=True)
     if target.is_dir():
         raise UsageError(f"{target} is a folder: give the path of a .rrd file")
     return target

@@ -59,7 +59,7 @@ class RrdSession:
                                              dir=self.target.parent)
         except OSError as err:
             raise UsageError(f"cannot write {self.target}: {err.strerror}; choose a writable "
-                             "--rrd path") from err
+                             "`rrd` path") from err
         os.close(fd)
         self.rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
         self.rec.save(self._tmp)

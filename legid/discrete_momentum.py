@@ -1,0 +1,67 @@
+"""The acceleration-free form discretized for backward-difference velocities (the
+``discrete momentum`` rows of :meth:`legid.regressors.LimbRegressor.iter_discrete_momentum`)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from legid.base_motion import BaseMotion, window_boundaries, window_groups
+
+if TYPE_CHECKING:
+    from legid.regressors import LimbRegressor
+
+FloatArray = NDArray[np.float64]
+
+
+def rows(
+    regressor: LimbRegressor,
+    t: FloatArray,
+    q: FloatArray,
+    dq: FloatArray,
+    tau: FloatArray,
+    base: BaseMotion,
+    *,
+    window_s: float,
+    chunk: int,
+) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
+    """The acceleration-free form discretized for backward-difference velocities.
+
+    Eq. (16) before the integration by parts reads ∫M(q) dq̇ + ∫(C q̇ + G + friction) dt =
+    ∫τ dt: a Stieltjes integral in q̇ that needs velocity increments, never a differentiated
+    signal, and whose noise telescopes (Σ M_k (e_{k+1} − e_k) stays O(e), not O(e/dt)). With
+    the left-point rule it is exactly what a semi-implicit-Euler integrator (PyBullet)
+    satisfies sample by sample, where the momentum form of
+    :meth:`LimbRegressor.iter_acceleration_free` closes only to O(dt): row r of a window
+    starting at sample a is
+    K_r = Σ_{k=a}^{r−1} dt_k · H(q_k, q̇_k, Δq̇_k/dt_k; ω_k, Δω_k/dt_k, f_k) and
+    Y_r = Σ_{k=a}^{r−1} dt_k · τ_k.
+
+    Args: the regressor, then checked (N,) times [s] and (N, n) q, q̇, τ (``dq`` and the gyro
+    are backward-difference velocities; ``base.angular_acceleration`` is not used), the
+    window [s] and the chunk [samples]. Yields: (row slice, K, ∫τ) as
+    :meth:`LimbRegressor.iter_acceleration_free`.
+    """
+    bounds = window_boundaries(t, window_s)
+    for w, last in window_groups(bounds, chunk):
+        start, stop = int(bounds[w]), int(bounds[last])
+        k = slice(start, stop)  # the terms: samples start .. stop-1
+        dt = np.diff(t[start:stop + 1])
+        ddq_fwd = np.diff(dq[start:stop + 1], axis=0) / dt[:, None]
+        omega = base.angular_velocity[start:stop + 1]
+        step_base = BaseMotion(
+            omega[:-1], np.diff(omega, axis=0) / dt[:, None], base.specific_force[k]
+        )
+        terms = dt[:, None, None] * regressor.inverse_dynamics(q[k], dq[k], ddq_fwd, step_base)
+        torques = dt[:, None] * tau[k]
+        k_rows = np.empty_like(terms)
+        y_rows = np.empty_like(torques)
+        for b0, b1 in zip(bounds[w:last], bounds[w + 1:last + 1], strict=True):
+            window = slice(int(b0) - start, int(b1) - start)
+            k_rows[window] = np.cumsum(terms[window], axis=0)
+            y_rows[window] = np.cumsum(torques[window], axis=0)
+        yield slice(start, stop), k_rows, y_rows
+
