@@ -25,7 +25,7 @@ from legid.limb_dynamics import LimbDynamics, RowCache, chunks
 from legid.methods import METHODS, Form, forms, solve_all
 from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
 from legid.regressors import DEFAULT_WINDOW_S, BaseMotion, window_boundaries
-from legid.sample_selection import usable_samples
+from legid.sample_selection import SelectionLevel, usable_samples
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -80,11 +80,14 @@ class LimbIdentifier:
         dynamics: the limb's equations with its base parameters.
         warnings: what was noticed about the limb before.
         cache: where to keep the rows evaluated, for every-sample predictions (a whole log only).
+        level: how strictly its samples are selected (``legid.sample_selection``).
     """
 
     def __init__(self, setup: Setup, dynamics: LimbDynamics, *,
-                 warnings: tuple[str, ...] = (), cache: RowCache | None = None) -> None:
+                 warnings: tuple[str, ...] = (), cache: RowCache | None = None,
+                 level: SelectionLevel = "margin") -> None:
         self.setup, self.dynamics = setup, dynamics
+        self.level: SelectionLevel = level
         self.limb = dynamics.limb
         self.warnings: list[str] = list(warnings)
         options = setup.options
@@ -118,7 +121,7 @@ class LimbIdentifier:
                 f"block core starts at sample {g0}, expected a multiple of {CHUNK_SAMPLES}"
             )
         moving = usable_samples(block.signals, self.dynamics.columns, limb=self.limb.name,
-                                options=setup.options, rate_hz=setup.rate_hz)
+                                options=setup.options, rate_hz=setup.rate_hz, level=self.level)
         self._moving += int(moving[block.core].sum())
         ident_end = min(g1, setup.n_identification)
         if g0 < ident_end:

@@ -21,6 +21,7 @@ from legid.limb_dynamics import LimbDynamics, MotionPolicy
 from legid.limb_identification import LimbIdentifier, row_cache, with_predictions
 from legid.options import AnalysisOptions
 from legid.regressors import LimbRegressor
+from legid.sample_selection import SelectionLevel
 from legid.schema import VelocityConvention
 from legid.setup import (
     check_excitation,
@@ -29,6 +30,7 @@ from legid.setup import (
     robot_model,
     rotates,
     selected_limbs,
+    selection_levels,
 )
 from legid.streaming import StreamedBlocks, streams
 from legid.survey import Survey
@@ -116,8 +118,16 @@ def analyze(
     )
     if on_conditioned is not None and source.whole is not None:
         on_conditioned(setup, source.whole)
-    identifiers = [_identifier(setup, equations[limb.name], survey, keep_rows=(
-        options.keep_predictions and source.whole is not None)) for limb in limbs]
+    levels = selection_levels(survey, setup)
+    if any(level != "margin" for level, _ in levels.values()):
+        # The structure sample of a relaxed limb follows its samples: survey them again.
+        survey = Survey(equations, options, source.rate_hz, source.block_samples,
+                        {name: level for name, (level, _) in levels.items()})
+        for block, _ in source.survey_blocks():
+            survey.add(block)
+    identifiers = [_identifier(setup, equations[limb.name], survey, levels[limb.name],
+                               keep_rows=options.keep_predictions and source.whole is not None)
+                   for limb in limbs]
     warnings = list(dict.fromkeys([*model.warnings, *survey.warnings]))
     results: dict[str, LimbAnalysis] = {}
     for block in source.identify_blocks(survey) if identifiers else ():
@@ -131,18 +141,21 @@ def analyze(
     return Analysis(setup, results, tuple(warnings), source.whole)
 
 
-def _identifier(setup: Setup, equations: LimbDynamics, survey: Survey, *, keep_rows: bool
+def _identifier(setup: Setup, equations: LimbDynamics, survey: Survey,
+                level: tuple[SelectionLevel, str | None], *, keep_rows: bool
                 ) -> LimbIdentifier:
     """The limb's identifier, its base parameters found on the survey's structure sample."""
     limb = equations.limb
-    warnings = check_excitation(
+    warnings = [] if level[1] is None else [level[1]]
+    warnings += check_excitation(
         limb, survey.moving_identification(limb.name, setup.n_identification),
-        setup.n_identification, setup.options)
+        setup.n_identification, setup.options, relaxed=level[0] != "margin")
     _, values = survey.structure[limb.name].items(below=setup.n_identification)
     assert values is not None  # check_excitation refused a limb without moving samples
     dynamics = equations.find_base(values, body_rotates=setup.body_rotates)
     return LimbIdentifier(setup, dynamics, warnings=tuple(warnings),
-                          cache=row_cache(setup, dynamics) if keep_rows else None)
+                          cache=row_cache(setup, dynamics) if keep_rows else None,
+                          level=level[0])
 
 
 def _collect(analysis: LimbAnalysis, results: dict[str, LimbAnalysis], warnings: list[str],

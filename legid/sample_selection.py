@@ -11,7 +11,7 @@ limb is slower than ``min_speed`` are left out, together with ``margin`` samples
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Final, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,10 +24,24 @@ if TYPE_CHECKING:
 
 BoolArray = NDArray[np.bool_]
 
+#: How strictly the moving samples are chosen, strictest first: every joint moving with the
+#: filter's half-support as margin around slower samples (``"margin"``), every joint moving
+#: (``"moving"``), every sample (``"every"``). A limb starts at the first and relaxes while fewer
+#: than :data:`RELAX_BELOW` of its identification samples remain (see :func:`relaxed_level`).
+SelectionLevel = Literal["margin", "moving", "every"]
+SELECTION_LEVELS: Final[tuple[SelectionLevel, ...]] = ("margin", "moving", "every")
+#: Below this share of the identification samples the selection relaxes one level.
+RELAX_BELOW: Final = 0.3
+
 __all__ = [
     "DEFAULT_MIN_SPEED",
+    "RELAX_BELOW",
+    "SELECTION_LEVELS",
+    "SelectionLevel",
+    "describe_relaxation",
     "inside_windows",
     "moving_samples",
+    "relaxed_level",
     "segments",
     "usable_samples",
     "windows_of",
@@ -96,14 +110,42 @@ def usable_samples(
     limb: str,
     options: AnalysisOptions,
     rate_hz: float,
+    level: SelectionLevel = "margin",
 ) -> BoolArray:
     """(L,) the samples of ``signals`` that identification and validation may use for one limb:
     every joint of the limb (``columns``) moving (:func:`moving_samples`, with the filter's
-    half-support at the analysis's ``rate_hz`` as margin), inside the limb's
-    ``options.sample_windows`` when it has some."""
-    margin = int(np.ceil(signals.settings.support_s() * rate_hz))
-    usable = moving_samples(signals.dq[:, list(columns)], min_speed=options.min_speed,
-                            margin=margin)
+    half-support at the analysis's ``rate_hz`` as margin at ``level="margin"``, without it at
+    ``"moving"``; every sample at ``"every"``), inside the limb's ``options.sample_windows``
+    when it has some."""
+    margin = int(np.ceil(signals.settings.support_s() * rate_hz)) if level == "margin" else 0
+    min_speed = 0.0 if level == "every" else options.min_speed
+    usable = moving_samples(signals.dq[:, list(columns)], min_speed=min_speed, margin=margin)
     if options.sample_windows is not None and limb in options.sample_windows:
         usable &= inside_windows(signals.t_s, options.sample_windows[limb])
     return usable
+
+
+def relaxed_level(kept: dict[SelectionLevel, int], n_identification: int) -> SelectionLevel:
+    """The strictest level that keeps at least :data:`RELAX_BELOW` of the ``n_identification``
+    samples (``kept``: level -> identification samples it keeps), else ``"every"``."""
+    for level in SELECTION_LEVELS:
+        if kept.get(level, 0) >= RELAX_BELOW * n_identification:
+            return level
+    return "every"
+
+
+def describe_relaxation(kept: dict[SelectionLevel, int], n_identification: int,
+                        level: SelectionLevel, *, min_speed: float, margin_s: float) -> str:
+    """One line: what the strict selection kept and what the chosen ``level`` keeps."""
+    n = max(1, n_identification)
+    strict = (f"only {100 * kept.get('margin', 0) / n:.0f}% of the identification samples "
+              f"have every joint faster than {min_speed:g} rad/s, {margin_s:.3g} s (the "
+              "filter's half-support) away from slower samples")
+    if level == "moving":
+        done = (f"the margin is dropped: {100 * kept.get('moving', 0) / n:.0f}% of the samples "
+                "are used (those next to a velocity reversal included)")
+    else:
+        done = (f"{100 * kept.get('moving', 0) / n:.0f}% without the margin; every sample is "
+                "used (Coulomb friction taken from the filtered velocity's sign, also at rest)")
+    return (f"{strict}; {done}. Give `min_speed` or `sample_windows` to choose the samples "
+            "yourself")

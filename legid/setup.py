@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,9 +25,14 @@ from legid.errors import IdentificationError, ModelError, OptionError, Recording
 from legid.model import Limb, RobotModel
 from legid.options import AnalysisOptions
 from legid.recording import Recording
+from legid.sample_selection import SelectionLevel, describe_relaxation, relaxed_level
 from legid.sampling import GyroValues, StrideSample, rotation_spread
 from legid.signals import ConditionedSignals, condition
 from legid.text_input import read_text_file
+
+if TYPE_CHECKING:
+    from legid.analysis import Setup
+    from legid.survey import Survey
 
 #: Spread (RMS about the mean) of the filtered gyro [rad/s] above which the body counts as
 #: rotating, so that parameters excited only by body rotation are sought. Gyro noise of a MEMS IMU
@@ -188,9 +193,26 @@ def rotates(sample: StrideSample[GyroValues], options: AnalysisOptions, n_identi
     return rotation_spread(sample, n_identification) > ROTATION_EXCITATION_RAD_S
 
 
+def selection_levels(survey: Survey, setup: Setup
+                     ) -> dict[str, tuple[SelectionLevel, str | None]]:
+    """Limb -> how strictly its samples are chosen (``legid.sample_selection.relaxed_level``)
+    and, when relaxed, the warning that says so."""
+    out: dict[str, tuple[SelectionLevel, str | None]] = {}
+    margin_s = setup.settings.support_s()
+    for limb in setup.limbs:
+        kept = survey.kept(limb.name, setup.n_identification)
+        level = relaxed_level(kept, setup.n_identification)
+        note = None if level == "margin" else describe_relaxation(
+            kept, setup.n_identification, level, min_speed=setup.options.min_speed,
+            margin_s=margin_s)
+        out[limb.name] = (level, note)
+    return out
+
+
 def check_excitation(limb: Limb, n_moving: int, n_identification: int,
-                     options: AnalysisOptions) -> list[str]:
-    """Refuse a limb with too few moving identification samples; warn when they are few.
+                     options: AnalysisOptions, *, relaxed: bool = False) -> list[str]:
+    """Refuse a limb with too few moving identification samples; warn when they are few
+    (not when the selection was relaxed: that has its own warning).
 
     Returns:
         The warnings.
@@ -204,7 +226,7 @@ def check_excitation(limb: Limb, n_moving: int, n_identification: int,
             "excite the limb; record a richer motion or lower the minimum speed (`min_speed`)"
         )
     kept = n_moving / n_identification
-    if kept < LOW_MOVING_SHARE:
+    if kept < LOW_MOVING_SHARE and not relaxed:
         return [f"only {100 * kept:.0f}% of the identification samples have every joint moving "
                 f"(|q̇| ≥ {options.min_speed} rad/s)"]
     return []
@@ -219,5 +241,6 @@ __all__ = [
     "robot_model",
     "rotates",
     "selected_limbs",
+    "selection_levels",
     "topic_map",
 ]

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from legid.blocks import Block
 from legid.limb_dynamics import LimbDynamics
 from legid.options import AnalysisOptions
-from legid.sample_selection import usable_samples
+from legid.sample_selection import SELECTION_LEVELS, SelectionLevel, usable_samples
 from legid.sampling import GyroValues, StrideSample, StructureValues
 
 IntArray = NDArray[np.int64]
@@ -33,6 +33,8 @@ class Survey:
         rate_hz: the analysis's sample rate [Hz].
         block_samples: the blocks of pass 2 (boundaries are kept at its multiples); None for a
             whole log.
+        levels: limb -> the sample selection its structure sample and ``moving_runs`` follow
+            (``legid.sample_selection``; default ``"margin"``, the strictest).
 
     Attributes:
         n_samples: conditioned samples so far.
@@ -41,13 +43,17 @@ class Survey:
         rotation: the sampled gyro.
         structure: limb -> its sampled moving samples.
         moving_runs: limb -> (start, stop) global runs of its moving samples.
+        level_runs: limb -> level -> the same runs at every selection level.
         warnings: the readers' warnings of every block, and the signal stage's of the first and
             last blocks (the edges of inner blocks are not the log's).
     """
 
     def __init__(self, dynamics: Mapping[str, LimbDynamics], options: AnalysisOptions,
-                 rate_hz: float, block_samples: int | None = None) -> None:
+                 rate_hz: float, block_samples: int | None = None,
+                 levels: Mapping[str, SelectionLevel] | None = None) -> None:
         self.dynamics = dynamics
+        self.levels: dict[str, SelectionLevel] = {name: (levels or {}).get(name, "margin")
+                                                  for name in dynamics}
         self.options = options
         self.rate_hz = rate_hz
         self.block_samples = block_samples
@@ -58,7 +64,9 @@ class Survey:
         self.rotation: StrideSample[GyroValues] = StrideSample()
         self.structure: dict[str, StrideSample[StructureValues]] = {
             name: StrideSample() for name in dynamics}
-        self.moving_runs: dict[str, list[tuple[int, int]]] = {name: [] for name in dynamics}
+        self.level_runs: dict[str, dict[SelectionLevel, list[tuple[int, int]]]] = {
+            name: {level: [] for level in SELECTION_LEVELS} for name in dynamics}
+        self.moving_runs = {name: self.level_runs[name][self.levels[name]] for name in dynamics}
         self.warnings: list[str] = []
 
     def add(self, block: Block, reader_warnings: Sequence[str] = ()) -> None:
@@ -79,8 +87,18 @@ class Survey:
         if signals.omega is not None:
             self.rotation.add(g, GyroValues(signals.omega[core]))
         for name, dynamics in self.dynamics.items():
+            for level in SELECTION_LEVELS:
+                mask = usable_samples(signals, dynamics.columns, limb=name,
+                                      options=self.options, rate_hz=self.rate_hz,
+                                      level=level)[core]
+                padded = np.concatenate(([False], mask, [False])).astype(np.int8)
+                edges = np.flatnonzero(np.diff(padded))
+                self.level_runs[name][level].extend(
+                    (int(g[0] + a), int(g[0] + b))
+                    for a, b in zip(edges[::2], edges[1::2], strict=True)
+                )
             usable = usable_samples(signals, dynamics.columns, limb=name, options=self.options,
-                                    rate_hz=self.rate_hz)[core]
+                                    rate_hz=self.rate_hz, level=self.levels[name])[core]
             rows = np.flatnonzero(usable) + core.start  # local rows of the moving samples
 
             def values(kept: IntArray, dynamics: LimbDynamics = dynamics,
@@ -88,16 +106,18 @@ class Survey:
                 return dynamics.structure_values(signals, rows[kept])
 
             self.structure[name].add(rows - core.start + g[0], values)
-            padded = np.concatenate(([False], usable, [False])).astype(np.int8)
-            edges = np.flatnonzero(np.diff(padded))
-            self.moving_runs[name].extend(
-                (int(g[0] + a), int(g[0] + b))
-                for a, b in zip(edges[::2], edges[1::2], strict=True)
-            )
 
-    def moving_identification(self, limb: str, n_identification: int) -> int:
-        """Moving samples of ``limb`` in the identification part."""
-        return sum(max(0, min(b, n_identification) - a) for a, b in self.moving_runs[limb])
+    def moving_identification(self, limb: str, n_identification: int,
+                              level: SelectionLevel | None = None) -> int:
+        """Moving samples of ``limb`` in the identification part (at ``level``; None: the
+        limb's own)."""
+        runs = self.level_runs[limb][level or self.levels[limb]]
+        return sum(max(0, min(b, n_identification) - a) for a, b in runs)
+
+    def kept(self, limb: str, n_identification: int) -> dict[SelectionLevel, int]:
+        """Level -> identification samples of ``limb`` it keeps."""
+        return {level: self.moving_identification(limb, n_identification, level)
+                for level in SELECTION_LEVELS}
 
     def duration_s(self) -> float:
         """Time the conditioned samples span [s]."""
