@@ -141,12 +141,15 @@ class MethodOutcome:
 
     Attributes:
         result: estimates, standard errors, condition numbers, residuals (identification part).
-        holdout_rms: (n,) RMS of measured − predicted torque on the held-out part [N·m], or None
-            when there is no held-out part.
+        holdout_rms: (n,) RMS of measured − predicted torque on the held-out part's moving
+            samples [N·m], or None when there is no held-out part.
+        holdout_rms_all: (n,) the same over every held-out sample [N·m] (the literature's
+            validation RMS), or None.
     """
 
     result: MethodResult
     holdout_rms: FloatArray | None
+    holdout_rms_all: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -157,14 +160,16 @@ class LimbAnalysis:
         dynamics: the limb's equations with its base parameters (found from the data's own
             regressor); ``dynamics.predict`` evaluates them on any signals.
         true_values: (n_b,) true base parameters when the log carries the truth, else None.
-        torque_rms: (n,) RMS of the measured torque on the held-out part [N·m] (scale of
-            ``holdout_rms``), or None.
+        torque_rms: (n,) RMS of the measured torque on the held-out part's moving samples
+            [N·m] (scale of ``holdout_rms``), or None.
         methods: method name -> outcome.
         moving_fraction: share of the log's samples where every joint of the limb moves (the
             samples identification and validation use; see ``legid.sample_selection``).
         warnings: what the limb's analysis noticed.
         predictions: with ``keep_predictions``: method name (and :data:`TRUTH` when known) ->
             (N, n) torque [N·m] predicted on every sample of the log; else None.
+        torque_rms_all: (n,) RMS of the measured torque on every held-out sample [N·m] (scale of
+            ``holdout_rms_all``), or None.
     """
 
     dynamics: LimbDynamics
@@ -174,6 +179,7 @@ class LimbAnalysis:
     moving_fraction: float = 1.0
     warnings: tuple[str, ...] = ()
     predictions: Mapping[str, FloatArray] | None = None
+    torque_rms_all: FloatArray | None = None
 
     @property
     def limb(self) -> Limb:

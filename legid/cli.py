@@ -262,6 +262,10 @@ def run(argv: Sequence[str] | None = None) -> int:
         if not args.quiet:
             print(format_summary(result.analysis, color=sys.stdout.isatty(),
                                  contact_forces=result.contact_forces))
+            if result.validation:
+                from legid.validation import format_validation
+
+                print("\n" + "\n".join(format_validation(result.validation)))
             lines = [*result.written, *(in_flags(n) for n in result.notes)]
             if lines:
                 print("\n" + "\n".join(lines))

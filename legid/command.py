@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from legid.analysis import Analysis, LimbAnalysis
     from legid.contact_forces import FootForces
     from legid.diagnostics import BackgroundRrdWriter
+    from legid.validation import Validation
 
 
 @dataclass(frozen=True)
@@ -64,10 +65,13 @@ class CommandResult:
         contact_forces: foot -> estimated contact forces, or None.
         written: one line per output written (``"results: out.json"``).
         notes: what was skipped and why.
+        validation: with ``params``: limb -> method -> the parameters' torque prediction on
+            this log (``legid.validation``), else None.
     """
 
     analysis: Analysis
     contact_forces: dict[str, FootForces] | None
+    validation: dict[str, dict[MethodName, Validation]] | None = None
     written: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
@@ -119,7 +123,12 @@ def analyze_log(
             analysis = _identify_swing(log, options, forces)
         if writer is not None:
             writer.submit(analysis, forces)  # the child writes while this process goes on
-        result = CommandResult(analysis, forces, notes=notes)
+        validation = None
+        if request.params:
+            from legid.validation import validate
+
+            validation = validate(analysis, request.params)
+        result = CommandResult(analysis, forces, notes=notes, validation=validation)
         _write_outputs(result, request, in_process=writer is None)
         if writer is not None:
             writer.wait()
@@ -250,8 +259,8 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
 
     analysis, forces = result.analysis, result.contact_forces
     if request.json:
-        write_json(to_document(analysis, contact_forces=forces), request.json,
-                   force=request.force)
+        write_json(to_document(analysis, contact_forces=forces, validation=result.validation),
+                   request.json, force=request.force)
         result.written.append(f"results: {request.json}")
     rrd_here = bool(request.rrd and in_process)
     if rrd_here or request.report:

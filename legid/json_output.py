@@ -22,15 +22,20 @@ from legid.outputs import write_text
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
+    from legid.options import MethodName
+    from legid.validation import Validation
 
 SCHEMA_VERSION = 2
 
 
 def to_document(
-    analysis: Analysis, *, contact_forces: Mapping[str, FootForces] | None = None
+    analysis: Analysis, *, contact_forces: Mapping[str, FootForces] | None = None,
+    validation: Mapping[str, Mapping[MethodName, Validation]] | None = None,
 ) -> dict[str, Any]:
     """The JSON-ready document of an analysis (see ``docs/json-output.md``), with the foot
-    contact-force errors of :func:`legid.contact_forces.estimate_contact_forces` if given."""
+    contact-force errors of :func:`legid.contact_forces.estimate_contact_forces` and the
+    ``params`` validation of :func:`legid.validation.validate` if given (the latter as
+    ``limbs.<limb>.validation.<method>``)."""
     setup = analysis.setup
     log = setup.log
     meta = dict(log.metadata)
@@ -74,11 +79,19 @@ def to_document(
             "encoder_step_rad": setup.encoder_step,
             "streamed_blocks_of": setup.block_samples,
         },
-        "limbs": {name: _limb_document(limb) for name, limb in analysis.limbs.items()},
+        "limbs": _limbs_document(analysis, validation or {}),
         **({"contact_forces": {foot: f.summary() for foot, f in contact_forces.items()}}
            if contact_forces else {}),
         "warnings": list(analysis.warnings),
     }
+
+
+def _limbs_document(analysis: Analysis, validation: Mapping[str, Mapping[MethodName, Validation]]
+                    ) -> dict[str, Any]:
+    limbs = {name: _limb_document(limb) for name, limb in analysis.limbs.items()}
+    for name, methods in validation.items():
+        limbs.setdefault(name, {})["validation"] = {m: v.to_dict() for m, v in methods.items()}
+    return limbs
 
 
 def _floats(values: NDArray[np.float64] | Sequence[float] | None) -> list[float | None] | None:
@@ -118,6 +131,10 @@ def _limb_document(limb: LimbAnalysis) -> dict[str, Any]:
             entry["abs_error"] = _floats(error)
         if outcome.holdout_rms is not None and limb.torque_rms is not None:
             entry["holdout_relative"] = _floats(outcome.holdout_rms / limb.torque_rms)
+        if outcome.holdout_rms_all is not None and limb.torque_rms_all is not None:
+            entry["holdout_rms_all"] = _floats(outcome.holdout_rms_all)
+            entry["holdout_relative_all"] = _floats(outcome.holdout_rms_all
+                                                    / limb.torque_rms_all)
         methods[name] = entry
     return {
         "joints": list(limb.limb.joints),
@@ -125,6 +142,7 @@ def _limb_document(limb: LimbAnalysis) -> dict[str, Any]:
         "base_parameters": parameters,
         "unidentifiable": list(base.unidentifiable),
         "torque_rms_holdout": _floats(limb.torque_rms),
+        "torque_rms_holdout_all": _floats(limb.torque_rms_all),
         "methods": methods,
     }
 

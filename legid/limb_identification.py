@@ -109,6 +109,9 @@ class LimbIdentifier:
         self._tau_sq = np.zeros(n)
         self._error_sq: dict[str, FloatArray] = {}
         self._n_holdout = 0
+        self._tau_sq_all = np.zeros(n)
+        self._error_sq_all: dict[str, FloatArray] = {}
+        self._n_holdout_all = 0
 
     # ------------------------------------------------------------------ feeding
     def feed(self, block: Block) -> None:
@@ -235,18 +238,19 @@ class LimbIdentifier:
         nominal = self.variants[0]
         for rows in chunks(g0 - block.offset, g1 - block.offset):
             keep = moving[rows]
+            W_all = self._rows(block, rows, nominal)
             if self.cache is not None:
-                W_all = self._rows(block, rows, nominal)
                 self.cache.put(block.global_slice(rows), W_all)
-            if not keep.any():
-                continue
-            idx = np.arange(rows.start, rows.stop)[keep]
-            W_b = W_all[keep] if self.cache is not None else self._rows(block, idx, nominal)
-            self._n_holdout += idx.size
-            self._tau_sq += np.sum(tau[idx] ** 2, axis=0)
+            self._n_holdout_all += rows.stop - rows.start
+            self._tau_sq_all += np.sum(tau[rows] ** 2, axis=0)
+            self._n_holdout += int(keep.sum())
+            self._tau_sq += np.sum(tau[rows][keep] ** 2, axis=0)
             for name, result in self.results.items():
-                error = tau[idx] - predict(W_b, result.fitted_parameters)
-                self._error_sq[name] = self._error_sq.get(name, 0.0) + np.sum(error**2, axis=0)
+                error_sq = (tau[rows] - predict(W_all, result.fitted_parameters)) ** 2
+                self._error_sq_all[name] = (self._error_sq_all.get(name, 0.0)
+                                            + np.sum(error_sq, axis=0))
+                self._error_sq[name] = (self._error_sq.get(name, 0.0)
+                                        + np.sum(error_sq[keep], axis=0))
 
     # ------------------------------------------------------------------ solving
     def _solve_variant(self, variant: _Variant) -> dict[MethodName, MethodResult]:
@@ -283,7 +287,12 @@ class LimbIdentifier:
                 "every block of the log in order"
             )
         torque_rms, holdout = self._holdout_rms()
-        outcomes = {m: MethodOutcome(self.results[m], holdout.get(m))
+        torque_rms_all, holdout_all = None, {}
+        if self._n_holdout_all:
+            torque_rms_all = np.sqrt(self._tau_sq_all / self._n_holdout_all)
+            holdout_all = {m: np.sqrt(e / self._n_holdout_all)
+                           for m, e in self._error_sq_all.items()}
+        outcomes = {m: MethodOutcome(self.results[m], holdout.get(m), holdout_all.get(m))
                     for m in METHOD_NAMES if m in self.results}
         true_values = None
         if setup.log.truth is not None:
@@ -292,7 +301,7 @@ class LimbIdentifier:
         return LimbAnalysis(
             self.dynamics, true_values, torque_rms, outcomes,
             moving_fraction=self._moving / max(1, setup.n_samples),
-            warnings=tuple(self.warnings),
+            warnings=tuple(self.warnings), torque_rms_all=torque_rms_all,
         )
 
     def _holdout_rms(self) -> tuple[FloatArray | None, dict[str, FloatArray]]:

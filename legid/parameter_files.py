@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from legid.analysis import Analysis
 from legid.errors import IdentificationError, OptionError
-from legid.options import MethodName
+from legid.options import METHOD_NAMES, MethodName
 from legid.text_input import read_json_file
 
 FloatArray = NDArray[np.float64]
@@ -104,6 +104,19 @@ def load_parameters(
     return out
 
 
+def methods_in(json_path: str | os.PathLike[str]) -> tuple[MethodName, ...]:
+    """The methods every limb of a ``legid-analyze --json`` file has estimates of (in
+    ``METHOD_NAMES`` order; empty when the file is not such a document)."""
+    document = read_json_file(json_path, option="params",
+                              what="a JSON document legid-analyze wrote")
+    limbs = document.get("limbs") if isinstance(document, dict) else None
+    if not isinstance(limbs, dict) or not limbs:
+        return ()
+    present = [set(e.get("methods", {})) if isinstance(e, dict)
+               and isinstance(e.get("methods"), dict) else set() for e in limbs.values()]
+    return tuple(m for m in METHOD_NAMES if all(m in p for p in present))
+
+
 def _field(entry: Any, key: str, kind: type, bad: Any, limb: str) -> Any:
     value = entry.get(key) if isinstance(entry, dict) else None
     if not isinstance(value, kind):
@@ -137,4 +150,4 @@ def parameters_from_analysis(
     return out
 
 
-__all__ = ["LimbParameters", "load_parameters", "parameters_from_analysis"]
+__all__ = ["LimbParameters", "load_parameters", "methods_in", "parameters_from_analysis"]

@@ -4,7 +4,7 @@ the foot contact-force errors."""
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -12,6 +12,7 @@ import numpy as np
 
 from legid import __version__
 from legid.analysis import Analysis, LimbAnalysis
+from legid.options import MethodName
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
@@ -134,17 +135,31 @@ def _limb_lines(limb: LimbAnalysis, *, color: bool) -> list[str]:
         conds = ", ".join(f"{c:.4g}" for c in limb.methods[m].result.condition_numbers)
         lines.append(f"    {m:15} {conds}")
     if limb.torque_rms is not None:
-        lines.append("  held-out torque RMS error [N·m] (% of the joint's torque RMS):")
-        for j, joint in enumerate(limb.limb.joints):
-            row = f"    {joint:15} torque RMS {limb.torque_rms[j]:8.3f}"
-            for m in methods:
-                hold = limb.methods[m].holdout_rms
-                if hold is None:
-                    continue
-                pct = 100.0 * hold[j] / limb.torque_rms[j] if limb.torque_rms[j] > 0 else math.nan
-                row += f"  {m} {hold[j]:.4f} ({pct:.2f}%)"
-            lines.append(row)
+        lines.append("  held-out torque RMS error [N·m] (% of the joint's torque RMS), moving "
+                     "samples:")
+        lines += _holdout_rows(limb, methods, all_samples=False)
+    if limb.torque_rms_all is not None:
+        lines.append("  the same over every held-out sample:")
+        lines += _holdout_rows(limb, methods, all_samples=True)
     return lines
+
+
+def _holdout_rows(limb: LimbAnalysis, methods: Sequence[MethodName], *, all_samples: bool
+                  ) -> list[str]:
+    torque = limb.torque_rms_all if all_samples else limb.torque_rms
+    assert torque is not None
+    out = []
+    for j, joint in enumerate(limb.limb.joints):
+        row = f"    {joint:15} torque RMS {torque[j]:8.3f}"
+        for m in methods:
+            outcome = limb.methods[m]
+            hold = outcome.holdout_rms_all if all_samples else outcome.holdout_rms
+            if hold is None:
+                continue
+            pct = 100.0 * hold[j] / torque[j] if torque[j] > 0 else math.nan
+            row += f"  {m} {hold[j]:.4f} ({pct:.2f}%)"
+        out.append(row)
+    return out
 
 
 __all__ = ["format_summary"]
