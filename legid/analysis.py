@@ -70,7 +70,8 @@ class Setup:
         limbs: the limbs to analyze, in order.
         joint_names: the column order of the conditioned joint arrays.
         rate_hz: sample rate [Hz].
-        settings: the filter of the joint signals (q, q̇, q̈, τ).
+        settings: the filter of the torques (and of every joint's q without
+            ``joint_settings``).
         imu_settings: the filter of the IMU signals, or None without IMU.
         imu_frame_id: the IMU's frame, or None without IMU.
         velocity_convention: how the log's velocities relate in time to positions.
@@ -82,6 +83,7 @@ class Setup:
             than gyro noise and bias).
         encoder: the encoders' error model (``direct`` corrects for it), or None.
         block_samples: samples per block when the log is streamed, None for a whole log.
+        joint_settings: each joint's q filter, in ``joint_names`` order (empty: ``settings``).
     """
 
     log: LogFacts
@@ -101,6 +103,7 @@ class Setup:
     body_rotates: bool
     encoder: EncoderNoise | None
     block_samples: int | None
+    joint_settings: tuple[FilterSettings, ...] = ()
 
     @property
     def source(self) -> str:

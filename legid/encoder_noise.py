@@ -43,7 +43,8 @@ class EncoderNoise:
 
     Attributes:
         variance: (J,) variance of every joint's position error [rad²] (0: exact).
-        gain: (2, 2) covariance of (δq̇, δq̈) per unit variance of the position error.
+        gain: (J, 2, 2) covariance of (δq̇, δq̈) per unit variance of every joint's position
+            error (each joint's own filter).
     """
 
     variance: FloatArray
@@ -120,7 +121,8 @@ def error_rows(
 ) -> FloatArray:
     """(N, n, n_b, 2n) E with E[ΔW_k ΔW_kᵀ] = E_k E_kᵀ for the limb's rows ``W_b`` (N, n, n_b).
 
-    ``variance`` (n,): position-error variance of the limb's joints [rad²]. Without
+    ``variance`` (n,): position-error variance of the limb's joints [rad²]; ``gain`` (2, 2) or
+    (n, 2, 2) per joint (:class:`EncoderNoise`). Without
     ``velocity_terms`` only the q̈ error is propagated (the q̇ error's columns are zero).
     """
     n = q.shape[1]
@@ -138,7 +140,7 @@ def error_rows(
             ) / (2.0 * DQ_STEP)
         else:
             d_dq = np.zeros_like(d_ddq)
-        cov = variance[j] * gain
+        cov = variance[j] * (gain[j] if gain.ndim == 3 else gain)
         # A factor L with L Lᵀ = cov; eigh keeps a singular gain (q̇ from a separate sensor) valid.
         w, V = np.linalg.eigh(cov)
         L = V * np.sqrt(np.clip(w, 0.0, None))

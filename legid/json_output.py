@@ -70,6 +70,9 @@ def to_document(
         "filters": {
             "joints": setup.settings.to_dict(),
             "imu": None if setup.imu_settings is None else setup.imu_settings.to_dict(),
+            "per_joint": {name: f.to_dict() for name, f in zip(
+                setup.joint_names, setup.joint_settings, strict=True)}
+            if setup.joint_settings else None,
         },
         "signals": {
             "n_samples": int(n),

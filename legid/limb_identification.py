@@ -189,7 +189,8 @@ class LimbIdentifier:
         out = np.zeros((*W_kept.shape, 2 * W_kept.shape[1]))
         out[pick] = np.sqrt(stride) * error_rows(
             self.dynamics.regressor, self.dynamics.base, q, dq, ddq, motion, W_kept[pick],
-            self.variance, encoder.gain, velocity_terms=ERROR_VELOCITY_TERMS,
+            self.variance, encoder.gain[list(self.dynamics.columns)],
+            velocity_terms=ERROR_VELOCITY_TERMS,
         )
         return out
 

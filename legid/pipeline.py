@@ -115,6 +115,7 @@ def analyze(
         encoder=encoder_noise(first.recording, signals, options,
                               backward=source.velocity_convention == "backward_difference"),
         block_samples=None if source.whole is not None else source.block_samples,
+        joint_settings=signals.joint_settings,
     )
     if on_conditioned is not None and source.whole is not None:
         on_conditioned(setup, source.whole)

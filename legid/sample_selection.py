@@ -48,25 +48,37 @@ __all__ = [
 ]
 
 
-def moving_samples(dq: NDArray[np.float64], *, min_speed: float, margin: int) -> BoolArray:
+def _dilated(slow: BoolArray, margin: int) -> BoolArray:
+    """``slow`` (N,) dilated by ``margin`` samples, with a running count of slow samples."""
+    if margin <= 0 or not slow.any():
+        return slow
+    counts = np.concatenate(([0], np.cumsum(slow)))
+    n = slow.shape[0]
+    lo = np.clip(np.arange(n) - margin, 0, n)
+    hi = np.clip(np.arange(n) + margin + 1, 0, n)
+    return np.asarray((counts[hi] - counts[lo]) > 0)
+
+
+def moving_samples(dq: NDArray[np.float64], *, min_speed: float,
+                   margin: int | Sequence[int]) -> BoolArray:
     """(N,) True where every joint moves faster than ``min_speed`` [rad/s], ``margin`` samples
-    away from any slower sample.
+    away from any of its slower samples.
 
     Args:
         dq: (N, n) joint velocities [rad/s] (filtered).
         min_speed: threshold [rad/s]; 0 keeps every sample.
-        margin: samples dropped on each side of a slow sample (≥ 0).
+        margin: samples dropped on each side of a slow sample (≥ 0), one for every joint or
+            (n,) each joint's own (its filter's half-support).
     """
     if min_speed <= 0:
         return np.ones(dq.shape[0], dtype=bool)
-    slow = (np.abs(dq) < min_speed).any(axis=1)
-    if margin > 0 and slow.any():
-        # Dilate the slow set by ``margin`` with a running count of slow samples.
-        counts = np.concatenate(([0], np.cumsum(slow)))
-        n = slow.shape[0]
-        lo = np.clip(np.arange(n) - margin, 0, n)
-        hi = np.clip(np.arange(n) + margin + 1, 0, n)
-        slow = np.asarray((counts[hi] - counts[lo]) > 0)
+    slow_joints = np.abs(dq) < min_speed
+    margins = np.broadcast_to(np.asarray(margin, dtype=np.int64), (dq.shape[1],))
+    if np.all(margins == margins[0]):
+        return np.logical_not(_dilated(np.asarray(slow_joints.any(axis=1)), int(margins[0])))
+    slow = np.zeros(dq.shape[0], dtype=bool)
+    for c in range(dq.shape[1]):
+        slow |= _dilated(np.asarray(slow_joints[:, c]), int(margins[c]))
     return np.logical_not(slow)
 
 
@@ -113,11 +125,12 @@ def usable_samples(
     level: SelectionLevel = "margin",
 ) -> BoolArray:
     """(L,) the samples of ``signals`` that identification and validation may use for one limb:
-    every joint of the limb (``columns``) moving (:func:`moving_samples`, with the filter's
-    half-support at the analysis's ``rate_hz`` as margin at ``level="margin"``, without it at
-    ``"moving"``; every sample at ``"every"``), inside the limb's ``options.sample_windows``
-    when it has some."""
-    margin = int(np.ceil(signals.settings.support_s() * rate_hz)) if level == "margin" else 0
+    every joint of the limb (``columns``) moving (:func:`moving_samples`, with each joint's
+    filter's half-support at the analysis's ``rate_hz`` as margin at ``level="margin"``,
+    without it at ``"moving"``; every sample at ``"every"``), inside the limb's
+    ``options.sample_windows`` when it has some."""
+    margin = [int(np.ceil(signals.joint_filter(c).support_s() * rate_hz))
+              if level == "margin" else 0 for c in columns]
     min_speed = 0.0 if level == "every" else options.min_speed
     usable = moving_samples(signals.dq[:, list(columns)], min_speed=min_speed, margin=margin)
     if options.sample_windows is not None and limb in options.sample_windows:

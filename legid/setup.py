@@ -84,6 +84,17 @@ def condition_explained(recording: Recording, **kwargs: Any) -> ConditionedSigna
         raise SignalError(f"{err} (the reader: {'; '.join(recording.warnings)})") from err
 
 
+def limb_joints(recording: Recording, options: AnalysisOptions) -> list[tuple[str, ...]] | None:
+    """Each limb's joints by the robot model (the groups that share a filter,
+    ``legid.signals.choice``), or None when the log cannot be modelled (the analysis then says
+    why when it builds the model)."""
+    try:
+        model = robot_model(recording, options)
+    except (ModelError, OptionError, RecordingError):
+        return None
+    return [tuple(limb.joints) for limb in model.limbs]
+
+
 def robot_model(recording: Recording, options: AnalysisOptions) -> RobotModel:
     """The robot model from ``options.urdf`` or the log's own description.
 
@@ -180,7 +191,9 @@ def encoder_noise(recording: Recording, signals: ConditionedSignals, options: An
     if not np.any(step > 0):
         return None
     source = velocity_source(position, joints.velocity, signals.rate_hz, backward)
-    gain = derivative_noise_gain(signals.settings, signals.rate_hz, source)
+    gains = {f: derivative_noise_gain(f, signals.rate_hz, source)
+             for f in {signals.joint_filter(c) for c in range(len(signals.joint_names))}}
+    gain = np.stack([gains[signals.joint_filter(c)] for c in range(len(signals.joint_names))])
     by_name = dict(zip(joints.names, step**2 / 12.0, strict=True))
     return EncoderNoise(np.array([by_name[j] for j in signals.joint_names]), gain)
 
@@ -237,6 +250,7 @@ __all__ = [
     "check_excitation",
     "encoder_noise",
     "identification_samples",
+    "limb_joints",
     "read_log",
     "robot_model",
     "rotates",

@@ -37,7 +37,7 @@ from legid.options import STREAM_ABOVE_VALUES, AnalysisOptions, velocity_convent
 from legid.recording import Recording
 from legid.regressors import DEFAULT_WINDOW_S
 from legid.schema import VelocityConvention
-from legid.setup import condition_explained, read_log, topic_map
+from legid.setup import condition_explained, limb_joints, read_log, topic_map
 from legid.signals.conditioning import MAX_JITTER_FRACTION, needs_resampling
 from legid.survey import Survey
 
@@ -115,14 +115,15 @@ class StreamedBlocks:
             options.velocity, recording.metadata)
         signals = condition_explained(
             recording, kind=options.filter, settings=options.filter_settings,
-            velocity_convention=self.velocity_convention)
+            velocity_convention=self.velocity_convention,
+            joint_groups=limb_joints(recording, options))
         self.first = Conditioned(recording, signals)
         self.rate_hz = signals.rate_hz
         self.settings, self.imu_settings = signals.settings, signals.imu_settings
-        reach = signals.settings.reach_s(self.rate_hz)
-        if signals.imu_settings is not None:
-            reach = max(reach, signals.imu_settings.reach_s(self.rate_hz))
-        guard_s = (2.0 * reach + signals.settings.support_s()
+        self.joint_settings = signals.joint_settings
+        reach = max(f.reach_s(self.rate_hz) for f in signals.every_filter())
+        support = max(f.support_s() for f in (signals.settings, *signals.joint_settings))
+        guard_s = (2.0 * reach + support
                    + (SPLINE_SAMPLES + 2) / self.rate_hz)
         pad_s = guard_s + (options.window_s or DEFAULT_WINDOW_S) + 0.1
         self.t0_ns = int(recording.joints.t_ns[0])  # t_s counts from it
@@ -171,6 +172,7 @@ class StreamedBlocks:
         self._refuse_jitter(recording)
         signals = condition_explained(
             recording, settings=self.settings, imu_settings=self.imu_settings,
+            joint_settings=self.joint_settings or None,
             velocity_convention=self.velocity_convention,
         )
         t_s = (signals.t_ns - self.t0_ns).astype(np.float64) * 1e-9  # as condition() counts

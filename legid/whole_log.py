@@ -9,7 +9,7 @@ from legid.analysis import Conditioned
 from legid.blocks import Block
 from legid.options import AnalysisOptions, velocity_convention
 from legid.schema import VelocityConvention
-from legid.setup import condition_explained, read_log, topic_map
+from legid.setup import condition_explained, limb_joints, read_log, topic_map
 from legid.survey import Survey
 
 
@@ -32,7 +32,8 @@ class WholeLogBlocks:
             options.velocity, recording.metadata)
         signals = condition_explained(
             recording, kind=options.filter, settings=options.filter_settings,
-            velocity_convention=self.velocity_convention)
+            velocity_convention=self.velocity_convention,
+            joint_groups=limb_joints(recording, options))
         self.first = Conditioned(recording, signals)
         self.whole: Conditioned | None = self.first
         self.rate_hz = signals.rate_hz

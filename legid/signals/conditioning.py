@@ -21,6 +21,7 @@ Order of operations:
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +36,7 @@ from legid.schema import (
     VelocityConvention,
 )
 from legid.signals._checks import check_finite
-from legid.signals.bandwidth import estimate_bandwidth, estimate_noise_std, settings_for_bandwidth
+from legid.signals.choice import choose_filters, differentiate_columns, smooth_columns
 from legid.signals.differentiation import differentiate, smooth
 from legid.signals.resample import resample
 from legid.signals.settings import FilterKind, FilterSettings, FloatArray
@@ -62,9 +63,11 @@ class ConditionedSignals:
         omega_dot: (N, 3) angular acceleration [rad/s²] in the IMU frame, or None.
         specific_force: (N, 3) accelerometer [m/s²] in the IMU frame, or None.
         imu_frame_id: the IMU link, or None without IMU.
-        settings: the filter of the joint signals (q, q̇, q̈, τ).
+        settings: the widest joint filter (every joint's, with ``joint_settings`` empty).
         imu_settings: the filter of the IMU signals (ω, ω̇, f), or None without IMU.
         warnings: what was noticed and handled (resampling, trimming, weak excitation...).
+        joint_settings: (J,) the filter of each joint's q, q̇, q̈ and τ (its limb's:
+            ``legid.signals.choice``); empty: ``settings`` for every joint.
     """
 
     t_ns: IntArray
@@ -82,6 +85,16 @@ class ConditionedSignals:
     settings: FilterSettings
     imu_settings: FilterSettings | None
     warnings: tuple[str, ...] = ()
+    joint_settings: tuple[FilterSettings, ...] = ()
+
+    def joint_filter(self, column: int) -> FilterSettings:
+        """The filter of joint ``column``'s q, q̇, q̈ and τ."""
+        return self.joint_settings[column] if self.joint_settings else self.settings
+
+    def every_filter(self) -> tuple[FilterSettings, ...]:
+        """Every filter of these signals (torques, each joint, the IMU)."""
+        imu = () if self.imu_settings is None else (self.imu_settings,)
+        return (self.settings, *self.joint_settings, *imu)
 
 
 def _periods(t_ns: IntArray, name: str) -> IntArray:
@@ -183,42 +196,19 @@ def _imu_rate(imu: ImuSamples) -> float:
     return _NS / float(np.mean(steps))
 
 
-def _choose(
-    q: FloatArray,
-    rate_hz: float,
-    imu: ImuSamples | None,
-    kind: FilterKind,
-    warnings: list[str],
-) -> tuple[FilterSettings, FilterSettings | None]:
-    """Joint and IMU settings by the bandwidth rule (see the module docstring)."""
-    sigma = estimate_noise_std(q)
-    q_band = estimate_bandwidth(q, rate_hz, deriv=2, noise_std=sigma)
-    gyro_band = np.full(1, np.nan)
-    gyro_sigma = 1.0
-    if imu is not None:
-        gyro = np.asarray(imu.angular_velocity, dtype=np.float64)
-        gyro_sigma = float(np.median(estimate_noise_std(gyro)))
-        gyro_band = estimate_bandwidth(gyro, _imu_rate(imu), deriv=1)
-    duration = q.shape[0] / rate_hz
+def _columns(groups: Sequence[Sequence[str]] | None, names: tuple[str, ...]
+             ) -> list[list[int]] | None:
+    """The groups' joints as columns of ``names`` (joints not in the log left out)."""
+    if groups is None:
+        return None
+    return [[names.index(j) for j in group if j in names] for group in groups]
 
-    def top(band: FloatArray) -> float:
-        return float(np.nanmax(band)) if np.isfinite(band).any() else 0.0
 
-    joint_band = max(top(q_band), top(gyro_band))
-    if joint_band == 0.0:
-        warnings.append(
-            "no joint or gyro motion stands out of the noise floor; filtering with the "
-            "lowest cutoff the recording resolves (is the robot excited?)"
-        )
-    joint = settings_for_bandwidth(
-        joint_band, rate_hz, kind=kind, noise_std=float(np.median(sigma)),
-        duration_s=duration,
-    )
+def _imu_input(imu: ImuSamples | None) -> tuple[FloatArray, float] | None:
+    """The gyro (N, 3) [rad/s] on its own clock and that clock's rate [Hz], or None."""
     if imu is None:
-        return joint, None
-    return joint, settings_for_bandwidth(
-        top(gyro_band), rate_hz, kind=kind, noise_std=gyro_sigma, duration_s=duration
-    )
+        return None
+    return np.asarray(imu.angular_velocity, dtype=np.float64), _imu_rate(imu)
 
 
 def _half_sample_later(x: FloatArray) -> FloatArray:
@@ -245,6 +235,9 @@ def condition(
     use_measured_velocity: bool = False,
     velocity_convention: VelocityConvention = VELOCITY_INSTANTANEOUS,
     imu_settings: FilterSettings | None = None,
+    joint_settings: Sequence[FilterSettings] | None = None,
+    cutoffs: Mapping[str, float] | None = None,
+    joint_groups: Sequence[Sequence[str]] | None = None,
 ) -> ConditionedSignals:
     """Filter and differentiate a recording's joints, torques and IMU on the joint clock.
 
@@ -267,8 +260,16 @@ def condition(
             earlier when the log has none), q̈ the second derivative of q at the stamp, ω the
             gyro as logged and ω̇ the gyro's derivative half a sample later, so that every
             signal is the one the dynamics used at that sample (see ``docs/signals.md``).
-        imu_settings: the IMU's own filter, with ``settings`` (None: ``settings`` serves the
-            IMU too), e.g. the pair a previous call chose, to condition a part of the log alike.
+        imu_settings: the IMU's own filter, with ``settings`` (None: chosen by the bandwidth
+            rule of the gyro, as without ``settings``), e.g. what a previous call chose, to
+            condition a part of the log alike.
+        joint_settings: (J,) each joint's filter, with ``settings`` (None: ``settings`` for
+            every joint).
+        cutoffs: cutoff frequencies [Hz] that replace the bandwidth rule's choice (without
+            ``settings``): ``"joints"`` for every joint, a joint's name for its group's,
+            ``"imu"`` for the IMU (``legid.signals.choice``).
+        joint_groups: joints that share one filter (each limb's), by name; None: every joint
+            one filter (``legid.signals.choice``).
 
     Raises:
         SignalError: too short, NaNs, non-monotonic stamps, long gaps, no torques, no overlap
@@ -315,16 +316,28 @@ def condition(
     if velocity is not None and (use_measured_velocity or velocity_convention != "instantaneous"):
         check_finite(np.asarray(velocity), "joint velocities")
 
+    names = tuple(joints.names)
     if settings is None:
-        settings, imu_settings = _choose(q, rate, imu, kind, warnings)
+        settings, per_joint, imu_settings = choose_filters(
+            q, rate, _imu_input(imu), kind, warnings, cutoffs or {}, names,
+            _columns(joint_groups, names))
     else:
-        imu_settings = None if imu is None else (imu_settings or settings)
+        per_joint = tuple(joint_settings) if joint_settings else (settings,) * len(names)
+        if len(per_joint) != len(names):
+            raise SignalError(f"joint_settings has {len(per_joint)} filters for {len(names)} "
+                              "joints; give one per joint")
+        if imu is not None and imu_settings is None:
+            # An explicit joint filter does not replace the IMU's own (a gyro is far noisier).
+            _, _, imu_settings = choose_filters(q, rate, _imu_input(imu), kind, warnings, {},
+                                                names)
+        elif imu is None:
+            imu_settings = None
     # The joint filter sets the trim. The IMU filter can be far longer (a body at rest has no
     # gyro band, so its window is as long as the log allows); its edge samples come from the
     # polynomials fitted to the first and last windows (Savitzky–Golay) or the smoother's own
     # edges, which is accurate for the slow signals such a long window is chosen for, so the
     # IMU does not make the analysis lose the ends of the log.
-    n_trim = settings.trim_samples(rate)
+    n_trim = max(f.trim_samples(rate) for f in (settings, *per_joint))
     if trim_s is not None:
         n_trim = math.ceil(trim_s * rate)
     n = t_ns.shape[0]
@@ -340,21 +353,21 @@ def condition(
             f"{VELOCITY_INSTANTANEOUS!r} or {VELOCITY_BACKWARD_DIFFERENCE!r}"
         )
     backward = velocity_convention == VELOCITY_BACKWARD_DIFFERENCE
-    qd = differentiate(q, rate, settings)
+    qd = differentiate_columns(q, rate, per_joint)
     if backward:
         # q̈ at the stamp is the forward difference of backward-difference velocities.
         ddq = qd.second
         dq = (
-            smooth(np.asarray(velocity, dtype=np.float64), rate, settings)
+            smooth_columns(np.asarray(velocity, dtype=np.float64), rate, per_joint)
             if velocity is not None else _half_sample_earlier(qd.first)
         )
     elif use_measured_velocity:
         assert velocity is not None
-        vd = differentiate(velocity, rate, settings)
+        vd = differentiate_columns(np.asarray(velocity, dtype=np.float64), rate, per_joint)
         dq, ddq = vd.value, vd.first
     else:
         dq, ddq = qd.first, qd.second
-    tau_f = smooth(tau, rate, settings)
+    tau_f = smooth_columns(tau, rate, per_joint)
     omega = omega_dot = force = None
     if gyro is not None and accel is not None and imu_settings is not None:
         wd = differentiate(gyro, rate, imu_settings)
@@ -392,4 +405,5 @@ def condition(
         settings=settings,
         imu_settings=imu_settings,
         warnings=tuple(warnings),
+        joint_settings=() if all(f == settings for f in per_joint) else per_joint,
     )
