@@ -11,6 +11,7 @@ held-out validation). Every figure it returns is computed from the log; nothing 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable, Iterator
 from typing import Protocol
@@ -27,6 +28,7 @@ from legid.setup import (
     check_excitation,
     encoder_noise,
     identification_samples,
+    imu_bias_std,
     robot_model,
     rotates,
     selected_limbs,
@@ -83,6 +85,8 @@ def analyze(
     source: BlockSource = (StreamedBlocks(path, options) if streams(path, options)
                            else WholeLogBlocks(path, options))
     first = source.first
+    bias, bias_warnings = imu_bias_std(first.recording, options)
+    options = dataclasses.replace(options, imu_bias_std=bias)
     model = robot_model(first.recording, options)
     limbs = selected_limbs(model, options) if options.methods else ()  # unknown names fail
     signals = first.signals
@@ -129,7 +133,7 @@ def analyze(
     identifiers = [_identifier(setup, equations[limb.name], survey, levels[limb.name],
                                keep_rows=options.keep_predictions and source.whole is not None)
                    for limb in limbs]
-    warnings = list(dict.fromkeys([*model.warnings, *survey.warnings]))
+    warnings = list(dict.fromkeys([*model.warnings, *survey.warnings, *bias_warnings]))
     results: dict[str, LimbAnalysis] = {}
     for block in source.identify_blocks(survey) if identifiers else ():
         for identifier in identifiers:

@@ -59,6 +59,9 @@ META_RECORDER_VERSION: Final = "recorder_version"
 # "backward_difference" (the mean over the previous sample interval, i.e. half a sample late: what
 # a semi-implicit-Euler simulator such as PyBullet integrates with, and what many drives report).
 META_VELOCITY_CONVENTION: Final = "velocity_convention"
+# JSON list [gyro [rad/s], accelerometer [m/s²]]: 1σ per axis of the IMU's constant residual
+# biases after calibration (what `imu_bias_std` gives the analyzer; the recorder's profile).
+META_IMU_BIAS_STD: Final = "imu_bias_std"
 VelocityConvention = Literal["instantaneous", "backward_difference"]
 VELOCITY_INSTANTANEOUS: Final = "instantaneous"
 VELOCITY_BACKWARD_DIFFERENCE: Final = "backward_difference"

@@ -27,6 +27,7 @@ from legid.options import AnalysisOptions
 from legid.recording import Recording
 from legid.sample_selection import SelectionLevel, describe_relaxation, relaxed_level
 from legid.sampling import GyroValues, StrideSample, rotation_spread
+from legid.schema import META_IMU_BIAS_STD
 from legid.signals import ConditionedSignals, condition
 from legid.text_input import read_text_file
 
@@ -82,6 +83,30 @@ def condition_explained(recording: Recording, **kwargs: Any) -> ConditionedSigna
         if not recording.warnings:
             raise
         raise SignalError(f"{err} (the reader: {'; '.join(recording.warnings)})") from err
+
+
+def imu_bias_std(recording: Recording, options: AnalysisOptions
+                 ) -> tuple[tuple[float, float] | None, list[str]]:
+    """The IMU's residual bias σ (gyro [rad/s], accelerometer [m/s²]) the standard errors take:
+    ``options.imu_bias_std``, else the log's metadata (``schema.META_IMU_BIAS_STD``, what the
+    recorder's sensor profile drew); and the warnings (a log with an IMU that says nothing)."""
+    if options.imu_bias_std is not None or not options.use_imu or recording.imu is None:
+        return options.imu_bias_std, []
+    text = recording.metadata.get(META_IMU_BIAS_STD)
+    if text is not None:
+        try:
+            value = json.loads(text)
+            gyro, accel = (float(v) for v in value)
+            if gyro >= 0 and accel >= 0 and np.isfinite([gyro, accel]).all():
+                return (gyro, accel), []
+        except (ValueError, TypeError):
+            pass
+        return None, [f"the log's {META_IMU_BIAS_STD!r} metadata is {text!r}, not two finite "
+                      "values ≥ 0 [rad/s, m/s²]; the standard errors leave out the IMU's bias: "
+                      "give `imu_bias_std`"]
+    return None, ["the log does not say how large its IMU's residual biases are: the standard "
+                  "errors leave them out (they understate on real sensors); give "
+                  "`imu_bias_std` (gyro [rad/s], accelerometer [m/s²], 1σ per axis)"]
 
 
 def limb_joints(recording: Recording, options: AnalysisOptions) -> list[tuple[str, ...]] | None:
@@ -250,6 +275,7 @@ __all__ = [
     "check_excitation",
     "encoder_noise",
     "identification_samples",
+    "imu_bias_std",
     "limb_joints",
     "read_log",
     "robot_model",

@@ -596,6 +596,10 @@ def _metadata(
         # (joints and gyro) is the backward difference of its position; the accelerations the
         # dynamics produce at sample k are the forward differences (v[k+1] − v[k]) / dt.
         schema.META_VELOCITY_CONVENTION: schema.VELOCITY_BACKWARD_DIFFERENCE,
+        # The IMU's constant residual biases (1σ per axis: gyro [rad/s], accelerometer [m/s²])
+        # that the sensor profile draws: the analyzer puts them in the standard errors.
+        schema.META_IMU_BIAS_STD: json.dumps([sensors.profile(config.profile).gyro_bias,
+                                              sensors.profile(config.profile).accel_bias]),
     }
 
 
