@@ -30,8 +30,12 @@ VELOCITY_FROM_DIFFERENCES = "logged_backward_difference"  # smooth((q[k] − q[k
 VELOCITY_DERIVATIVE = "derivative"  # first derivative of q by the filter
 VELOCITY_HALF_SAMPLE_EARLIER = "derivative_half_sample_earlier"
 VELOCITY_INDEPENDENT = "independent"  # a separate sensor: no error from the encoder
-#: Relative tolerance of the grid test of :func:`quantization_step`.
-GRID_TOLERANCE = 1e-3
+#: Tolerance of the grid test of :func:`quantization_step`, in steps: wide enough for positions
+#: stored as float32 (±1.2e-7 rad at 1 rad, 0.25 % of a 17-bit step), far below the 20 % of
+#: continuous values that fall that close to a multiple by chance.
+GRID_TOLERANCE = 0.1
+#: Most whole steps the smallest position difference may hold (a joint that never moves by one).
+MAX_STEPS_IN_SMALLEST = 8
 #: Central-difference step in q̇ [rad/s] (the regressor is quadratic in q̇: exact up to round-off).
 DQ_STEP = 1e-4
 _IMPULSE_SAMPLES = 8001
@@ -50,11 +54,22 @@ class EncoderNoise:
     gain: FloatArray
 
 
+def _refined_step(differences: FloatArray, step: float) -> float:
+    """The step fitted by least squares to the differences of at most 20 steps [rad]."""
+    few = differences[differences < 20.5 * step]
+    n = np.round(few / step)
+    return float(np.sum(few * n) / np.sum(n * n))
+
+
 def quantization_step(position: FloatArray) -> FloatArray:
     """(J,) the grid step of every joint's logged positions [rad]; 0 where they are not on one.
 
-    The positions of an absolute encoder (with any zero offset) differ by whole steps: the
-    smallest nonzero difference is the step when every difference is a whole multiple of it.
+    The positions of an absolute encoder (with any zero offset, any scale such as a gear ratio)
+    differ by whole steps, up to the rounding of how they were stored (a float32 driver, a
+    calibration): the step is estimated from the smallest differences, refined by least squares
+    on the differences of a few steps, and accepted when nearly every difference lies within
+    ``GRID_TOLERANCE`` of a whole multiple of it, spread over several multiples (a joint moving
+    at a constant speed is not a grid).
     """
     q = np.asarray(position, dtype=np.float64)
     out = np.zeros(q.shape[1])
@@ -63,10 +78,17 @@ def quantization_step(position: FloatArray) -> FloatArray:
         d = d[d > 1e-12 * max(1.0, float(np.max(np.abs(q[:, j]))))]
         if d.size < 10:
             continue
-        step = float(np.min(d))
-        ratio = d / step
-        if np.mean(np.abs(ratio - np.round(ratio)) < GRID_TOLERANCE) > 0.999:
-            out[j] = step
+        smallest = float(np.median(d[d <= 1.5 * float(np.min(d))]))
+        # A joint may never move by a single step between samples: the smallest difference is
+        # then a few steps, and the step the largest of its fractions that fits every difference.
+        for fraction in range(1, MAX_STEPS_IN_SMALLEST + 1):
+            step = _refined_step(d, smallest / fraction)
+            ratio = d / step
+            multiples = np.round(ratio)
+            on_grid = np.abs(ratio - multiples) < GRID_TOLERANCE
+            if np.mean(on_grid) > 0.99 and np.unique(multiples[on_grid]).size >= 3:
+                out[j] = step
+                break
     return out
 
 

@@ -48,7 +48,7 @@ def _direct(name: MethodName) -> Solver:
 
 def _eb(name: MethodName) -> Solver:
     def solve(acc: LimbAccumulator, base: BaseParameters, corrected: bool) -> MethodResult:
-        return solve_eb(acc, base.names, base.link, method=name)
+        return solve_eb(acc, base.names, base.link, method=name, errors_in_variables=corrected)
     return solve
 
 
@@ -56,7 +56,7 @@ def _eb(name: MethodName) -> Solver:
 METHODS: Mapping[MethodName, Method] = {
     "direct": Method("direct", "inverse_dynamics", _direct("direct"),
                      corrects_errors_in_variables=True),
-    "eb": Method("eb", "inverse_dynamics", _eb("eb")),
+    "eb": Method("eb", "inverse_dynamics", _eb("eb"), corrects_errors_in_variables=True),
     "eb_accfree": Method("eb_accfree", "acceleration_free", _eb("eb_accfree")),
     "direct_accfree": Method("direct_accfree", "acceleration_free", _direct("direct_accfree")),
 }

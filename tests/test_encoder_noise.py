@@ -17,7 +17,7 @@ from legid.encoder_noise import (
     derivative_noise_gain,
     quantization_step,
 )
-from legid.identification import LimbAccumulator, solve_direct
+from legid.identification import LimbAccumulator, solve_direct, solve_eb
 from legid.signals import FilterSettings, SavgolSettings, differentiate, smooth
 
 RATE_HZ = 1000.0
@@ -32,6 +32,26 @@ def test_the_grid_step_of_quantised_positions_is_found() -> None:
     measured = np.round((exact + offset) / STEP) * STEP - offset
     np.testing.assert_allclose(quantization_step(measured), STEP, rtol=1e-6)
     assert np.all(quantization_step(exact) == 0.0)  # floats off any grid: no step
+
+
+@pytest.mark.parametrize(("bits", "gear"), [(17, 9.0), (19, 1.0), (21, 1.0)])
+def test_the_grid_step_survives_float32_storage_and_a_gear_ratio(bits: int, gear: float) -> None:
+    """An encoder (motor-side through a gear, or joint-side), logged as float32 by a driver: the
+    positions are off any float64 grid by the storage's rounding (up to 0.04 of a step here),
+    yet the step is found."""
+    step = 2 * np.pi / 2**bits / gear
+    t = np.arange(5000) / RATE_HZ
+    exact = np.column_stack([0.8 + 0.3 * np.sin(2 * np.pi * f * t) for f in (0.5, 0.8, 1.3)])
+    stored = (np.round(exact / step) * step).astype(np.float32).astype(np.float64)
+    np.testing.assert_allclose(quantization_step(stored), step, rtol=1e-3)
+
+
+def test_a_constant_speed_or_noisy_position_is_not_a_grid() -> None:
+    rng = np.random.default_rng(1)
+    t = np.arange(5000) / RATE_HZ
+    ramp = (0.2 * t)[:, None]  # every difference equal: one multiple only
+    noisy = 0.3 * np.sin(2 * np.pi * 0.7 * t)[:, None] + rng.normal(0, 1e-5, (t.size, 1))
+    assert quantization_step(np.hstack([ramp, noisy])).tolist() == [0.0, 0.0]
 
 
 @pytest.mark.parametrize(("settings", "source"), [
@@ -85,6 +105,35 @@ def test_corrected_least_squares_removes_the_attenuation_bias() -> None:
     assert abs(a_plain - a * attenuation) < 0.03  # the textbook bias, 0.53 here
     assert abs(fit.estimates[0] - a) < 3 * fit.std_errors[0] + 1e-3
     assert abs(fit.estimates[0] - a) < 0.1 * abs(a_plain - a)
+
+
+def test_eb_corrects_the_attenuation_bias_step_by_step() -> None:
+    """Two joints, E-B order: joint 2's row holds only p₂, seen through a column observed with
+    white error σ (attenuated by 1/(1+σ²) in plain least squares); joint 1's row holds p₁ and
+    p₂. The corrected recursion finds both; the plain one carries p₂'s bias into p₁."""
+    rng = np.random.default_rng(3)
+    n, p1, p2, sigma = 40_000, 1.5, 2.0, 0.6
+    x1, x2, e = (rng.normal(0.0, 1.0, n) for _ in range(3))
+    z = 0.8 * x1 + 0.6 * e  # correlated with x₁: p₂'s error moves p₁ by 0.8 of it
+    x2_seen = x2 + rng.normal(0.0, sigma, n)
+    W = np.zeros((n, 2, 2))
+    W[:, 0, 0], W[:, 0, 1] = x1, z  # joint 1: p₁ x₁ + p₂ z
+    W[:, 1, 1] = x2_seen  # joint 2: p₂ x₂
+    y = np.stack([p1 * x1 + p2 * z, p2 * x2], axis=-1) + rng.normal(0.0, 0.05, (n, 2))
+    errors = np.zeros((n, 2, 2, 1))
+    errors[:, 1, 1, 0] = sigma
+    plain, corrected = LimbAccumulator(2, 2), LimbAccumulator(2, 2)
+    for rows in np.array_split(np.arange(n), 16):
+        plain.add(W[rows], y[rows])
+        corrected.add(W[rows], y[rows], errors[rows])
+    names, links = ["p1", "p2"], [1, 2]
+    biased = solve_eb(plain, names, links).estimates
+    fit = solve_eb(corrected, names, links)
+    assert abs(biased[1] - p2 / (1.0 + sigma**2)) < 0.03  # the textbook bias at step 2
+    assert abs(biased[0] - p1 - 0.8 * (p2 - biased[1])) < 0.03  # carried into step 1 by z
+    assert np.all(np.abs(fit.estimates - [p1, p2]) < 3 * fit.std_errors + 1e-3)
+    assert np.all(np.abs(fit.estimates - [p1, p2]) < 0.1 * np.abs(biased - [p1, p2]))
+    assert not any("fell back" in w for w in fit.warnings)
 
 
 @pytest.fixture(scope="module")

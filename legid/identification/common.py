@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Literal
 
@@ -122,3 +123,16 @@ def finish(
         n_batches=n_batches,
         batch_rows=batch_rows,
     )
+
+
+def with_fallback_warning(result: MethodResult, fallbacks: int) -> MethodResult:
+    """``result`` with a warning when ``fallbacks`` of its jackknife replicates' corrected
+    solves fell back to plain least squares (their standard errors mix both estimators)."""
+    if not fallbacks:
+        return result
+    message = (
+        f"{result.method}: {fallbacks} corrected solve(s) of the {result.n_batches} jackknife "
+        "replicates fell back to plain least squares (a corrected Gram not positive definite); "
+        "the standard errors mix the corrected and the plain estimator"
+    )
+    return dataclasses.replace(result, warnings=(*result.warnings, message))

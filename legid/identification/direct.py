@@ -30,6 +30,7 @@ from legid.identification.common import (
     finish,
     joint_rss,
     weak_warnings,
+    with_fallback_warning,
 )
 from legid.identification.linear import RANK_RTOL, LstsqSolution, solve_lstsq
 from legid.identification.result import MethodResult
@@ -162,17 +163,19 @@ def solve_direct(
     solution = solve_lstsq(A, b, rank_rtol=rank_rtol)
     rank = solution.rank
 
+    fallbacks = [0]
+
     def estimator(f: FloatArray, error_gram: FloatArray | None = None) -> FloatArray:
         if error_gram is not None:
             try:
                 return solve_lstsq(*corrected_system(f, error_gram, weights), rank=rank).x
             except np.linalg.LinAlgError:
-                pass  # this replicate's corrected Gram is not definite: plain least squares
+                fallbacks[0] += 1  # this replicate's corrected Gram is not definite
         return solve_lstsq(*stacked_system(f, weights), rank=rank).x
 
     columns = list(range(p))
     warnings += weak_warnings(labels, columns, solution.weak_directions, method)
-    return finish(
+    result = finish(
         acc=acc,
         method=method,
         names=labels,
@@ -187,3 +190,4 @@ def solve_direct(
         on_rank_deficiency=on_rank_deficiency,
         error_grams=grams,
     )
+    return with_fallback_warning(result, fallbacks[0])

@@ -15,6 +15,12 @@ link (Theorem 1 does not hold for the given labels, e.g. another choice of indep
 is solved at that row's step. A parameter that step s cannot determine (rank-deficient step) is
 deferred too; one still undetermined after step 1 is unidentifiable.
 
+Errors in variables: with the accumulator's error Grams ``D_s`` (see
+``legid.identification.direct``), each step solves the corrected normal equations of its joint,
+``(W_uᵀW_u − D_uu) δ_u = W_uᵀy − (W_uᵀW_k − D_uk) σ_k``, and so does every jackknife replicate
+(with the error Gram of its own rows). A step whose corrected Gram is not definite keeps its plain
+solve, and the warnings count those steps and replicates.
+
 Uncertainty: each step's iid covariance propagates the substituted distal estimates,
 ``Cov_s = σ_s² A⁺A⁺ᵀ + (A⁺W_{s,>}) Cov_> (A⁺W_{s,>})ᵀ`` with cross-covariance
 ``−(A⁺W_{s,>}) Cov_>``; the reported (robust) covariance re-runs the whole recursion in the
@@ -38,6 +44,7 @@ from legid.identification.common import (
     joint_rss,
     name_list,
     weak_warnings,
+    with_fallback_warning,
 )
 from legid.identification.linear import RANK_RTOL, solve_lstsq
 from legid.identification.result import MethodResult
@@ -80,10 +87,47 @@ def _step_system(
     return factor[:, list(step.unknown)], rhs
 
 
-def _replay(factors: FloatArray, plan: Sequence[_Step], p: int) -> FloatArray:
-    """Estimates (n_b,) of the E-B recursion ``plan`` on other data (same structure)."""
+def _corrected_step(
+    factor: FloatArray, error_gram: FloatArray, step: _Step, x: FloatArray
+) -> FloatArray:
+    """The step's unknowns from its joint's corrected normal equations.
+
+    Raises:
+        numpy.linalg.LinAlgError: the corrected Gram of the unknowns is not positive definite.
+    """
+    p = factor.shape[-1] - 1
+    u, k = list(step.unknown), list(step.known)
+    gram = factor.T @ factor
+    G = gram[np.ix_(u, u)] - error_gram[np.ix_(u, u)]
+    rhs = gram[u, p] - (gram[np.ix_(u, k)] - error_gram[np.ix_(u, k)]) @ x[k]
+    d = np.sqrt(np.clip(np.diag(G), 0.0, None))
+    d = np.where(d > 0, d, 1.0)
+    A = np.linalg.cholesky(G / np.outer(d, d)).T * d[None, :]
+    return solve_lstsq(A, np.linalg.solve(A.T, rhs), rank=step.rank).x
+
+
+class _Fallbacks:
+    """Counts the corrected solves that fell back to plain least squares."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+
+def _replay(factors: FloatArray, plan: Sequence[_Step], p: int,
+            error_gram: FloatArray | None = None,
+            fallbacks: _Fallbacks | None = None) -> FloatArray:
+    """Estimates (n_b,) of the E-B recursion ``plan`` on other data (same structure), corrected
+    with ``error_gram`` (n, n_b, n_b) when given."""
     x = np.zeros(p)
     for step in plan:
+        if error_gram is not None:
+            try:
+                x[list(step.unknown)] = _corrected_step(factors[step.joint],
+                                                        error_gram[step.joint], step, x)
+                continue
+            except np.linalg.LinAlgError:
+                if fallbacks is not None:
+                    fallbacks.count += 1
         A, b = _step_system(factors[step.joint], step, x)
         x[list(step.unknown)] = solve_lstsq(A, b, rank=step.rank).x
     return x
@@ -98,6 +142,7 @@ def solve_eb(
     rank_rtol: float = RANK_RTOL,
     column_zero_rtol: float = COLUMN_ZERO_RTOL,
     on_rank_deficiency: RankPolicy = "mark",
+    errors_in_variables: bool = True,
 ) -> MethodResult:
     """Base parameters of a limb by the E-B recursion (end link to base link).
 
@@ -109,6 +154,8 @@ def solve_eb(
         rank_rtol: relative singular value (column-scaled) below which a direction is lost.
         column_zero_rtol: relative column norm below which a column is absent from a joint.
         on_rank_deficiency: ``"mark"`` (NaN and a warning) or ``"raise"``.
+        errors_in_variables: correct each step with the accumulated error Grams (when the
+            accumulator carries them); False solves plain least squares.
     """
     labels = check_names(acc, names)
     n, p = acc.n_joints, acc.n_params
@@ -184,11 +231,22 @@ def solve_eb(
 
     identifiable = np.zeros(p, dtype=bool)
     identifiable[known] = True
+    grams = acc.batch_error_grams() if acc.has_errors and errors_in_variables else None
+    if grams is not None:
+        fitted_fallbacks = _Fallbacks()
+        x = _replay(factors, plan, p, grams.sum(axis=0), fitted_fallbacks)
+        if fitted_fallbacks.count:
+            warnings.append(
+                f"{method}: {fitted_fallbacks.count} of {len(plan)} steps have a corrected Gram "
+                "matrix that is not positive definite; errors in variables not corrected there, "
+                "those estimates biased towards zero"
+            )
+    replicate_fallbacks = _Fallbacks()
 
-    def estimator(f: FloatArray) -> FloatArray:
-        return _replay(f, plan, p)
+    def estimator(f: FloatArray, error_gram: FloatArray | None = None) -> FloatArray:
+        return _replay(f, plan, p, error_gram, replicate_fallbacks)
 
-    return finish(
+    result = finish(
         acc=acc,
         method=method,
         names=labels,
@@ -201,4 +259,6 @@ def solve_eb(
         steps=tuple(step_names),
         warnings=warnings,
         on_rank_deficiency=on_rank_deficiency,
+        error_grams=grams,
     )
+    return with_fallback_warning(result, replicate_fallbacks.count)
