@@ -38,10 +38,10 @@ from legid.errors import SimulationError, UsageError
 from legid.friction import FrictionModel
 from legid.model import FootSphere, RobotModel
 from legid.regressors import BaseMotion, LimbRegressor
+from recorder.sim import GRAVITY
 
 FloatArray = NDArray[np.float64]
 
-GRAVITY = 9.81  # [m/s²]
 _IK_ITERATIONS = 1  # per control step, warm-started: differential IK
 _IK_DAMPING = 1e-3  # [m] damped least squares
 _LIMIT_MARGIN = 0.02  # [rad] IK targets stay this far inside the joint limits

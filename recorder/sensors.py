@@ -28,7 +28,7 @@ class ImuTruth:
     Attributes:
         omega: (N, 3) angular velocity [rad/s].
         omega_dot: (N, 3) angular acceleration [rad/s²].
-        specific_force: (N, 3) f = R_world_imuᵀ (a_imu − g) [m/s²] (+9.81 along up at rest).
+        specific_force: (N, 3) f = R_world_imuᵀ (a_imu − g) [m/s²] (+g along up at rest).
         orientation_xyzw: (N, 4) world_from_imu quaternion.
     """
 
@@ -116,7 +116,7 @@ class SensorProfile:
 
 
 _DEG = np.pi / 180.0
-_G = 9.80665  # [m/s²] standard gravity, the unit of datasheet "g"
+_G = GRAVITY  # [m/s²] standard gravity, the unit of datasheet "g"
 
 # Sources and reasoning for every number: docs/sensors.md.
 _PROFILES: dict[str, SensorProfile] = {

@@ -26,10 +26,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from legid.errors import ModelError, SimulationError
+from legid.schema import STANDARD_GRAVITY
 
 FloatArray = NDArray[np.float64]
 
-GRAVITY = 9.81  # [m/s²] along -z of the world
+GRAVITY = STANDARD_GRAVITY  # [m/s²] along -z of the world, the analyzer's constant
 PIN_ERP = 0.8  # error reduction of the base constraint (PyBullet's default 0.2 lags)
 PIN_SOLVER_ITERATIONS = 100  # constraint solver iterations per step (default 50)
 

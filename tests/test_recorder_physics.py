@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from legid.schema import STANDARD_GRAVITY
 from recorder.scenarios import ScenarioConfig, SimulationResult, simulate
 
 # [N·m] the bound; ideal data close to ~1e-9 (round-off of the difference quotients), so
@@ -24,7 +25,7 @@ CLOSURE_TOL = 1e-3
 DURATION_S = 1.0  # [s] long enough for every joint to move (Table II period is 2 s)
 FV = 1.0  # [N·m·s/rad] the recorder's default friction (paper §4)
 FC = 1.0  # [N·m]
-G = 9.81
+G = STANDARD_GRAVITY  # [m/s²] the simulator's gravity
 
 
 @functools.cache

@@ -14,10 +14,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from legid import schema
+from legid.schema import STANDARD_GRAVITY
 from recorder.scenarios import PAPER16_URDF, ScenarioConfig, SimulationResult, simulate
 
 EXTERNAL = Path(__file__).resolve().parents[2] / "shared" / "external"
-G = 9.81
+G = STANDARD_GRAVITY  # [m/s²] the simulator's gravity
 MASS_TOL = 1e-9  # [kg] masses are written with 12 significant digits
 LIMIT_MARGIN = 0.3  # [rad] paper16's Table II motion stays this far inside every limit
 # Shake: the body follows its target through a stiff constraint; measured tracking error of the
