@@ -143,18 +143,19 @@ def realistic_log(realistic_hang: Path) -> Path:
 
 def test_imu_biases_widen_the_standard_errors_they_concern(realistic_log: Path) -> None:
     """A 1 mg accelerometer bias tilts gravity by 1e-3 rad: the first moments' standard errors
-    must grow; a zero bias must change nothing."""
-    options = AnalysisOptions(limbs=("LF",), methods=("direct", "eb"))
-    plain = analyze(realistic_log, options).limbs["LF"]
-    zero = analyze(realistic_log, AnalysisOptions(
+    must grow over a zero bias; by default the log's own σ (the recorder's realistic profile:
+    0.05 °/s, 1 mg) is used (issue 14 item 5)."""
+    plain = analyze(realistic_log, AnalysisOptions(
         limbs=("LF",), methods=("direct", "eb"), imu_bias_std=(0.0, 0.0))).limbs["LF"]
+    default = analyze(realistic_log, AnalysisOptions(
+        limbs=("LF",), methods=("direct", "eb"))).limbs["LF"]
     biased = analyze(realistic_log, AnalysisOptions(
         limbs=("LF",), methods=("direct", "eb"),
         imu_bias_std=(0.05 * np.pi / 180, 1e-3 * 9.80665))).limbs["LF"]
     for method in ("direct", "eb"):
         se0 = plain.methods[method].result.std_errors
-        np.testing.assert_array_equal(zero.methods[method].result.std_errors, se0)
         se = biased.methods[method].result.std_errors
+        np.testing.assert_allclose(default.methods[method].result.std_errors, se, rtol=1e-12)
         np.testing.assert_array_equal(biased.methods[method].result.estimates,
                                       plain.methods[method].result.estimates)
         assert np.all(se >= se0 - 1e-15)
