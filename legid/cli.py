@@ -42,7 +42,8 @@ FLAGS: dict[str, str] = {
     "topics": "--topic", "topics_file": "--topics-file", "holdout": "--holdout",
     "window_s": "--window", "friction": "--friction", "velocity": "--velocity",
     "min_speed": "--min-speed", "encoder_resolution": "--encoder-resolution",
-    "imu_bias_std": "--imu-bias-std", "rotation": "--no-rotation", "use_imu": "--no-imu",
+    "imu_bias_std": "--imu-bias-std", "filter_cutoff_hz": "--cutoff",
+    "rotation": "--no-rotation", "use_imu": "--no-imu",
     "params": "--params", "identify_swing": "--identify-swing",
     "contact_method": "--contact-method", "contact_cutoff_hz": "--contact-cutoff",
     "json": "--json", "rrd": "--rrd", "report": "--report", "stream": "--stream",
@@ -104,6 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how the log's velocities (joints, gyro) relate in time to positions: "
                         "auto (the log's metadata, else instantaneous), instantaneous, or "
                         "backward_difference (half a sample late, as PyBullet and many drives)")
+    p.add_argument("--cutoff", metavar="[KEY=]HZ,...", default=None,
+                   help="filter cutoff(s) by hand instead of the bandwidth rule: HZ for every "
+                        "joint, or KEY=HZ pairs with KEY joints, imu or a joint's name (sets "
+                        "its limb's filter); also [filter] cutoff_hz in --topics-file")
     p.add_argument("--min-speed", type=_number, default=DEFAULT_MIN_SPEED, metavar="RAD_S",
                    help="leave out samples where a joint of the limb is slower than this "
                         f"(Coulomb friction is undefined at rest; default {DEFAULT_MIN_SPEED})")
@@ -197,6 +202,23 @@ def _imu_bias_std(text: str | None) -> tuple[float, float] | None:
     return gyro, accel
 
 
+def _cutoffs(text: str | None) -> dict[str, float] | None:
+    """``--cutoff``: ``HZ`` (every joint) or ``KEY=HZ,...``."""
+    if text is None:
+        return None
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        key, sep, value = item.rpartition("=")
+        key = key.strip() if sep else "joints"
+        try:
+            out[key or "joints"] = float(value)
+        except ValueError:
+            raise UsageError(f"--cutoff {text!r}: expected HZ or KEY=HZ pairs (KEY joints, imu "
+                             "or a joint's name), e.g. --cutoff 4 or --cutoff joints=4,imu=2"
+                             ) from None
+    return out
+
+
 def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
     """Turn parsed arguments into validated :class:`AnalysisOptions`."""
     methods = _methods(args.methods, bool(args.params))
@@ -218,6 +240,7 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
         velocity=args.velocity,
         encoder_resolution=args.encoder_resolution,
         imu_bias_std=_imu_bias_std(args.imu_bias_std),
+        filter_cutoff_hz=_cutoffs(args.cutoff),
         stream=args.stream,
         block_samples=args.block_samples,
     )

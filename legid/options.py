@@ -82,6 +82,10 @@ class AnalysisOptions:
             memory (``legid.streaming``; an indexed MCAP file only). ``"auto"`` streams logs of
             more than :data:`STREAM_ABOVE_VALUES` joint values.
         block_samples: samples per block when streaming (a multiple of :data:`CHUNK_SAMPLES`).
+        filter_cutoff_hz: cutoff frequencies [Hz] that replace the bandwidth rule's choice:
+            ``"joints"`` every joint's, a joint's name its limb's filter, ``"imu"`` the IMU's
+            (``legid.signals.choice``); also read from the ``[filter]`` table of
+            ``topics_file``; these win.
     """
 
     limbs: tuple[str, ...] | None = None
@@ -104,6 +108,7 @@ class AnalysisOptions:
     imu_bias_std: tuple[float, float] | None = None
     stream: StreamMode = "auto"
     block_samples: int = DEFAULT_BLOCK_SAMPLES
+    filter_cutoff_hz: Mapping[str, float] | None = None
 
     def validate(self) -> None:
         """Raise :class:`OptionError` (naming the option) for options that cannot work."""
@@ -138,6 +143,11 @@ class AnalysisOptions:
                 f"`block_samples` must be a positive multiple of {CHUNK_SAMPLES}, got "
                 f"{self.block_samples}", option="block_samples", value=self.block_samples,
             )
+        for key, hz in (self.filter_cutoff_hz or {}).items():
+            if not (isinstance(hz, int | float) and hz > 0 and math.isfinite(hz)):
+                raise OptionError(f"`filter_cutoff_hz` of {key!r} must be a finite frequency "
+                                  f"> 0 [Hz], got {hz!r}", option="filter_cutoff_hz",
+                                  value=dict(self.filter_cutoff_hz or {}))
         if self.imu_bias_std is not None and (
             len(self.imu_bias_std) != 2
             or not all(s >= 0 and math.isfinite(s) for s in self.imu_bias_std)

@@ -24,17 +24,24 @@ if TYPE_CHECKING:
 
 BoolArray = NDArray[np.bool_]
 
-#: How strictly the moving samples are chosen, strictest first: every joint moving with the
-#: filter's half-support as margin around slower samples (``"margin"``), every joint moving
-#: (``"moving"``), every sample (``"every"``). A limb starts at the first and relaxes while fewer
+#: How strictly the moving samples are chosen, strictest first: every joint moving with its
+#: filter's half-support as margin around its slower samples (``"margin"``), with half, a
+#: quarter, an eighth of it (``"margin/2"`` …), every joint moving (``"moving"``), every sample
+#: (``"every"``). A limb starts at the first and relaxes while fewer
 #: than :data:`RELAX_BELOW` of its identification samples remain (see :func:`relaxed_level`).
-SelectionLevel = Literal["margin", "moving", "every"]
-SELECTION_LEVELS: Final[tuple[SelectionLevel, ...]] = ("margin", "moving", "every")
+SelectionLevel = Literal["margin", "margin/2", "margin/4", "margin/8", "moving", "every"]
+SELECTION_LEVELS: Final[tuple[SelectionLevel, ...]] = (
+    "margin", "margin/2", "margin/4", "margin/8", "moving", "every")
+#: The share of the filter's half-support each level keeps as margin.
+MARGIN_FRACTION: Final[dict[SelectionLevel, float]] = {
+    "margin": 1.0, "margin/2": 0.5, "margin/4": 0.25, "margin/8": 0.125, "moving": 0.0,
+    "every": 0.0}
 #: Below this share of the identification samples the selection relaxes one level.
 RELAX_BELOW: Final = 0.3
 
 __all__ = [
     "DEFAULT_MIN_SPEED",
+    "MARGIN_FRACTION",
     "RELAX_BELOW",
     "SELECTION_LEVELS",
     "SelectionLevel",
@@ -125,12 +132,12 @@ def usable_samples(
     level: SelectionLevel = "margin",
 ) -> BoolArray:
     """(L,) the samples of ``signals`` that identification and validation may use for one limb:
-    every joint of the limb (``columns``) moving (:func:`moving_samples`, with each joint's
-    filter's half-support at the analysis's ``rate_hz`` as margin at ``level="margin"``,
-    without it at ``"moving"``; every sample at ``"every"``), inside the limb's
+    every joint of the limb (``columns``) moving (:func:`moving_samples`, with the share
+    :data:`MARGIN_FRACTION` of the level of each joint's filter's half-support at the
+    analysis's ``rate_hz`` as margin; every sample at ``"every"``), inside the limb's
     ``options.sample_windows`` when it has some."""
-    margin = [int(np.ceil(signals.joint_filter(c).support_s() * rate_hz))
-              if level == "margin" else 0 for c in columns]
+    margin = [int(np.ceil(MARGIN_FRACTION[level] * signals.joint_filter(c).support_s()
+                          * rate_hz)) for c in columns]
     min_speed = 0.0 if level == "every" else options.min_speed
     usable = moving_samples(signals.dq[:, list(columns)], min_speed=min_speed, margin=margin)
     if options.sample_windows is not None and limb in options.sample_windows:
@@ -154,7 +161,10 @@ def describe_relaxation(kept: dict[SelectionLevel, int], n_identification: int,
     strict = (f"only {100 * kept.get('margin', 0) / n:.0f}% of the identification samples "
               f"have every joint faster than {min_speed:g} rad/s, {margin_s:.3g} s (the "
               "filter's half-support) away from slower samples")
-    if level == "moving":
+    if level.startswith("margin/"):
+        done = (f"the margin is cut to {level[len('margin'):].replace('/', '1/')} of it: "
+                f"{100 * kept.get(level, 0) / n:.0f}% of the samples are used")
+    elif level == "moving":
         done = (f"the margin is dropped: {100 * kept.get('moving', 0) / n:.0f}% of the samples "
                 "are used (those next to a velocity reversal included)")
     else:

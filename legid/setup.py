@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 from typing import TYPE_CHECKING, Any
 
@@ -83,6 +84,41 @@ def condition_explained(recording: Recording, **kwargs: Any) -> ConditionedSigna
         if not recording.warnings:
             raise
         raise SignalError(f"{err} (the reader: {'; '.join(recording.warnings)})") from err
+
+
+def filter_cutoffs(options: AnalysisOptions) -> dict[str, float]:
+    """The cutoffs [Hz] given by hand: the ``[filter]`` table's ``cutoff_hz`` of
+    ``options.topics_file`` (a number: every joint; a table: key -> Hz), then
+    ``options.filter_cutoff_hz``.
+
+    Raises:
+        OptionError: the table is not a number or a table of numbers > 0 (option
+            ``topics_file``).
+    """
+    out: dict[str, float] = {}
+    if options.topics_file is not None:
+        import tomllib
+
+        path = options.topics_file
+        try:
+            data = tomllib.loads(read_text_file(path, option="topics_file",
+                                                what="a TOML file of topic names"))
+        except tomllib.TOMLDecodeError as err:
+            raise OptionError(f"{path} is not valid TOML: {err}", option="topics_file",
+                              value=str(path)) from err
+        table = data.get("filter", {})
+        value = table.get("cutoff_hz") if isinstance(table, dict) else None
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            value = {"joints": value}
+        if value is not None and not (isinstance(value, dict) and all(
+                isinstance(v, int | float) and not isinstance(v, bool)
+                and math.isfinite(v) and v > 0 for v in value.values())):
+            raise OptionError(f"{path}: [filter] cutoff_hz must be a frequency > 0 [Hz] or a "
+                              "table of them (joints, imu, a joint's name)",
+                              option="topics_file", value=str(path))
+        out.update({str(k): float(v) for k, v in (value or {}).items()})
+    out.update(options.filter_cutoff_hz or {})
+    return out
 
 
 def imu_bias_std(recording: Recording, options: AnalysisOptions
@@ -274,6 +310,7 @@ __all__ = [
     "ROTATION_EXCITATION_RAD_S",
     "check_excitation",
     "encoder_noise",
+    "filter_cutoffs",
     "identification_samples",
     "imu_bias_std",
     "limb_joints",

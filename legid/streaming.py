@@ -37,7 +37,13 @@ from legid.options import STREAM_ABOVE_VALUES, AnalysisOptions, velocity_convent
 from legid.recording import Recording
 from legid.regressors import DEFAULT_WINDOW_S
 from legid.schema import VelocityConvention
-from legid.setup import condition_explained, limb_joints, read_log, topic_map
+from legid.setup import (
+    condition_explained,
+    filter_cutoffs,
+    limb_joints,
+    read_log,
+    topic_map,
+)
 from legid.signals.conditioning import MAX_JITTER_FRACTION, needs_resampling
 from legid.survey import Survey
 
@@ -116,7 +122,7 @@ class StreamedBlocks:
         signals = condition_explained(
             recording, kind=options.filter, settings=options.filter_settings,
             velocity_convention=self.velocity_convention,
-            joint_groups=limb_joints(recording, options))
+            joint_groups=limb_joints(recording, options), cutoffs=filter_cutoffs(options))
         self.first = Conditioned(recording, signals)
         self.rate_hz = signals.rate_hz
         self.settings, self.imu_settings = signals.settings, signals.imu_settings

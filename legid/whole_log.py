@@ -9,7 +9,13 @@ from legid.analysis import Conditioned
 from legid.blocks import Block
 from legid.options import AnalysisOptions, velocity_convention
 from legid.schema import VelocityConvention
-from legid.setup import condition_explained, limb_joints, read_log, topic_map
+from legid.setup import (
+    condition_explained,
+    filter_cutoffs,
+    limb_joints,
+    read_log,
+    topic_map,
+)
 from legid.survey import Survey
 
 
@@ -33,7 +39,7 @@ class WholeLogBlocks:
         signals = condition_explained(
             recording, kind=options.filter, settings=options.filter_settings,
             velocity_convention=self.velocity_convention,
-            joint_groups=limb_joints(recording, options))
+            joint_groups=limb_joints(recording, options), cutoffs=filter_cutoffs(options))
         self.first = Conditioned(recording, signals)
         self.whole: Conditioned | None = self.first
         self.rate_hz = signals.rate_hz

@@ -68,7 +68,7 @@ def test_defaults_analyze_the_panda_with_gaz_base_count(logs: dict[str, Path]) -
     inertial = [name for name in leading if not name.startswith("panda_joint")]
     assert len(inertial) == GAZ_BASE_INERTIAL
     assert len(leading) == GAZ_BASE_INERTIAL + 2 * 7  # fv, fc per joint
-    assert any("margin is dropped" in w for w in result.analysis.warnings)
+    assert any("Give `min_speed` or `sample_windows`" in w for w in result.analysis.warnings)
 
 
 def test_validation_on_the_last_quarter(logs: dict[str, Path], tmp_path: Path) -> None:
