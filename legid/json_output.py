@@ -66,6 +66,7 @@ def to_document(
             "velocity": options.velocity,
             "encoder_resolution": options.encoder_resolution,
             "imu_bias_std": list(options.imu_bias_std) if options.imu_bias_std else None,
+            "filter_cutoff_hz": dict(options.filter_cutoff_hz or {}) or None,
         },
         "filters": {
             "joints": setup.settings.to_dict(),
