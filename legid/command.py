@@ -227,6 +227,9 @@ def _contact_forces(analysis: Analysis, request: OutputRequest, notes: list[str]
             notes.append("contact forces: not estimated (the log was analyzed block by block; "
                          "`stream='off'` estimates them)")
         return None
+    if request.params and not (analysis.setup.log.has_imu or analysis.setup.log.contacts):
+        # A fixed base (no IMU, no contact wrenches: an arm, a leg on a bench): no contacts.
+        return None
     if request.params:
         parameters = load_parameters(request.params, method=request.contact_method)
     elif analysis.setup.log.contacts and request.contact_method in analysis.options.methods:

@@ -53,7 +53,10 @@ def test_time_ranges_read_exactly_the_messages_in_them(log: Path) -> None:
 ], ids=["savgol", "kalman"])
 def test_a_stream_of_blocks_gives_the_whole_log_answer(log: Path, settings: FilterSettings
                                                        ) -> None:
-    common = dict(limbs=LIMBS, filter_settings=settings, imu_bias_std=(1e-3, 0.02))
+    # filter_settings is the joints' filter; the IMU's is fixed too (by its cutoff), so that
+    # the stream's first block and the whole log do not each choose their own.
+    common = dict(limbs=LIMBS, filter_settings=settings, imu_bias_std=(1e-3, 0.02),
+                  filter_cutoff_hz={"imu": 3.0})
     whole = analyze(log, AnalysisOptions(stream="off", **common))  # type: ignore[arg-type]
     streamed = analyze(log, AnalysisOptions(stream="on", block_samples=4096,
                                             **common))  # type: ignore[arg-type]

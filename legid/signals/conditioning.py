@@ -267,7 +267,7 @@ def condition(
             every joint).
         cutoffs: cutoff frequencies [Hz] that replace the bandwidth rule's choice (without
             ``settings``): ``"joints"`` for every joint, a joint's name for its group's,
-            ``"imu"`` for the IMU (``legid.signals.choice``).
+            ``"imu"`` for the IMU, also with ``settings`` (``legid.signals.choice``).
         joint_groups: joints that share one filter (each limb's), by name; None: every joint
             one filter (``legid.signals.choice``).
 
@@ -328,8 +328,9 @@ def condition(
                               "joints; give one per joint")
         if imu is not None and imu_settings is None:
             # An explicit joint filter does not replace the IMU's own (a gyro is far noisier).
-            _, _, imu_settings = choose_filters(q, rate, _imu_input(imu), kind, warnings, {},
-                                                names)
+            imu_cutoff = {"imu": cutoffs["imu"]} if cutoffs and "imu" in cutoffs else {}
+            _, _, imu_settings = choose_filters(q, rate, _imu_input(imu), kind, warnings,
+                                                imu_cutoff, names)
         elif imu is None:
             imu_settings = None
     # The joint filter sets the trim. The IMU filter can be far longer (a body at rest has no
