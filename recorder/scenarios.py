@@ -31,6 +31,7 @@ from legid.model import RobotModel
 from legid.recording import ImuSamples, JointSamples, PoseSamples, WrenchSamples
 from recorder import excitation as exc
 from recorder import sensors
+from recorder.contacts import LimbContacts
 from recorder.gait import TrotController, TrotParameters, parse_stand_pose
 from recorder.sim import BaseState, Simulation, strip_unresolved_meshes
 from recorder.truth import true_parameters, truth_record
@@ -334,20 +335,13 @@ def _run_trot(
     tau = np.empty((n, j))
     base_rows = np.empty((n + 1, 13))
     feet = [limb.foot for limb in model.limbs]
-    force = {foot: np.zeros((n, 3)) for foot in feet}
-    torque = {foot: np.zeros((n, 3)) for foot in feet}
     with Simulation(urdf_text, dt=dt, fixed_base=False, base_position=origin,
                     urdf_dir=urdf_dir) as sim:
         sim.add_ground(lateral_friction=config.trot.foot_friction)
-        links = sim.link_names()
-        missing = [foot for foot in feet if foot not in links]
-        if missing:
-            raise SimulationError(
-                f"foot link(s) {missing} are not PyBullet links (merged fixed links?); expected "
-                "each limb's foot to be a URDF link below a joint"
-            )
+        contacts = LimbContacts(sim, model.limbs, n)
         for foot in feet:
-            sim.set_link_friction(links[foot], config.trot.foot_friction)
+            for link in contacts.links_of(foot):
+                sim.set_link_friction(link, config.trot.foot_friction)
         sim.reset_joints(controller.q_stand)
         controller.limit_gains(sim.mass_matrix(controller.q_stand))
         for k in range(n + 1):
@@ -366,17 +360,16 @@ def _run_trot(
                 k * dt, q[k], dq[k], state.world_from_base[0], state.linear_velocity[0]
             )
             sim.step(tau[k] - fv * dq[k] - fc * np.sign(dq[k]) - fo)
-            for foot in feet:
-                force[foot][k], torque[foot][k] = sim.contact_wrench(links[foot])
+            contacts.record(k)
             if progress is not None and (k % 500 == 0 or k == n - 1):
                 progress(k + 1, n)
         states = sim.base_states(base_rows)
-    contacts = {foot: (force[foot], torque[foot]) for foot in feet}
     drive = controller.describe()
-    drive["contacts"] = ("ground wrench on each foot in the world frame, torque about the foot "
-                         "link origin; sample k is the contact during step k → k + 1")
+    drive["contacts"] = ("ground wrench on every link of each limb, summed per limb, in the world "
+                         "frame, torque about the foot link origin; sample k is the contact "
+                         "during step k → k + 1")
     return _Run(names, q, dq, tau, states, states.position[:n].copy(),
-                states.world_from_base[:n].copy(), lower, upper, drive, contacts)
+                states.world_from_base[:n].copy(), lower, upper, drive, contacts.wrenches())
 
 
 def record(

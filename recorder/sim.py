@@ -21,6 +21,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -162,6 +163,7 @@ class Simulation:
                 "cannot start a PyBullet DIRECT client; check the pybullet install"
             )
         self._pin: int | None = None
+        self._ground: int | None = None
         text = strip_unresolved_meshes(urdf_text, urdf_dir)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "robot.urdf"
@@ -378,6 +380,28 @@ class Simulation:
             force += f
             torque += np.cross(np.asarray(c[5]) - origin, f)
         return force, torque
+
+    def link_parents(self) -> dict[int, int]:
+        """PyBullet link index -> its parent link index (-1: the base), for every joint."""
+        client, robot = self._client, self._robot
+        return {
+            index: int(pb.getJointInfo(robot, index, physicsClientId=client)[16])
+            for index in range(pb.getNumJoints(robot, physicsClientId=client))
+        }
+
+    def link_position(self, link_index: int) -> FloatArray:
+        """(3,) world position of a link's URDF frame origin [m] (after the last step)."""
+        state = pb.getLinkState(self._robot, link_index, physicsClientId=self._client)
+        return np.array(state[4], dtype=np.float64)
+
+    def ground_contacts(self) -> tuple[tuple[Any, ...], ...]:
+        """PyBullet's contact points between the robot (body A) and the ground of
+        :meth:`add_ground` during the last step (empty without a ground)."""
+        if self._ground is None:
+            return ()
+        return tuple(pb.getContactPoints(
+            bodyA=self._robot, bodyB=self._ground, physicsClientId=self._client
+        ))
 
     def close(self) -> None:
         """Disconnect the PyBullet client (idempotent)."""

@@ -1,0 +1,31 @@
+"""URDF files of robots the recorder is tested on (skipped when not installed)."""
+
+from __future__ import annotations
+
+import sysconfig
+from pathlib import Path
+
+import pybullet_data
+import pytest
+
+EXAMPLE_ROBOTS = (
+    Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
+)
+PYBULLET_DATA = Path(pybullet_data.getDataPath())
+UNITREE = Path(__file__).resolve().parents[1] / ".." / "shared" / "external" / "unitree-urdfs"
+
+
+def robot_file(path: Path) -> Path:
+    """``path`` if it exists, else skip the test (the package or checkout is missing)."""
+    if not path.is_file():
+        pytest.skip(f"{path} is not installed")
+    return path
+
+
+HYQ = EXAMPLE_ROBOTS / "hyq_description/robots/hyq_no_sensors.urdf"
+ANYMAL_B = EXAMPLE_ROBOTS / "anymal_b_simple_description/robots/anymal.urdf"
+ANYMAL_C = EXAMPLE_ROBOTS / "anymal_c_simple_description/urdf/anymal.urdf"
+SOLO12 = EXAMPLE_ROBOTS / "solo_description/robots/solo12.urdf"
+A1 = PYBULLET_DATA / "a1/a1.urdf"
+LAIKAGO = PYBULLET_DATA / "laikago/laikago_toes_zup.urdf"
+GO1 = UNITREE / "go1.urdf"
