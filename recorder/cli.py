@@ -76,17 +76,17 @@ def build_parser() -> argparse.ArgumentParser:
                         help="[Hz] (default: 0.6,0.8,0.5)")
     trot = TrotParameters()
     parser.add_argument("--trot-period", type=float, default=trot.period_s,
-                        help=f"[s] gait cycle of trot (default: {trot.period_s})")
+                        help="[s] gait cycle of trot (default: 1.65·√(L/g), L the leg length)")
     parser.add_argument("--trot-duty", type=float, default=trot.duty,
                         help=f"stance share of the cycle, in (0.5, 1) (default: {trot.duty})")
     parser.add_argument("--trot-speed", type=float, default=trot.speed_m_s,
-                        help=f"[m/s] forward speed (default: {trot.speed_m_s})")
+                        help="[m/s] forward speed (default: 0.085·√(g·L))")
     parser.add_argument("--trot-step-height", type=float, default=trot.step_height_m,
-                        help=f"[m] swing lift (default: {trot.step_height_m})")
+                        help="[m] swing lift (default: 0.07·L)")
     parser.add_argument("--stand-time", type=float, default=trot.stand_s,
                         help=f"[s] standing before the gait starts (default: {trot.stand_s})")
     parser.add_argument("--stand-height", type=float, default=trot.height_fraction,
-                        help="standing base height as a share of the straight legs' length "
+                        help="first standing depth tried, as a share of the leg length L "
                         f"(default: {trot.height_fraction})")
     parser.add_argument("--stand-pose", metavar="KEY=rad;...",
                         help="standing angles per joint name or suffix, fixed instead of found "

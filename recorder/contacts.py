@@ -93,16 +93,18 @@ class LimbContacts:
             return
         origins: dict[str, FloatArray] = {}
         for c in points:
-            f = (c[9] * np.asarray(c[7]) + c[10] * np.asarray(c[11])
-                 + c[12] * np.asarray(c[13]))
+            n, t1, t2 = c[7], c[11], c[13]
+            f = np.array([c[9] * n[i] + c[10] * t1[i] + c[12] * t2[i] for i in range(3)])
             foot = self._owner.get(int(c[3]))
             if foot is None:
                 self.base_force[k] += f
                 continue
             if foot not in origins:
-                origins[foot] = self._sim.link_position(self._foot_link[foot])
+                origins[foot] = self._sim.link_pose(self._foot_link[foot])[0]
             self.force[foot][k] += f
-            self.torque[foot][k] += np.cross(np.asarray(c[5]) - origins[foot], f)
+            r = np.asarray(c[5]) - origins[foot]
+            self.torque[foot][k] += (r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2],
+                                     r[0] * f[1] - r[1] * f[0])
 
     def wrenches(self) -> dict[str, tuple[FloatArray, FloatArray]]:
         """Foot -> ((N, 3) force [N], (N, 3) torque [N·m]), world frame."""

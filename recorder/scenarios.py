@@ -32,8 +32,9 @@ from legid.recording import ImuSamples, JointSamples, PoseSamples, WrenchSamples
 from recorder import excitation as exc
 from recorder import sensors
 from recorder.contacts import LimbContacts
-from recorder.gait import TrotController, TrotParameters, parse_stand_pose
+from recorder.gait import TrotParameters, parse_stand_pose
 from recorder.sim import BaseState, Simulation, strip_unresolved_meshes
+from recorder.trot_control import TrotController
 from recorder.truth import true_parameters, truth_record
 
 FloatArray = NDArray[np.float64]
@@ -324,7 +325,6 @@ def _run_trot(
     stand = parse_stand_pose(config.stand_pose, names) if config.stand_pose else None
     controller = TrotController(
         model, names,
-        true_parameters=true_parameters(model, names, fv=fv, fc=fc, fo=fo),
         total_mass=mass, lower=lower, upper=upper, dt=dt,
         friction=(config.fv, config.fc, config.fo), parameters=config.trot,
         stand_pose=stand,
@@ -343,22 +343,19 @@ def _run_trot(
             for link in contacts.links_of(foot):
                 sim.set_link_friction(link, config.trot.foot_friction)
         sim.reset_joints(controller.q_stand)
-        controller.limit_gains(sim.mass_matrix(controller.q_stand))
         for k in range(n + 1):
             q[k], dq[k] = sim.joint_state()
             base_rows[k] = sim.base_sample()
             if k == n:
                 break
-            state = sim.base_states(base_rows[k:k + 1])
-            if state.position[0, 2] < FALLEN_HEIGHT_FRACTION * controller.height:
+            position, rotation, velocity, omega = sim.base_link_state(base_rows[k])
+            if position[2] < FALLEN_HEIGHT_FRACTION * controller.height:
                 raise SimulationError(
-                    f"the robot fell at t = {k * dt:.2f} s (base at {state.position[0, 2]:.3f} "
+                    f"the robot fell at t = {k * dt:.2f} s (base at {position[2]:.3f} "
                     f"m, standing height {controller.height:.3f} m); try a slower --trot-speed, "
                     "a longer --trot-period or another --stand-pose"
                 )
-            tau[k] = controller.torque(
-                k * dt, q[k], dq[k], state.world_from_base[0], state.linear_velocity[0]
-            )
+            tau[k] = controller.torque(k * dt, q[k], dq[k], position, rotation, velocity, omega)
             sim.step(tau[k] - fv * dq[k] - fc * np.sign(dq[k]) - fo)
             contacts.record(k)
             if progress is not None and (k % 500 == 0 or k == n - 1):

@@ -381,6 +381,20 @@ class Simulation:
             torque += np.cross(np.asarray(c[5]) - origin, f)
         return force, torque
 
+    def base_link_state(
+        self, sample: Sequence[float]
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """One :meth:`base_sample` row as the URDF base link's position (3,) [m],
+        world_from_base (3, 3), origin velocity (3,) [m/s] and angular velocity (3,) [rad/s]
+        (what :meth:`base_states` computes, for one row without its vectorization overhead)."""
+        p_com = np.array(sample[0:3])
+        r_inertial = np.array(pb.getMatrixFromQuaternion(sample[3:7])).reshape(3, 3)
+        rot = r_inertial @ self._inertial_rot.T
+        arm = rot @ self._com_in_base
+        w = np.array(sample[10:13])
+        velocity = np.array(sample[7:10]) - _cross(w, arm)
+        return p_com - arm, rot, velocity, w
+
     def link_parents(self) -> dict[int, int]:
         """PyBullet link index -> its parent link index (-1: the base), for every joint."""
         client, robot = self._client, self._robot
@@ -389,10 +403,12 @@ class Simulation:
             for index in range(pb.getNumJoints(robot, physicsClientId=client))
         }
 
-    def link_position(self, link_index: int) -> FloatArray:
-        """(3,) world position of a link's URDF frame origin [m] (after the last step)."""
+    def link_pose(self, link_index: int) -> tuple[FloatArray, FloatArray]:
+        """(3,) world position [m] and (3, 3) world_from_link rotation of a link's URDF frame
+        (after the last step or reset)."""
         state = pb.getLinkState(self._robot, link_index, physicsClientId=self._client)
-        return np.array(state[4], dtype=np.float64)
+        rot = np.array(pb.getMatrixFromQuaternion(state[5]), dtype=np.float64).reshape(3, 3)
+        return np.array(state[4], dtype=np.float64), rot
 
     def ground_contacts(self) -> tuple[tuple[Any, ...], ...]:
         """PyBullet's contact points between the robot (body A) and the ground of
@@ -415,6 +431,12 @@ class Simulation:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a × b of two (3,) vectors (numpy's cross costs ~10 µs per call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
 
 
 def quat_to_matrix(xyzw: FloatArray) -> FloatArray:

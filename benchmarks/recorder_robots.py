@@ -1,0 +1,168 @@
+"""Recorder rows per robot: ``hang``, ``shake`` and ``trot`` on every quadruped the recorder
+knows, and contact forces estimated on the trot from a realistic hang identification.
+
+For each robot (skipped when its URDF is not installed): real-time factor of each scenario
+(simulated seconds per wall-clock second, ``record`` including the MCAP file), whether the trot
+fell (and when), the contact-sum error of the trot (mean of Σ_feet F_z over the log against
+m·g, m from pinocchio; a trot's mean vertical ground force is the weight up to m·Δv_z / T), and
+the issue's target: ``legid-analyze hang.mcap --json hang.json`` then
+``legid-analyze trot.mcap --params hang.json --json trot.json``, each foot's vertical RMS error
+against 5 % of the weight share m·g / 4.
+
+    python -m benchmarks.bench_recorder --robots [--quick] [--robot NAME ...]
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet_data
+
+from legid.errors import LegidError
+from legid.model import RobotModel
+from recorder.scenarios import ScenarioConfig, record
+from recorder.sim import GRAVITY
+
+_ERD = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
+_PB = Path(pybullet_data.getDataPath())
+_UNITREE = Path(__file__).resolve().parents[1] / ".." / "shared" / "external" / "unitree-urdfs"
+
+ROBOTS: dict[str, Path | None] = {
+    "paper16": None,
+    "a1 (pybullet_data)": _PB / "a1/a1.urdf",
+    "aliengo (pybullet_data)": _PB / "aliengo/aliengo.urdf",
+    "laikago (pybullet_data)": _PB / "laikago/laikago_toes_zup.urdf",
+    "mini_cheetah (pybullet_data)": _PB / "mini_cheetah/mini_cheetah.urdf",
+    "go1": _UNITREE / "go1.urdf",
+    "go2": _UNITREE / "go2_description.urdf",
+    "aliengo": _UNITREE / "aliengo.urdf",
+    "a2": _UNITREE / "a2.urdf",
+    "b2": _UNITREE / "b2_description.urdf",
+    "anymal": _ERD / "anymal_b_simple_description/robots/anymal.urdf",
+    "anymal_c": _ERD / "anymal_c_simple_description/urdf/anymal.urdf",
+    "hyq": _ERD / "hyq_description/robots/hyq_no_sensors.urdf",
+    "solo12": _ERD / "solo_description/robots/solo12.urdf",
+}
+
+
+@dataclass
+class RobotRow:
+    """One robot's figures (None: not measured)."""
+
+    name: str
+    hang_rtf: float | None = None
+    shake_rtf: float | None = None
+    trot_rtf: float | None = None
+    trot_outcome: str = ""
+    contact_sum_error: float | None = None  # share of m·g
+    force_error_share: float | None = None  # worst foot's vertical RMS / (m·g / 4)
+    note: str = ""
+
+
+def _mass(urdf: Path | None) -> float:
+    text = (urdf.read_text(encoding="utf-8") if urdf is not None
+            else (Path(__file__).resolve().parents[1] / "recorder/robots/paper16.urdf")
+            .read_text(encoding="utf-8"))
+    return float(sum(i.mass for i in RobotModel.from_urdf(text).free_flyer_model().inertias))
+
+
+def _timed(config: ScenarioConfig, out: Path) -> tuple[float, object]:
+    start = time.perf_counter()
+    result = record(config, out, force=True)
+    return config.duration_s / (time.perf_counter() - start), result
+
+
+def _analyze(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "legid.cli", *args, "--quiet"],
+                          capture_output=True, text=True, check=False)
+
+
+def measure(name: str, urdf: Path | None, *, short_s: float, trot_s: float, tmp: Path) -> RobotRow:
+    """Every figure of one robot."""
+    row = RobotRow(name)
+    weight = _mass(urdf) * GRAVITY
+    hang, shake, trot = tmp / "hang.mcap", tmp / "shake.mcap", tmp / "trot.mcap"
+    try:
+        row.hang_rtf, _ = _timed(ScenarioConfig(scenario="hang", profile="realistic",
+                                                duration_s=trot_s, urdf=urdf), hang)
+        row.shake_rtf, _ = _timed(ScenarioConfig(scenario="shake", duration_s=short_s,
+                                                 urdf=urdf), shake)
+    except LegidError as err:
+        row.note = f"hang/shake: {str(err)[:90]}"
+        return row
+    try:
+        row.trot_rtf, result = _timed(ScenarioConfig(scenario="trot", profile="realistic",
+                                                     duration_s=trot_s, urdf=urdf), trot)
+    except LegidError as err:
+        row.trot_outcome = str(err)[:110]
+        return row
+    row.trot_outcome = "completed"
+    contacts = result.contacts  # type: ignore[attr-defined]
+    total = sum(w.force[:, 2] for w in contacts.values())
+    row.contact_sum_error = float(np.mean(total) / weight - 1.0)
+    hang_json, trot_json = tmp / "hang.json", tmp / "trot.json"
+    first = _analyze(str(hang), "--json", str(hang_json), "--force")
+    second = _analyze(str(trot), "--params", str(hang_json), "--json", str(trot_json), "--force")
+    if first.returncode != 0 or second.returncode != 0:
+        row.note = (first.stderr or second.stderr).strip().splitlines()[-1][:110]
+        return row
+    forces = json.loads(trot_json.read_text(encoding="utf-8")).get("contact_forces", {})
+    errors = [f["rms_error_vertical"] for f in forces.values()
+              if f.get("rms_error_vertical") is not None]
+    if errors:
+        row.force_error_share = max(errors) / (weight / 4.0)
+    return row
+
+
+def _cell(value: float | None, fmt: str) -> str:
+    return "–" if value is None else format(value, fmt)
+
+
+def table(rows: list[RobotRow], short_s: float, trot_s: float) -> str:
+    """The Markdown section."""
+    lines = [
+        "### Recorder per robot (`python -m benchmarks.bench_recorder --robots`)\n",
+        f"hang {trot_s:g} s (realistic), shake {short_s:g} s (ideal), trot {trot_s:g} s "
+        "(realistic), 1 kHz, `record` (simulation + MCAP); real-time factor = simulated / wall "
+        "time. Contact sum: mean Σ F_z over the trot vs m·g. Force error: worst foot's vertical "
+        "RMS from `legid-analyze trot.mcap --params hang.json`, as a share of m·g / 4 "
+        "(target ≤ 5 %).\n",
+        "| robot | hang | shake | trot | trot outcome | contact sum | force error | note |",
+        "|---|---:|---:|---:|---|---:|---:|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.name} | {_cell(r.hang_rtf, '.1f')}x | {_cell(r.shake_rtf, '.1f')}x | "
+            f"{_cell(r.trot_rtf, '.2f')}x | {r.trot_outcome} | "
+            f"{_cell(None if r.contact_sum_error is None else 100 * r.contact_sum_error, '+.2f')}"
+            f" % | {_cell(None if r.force_error_share is None else 100 * r.force_error_share, '.1f')}"
+            f" % | {r.note} |"
+        )
+    return "\n".join(lines)
+
+
+def run(names: list[str] | None, quick: bool) -> str:
+    """Measure the robots ``names`` (all when None) and return the Markdown section."""
+    short_s, trot_s = (2.0, 4.0) if quick else (4.0, 20.0)
+    rows = []
+    for name, urdf in ROBOTS.items():
+        if names and name.split()[0] not in names and name not in names:
+            continue
+        if urdf is not None and not urdf.is_file():
+            continue
+        with tempfile.TemporaryDirectory() as tmp:
+            row = measure(name, urdf, short_s=short_s, trot_s=trot_s, tmp=Path(tmp))
+        print(row, file=sys.stderr, flush=True)
+        rows.append(row)
+    return table(rows, short_s, trot_s)
+
+
+__all__ = ["ROBOTS", "RobotRow", "measure", "run", "table"]

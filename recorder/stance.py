@@ -1,0 +1,224 @@
+"""A quadruped's legs from its kinematics: contact points, leg length, a standing pose by IK.
+
+Everything here works in the base frame of a level robot and on pinocchio's free-flyer model of
+the URDF (the base at the origin), so it applies to any leg with 3 or 4 joints:
+
+- the **contact point** of a leg is the lowest point of its foot sphere
+  (``RobotModel.foot_sphere``), ``center − radius·up``;
+- the **leg length** L is the length of the chain from the leg's first joint to the contact
+  point, the sum of its segments at the zero pose (the reach when every joint is straight);
+- the **standing pose** puts every contact point straight below its hip (the first joint's
+  origin, keeping the zero pose's lateral offset of the foot from it) at a common depth, the
+  largest of ``height_fraction·L, …`` (down to ``0.4·L``) that damped least-squares inverse
+  kinematics reaches inside the joint limits (a margin kept) from one of a few seeds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from legid.errors import SimulationError
+from legid.model import RobotModel
+
+FloatArray = NDArray[np.float64]
+
+LIMIT_MARGIN = 0.05  # [rad] the standing pose stays this far inside every joint limit
+_IK_ITERATIONS = 200
+_IK_DAMPING = 1e-3  # [m] damped least squares
+_IK_TOLERANCE = 1e-4  # [m] a reached target
+_HEIGHT_STEP = 0.05  # share of L by which the standing depth is lowered when IK fails
+_MIN_HEIGHT_FRACTION = 0.4
+
+
+@dataclass(frozen=True)
+class LegGeometry:
+    """One leg in the pinocchio free-flyer model.
+
+    Attributes:
+        name: limb name. joints: its joint names. v_index: (n,) their velocity indices.
+        q_index: (n,) their configuration indices. frame: pinocchio frame of the foot link.
+        sphere_center: (3,) foot sphere centre in the foot frame [m]. radius: [m].
+        hip: (3,) first joint origin in the base frame [m]. length: L [m].
+    """
+
+    name: str
+    joints: tuple[str, ...]
+    v_index: NDArray[np.intp]
+    q_index: NDArray[np.intp]
+    frame: int
+    sphere_center: FloatArray
+    radius: float
+    hip: FloatArray
+    length: float
+
+
+def free_flyer(model: RobotModel, gravity: float) -> pin.Model:
+    """pinocchio's free-flyer model of the robot with gravity ``gravity`` [m/s²] along −z."""
+    free = model.free_flyer_model()
+    free.gravity = pin.Motion(np.array([0.0, 0.0, -gravity, 0.0, 0.0, 0.0]))
+    return free
+
+
+def contact_point(
+    free: pin.Model, data: pin.Data, leg: LegGeometry
+) -> tuple[FloatArray, FloatArray]:
+    """(3,) world contact point and (3, nv) its Jacobian (world-aligned), after
+    ``pin.computeJointJacobians`` and ``pin.updateFramePlacements``."""
+    placement = data.oMf[leg.frame]
+    arm = placement.rotation @ leg.sphere_center - np.array([0.0, 0.0, leg.radius])
+    point = placement.translation + arm
+    jac = pin.getFrameJacobian(free, data, leg.frame, pin.LOCAL_WORLD_ALIGNED)
+    linear = jac[:3] - _skew(arm) @ jac[3:]
+    return point, linear
+
+
+def legs(model: RobotModel, free: pin.Model) -> list[LegGeometry]:
+    """The geometry of every limb of ``model`` (in its order)."""
+    data = free.createData()
+    q = pin.neutral(free)
+    pin.forwardKinematics(free, data, q)
+    pin.updateFramePlacements(free, data)
+    out = []
+    for limb in model.limbs:
+        ids = [free.getJointId(j) for j in limb.joints]
+        sphere = model.foot_sphere(limb.name)
+        frame = model.body_frame(free, limb.foot)
+        origins = [np.array(data.oMi[i].translation) for i in ids]
+        placement = data.oMf[frame]
+        tip = placement.translation + placement.rotation @ sphere.center - [0, 0, sphere.radius]
+        points = [*origins, np.asarray(tip)]
+        segments = zip(points[:-1], points[1:], strict=True)
+        length = float(sum(np.linalg.norm(b - a) for a, b in segments))
+        out.append(LegGeometry(
+            limb.name, limb.joints,
+            np.array([free.joints[i].idx_v for i in ids]),
+            np.array([free.joints[i].idx_q for i in ids]),
+            frame, np.asarray(sphere.center, dtype=np.float64), float(sphere.radius),
+            origins[0], length,
+        ))
+    return out
+
+
+def _skew(v: FloatArray) -> FloatArray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _solve(
+    free: pin.Model, leg: LegGeometry, q: FloatArray, target: FloatArray,
+    lower: FloatArray, upper: FloatArray, fixed: Mapping[int, float],
+) -> tuple[FloatArray, float]:
+    """DLS IK of one leg (base at the origin); returns the configuration and the error [m]."""
+    data = free.createData()
+    q = q.copy()
+    free_cols = np.array([int(i) not in fixed for i in leg.q_index])
+    for i, value in fixed.items():
+        q[i] = value
+    error = np.inf
+    for _ in range(_IK_ITERATIONS):
+        pin.computeJointJacobians(free, data, q)
+        pin.updateFramePlacements(free, data)
+        point, jac = contact_point(free, data, leg)
+        diff = target - point
+        error = float(np.linalg.norm(diff))
+        if error < _IK_TOLERANCE:
+            break
+        j = jac[:, leg.v_index] * free_cols[None, :]
+        step = j.T @ np.linalg.solve(j @ j.T + _IK_DAMPING**2 * np.eye(3), diff)
+        q[leg.q_index] = np.clip(q[leg.q_index] + step, lower, upper)
+    return q, error
+
+
+def standing_pose(
+    model: RobotModel,
+    free: pin.Model,
+    leg_list: Sequence[LegGeometry],
+    joint_names: Sequence[str],
+    lower: FloatArray,
+    upper: FloatArray,
+    height_fraction: float,
+    fixed: Mapping[str, float] | None = None,
+) -> tuple[FloatArray, float, list[FloatArray]]:
+    """The standing pose.
+
+    Args:
+        model, free, leg_list: the robot, its free-flyer model and :func:`legs`.
+        joint_names: (J,) the simulator's joint order. lower, upper: (J,) limits [rad]
+            (upper ≤ lower: unlimited).
+        height_fraction: the first standing depth to try, as a share of the mean leg length.
+        fixed: joint name -> angle [rad] for joints the user fixes (``stand_pose``).
+
+    Returns:
+        (J,) joint angles [rad], the base link height above the ground [m] and each leg's
+        (3,) contact point in the base frame [m].
+
+    Raises:
+        SimulationError: no depth down to 0.4 L is reachable inside the limits.
+    """
+    names = list(joint_names)
+    q_index = {free.names[i]: free.joints[i].idx_q for i in range(1, free.njoints)}
+    column = {name: q_index[name] - 7 for name in names}
+    lo = np.full(free.nq - 7, -np.inf)
+    hi = np.full(free.nq - 7, np.inf)
+    for name, a, b in zip(names, lower, upper, strict=True):
+        if b > a:
+            lo[column[name]] = a + min(LIMIT_MARGIN, 0.25 * (b - a))
+            hi[column[name]] = b - min(LIMIT_MARGIN, 0.25 * (b - a))
+    fixed_q = {q_index[name]: value for name, value in (fixed or {}).items()}
+    length = float(np.mean([leg.length for leg in leg_list]))
+    data = free.createData()
+    q0 = pin.neutral(free)
+    pin.forwardKinematics(free, data, q0)
+    pin.updateFramePlacements(free, data)
+    neutral_tip = [contact_point(free, data, leg)[0] for leg in leg_list]
+    fraction = height_fraction
+    while fraction >= _MIN_HEIGHT_FRACTION - 1e-9:
+        depth = fraction * length
+        q = q0.copy()
+        targets = []
+        ok = True
+        for leg, tip in zip(leg_list, neutral_tip, strict=True):
+            target = np.array([leg.hip[0], tip[1], -depth])
+            best: tuple[FloatArray, float] | None = None
+            cols = leg.q_index - 7
+            for seed in _seeds(lo[cols], hi[cols]):
+                start = q.copy()
+                start[leg.q_index] = seed
+                solved, error = _solve(free, leg, start, target, lo[cols], hi[cols], fixed_q)
+                if best is None or error < best[1]:
+                    best = (solved, error)
+                if error < _IK_TOLERANCE:
+                    break
+            assert best is not None
+            if best[1] >= 10 * _IK_TOLERANCE:
+                ok = False
+                break
+            q[leg.q_index] = best[0][leg.q_index]
+            targets.append(target)
+        if ok:
+            angles = np.array([q[q_index[name]] for name in names])
+            return angles, depth, targets
+        fraction -= _HEIGHT_STEP
+    raise SimulationError(
+        f"no standing pose: the feet reach no depth between {height_fraction:.2f} and "
+        f"{_MIN_HEIGHT_FRACTION} of the leg length ({length:.3f} m) below the hips inside the "
+        "joint limits; pass `stand_pose`"
+    )
+
+
+def _seeds(lo: FloatArray, hi: FloatArray) -> list[FloatArray]:
+    """IK starting points: the middle of the ranges, then bent knees either way."""
+    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    seeds = [mid]
+    for sign in (1.0, -1.0):
+        bent = np.zeros_like(mid)
+        bent[1:] = sign * np.array([0.6, -1.2, 0.6][: len(mid) - 1])
+        seeds.append(np.clip(bent, lo, hi))
+    return seeds
+
+
+__all__ = ["LegGeometry", "contact_point", "free_flyer", "legs", "standing_pose"]

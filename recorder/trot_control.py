@@ -1,0 +1,295 @@
+"""Whole-body trot controller on joint torques, for any quadruped with 3 or 4 joints per leg.
+
+One control step (every simulation step), on pinocchio's free-flyer model of the URDF:
+
+1. **Gait** (``recorder.gait``): diagonal pairs, each leg in stance for ``duty`` of the cycle;
+   a stance leg's load weight rises and falls smoothly around touchdown and lift-off.
+2. **Body wrench.** A PD on the centre of mass (height, lateral position, forward speed) and on
+   the base attitude (level, initial heading) gives the wrench the ground must apply:
+   ``F = m (g + Kp e_c + Kd ė_c)``, ``T = I_G (Kp_R e_R − Kd_R ω)`` (I_G the centroidal inertia).
+3. **Force distribution.** The stance feet share (F, T) by weighted least squares
+   (``min Σ |F_i|² / w_i`` subject to the wrench, regularized), each force then clipped to
+   unilateral contact and a friction pyramid inside the ground's friction.
+4. **Leg torques.** Stance: ``τ = h − Jᵀ F_i`` (h: pinocchio's gravity and Coriolis terms of
+   the leg's joints). Swing: ``τ = h + Jᵀ Λ (ω² e_p + 2 ω ė_p)`` towards a cycloid from lift-off
+   to a Raibert touchdown point under the hip (Λ the foot's operational-space mass). Legs with
+   a redundant joint also get a joint PD towards the standing pose in the Jacobian's null space.
+   Friction feed-forward ``fv q̇ + fc sgn(q̇) + fo`` cancels the simulated joint friction.
+
+The controller reads the simulator's true base state (a robot would use its state estimator);
+the log carries only the sensors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from legid.errors import SimulationError
+from legid.model import RobotModel
+from recorder import stance
+from recorder.gait import GaitSchedule, TrotParameters, derive_gait
+from recorder.sim import GRAVITY
+
+FloatArray = NDArray[np.float64]
+
+BODY_HEIGHT_HZ = 2.0  # [Hz] centre-of-mass height and lateral PD bandwidth
+BODY_SPEED_HZ = 1.0  # [Hz] forward position/speed PD bandwidth
+ATTITUDE_HZ = 2.5  # [Hz] roll/pitch/yaw PD bandwidth
+SWING_HZ = 8.0  # [Hz] swing foot PD bandwidth
+POSTURE_HZ = 4.0  # [Hz] null-space joint PD of redundant legs
+FRICTION_SHARE = 0.7  # foot forces stay inside this share of the friction coefficient
+_REGULARIZATION = 1e-6  # relative regularization of the force distribution
+
+
+class TrotController:
+    """Trot on joint torques (see the module docstring).
+
+    Args:
+        model: the robot (limbs, feet). joint_names: (J,) simulator joint order.
+        total_mass: [kg]. lower, upper: (J,) joint limits [rad].
+        dt: control period [s]. friction: (fv, fc, fo) simulated joint friction.
+        parameters: gait overrides (None fields are derived from the legs).
+        stand_pose: joint name -> standing angle [rad] fixed by the user.
+    """
+
+    def __init__(
+        self,
+        model: RobotModel,
+        joint_names: Sequence[str],
+        *,
+        total_mass: float,
+        lower: FloatArray,
+        upper: FloatArray,
+        dt: float,
+        friction: tuple[float, float, float],
+        parameters: TrotParameters,
+        stand_pose: Mapping[str, float] | None = None,
+    ) -> None:
+        parameters.validate()
+        if len(model.limbs) != 4:
+            raise SimulationError(
+                f"the trot needs a robot with 4 legs; this one has {len(model.limbs)} limbs"
+            )
+        bad = [limb.name for limb in model.limbs if len(limb.joints) not in (3, 4)]
+        if bad:
+            raise SimulationError(
+                f"the trot needs 3 or 4 joints per leg; legs {bad} have "
+                f"{[len(model.limb(b).joints) for b in bad]}"
+            )
+        self.names = tuple(joint_names)
+        self.dt = dt
+        self.mass = total_mass
+        self.friction = friction
+        self.free = stance.free_flyer(model, GRAVITY)
+        self.data = self.free.createData()
+        self._neutral = np.asarray(pin.neutral(self.free))
+        self.legs = stance.legs(model, self.free)
+        length = float(np.mean([leg.length for leg in self.legs]))
+        self.params = derive_gait(parameters, length)
+        self.q_stand, self.height, feet = stance.standing_pose(
+            model, self.free, self.legs, self.names, lower, upper,
+            self.params.height_fraction, stand_pose,
+        )
+        self.height = float(self.height + max(0.0, 0.0))
+        self.nominal = np.array([[f[0], f[1]] for f in feet])  # (4, 2) in the heading frame
+        self.schedule = GaitSchedule(self.params, [f[0] * f[1] > 0 for f in feet])
+        # simulator joint j <-> pinocchio q / v index
+        self._qi = np.array([self.free.joints[self.free.getJointId(n)].idx_q for n in self.names])
+        self._vi = np.array([self.free.joints[self.free.getJointId(n)].idx_v for n in self.names])
+        self._sim_col = {int(v): j for j, v in enumerate(self._vi)}
+        self._eye4 = np.eye(4)
+        self._setup_gains()
+        self._start: FloatArray | None = None
+        self._liftoff = np.zeros((4, 3))
+        self._was_swing = np.zeros(4, dtype=bool)
+        self._prev_target = np.zeros((4, 3))
+
+    # ------------------------------------------------------------------ set-up
+    def _config(self, position: FloatArray, rotation: FloatArray, q: FloatArray) -> FloatArray:
+        qp = self._neutral.copy()
+        qp[:3] = position
+        qp[3:7] = pin.Quaternion(rotation).coeffs()
+        qp[self._qi] = q
+        return np.asarray(qp)
+
+    def _setup_gains(self) -> None:
+        """Swing-foot operational-space masses, centroidal inertia, posture gains at standing."""
+        qp = self._config(np.array([0.0, 0.0, self.height]), np.eye(3), self.q_stand)
+        m = pin.crba(self.free, self.data, qp)
+        m = np.triu(m) + np.triu(m, 1).T
+        pin.computeJointJacobians(self.free, self.data, qp)
+        pin.updateFramePlacements(self.free, self.data)
+        pin.ccrba(self.free, self.data, qp, np.zeros(self.free.nv))
+        self.inertia = np.array(self.data.Ig.inertia)
+        self.lam = []
+        self.posture_kp = np.zeros(len(self.names))
+        self.posture_kd = np.zeros(len(self.names))
+        w = 2.0 * np.pi * POSTURE_HZ
+        for leg in self.legs:
+            block = m[np.ix_(leg.v_index, leg.v_index)]
+            _, jac = stance.contact_point(self.free, self.data, leg)
+            j = jac[:, leg.v_index]
+            self.lam.append(np.linalg.inv(j @ np.linalg.solve(block, j.T) + 1e-9 * np.eye(3)))
+            cols = [self._sim_col[int(v)] for v in leg.v_index]
+            diag = np.diag(block)
+            self.posture_kp[cols] = diag * w * w
+            self.posture_kd[cols] = diag * 2.0 * w
+
+    # ------------------------------------------------------------------ control
+    def torque(
+        self,
+        t: float,
+        q: FloatArray,
+        dq: FloatArray,
+        position: FloatArray,
+        world_from_base: FloatArray,
+        velocity: FloatArray,
+        omega: FloatArray,
+    ) -> FloatArray:
+        """Motor torques (J,) [N·m] at time t [s].
+
+        Args:
+            q, dq: (J,) joint positions [rad] and velocities [rad/s].
+            position, world_from_base: the base link's pose in the world [m].
+            velocity, omega: (3,) its origin's linear [m/s] and angular [rad/s] velocity in the
+                world.
+        """
+        free, data = self.free, self.data
+        qp = self._config(position, world_from_base, q)
+        vp = np.zeros(free.nv)
+        vp[:3] = world_from_base.T @ velocity
+        vp[3:6] = world_from_base.T @ omega
+        vp[self._vi] = dq
+        pin.forwardKinematics(free, data, qp, vp)
+        pin.computeJointJacobians(free, data, qp)
+        pin.updateFramePlacements(free, data)
+        h = pin.nonLinearEffects(free, data, qp, vp)
+        com = pin.centerOfMass(free, data, qp, vp)
+        vcom = np.array(data.vcom[0])
+        if self._start is None:
+            self._start = np.array([com[0], com[1], com[2]])
+            self._yaw0 = float(np.arctan2(world_from_base[1, 0], world_from_base[0, 0]))
+        amplitude, distance, phases = self.schedule.state(t)
+        p = self.params
+        cy, sy = np.cos(self._yaw0), np.sin(self._yaw0)
+        heading = np.array([cy, sy, 0.0])
+        lateral = np.array([-sy, cy, 0.0])
+        v_cmd = amplitude * p.speed_m_s * heading
+        c_des = self._start + distance * heading
+        c_des[2] = self._start[2]
+        # body wrench
+        wz, wx = 2.0 * np.pi * BODY_HEIGHT_HZ, 2.0 * np.pi * BODY_SPEED_HZ
+        e = c_des - com
+        ev = v_cmd - vcom
+        gains_p = wx * wx * np.outer(heading, heading) + wz * wz * (
+            np.outer(lateral, lateral) + np.diag([0.0, 0.0, 1.0]))
+        gains_d = 2.0 * wx * np.outer(heading, heading) + 2.0 * wz * (
+            np.outer(lateral, lateral) + np.diag([0.0, 0.0, 1.0]))
+        force = self.mass * (np.array([0.0, 0.0, GRAVITY]) + gains_p @ e + gains_d @ ev)
+        wr = 2.0 * np.pi * ATTITUDE_HZ
+        r_des = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+        e_r = pin.log3(r_des @ world_from_base.T)
+        moment = self.inertia @ (wr * wr * e_r - 2.0 * wr * omega)
+        # feet
+        points = []
+        jacs = []
+        for leg in self.legs:
+            point, jac = stance.contact_point(free, data, leg)
+            points.append(point)
+            jacs.append(jac)
+        weights = np.array([self.schedule.load(ph, amplitude) for ph in phases])
+        forces = self._distribute(force, moment, com, points, weights)
+        tau = np.zeros(len(self.names))
+        yaw = np.arctan2(world_from_base[1, 0], world_from_base[0, 0])
+        rot_yaw = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+        w_sw = 2.0 * np.pi * SWING_HZ
+        for i, leg in enumerate(self.legs):
+            cols = [self._sim_col[int(v)] for v in leg.v_index]
+            jl = jacs[i][:, leg.v_index]
+            swing, s = self.schedule.swing(phases[i], amplitude)
+            if swing:
+                if not self._was_swing[i]:
+                    self._liftoff[i] = points[i]
+                    self._prev_target[i] = points[i]
+                hip = position[:2] + rot_yaw @ self.nominal[i]
+                landing = (hip + 0.5 * p.stance_s * vcom[:2]
+                           + p.raibert_gain * (vcom[:2] - v_cmd[:2]))
+                target = self._swing_target(self._liftoff[i], landing, s, amplitude)
+                v_target = (target - self._prev_target[i]) / self.dt
+                self._prev_target[i] = target
+                v_foot = jacs[i] @ vp
+                cmd = self.lam[i] @ (w_sw * w_sw * (target - points[i])
+                                     + 2.0 * w_sw * (v_target - v_foot))
+                tau[cols] = h[leg.v_index] + jl.T @ cmd
+            else:
+                tau[cols] = h[leg.v_index] - jl.T @ forces[i]
+            self._was_swing[i] = swing
+            if len(cols) > 3:
+                null = self._eye4 - jl.T @ np.linalg.solve(jl @ jl.T, jl)
+                tau[cols] += null.T @ (self.posture_kp[cols] * (self.q_stand[cols] - q[cols])
+                                       - self.posture_kd[cols] * dq[cols])
+        fv, fc, fo = self.friction
+        tau += fv * dq + fc * np.sign(dq) + fo
+        return tau
+
+    def _swing_target(
+        self, start: FloatArray, landing: FloatArray, s: float, amplitude: float
+    ) -> FloatArray:
+        travel = s - np.sin(2.0 * np.pi * s) / (2.0 * np.pi)
+        out = np.empty(3)
+        out[:2] = start[:2] + (landing - start[:2]) * travel
+        lift = amplitude * self.params.step_height_m * 0.5 * (1.0 - np.cos(2.0 * np.pi * s))
+        out[2] = start[2] * (1.0 - travel) + lift
+        return out
+
+    def _distribute(
+        self, force: FloatArray, moment: FloatArray, com: FloatArray,
+        points: list[FloatArray], weights: FloatArray,
+    ) -> list[FloatArray]:
+        """Per-foot ground forces (3,) [N] sharing the wrench among the loaded feet."""
+        active = [i for i, w in enumerate(weights) if w > 1e-6]
+        out = [np.zeros(3) for _ in points]
+        if not active:
+            return out
+        a = np.zeros((6, 3 * len(active)))
+        wdiag = np.zeros(3 * len(active))
+        for k, i in enumerate(active):
+            a[:3, 3 * k:3 * k + 3] = np.eye(3)
+            a[3:, 3 * k:3 * k + 3] = stance._skew(points[i] - com)
+            wdiag[3 * k:3 * k + 3] = weights[i]
+        b = np.concatenate([force, moment])
+        aw = a * wdiag[None, :]
+        gram = aw @ a.T
+        gram += _REGULARIZATION * np.trace(gram) * np.eye(6)
+        solution = wdiag * (a.T @ np.linalg.solve(gram, b))
+        mu = FRICTION_SHARE * self.params.foot_friction
+        for k, i in enumerate(active):
+            f = solution[3 * k:3 * k + 3].copy()
+            f[2] = max(f[2], 0.0)
+            tangential = float(np.hypot(f[0], f[1]))
+            if tangential > mu * f[2]:
+                f[:2] *= mu * f[2] / tangential
+            out[i] = f
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready description of the controller."""
+        return {
+            "gait": "trot",
+            "parameters": self.params.describe(),
+            "law": "stance: tau = h - J^T F_i (F_i: body PD wrench shared by weighted least "
+            "squares, friction-clipped); swing: tau = h + J^T Lambda (w^2 e + 2 w de) to a "
+            "cycloid; + friction feed-forward",
+            "leg_length_m": float(np.mean([leg.length for leg in self.legs])),
+            "standing_height_m": self.height,
+            "q_stand": self.q_stand.tolist(),
+            "pairs": {leg.name: self.schedule.offsets[i] for i, leg in enumerate(self.legs)},
+        }
+
+
+__all__ = ["TrotController"]
