@@ -1,9 +1,10 @@
-"""Recorder speed: real-time factor of ``hang`` and ``shake`` (paper16, 1 kHz), and of writing.
+"""Recorder speed: real-time factor of ``hang``, ``shake`` and ``trot`` (paper16, 1 kHz), and of
+writing; with ``--robots``, one row per robot (``benchmarks/recorder_robots.py``).
 
 Runs side by side in one process, best of ``repeats``: ``simulate`` (PyBullet loop, sensors,
-truth) for ``hang`` and ``shake``, and ``record`` (the same plus the MCAP file). The real-time
-factor is simulated seconds per wall-clock second (target: at least 20x for ``hang``). Also
-prints the time split of one ``hang`` run (PyBullet stepping vs the rest) to show where time goes.
+truth) for ``hang``, ``shake`` and ``trot``, and ``record`` (the same plus the MCAP file). The
+real-time factor is simulated seconds per wall-clock second (targets: at least 20x for ``hang``,
+2x for ``trot``).
 """
 
 from __future__ import annotations
@@ -30,12 +31,20 @@ def main(argv: list[str] | None = None) -> int:
     """Measure and print a Markdown section."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="4 s recordings, 2 repeats")
+    parser.add_argument("--robots", action="store_true",
+                        help="one row per robot (hang, shake, trot, contact forces) instead")
+    parser.add_argument("--robot", action="append", help="with --robots: only this robot")
     args = parser.parse_args(argv)
+    if args.robots:
+        from benchmarks.recorder_robots import run
+
+        print(run(args.robot, args.quick))
+        return 0
     duration = 4.0 if args.quick else 16.0
     repeats = 2 if args.quick else 3
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for scenario in ("hang", "shake"):
+        for scenario in ("hang", "shake", "trot"):
             config = ScenarioConfig(scenario=scenario, duration_s=duration)
             sim_time = _best(lambda c=config: simulate(c), repeats)
             out = Path(tmp) / f"{scenario}.mcap"
@@ -52,6 +61,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {scenario} | {sim_time:.2f} | {duration / sim_time:.0f}x | {rec_time:.2f} | "
               f"{duration / rec_time:.0f}x | {size_mb:.1f} |")
     hang, shake = rows[0], rows[1]
+    print(f"\ntrot / hang simulate time: {rows[2][1] / hang[1]:.2f} (ground contacts and the "
+          "whole-body controller at every step).")
     print(f"\nshake / hang simulate time: {shake[1] / hang[1]:.2f} (the moving constraint and "
           "its stiffer solve); writing adds "
           f"{(hang[2] - hang[1]) / hang[1] * 100:.0f}% to hang.")

@@ -139,12 +139,12 @@ def table(rows: list[RobotRow], short_s: float, trot_s: float) -> str:
         "|---|---:|---:|---:|---|---:|---:|---|",
     ]
     for r in rows:
+        contact = None if r.contact_sum_error is None else 100 * r.contact_sum_error
+        force = None if r.force_error_share is None else 100 * r.force_error_share
         lines.append(
             f"| {r.name} | {_cell(r.hang_rtf, '.1f')}x | {_cell(r.shake_rtf, '.1f')}x | "
-            f"{_cell(r.trot_rtf, '.2f')}x | {r.trot_outcome} | "
-            f"{_cell(None if r.contact_sum_error is None else 100 * r.contact_sum_error, '+.2f')}"
-            f" % | {_cell(None if r.force_error_share is None else 100 * r.force_error_share, '.1f')}"
-            f" % | {r.note} |"
+            f"{_cell(r.trot_rtf, '.2f')}x | {r.trot_outcome} | {_cell(contact, '+.2f')} % | "
+            f"{_cell(force, '.1f')} % | {r.note} |"
         )
     return "\n".join(lines)
 

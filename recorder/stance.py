@@ -15,6 +15,7 @@ the URDF (the base at the origin), so it applies to any leg with 3 or 4 joints:
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -41,7 +42,7 @@ class LegGeometry:
 
     Attributes:
         name: limb name. joints: its joint names. v_index: (n,) their velocity indices.
-        q_index: (n,) their configuration indices. frame: pinocchio frame of the foot link.
+        frame: pinocchio frame of the foot link.
         sphere_center: (3,) foot sphere centre in the foot frame [m]. radius: [m].
         hip: (3,) first joint origin in the base frame [m]. length: L [m].
     """
@@ -49,7 +50,6 @@ class LegGeometry:
     name: str
     joints: tuple[str, ...]
     v_index: NDArray[np.intp]
-    q_index: NDArray[np.intp]
     frame: int
     sphere_center: FloatArray
     radius: float
@@ -80,8 +80,7 @@ def contact_point(
 def legs(model: RobotModel, free: pin.Model) -> list[LegGeometry]:
     """The geometry of every limb of ``model`` (in its order)."""
     data = free.createData()
-    q = pin.neutral(free)
-    pin.forwardKinematics(free, data, q)
+    pin.forwardKinematics(free, data, pin.neutral(free))
     pin.updateFramePlacements(free, data)
     out = []
     for limb in model.limbs:
@@ -92,12 +91,11 @@ def legs(model: RobotModel, free: pin.Model) -> list[LegGeometry]:
         placement = data.oMf[frame]
         tip = placement.translation + placement.rotation @ sphere.center - [0, 0, sphere.radius]
         points = [*origins, np.asarray(tip)]
-        segments = zip(points[:-1], points[1:], strict=True)
+        segments = itertools.pairwise(points)
         length = float(sum(np.linalg.norm(b - a) for a, b in segments))
         out.append(LegGeometry(
             limb.name, limb.joints,
             np.array([free.joints[i].idx_v for i in ids]),
-            np.array([free.joints[i].idx_q for i in ids]),
             frame, np.asarray(sphere.center, dtype=np.float64), float(sphere.radius),
             origins[0], length,
         ))
@@ -108,18 +106,54 @@ def _skew(v: FloatArray) -> FloatArray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+class JointMap:
+    """The simulator's joint angles (J,) <-> pinocchio configurations, for revolute and
+    unbounded (continuous, nq = 2: cos, sin) joints alike.
+
+    Args:
+        free: the free-flyer model. names: (J,) joint names in the simulator's order.
+    """
+
+    def __init__(self, free: pin.Model, names: Sequence[str]) -> None:
+        joints = [free.joints[free.getJointId(n)] for n in names]
+        self.v_index = np.array([j.idx_v for j in joints])
+        q_index = np.array([j.idx_q for j in joints])
+        double = np.array([j.nq == 2 for j in joints])
+        self._single = np.flatnonzero(~double)
+        self._double = np.flatnonzero(double)
+        self._q1 = q_index[~double]
+        self._q2 = q_index[double]
+        self._neutral = np.asarray(pin.neutral(free))
+        self.column = {int(v): j for j, v in enumerate(self.v_index)}  # v index -> column
+
+    def config(
+        self, angles: FloatArray, position: FloatArray | None = None,
+        world_from_base: FloatArray | None = None,
+    ) -> FloatArray:
+        """The configuration (nq,) of base pose (default: origin, level) and angles (J,)."""
+        q = self._neutral.copy()
+        if position is not None:
+            q[:3] = position
+        if world_from_base is not None:
+            q[3:7] = pin.Quaternion(world_from_base).coeffs()
+        q[self._q1] = angles[self._single]
+        a = angles[self._double]
+        q[self._q2] = np.cos(a)
+        q[self._q2 + 1] = np.sin(a)
+        return q
+
+
 def _solve(
-    free: pin.Model, leg: LegGeometry, q: FloatArray, target: FloatArray,
-    lower: FloatArray, upper: FloatArray, fixed: Mapping[int, float],
+    free: pin.Model, joints: JointMap, leg: LegGeometry, angles: FloatArray,
+    target: FloatArray, lower: FloatArray, upper: FloatArray, free_cols: FloatArray,
 ) -> tuple[FloatArray, float]:
-    """DLS IK of one leg (base at the origin); returns the configuration and the error [m]."""
+    """DLS IK of one leg (base at the origin); returns the angles (J,) and the error [m]."""
     data = free.createData()
-    q = q.copy()
-    free_cols = np.array([int(i) not in fixed for i in leg.q_index])
-    for i, value in fixed.items():
-        q[i] = value
+    angles = angles.copy()
+    cols = np.array([joints.column[int(v)] for v in leg.v_index])
     error = np.inf
     for _ in range(_IK_ITERATIONS):
+        q = joints.config(angles)
         pin.computeJointJacobians(free, data, q)
         pin.updateFramePlacements(free, data)
         point, jac = contact_point(free, data, leg)
@@ -127,17 +161,18 @@ def _solve(
         error = float(np.linalg.norm(diff))
         if error < _IK_TOLERANCE:
             break
-        j = jac[:, leg.v_index] * free_cols[None, :]
+        j = jac[:, leg.v_index] * free_cols[cols][None, :]
         step = j.T @ np.linalg.solve(j @ j.T + _IK_DAMPING**2 * np.eye(3), diff)
-        q[leg.q_index] = np.clip(q[leg.q_index] + step, lower, upper)
-    return q, error
+        step *= min(1.0, 0.3 / max(float(np.abs(step).max()), 1e-12))  # at most 0.3 rad
+        angles[cols] = np.clip(angles[cols] + step, lower[cols], upper[cols])
+    return angles, error
 
 
 def standing_pose(
-    model: RobotModel,
     free: pin.Model,
     leg_list: Sequence[LegGeometry],
-    joint_names: Sequence[str],
+    joints: JointMap,
+    names: Sequence[str],
     lower: FloatArray,
     upper: FloatArray,
     height_fraction: float,
@@ -146,8 +181,8 @@ def standing_pose(
     """The standing pose.
 
     Args:
-        model, free, leg_list: the robot, its free-flyer model and :func:`legs`.
-        joint_names: (J,) the simulator's joint order. lower, upper: (J,) limits [rad]
+        free, leg_list, joints: the free-flyer model, :func:`legs` and the joint map.
+        names: (J,) the simulator's joint order. lower, upper: (J,) limits [rad]
             (upper ≤ lower: unlimited).
         height_fraction: the first standing depth to try, as a share of the mean leg length.
         fixed: joint name -> angle [rad] for joints the user fixes (``stand_pose``).
@@ -159,48 +194,41 @@ def standing_pose(
     Raises:
         SimulationError: no depth down to 0.4 L is reachable inside the limits.
     """
-    names = list(joint_names)
-    q_index = {free.names[i]: free.joints[i].idx_q for i in range(1, free.njoints)}
-    column = {name: q_index[name] - 7 for name in names}
-    lo = np.full(free.nq - 7, -np.inf)
-    hi = np.full(free.nq - 7, np.inf)
-    for name, a, b in zip(names, lower, upper, strict=True):
-        if b > a:
-            lo[column[name]] = a + min(LIMIT_MARGIN, 0.25 * (b - a))
-            hi[column[name]] = b - min(LIMIT_MARGIN, 0.25 * (b - a))
-    fixed_q = {q_index[name]: value for name, value in (fixed or {}).items()}
+    limited = upper > lower
+    margin = np.minimum(LIMIT_MARGIN, 0.25 * np.abs(upper - lower))
+    lo = np.where(limited, lower + margin, -np.inf)
+    hi = np.where(limited, upper - margin, np.inf)
+    fixed = fixed or {}
+    free_cols = np.array([0.0 if n in fixed else 1.0 for n in names])
+    base = np.array([fixed.get(n, 0.0) for n in names])
     length = float(np.mean([leg.length for leg in leg_list]))
     data = free.createData()
-    q0 = pin.neutral(free)
-    pin.forwardKinematics(free, data, q0)
+    pin.forwardKinematics(free, data, joints.config(np.zeros(len(names))))
     pin.updateFramePlacements(free, data)
     neutral_tip = [contact_point(free, data, leg)[0] for leg in leg_list]
     fraction = height_fraction
     while fraction >= _MIN_HEIGHT_FRACTION - 1e-9:
         depth = fraction * length
-        q = q0.copy()
+        angles = base.copy()
         targets = []
-        ok = True
         for leg, tip in zip(leg_list, neutral_tip, strict=True):
             target = np.array([leg.hip[0], tip[1], -depth])
+            cols = np.array([joints.column[int(v)] for v in leg.v_index])
             best: tuple[FloatArray, float] | None = None
-            cols = leg.q_index - 7
             for seed in _seeds(lo[cols], hi[cols]):
-                start = q.copy()
-                start[leg.q_index] = seed
-                solved, error = _solve(free, leg, start, target, lo[cols], hi[cols], fixed_q)
+                start = angles.copy()
+                start[cols] = np.where(free_cols[cols] > 0, seed, base[cols])
+                solved, error = _solve(free, joints, leg, start, target, lo, hi, free_cols)
                 if best is None or error < best[1]:
                     best = (solved, error)
                 if error < _IK_TOLERANCE:
                     break
             assert best is not None
             if best[1] >= 10 * _IK_TOLERANCE:
-                ok = False
                 break
-            q[leg.q_index] = best[0][leg.q_index]
+            angles[cols] = best[0][cols]
             targets.append(target)
-        if ok:
-            angles = np.array([q[q_index[name]] for name in names])
+        else:
             return angles, depth, targets
         fraction -= _HEIGHT_STEP
     raise SimulationError(
@@ -212,7 +240,11 @@ def standing_pose(
 
 def _seeds(lo: FloatArray, hi: FloatArray) -> list[FloatArray]:
     """IK starting points: the middle of the ranges, then bent knees either way."""
-    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    lo_ok, hi_ok = np.isfinite(lo), np.isfinite(hi)
+    low, high = np.where(lo_ok, lo, 0.0), np.where(hi_ok, hi, 0.0)
+    mid = np.where(lo_ok & hi_ok, 0.5 * (low + high), 0.0)
+    mid = np.where(lo_ok & ~hi_ok, low + 0.5, mid)
+    mid = np.where(~lo_ok & hi_ok, high - 0.5, mid)
     seeds = [mid]
     for sign in (1.0, -1.0):
         bent = np.zeros_like(mid)
@@ -221,4 +253,4 @@ def _seeds(lo: FloatArray, hi: FloatArray) -> list[FloatArray]:
     return seeds
 
 
-__all__ = ["LegGeometry", "contact_point", "free_flyer", "legs", "standing_pose"]
+__all__ = ["JointMap", "LegGeometry", "contact_point", "free_flyer", "legs", "standing_pose"]

@@ -87,21 +87,18 @@ class TrotController:
         self.friction = friction
         self.free = stance.free_flyer(model, GRAVITY)
         self.data = self.free.createData()
-        self._neutral = np.asarray(pin.neutral(self.free))
         self.legs = stance.legs(model, self.free)
         length = float(np.mean([leg.length for leg in self.legs]))
         self.params = derive_gait(parameters, length)
+        self.joints = stance.JointMap(self.free, self.names)
         self.q_stand, self.height, feet = stance.standing_pose(
-            model, self.free, self.legs, self.names, lower, upper,
+            self.free, self.legs, self.joints, self.names, lower, upper,
             self.params.height_fraction, stand_pose,
         )
-        self.height = float(self.height + max(0.0, 0.0))
         self.nominal = np.array([[f[0], f[1]] for f in feet])  # (4, 2) in the heading frame
         self.schedule = GaitSchedule(self.params, [f[0] * f[1] > 0 for f in feet])
-        # simulator joint j <-> pinocchio q / v index
-        self._qi = np.array([self.free.joints[self.free.getJointId(n)].idx_q for n in self.names])
-        self._vi = np.array([self.free.joints[self.free.getJointId(n)].idx_v for n in self.names])
-        self._sim_col = {int(v): j for j, v in enumerate(self._vi)}
+        self._vi = self.joints.v_index
+        self._sim_col = self.joints.column
         self._eye4 = np.eye(4)
         self._setup_gains()
         self._start: FloatArray | None = None
@@ -110,16 +107,9 @@ class TrotController:
         self._prev_target = np.zeros((4, 3))
 
     # ------------------------------------------------------------------ set-up
-    def _config(self, position: FloatArray, rotation: FloatArray, q: FloatArray) -> FloatArray:
-        qp = self._neutral.copy()
-        qp[:3] = position
-        qp[3:7] = pin.Quaternion(rotation).coeffs()
-        qp[self._qi] = q
-        return np.asarray(qp)
-
     def _setup_gains(self) -> None:
         """Swing-foot operational-space masses, centroidal inertia, posture gains at standing."""
-        qp = self._config(np.array([0.0, 0.0, self.height]), np.eye(3), self.q_stand)
+        qp = self.joints.config(self.q_stand, np.array([0.0, 0.0, self.height]))
         m = pin.crba(self.free, self.data, qp)
         m = np.triu(m) + np.triu(m, 1).T
         pin.computeJointJacobians(self.free, self.data, qp)
@@ -134,7 +124,7 @@ class TrotController:
             block = m[np.ix_(leg.v_index, leg.v_index)]
             _, jac = stance.contact_point(self.free, self.data, leg)
             j = jac[:, leg.v_index]
-            self.lam.append(np.linalg.inv(j @ np.linalg.solve(block, j.T) + 1e-9 * np.eye(3)))
+            self.lam.append(np.linalg.inv(j @ np.linalg.pinv(block) @ j.T + 1e-9 * np.eye(3)))
             cols = [self._sim_col[int(v)] for v in leg.v_index]
             diag = np.diag(block)
             self.posture_kp[cols] = diag * w * w
@@ -160,7 +150,7 @@ class TrotController:
                 world.
         """
         free, data = self.free, self.data
-        qp = self._config(position, world_from_base, q)
+        qp = self.joints.config(q, position, world_from_base)
         vp = np.zeros(free.nv)
         vp[:3] = world_from_base.T @ velocity
         vp[3:6] = world_from_base.T @ omega

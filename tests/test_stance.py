@@ -17,11 +17,12 @@ from legid.model import RobotModel
 from recorder import stance
 from recorder.scenarios import PAPER16_URDF
 from recorder.sim import GRAVITY, Simulation
-from tests.robot_files import A1, ANYMAL_B, GO1, HYQ, SOLO12, robot_file
+from tests.robot_files import A1, ALIENGO, ANYMAL_B, GO1, HYQ, MINI_CHEETAH, SOLO12, robot_file
 
 
-@pytest.mark.parametrize("urdf", [PAPER16_URDF, A1, GO1, ANYMAL_B, HYQ, SOLO12],
-                         ids=["paper16", "a1", "go1", "anymal", "hyq", "solo12"])
+@pytest.mark.parametrize(
+    "urdf", [PAPER16_URDF, A1, GO1, ALIENGO, MINI_CHEETAH, ANYMAL_B, HYQ, SOLO12],
+    ids=["paper16", "a1", "go1", "aliengo", "mini_cheetah", "anymal", "hyq", "solo12"])
 def test_standing_pose_puts_the_feet_on_the_ground(urdf: Path) -> None:
     text = robot_file(urdf).read_text()
     model = RobotModel.from_urdf(text)
@@ -29,7 +30,8 @@ def test_standing_pose_puts_the_feet_on_the_ground(urdf: Path) -> None:
     legs = stance.legs(model, free)
     with Simulation(text, dt=1e-3, fixed_base=True, base_position=(0.0, 0.0, 0.0)) as sim:
         names, lower, upper = sim.joint_names, sim.lower, sim.upper
-        q, height, _ = stance.standing_pose(model, free, legs, names, lower, upper, 0.75)
+        joints = stance.JointMap(free, names)
+        q, height, _ = stance.standing_pose(free, legs, joints, names, lower, upper, 0.75)
         limited = upper > lower
         assert np.all((q[limited] >= lower[limited]) & (q[limited] <= upper[limited]))
         sim.reset_joints(q)
