@@ -22,12 +22,13 @@ from typing import Any
 import numpy as np
 
 from legid.errors import UsageError
+from legid.schema import STANDARD_GRAVITY
 
 PERIOD_PER_SQRT_L_G = 1.65  # period / √(L/g)
 STEP_HEIGHT_PER_L = 0.07
 SPEED_PER_SQRT_G_L = 0.085  # Froude-scaled forward speed v / √(g L)
 _WEIGHT_BLEND = 0.15  # share of a stance phase over which a leg takes or gives its load
-_GRAVITY = 9.80665  # [m/s²] only for the similarity scaling of the defaults
+_GRAVITY = STANDARD_GRAVITY  # [m/s²] for the similarity scaling of the defaults
 
 
 @dataclass(frozen=True)

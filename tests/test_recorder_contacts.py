@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from robot_files import HYQ, robot_file
 
 from legid.model import RobotModel
 from recorder.contacts import LimbContacts
 from recorder.scenarios import PAPER16_URDF
 from recorder.sim import GRAVITY, Simulation
-from tests.robot_files import HYQ, robot_file
 
 DT = 1e-3  # [s]
 SETTLE_S, AVERAGE_S = 1.0, 0.5  # [s] settle on the ground, then average
@@ -73,3 +73,22 @@ def test_hyq_kneeling_counts_the_shanks() -> None:
     # The lower legs carry most of it: the foot links alone (the old truth) miss it.
     assert feet_only < 0.5 * weight
     assert np.abs(contacts.base_force[rows]).max() == 0.0
+
+
+def test_base_link_state_matches_the_vectorized_conversion() -> None:
+    """``Simulation.base_link_state`` (one row, used by the trot loop) equals ``base_states``."""
+    rng = np.random.default_rng(3)
+    with Simulation(PAPER16_URDF.read_text(), dt=DT, fixed_base=False,
+                    base_position=(0.0, 0.0, 2.0)) as sim:
+        rows = []
+        for _ in range(50):
+            sim.step(rng.normal(0.0, 50.0, len(sim.joint_names)))
+            rows.append(sim.base_sample())
+        states = sim.base_states(np.array(rows))
+        for k in (0, 25, 49):
+            position, rotation, velocity, omega = sim.base_link_state(rows[k])
+            np.testing.assert_allclose(position, states.position[k], atol=1e-12)
+            np.testing.assert_allclose(rotation, states.world_from_base[k], atol=1e-12)
+            np.testing.assert_allclose(velocity, states.linear_velocity[k], atol=1e-12)
+            np.testing.assert_allclose(omega, states.angular_velocity[k], atol=1e-12)
+    assert np.abs(states.angular_velocity).max() > 0.1  # the body did rotate

@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from robot_files import A1, ALIENGO, ANYMAL_B, GO1, HYQ, MINI_CHEETAH, SOLO12, robot_file
 
 from legid.model import RobotModel
 from recorder import stance
 from recorder.scenarios import PAPER16_URDF
 from recorder.sim import GRAVITY, Simulation
-from tests.robot_files import A1, ALIENGO, ANYMAL_B, GO1, HYQ, MINI_CHEETAH, SOLO12, robot_file
 
 
 @pytest.mark.parametrize(
