@@ -69,8 +69,9 @@ def strip_unresolved_meshes(urdf_text: str, base_dir: Path | None = None) -> str
     Mesh paths become absolute; ``<visual>``/``<collision>`` elements whose mesh is missing are
     removed (dynamics need no meshes, and PyBullet refuses some files whose meshes are missing);
     ``package://`` and relative paths are resolved against ``base_dir`` (the URDF's folder).
-    A non-root link without ``<inertial>`` gets an explicit zero one: the URDF (and pinocchio)
-    mean massless, PyBullet would otherwise give it 1 kg and a unit inertia.
+    A link without ``<inertial>`` gets an explicit zero one (the root 1e-9 kg, which PyBullet
+    needs to let the body move): the URDF (and pinocchio) mean massless, PyBullet would otherwise
+    give it 1 kg and a unit inertia (Go1's root ``base``: a 14.1 kg robot for pinocchio's 13.1).
     """
     try:
         root = ET.fromstring(urdf_text)
@@ -78,12 +79,15 @@ def strip_unresolved_meshes(urdf_text: str, base_dir: Path | None = None) -> str
         raise ModelError(f"URDF is not valid XML ({err}); pass a well-formed URDF file") from err
     children = {el.get("link") for el in root.iter("child")}
     for link in root.iter("link"):
-        if link.find("inertial") is None and link.get("name") in children:
+        if link.find("inertial") is None:
+            # A massless root would make PyBullet's body static: it gets 1e-9 kg instead
+            # (1e-10 of a 10 kg robot's weight), every other link exactly zero.
+            root_link = link.get("name") not in children
+            mass, inertia = ("1e-9", "1e-12") if root_link else ("0", "0")
             inertial = ET.SubElement(link, "inertial")
-            ET.SubElement(inertial, "mass", value="0")
-            ET.SubElement(
-                inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0"
-            )
+            ET.SubElement(inertial, "mass", value=mass)
+            ET.SubElement(inertial, "inertia", ixx=inertia, ixy="0", ixz="0", iyy=inertia,
+                          iyz="0", izz=inertia)
         for tag in ("visual", "collision"):
             for element in list(link.findall(tag)):
                 mesh = element.find("geometry/mesh")

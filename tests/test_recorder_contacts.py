@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from robot_files import HYQ, robot_file
+from robot_files import GO1, HYQ, robot_file
 
 from legid.model import RobotModel
 from recorder.contacts import LimbContacts
@@ -92,3 +92,13 @@ def test_base_link_state_matches_the_vectorized_conversion() -> None:
             np.testing.assert_allclose(velocity, states.linear_velocity[k], atol=1e-12)
             np.testing.assert_allclose(omega, states.angular_velocity[k], atol=1e-12)
     assert np.abs(states.angular_velocity).max() > 0.1  # the body did rotate
+
+
+@pytest.mark.parametrize("urdf", [PAPER16_URDF, GO1, HYQ], ids=["paper16", "go1", "hyq"])
+def test_pybullet_simulates_the_mass_pinocchio_reads(urdf: Path) -> None:
+    """A root link without ``<inertial>`` (Go1's ``base``) is massless for pinocchio; PyBullet
+    would give it 1 kg, and every contact truth would then carry 1 kg too much."""
+    text = robot_file(urdf).read_text()
+    mass = float(sum(i.mass for i in RobotModel.from_urdf(text).free_flyer_model().inertias))
+    with Simulation(text, dt=DT, fixed_base=False) as sim:
+        assert sim.total_mass() == pytest.approx(mass, abs=1e-5)
