@@ -124,7 +124,7 @@ class GaitSchedule:
             x = np.pi * moving / p.ramp_s
             amplitude = float(0.5 * (1.0 - np.cos(x)))
             distance = speed * 0.5 * (moving - p.ramp_s / np.pi * np.sin(x))
-        clock = moving / float(p.period_s)
+        clock = moving / float(p.period_s or 1.0)
         return amplitude, float(distance), [(clock + o) % 1.0 for o in self.offsets]
 
     def load(self, phase: float, amplitude: float) -> float:

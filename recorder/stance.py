@@ -28,7 +28,7 @@ from legid.model import RobotModel
 
 FloatArray = NDArray[np.float64]
 
-LIMIT_MARGIN = 0.3  # [rad] the standing pose stays this far inside every joint limit (capped at ¼ of the range): room for the gait
+LIMIT_MARGIN = 0.3  # [rad] standing pose to every joint limit (at most ¼ of the range): gait room
 _IK_ITERATIONS = 200
 _IK_DAMPING = 1e-3  # [m] damped least squares
 _IK_TOLERANCE = 1e-4  # [m] a reached target

@@ -90,6 +90,8 @@ class TrotController:
         self.legs = stance.legs(model, self.free)
         length = float(np.mean([leg.length for leg in self.legs]))
         self.params = derive_gait(parameters, length)
+        self.speed = float(self.params.speed_m_s or 0.0)  # [m/s]
+        self.step_height = float(self.params.step_height_m or 0.0)  # [m]
         self.joints = stance.JointMap(self.free, self.names)
         self.q_stand, self.height, feet = stance.standing_pose(
             self.free, self.legs, self.joints, self.names, lower, upper,
@@ -169,7 +171,7 @@ class TrotController:
         cy, sy = np.cos(self._yaw0), np.sin(self._yaw0)
         heading = np.array([cy, sy, 0.0])
         lateral = np.array([-sy, cy, 0.0])
-        v_cmd = amplitude * p.speed_m_s * heading
+        v_cmd = amplitude * self.speed * heading
         c_des = self._start + distance * heading
         c_des[2] = self._start[2]
         # body wrench
@@ -233,7 +235,7 @@ class TrotController:
         travel = s - np.sin(2.0 * np.pi * s) / (2.0 * np.pi)
         out = np.empty(3)
         out[:2] = start[:2] + (landing - start[:2]) * travel
-        lift = amplitude * self.params.step_height_m * 0.5 * (1.0 - np.cos(2.0 * np.pi * s))
+        lift = amplitude * self.step_height * 0.5 * (1.0 - np.cos(2.0 * np.pi * s))
         out[2] = start[2] * (1.0 - travel) + lift
         return out
 
