@@ -102,6 +102,8 @@ class TrotController:
         self._vi = self.joints.v_index
         self._sim_col = self.joints.column
         self._eye4 = np.eye(4)
+        self._gravity = np.array([0.0, 0.0, GRAVITY])
+        self._cols = [np.array([self._sim_col[int(v)] for v in leg.v_index]) for leg in self.legs]
         self._setup_gains()
         self._start: FloatArray | None = None
         self._liftoff = np.zeros((4, 3))
@@ -164,28 +166,19 @@ class TrotController:
         com = pin.centerOfMass(free, data, qp, vp)
         vcom = np.array(data.vcom[0])
         if self._start is None:
-            self._start = np.array([com[0], com[1], com[2]])
-            self._yaw0 = float(np.arctan2(world_from_base[1, 0], world_from_base[0, 0]))
+            self._start = self._begin(com, world_from_base)
+        start = self._start
         amplitude, distance, phases = self.schedule.state(t)
         p = self.params
-        cy, sy = np.cos(self._yaw0), np.sin(self._yaw0)
-        heading = np.array([cy, sy, 0.0])
-        lateral = np.array([-sy, cy, 0.0])
+        heading = self._heading
         v_cmd = amplitude * self.speed * heading
-        c_des = self._start + distance * heading
-        c_des[2] = self._start[2]
+        c_des = start + distance * heading
+        c_des[2] = start[2]
         # body wrench
-        wz, wx = 2.0 * np.pi * BODY_HEIGHT_HZ, 2.0 * np.pi * BODY_SPEED_HZ
-        e = c_des - com
-        ev = v_cmd - vcom
-        gains_p = wx * wx * np.outer(heading, heading) + wz * wz * (
-            np.outer(lateral, lateral) + np.diag([0.0, 0.0, 1.0]))
-        gains_d = 2.0 * wx * np.outer(heading, heading) + 2.0 * wz * (
-            np.outer(lateral, lateral) + np.diag([0.0, 0.0, 1.0]))
-        force = self.mass * (np.array([0.0, 0.0, GRAVITY]) + gains_p @ e + gains_d @ ev)
+        force = self.mass * (self._gravity + self._gains_p @ (c_des - com)
+                             + self._gains_d @ (v_cmd - vcom))
         wr = 2.0 * np.pi * ATTITUDE_HZ
-        r_des = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-        e_r = pin.log3(r_des @ world_from_base.T)
+        e_r = pin.log3(self._r_des @ world_from_base.T)
         moment = self.inertia @ (wr * wr * e_r - 2.0 * wr * omega)
         # feet
         points = []
@@ -201,7 +194,7 @@ class TrotController:
         rot_yaw = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
         w_sw = 2.0 * np.pi * SWING_HZ
         for i, leg in enumerate(self.legs):
-            cols = [self._sim_col[int(v)] for v in leg.v_index]
+            cols = self._cols[i]
             jl = jacs[i][:, leg.v_index]
             swing, s = self.schedule.swing(phases[i], amplitude)
             if swing:
@@ -228,6 +221,20 @@ class TrotController:
         fv, fc, fo = self.friction
         tau += fv * dq + fc * np.sign(dq) + fo
         return tau
+
+    def _begin(self, com: FloatArray, world_from_base: FloatArray) -> FloatArray:
+        """Fix the heading and the body gains at the first step; return the start point."""
+        yaw = float(np.arctan2(world_from_base[1, 0], world_from_base[0, 0]))
+        cy, sy = np.cos(yaw), np.sin(yaw)
+        self._heading = np.array([cy, sy, 0.0])
+        lateral = np.array([-sy, cy, 0.0])
+        self._r_des = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+        wz, wx = 2.0 * np.pi * BODY_HEIGHT_HZ, 2.0 * np.pi * BODY_SPEED_HZ
+        along = np.outer(self._heading, self._heading)
+        across = np.outer(lateral, lateral) + np.diag([0.0, 0.0, 1.0])
+        self._gains_p = wx * wx * along + wz * wz * across
+        self._gains_d = 2.0 * wx * along + 2.0 * wz * across
+        return np.array(com, dtype=np.float64)
 
     def _swing_target(
         self, start: FloatArray, landing: FloatArray, s: float, amplitude: float
