@@ -82,6 +82,8 @@ class Setup:
             than gyro noise and bias).
         encoder: the encoders' error model (``direct`` corrects for it), or None.
         block_samples: samples per block when the log is streamed, None for a whole log.
+        prior: standard parameters (name -> value) the ``consistent`` method regularizes
+            towards: the ``prior_urdf``'s, or the model's; None when ``consistent`` is not run.
     """
 
     log: LogFacts
@@ -101,6 +103,7 @@ class Setup:
     body_rotates: bool
     encoder: EncoderNoise | None
     block_samples: int | None
+    prior: Mapping[str, float] | None = None
 
     @property
     def source(self) -> str:

@@ -25,6 +25,7 @@ from legid.friction import FRICTION_TERMS, TERM_MEANING, FrictionModel
 from legid.options import (
     CHUNK_SAMPLES,
     DEFAULT_BLOCK_SAMPLES,
+    DEFAULT_METHODS,
     DEFAULT_MIN_SPEED,
     FILTER_NAMES,
     METHOD_NAMES,
@@ -47,6 +48,7 @@ FLAGS: dict[str, str] = {
     "contact_method": "--contact-method", "contact_cutoff_hz": "--contact-cutoff",
     "json": "--json", "rrd": "--rrd", "report": "--report", "stream": "--stream",
     "block_samples": "--block-samples", "force": "--force", "log": "LOG",
+    "prior_urdf": "--prior-urdf", "urdf_out": "--urdf-out",
 }
 _OPTION = re.compile(r"`([a-z_]+)(?:='([^']*)')?`")
 
@@ -85,10 +87,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="analyze only this limb (repeatable; default: every limb)")
     p.add_argument("--methods", default=None,
                    help=f"comma-separated subset of {','.join(METHOD_NAMES)}, or 'all' or "
-                        "'none' (default: all; 'none' with --params)")
+                        f"'none' (default: {','.join(DEFAULT_METHODS)}, and consistent with "
+                        "--urdf-out or --prior-urdf; 'none' with --params)")
     p.add_argument("--filter", choices=FILTER_NAMES, default="savgol",
                    help="differentiation filter (default: savgol)")
     p.add_argument("--urdf", help="robot description to use instead of the one in the log")
+    p.add_argument("--prior-urdf", metavar="FILE",
+                   help="CAD model the consistent method regularizes towards (default: the "
+                        "robot description analyzed, --urdf or the log's)")
+    p.add_argument("--urdf-out", metavar="OUT.urdf",
+                   help="write the robot description with the consistent method's identified "
+                        "inertials and joint friction of the analyzed limbs")
     p.add_argument("--topic", action="append", default=[], metavar="KEY=TOPIC",
                    help="remap a topic, e.g. --topic imu=/body/imu (repeatable)")
     p.add_argument("--topics-file", help="TOML file of topic remappings")
@@ -164,9 +173,12 @@ def _number(text: str) -> float:
     return value
 
 
-def _methods(text: str | None, has_params: bool) -> tuple[MethodName, ...]:
+def _methods(text: str | None, has_params: bool, wants_consistent: bool = False
+             ) -> tuple[MethodName, ...]:
     if text is None:
-        return () if has_params else METHOD_NAMES
+        if wants_consistent:
+            return (*DEFAULT_METHODS, "consistent")
+        return () if has_params else DEFAULT_METHODS
     if text in ("all", "none"):
         return METHOD_NAMES if text == "all" else ()
     names = tuple(m.strip() for m in text.split(",") if m.strip())
@@ -199,7 +211,8 @@ def _imu_bias_std(text: str | None) -> tuple[float, float] | None:
 
 def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
     """Turn parsed arguments into validated :class:`AnalysisOptions`."""
-    methods = _methods(args.methods, bool(args.params))
+    methods = _methods(args.methods, bool(args.params),
+                       wants_consistent=bool(args.urdf_out or args.prior_urdf))
     if not methods and not args.params:
         raise UsageError("--methods none needs --params FILE.json (there is nothing else to do)")
     options = AnalysisOptions(
@@ -220,6 +233,7 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
         imu_bias_std=_imu_bias_std(args.imu_bias_std),
         stream=args.stream,
         block_samples=args.block_samples,
+        prior_urdf=args.prior_urdf,
     )
     options.validate()
     return options
@@ -238,7 +252,7 @@ def request_from_args(args: argparse.Namespace) -> OutputRequest:
         json=args.json_out, rrd=rrd, rrd_implied=implied, report=args.report,
         params=args.params, identify_swing=args.identify_swing,
         contact_method=args.contact_method, contact_cutoff_hz=args.contact_cutoff,
-        force=args.force, in_process=args.debug,
+        force=args.force, in_process=args.debug, urdf_out=args.urdf_out,
     )
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from legid.errors import OptionError
-from legid.options import METHOD_NAMES, AnalysisOptions, MethodName
+from legid.options import DEFAULT_METHODS, METHOD_NAMES, AnalysisOptions, MethodName
 from legid.outputs import check_target, probe_writable
 
 if TYPE_CHECKING:
@@ -41,6 +41,8 @@ class OutputRequest:
         contact_cutoff_hz: low-pass cutoff of the contact forces [Hz] (None: the default).
         force: replace existing outputs.
         in_process: write the ``.rrd`` in this process (no forked writer).
+        urdf_out: where to write the robot's URDF with the ``consistent`` estimates' inertials
+            and joint friction, or None.
     """
 
     json: str | None = None
@@ -53,6 +55,7 @@ class OutputRequest:
     contact_cutoff_hz: float | None = None
     force: bool = False
     in_process: bool = False
+    urdf_out: str | None = None
 
 
 @dataclass
@@ -92,6 +95,9 @@ def analyze_log(
         raise OptionError(f"{log}: no such file or folder: give the path of a log",
                           option="log", value=str(log))
     _check_request(request)
+    if request.urdf_out and "consistent" not in options.methods:
+        raise OptionError("`urdf_out` writes the consistent method's estimates: add consistent "
+                          "to `methods`", option="urdf_out", value=request.urdf_out)
     notes: list[str] = []
     options, request = _settle_streaming(log, options, request, notes)
     _check_outputs(request)
@@ -152,7 +158,8 @@ def _check_request(request: OutputRequest) -> None:
 def _check_outputs(request: OutputRequest) -> None:
     """Refuse unusable output paths before any work (exists, folder, symlink, not writable)."""
     targets: list[tuple[str | None, str]] = [
-        (request.json, "file"), (request.rrd, "file"), (request.report, "folder")]
+        (request.json, "file"), (request.rrd, "file"), (request.report, "folder"),
+        (request.urdf_out, "file")]
     paths = [os.path.abspath(p) for p, _ in targets if p]
     if len(set(paths)) != len(paths):
         raise OptionError("two outputs have the same path: give each its own",
@@ -239,7 +246,7 @@ def _identify_swing(log: str | os.PathLike[str], options: AnalysisOptions,
     if forces is None:
         raise OptionError("`identify_swing` needs `params` to find the swing phases",
                           option="identify_swing", value=True)
-    swing = dataclasses.replace(options, methods=options.methods or METHOD_NAMES,
+    swing = dataclasses.replace(options, methods=options.methods or DEFAULT_METHODS,
                                 sample_windows=swing_windows(forces))
     return analyze(log, swing)
 
@@ -253,6 +260,12 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
         write_json(to_document(analysis, contact_forces=forces), request.json,
                    force=request.force)
         result.written.append(f"results: {request.json}")
+    if request.urdf_out:
+        from legid.urdf_writer import write_analysis_urdf
+
+        written = write_analysis_urdf(analysis, request.urdf_out, force=request.force)
+        result.written.append(f"identified URDF: {request.urdf_out}")
+        result.notes.extend(f"identified URDF: {w}" for w in written.warnings)
     rrd_here = bool(request.rrd and in_process)
     if rrd_here or request.report:
         from legid.predictions import predict_torques

@@ -61,6 +61,8 @@ def to_document(
             "velocity": options.velocity,
             "encoder_resolution": options.encoder_resolution,
             "imu_bias_std": list(options.imu_bias_std) if options.imu_bias_std else None,
+            "prior_urdf": (None if options.prior_urdf is None
+                           else Path(options.prior_urdf).name),
         },
         "filters": {
             "joints": setup.settings.to_dict(),
@@ -118,6 +120,8 @@ def _limb_document(limb: LimbAnalysis) -> dict[str, Any]:
             entry["abs_error"] = _floats(error)
         if outcome.holdout_rms is not None and limb.torque_rms is not None:
             entry["holdout_relative"] = _floats(outcome.holdout_rms / limb.torque_rms)
+        if result.standard is not None:
+            entry["standard_parameters"] = result.standard.to_dict()
         methods[name] = entry
     return {
         "joints": list(limb.limb.joints),

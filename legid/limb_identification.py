@@ -22,7 +22,7 @@ from legid.errors import IdentificationError
 from legid.identification import LimbAccumulator, MethodResult, predict
 from legid.imu_bias import ImuBiasShift, add_bias_covariance, bias_shifts
 from legid.limb_dynamics import LimbDynamics, RowCache, chunks
-from legid.methods import METHODS, Form, forms, solve_all
+from legid.methods import METHODS, Form, SolveContext, forms, solve_all
 from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
 from legid.regressors import DEFAULT_WINDOW_S, BaseMotion, window_boundaries
 from legid.sample_selection import usable_samples
@@ -95,8 +95,12 @@ class LimbIdentifier:
             shifts += bias_shifts(options.imu_bias_std)
         self.variants = [_Variant(shift, {form: LimbAccumulator(n, p) for form in needed})
                          for shift in shifts]
+        self.prior: FloatArray | None = None
+        if "consistent" in options.methods:
+            self.prior = limb_prior(setup, dynamics)
         self.variance: FloatArray | None = None
-        if "direct" in options.methods and setup.encoder is not None:
+        corrects = any(METHODS[m].corrects_errors_in_variables for m in options.methods)
+        if corrects and setup.encoder is not None:
             variance = setup.encoder.variance[dynamics.columns]
             self.variance = variance if np.any(variance > 0) else None
         self.cache = cache
@@ -246,11 +250,14 @@ class LimbIdentifier:
                 self._error_sq[name] = self._error_sq.get(name, 0.0) + np.sum(error**2, axis=0)
 
     # ------------------------------------------------------------------ solving
-    def _solve_variant(self, variant: _Variant) -> dict[MethodName, MethodResult]:
+    def _solve_variant(self, variant: _Variant,
+                       nominal: dict[MethodName, MethodResult] | None = None
+                       ) -> dict[MethodName, MethodResult]:
         out: dict[MethodName, MethodResult] = {}
+        context = SolveContext(corrected=True, prior=self.prior, nominal=nominal)
         for form, acc in variant.accumulators.items():
             out.update(solve_all(self.setup.options.methods, form, acc, self.dynamics.base,
-                                 corrected=True))
+                                 context))
         return out
 
     def _solve(self) -> dict[MethodName, MethodResult]:
@@ -259,16 +266,17 @@ class LimbIdentifier:
             return results
         # The sensitivity of the corrected and of the plain direct estimate differ by
         # O(E[ΔWᵀΔW] / WᵀW) (< 2 % on a realistic log): the shifted runs are plain, and so is
-        # their reference.
+        # their reference. ``consistent`` is refitted at its nominal weight (first order).
         reference = dict(results)
         if self.variance is not None:
             nominal = self.variants[0].accumulators
+            context = SolveContext(corrected=False, prior=self.prior, nominal=results)
             for name in results:
                 method = METHODS[name]
                 if method.corrects_errors_in_variables:
                     reference[name] = method.solve(nominal[method.form], self.dynamics.base,
-                                                   False)
-        shifted = [self._solve_variant(v) for v in self.variants[1:]]
+                                                   context)
+        shifted = [self._solve_variant(v, results) for v in self.variants[1:]]
         return add_bias_covariance(results, reference, shifted)
 
     def result(self) -> LimbAnalysis:
@@ -313,6 +321,15 @@ class LimbIdentifier:
                     "needs; record a longer or richer log"
                 )
         return torque_rms, errors
+
+
+def limb_prior(setup: Setup, dynamics: LimbDynamics) -> FloatArray:
+    """(p,) the limb's prior standard parameters (``Setup.prior``, else the model's URDF
+    values), in ``dynamics.base.standard_names`` order."""
+    from legid.identification.consistent import prior_parameters
+
+    values = setup.prior if setup.prior is not None else setup.model.standard_parameters()
+    return prior_parameters(tuple(dynamics.base.standard_names), dict(values))
 
 
 def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | None

@@ -2,24 +2,54 @@
 
 Every method solves one limb's accumulated rows (:class:`~legid.identification.LimbAccumulator`)
 of one form: the inverse-dynamics form H·δ = τ or the acceleration-free form K·δ = ∫τ dt
-(``docs/methods.md``). A new method is one more entry of :data:`METHODS`.
+(``docs/methods.md``). A new method is one more entry of :data:`METHODS`. ``consistent`` fits
+physically consistent standard parameters to ``direct``'s rows, regularized towards a prior
+(:attr:`SolveContext.prior`); it uses ``direct``'s result when that was solved first.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
+import numpy as np
+from numpy.typing import NDArray
+
 from legid.base_parameters import BaseParameters
+from legid.errors import IdentificationError
 from legid.identification import LimbAccumulator, MethodResult, solve_direct, solve_eb
 from legid.options import METHOD_NAMES, MethodName
 
 Form = Literal["inverse_dynamics", "acceleration_free"]
 #: Every row form, in the order rows are accumulated and solved.
 FORMS: tuple[Form, ...] = ("inverse_dynamics", "acceleration_free")
-#: solve(accumulator, base parameters, correct errors in variables) -> result.
-Solver = Callable[[LimbAccumulator, BaseParameters, bool], MethodResult]
+
+
+@dataclass(frozen=True)
+class SolveContext:
+    """What a solver may use besides the rows and the base parameters.
+
+    Attributes:
+        corrected: apply the errors-in-variables correction where the accumulator holds error
+            rows (methods without one ignore it).
+        prior: (p,) standard parameters to regularize towards, in ``base.standard_names``
+            order (``consistent``); None: none given.
+        earlier: the methods already solved on the same rows (``direct`` before
+            ``consistent``).
+        nominal: a method's result on the measured rows, to refit at its settings instead of
+            solving afresh (the IMU-bias shifted rows, ``legid.imu_bias``); None: solve.
+    """
+
+    corrected: bool = True
+    prior: NDArray[np.float64] | None = None
+    earlier: Mapping[MethodName, MethodResult] = field(default_factory=dict)
+    nominal: Mapping[MethodName, MethodResult] | None = None
+
+
+#: solve(accumulator, base parameters, context) -> result.
+Solver = Callable[[LimbAccumulator, BaseParameters, SolveContext], MethodResult]
 
 
 @dataclass(frozen=True)
@@ -29,9 +59,8 @@ class Method:
     Attributes:
         name: its name (``--methods``, the JSON).
         form: the rows it solves.
-        solve: the solver; its flag asks for the errors-in-variables correction where the
-            accumulator holds error rows (methods without one ignore it).
-        corrects_errors_in_variables: the solver uses the flag.
+        solve: the solver.
+        corrects_errors_in_variables: the solver uses ``SolveContext.corrected``.
     """
 
     name: MethodName
@@ -41,15 +70,32 @@ class Method:
 
 
 def _direct(name: MethodName) -> Solver:
-    def solve(acc: LimbAccumulator, base: BaseParameters, corrected: bool) -> MethodResult:
-        return solve_direct(acc, base.names, method=name, errors_in_variables=corrected)
+    def solve(acc: LimbAccumulator, base: BaseParameters, context: SolveContext
+              ) -> MethodResult:
+        return solve_direct(acc, base.names, method=name, errors_in_variables=context.corrected)
     return solve
 
 
 def _eb(name: MethodName) -> Solver:
-    def solve(acc: LimbAccumulator, base: BaseParameters, corrected: bool) -> MethodResult:
+    def solve(acc: LimbAccumulator, base: BaseParameters, context: SolveContext
+              ) -> MethodResult:
         return solve_eb(acc, base.names, base.link, method=name)
     return solve
+
+
+def _consistent(acc: LimbAccumulator, base: BaseParameters, context: SolveContext
+                ) -> MethodResult:
+    from legid.identification.consistent import refit, solve_consistent  # loads cvxpy
+
+    if context.nominal is not None and "consistent" in context.nominal:
+        return refit(acc, base, context.nominal["consistent"],
+                     errors_in_variables=context.corrected)
+    if context.prior is None:
+        raise IdentificationError("consistent needs a prior (the URDF's standard parameters)")
+    direct = context.earlier.get("direct")
+    reference = direct if direct is not None and context.corrected else None
+    return solve_consistent(acc, base, context.prior, reference=reference,
+                            errors_in_variables=context.corrected).method_result()
 
 
 #: Every method, in :data:`legid.options.METHOD_NAMES` order.
@@ -59,6 +105,8 @@ METHODS: Mapping[MethodName, Method] = {
     "eb": Method("eb", "inverse_dynamics", _eb("eb")),
     "eb_accfree": Method("eb_accfree", "acceleration_free", _eb("eb_accfree")),
     "direct_accfree": Method("direct_accfree", "acceleration_free", _direct("direct_accfree")),
+    "consistent": Method("consistent", "inverse_dynamics", _consistent,
+                         corrects_errors_in_variables=True),
 }
 assert tuple(METHODS) == METHOD_NAMES
 
@@ -70,12 +118,16 @@ def forms(names: Iterable[MethodName]) -> tuple[Form, ...]:
 
 
 def solve_all(names: Iterable[MethodName], form: Form, acc: LimbAccumulator,
-              base: BaseParameters, *, corrected: bool) -> dict[MethodName, MethodResult]:
+              base: BaseParameters, context: SolveContext) -> dict[MethodName, MethodResult]:
     """The methods among ``names`` that solve rows of ``form``, solved on ``acc`` (in
-    :data:`METHODS` order)."""
+    :data:`METHODS` order; each sees the ones before in ``SolveContext.earlier``)."""
     wanted = set(names)
-    return {n: m.solve(acc, base, corrected) for n, m in METHODS.items()
-            if n in wanted and m.form == form}
+    out: dict[MethodName, MethodResult] = {}
+    for n, m in METHODS.items():
+        if n in wanted and m.form == form:
+            out[n] = m.solve(acc, base, dataclasses.replace(context, earlier=dict(out)))
+    return out
 
 
-__all__ = ["FORMS", "METHODS", "Form", "Method", "Solver", "forms", "solve_all"]
+__all__ = ["FORMS", "METHODS", "Form", "Method", "SolveContext", "Solver", "forms",
+           "solve_all"]

@@ -18,9 +18,12 @@ from legid.schema import VelocityConvention
 if TYPE_CHECKING:
     from legid.signals.settings import FilterKind, FilterSettings
 
-MethodName = Literal["direct", "eb", "eb_accfree", "direct_accfree"]
+MethodName = Literal["direct", "eb", "eb_accfree", "direct_accfree", "consistent"]
 #: Every identification method, in the order results are shown (``legid.methods``).
 METHOD_NAMES: tuple[MethodName, ...] = get_args(MethodName)
+#: The methods run when none are named: all but ``consistent`` (opt-in: its weight search and
+#: jackknife cost a few seconds per limb, ``docs/methods.md``).
+DEFAULT_METHODS: tuple[MethodName, ...] = ("direct", "eb", "eb_accfree", "direct_accfree")
 #: The filters (``legid.signals``).
 FILTER_NAMES: tuple[FilterKind, ...] = ("savgol", "kalman")
 VelocityChoice = Literal["auto", "instantaneous", "backward_difference"]
@@ -47,8 +50,9 @@ class AnalysisOptions:
 
     Attributes:
         limbs: limbs to analyze (None: all).
-        methods: a subset of :data:`METHOD_NAMES`; empty: no identification (read, condition and
-            model only, e.g. to apply parameters identified on another log).
+        methods: a subset of :data:`METHOD_NAMES` (default :data:`DEFAULT_METHODS`); empty: no
+            identification (read, condition and model only, e.g. to apply parameters identified
+            on another log).
         filter: the differentiation filter, ``"savgol"`` or ``"kalman"``.
         holdout: fraction of the log, at its end, kept for validation (0 ≤ holdout < 0.9).
         urdf: path of a URDF that replaces the one in the log.
@@ -82,10 +86,12 @@ class AnalysisOptions:
             memory (``legid.streaming``; an indexed MCAP file only). ``"auto"`` streams logs of
             more than :data:`STREAM_ABOVE_VALUES` joint values.
         block_samples: samples per block when streaming (a multiple of :data:`CHUNK_SAMPLES`).
+        prior_urdf: path of the URDF whose inertials and joint friction the ``consistent``
+            method regularizes towards (None: the analyzed model's, i.e. ``urdf`` or the log's).
     """
 
     limbs: tuple[str, ...] | None = None
-    methods: tuple[MethodName, ...] = METHOD_NAMES
+    methods: tuple[MethodName, ...] = DEFAULT_METHODS
     filter: FilterKind = "savgol"
     holdout: float = 0.25
     urdf: str | None = None
@@ -104,6 +110,7 @@ class AnalysisOptions:
     imu_bias_std: tuple[float, float] | None = None
     stream: StreamMode = "auto"
     block_samples: int = DEFAULT_BLOCK_SAMPLES
+    prior_urdf: str | None = None
 
     def validate(self) -> None:
         """Raise :class:`OptionError` (naming the option) for options that cannot work."""
@@ -113,6 +120,10 @@ class AnalysisOptions:
                 f"unknown method(s) {', '.join(unknown)}: expected a subset of "
                 f"{', '.join(METHOD_NAMES)}", option="methods", value=self.methods,
             )
+        if self.prior_urdf is not None and "consistent" not in self.methods:
+            raise OptionError("`prior_urdf` is the prior of the consistent method: add "
+                              "consistent to `methods`", option="prior_urdf",
+                              value=self.prior_urdf)
         _choice("filter", self.filter, FILTER_NAMES)
         _choice("velocity", self.velocity, VELOCITY_CHOICES)
         _choice("stream", self.stream, STREAM_MODES)
@@ -181,6 +192,7 @@ def velocity_convention(choice: VelocityChoice, metadata: Mapping[str, str]
 __all__ = [
     "CHUNK_SAMPLES",
     "DEFAULT_BLOCK_SAMPLES",
+    "DEFAULT_METHODS",
     "DEFAULT_MIN_SPEED",
     "FILTER_NAMES",
     "METHOD_NAMES",

@@ -26,6 +26,7 @@ from legid.setup import (
     check_excitation,
     encoder_noise,
     identification_samples,
+    prior_parameters,
     robot_model,
     rotates,
     selected_limbs,
@@ -82,6 +83,7 @@ def analyze(
                            else WholeLogBlocks(path, options))
     first = source.first
     model = robot_model(first.recording, options)
+    prior = prior_parameters(model, options)  # a bad `prior_urdf` fails before any work
     limbs = selected_limbs(model, options) if options.methods else ()  # unknown names fail
     signals = first.signals
     motion = MotionPolicy.of(use_imu=options.use_imu, has_imu=signals.omega is not None,
@@ -113,6 +115,7 @@ def analyze(
         encoder=encoder_noise(first.recording, signals, options,
                               backward=source.velocity_convention == "backward_difference"),
         block_samples=None if source.whole is not None else source.block_samples,
+        prior=prior,
     )
     if on_conditioned is not None and source.whole is not None:
         on_conditioned(setup, source.whole)

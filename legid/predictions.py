@@ -30,6 +30,7 @@ SERIES_COLORS: dict[str, str] = {
     "eb": "#d62728",
     "eb_accfree": "#ff7f0e",
     "direct_accfree": "#2ca02c",
+    "consistent": "#8c564b",
     TRUTH: "#9467bd",
 }
 FALLBACK_COLOR = "#7f7f7f"

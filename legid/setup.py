@@ -109,6 +109,38 @@ def robot_model(recording: Recording, options: AnalysisOptions) -> RobotModel:
     return model
 
 
+def prior_parameters(model: RobotModel, options: AnalysisOptions) -> dict[str, float] | None:
+    """The standard parameters ``consistent`` regularizes towards (name -> value): those of
+    ``options.prior_urdf``, else the model's own; None when ``consistent`` is not asked for.
+
+    Raises:
+        OptionError: ``prior_urdf`` cannot be read or modelled, or lacks a body or joint of the
+            analyzed model.
+    """
+    if "consistent" not in options.methods:
+        return None
+    own = model.standard_parameters()
+    if options.prior_urdf is None:
+        return own
+    text = read_text_file(options.prior_urdf, option="prior_urdf",
+                          what="a URDF (XML) robot description")
+    try:
+        prior = RobotModel.from_urdf(text, limbs={limb.name: list(limb.joints)
+                                                 for limb in model.limbs})
+    except ModelError as err:
+        raise OptionError(f"{options.prior_urdf}: cannot model the prior URDF ({err}); give "
+                          "the analyzed robot's CAD URDF (`prior_urdf`)", option="prior_urdf",
+                          value=options.prior_urdf) from err
+    values = prior.standard_parameters()
+    missing = [name for name in own if name not in values]
+    if missing:
+        raise OptionError(
+            f"{options.prior_urdf}: the prior URDF lacks {len(missing)} of the analyzed robot's "
+            f"standard parameters (first: {', '.join(missing[:3])}); give a URDF with the same "
+            "links and joints (`prior_urdf`)", option="prior_urdf", value=options.prior_urdf)
+    return {name: values[name] for name in own}
+
+
 def _limb_table(text: str | None) -> dict[str, list[str]] | None:
     """The log's limb table (limb -> joints), or None when it has none or a malformed one."""
     if not text:
@@ -215,6 +247,7 @@ __all__ = [
     "check_excitation",
     "encoder_noise",
     "identification_samples",
+    "prior_parameters",
     "read_log",
     "robot_model",
     "rotates",

@@ -133,6 +133,7 @@ def _limb_lines(limb: LimbAnalysis, *, color: bool) -> list[str]:
     for m in methods:
         conds = ", ".join(f"{c:.4g}" for c in limb.methods[m].result.condition_numbers)
         lines.append(f"    {m:15} {conds}")
+    lines.extend(_standard_lines(limb))
     if limb.torque_rms is not None:
         lines.append("  held-out torque RMS error [N·m] (% of the joint's torque RMS):")
         for j, joint in enumerate(limb.limb.joints):
@@ -144,6 +145,26 @@ def _limb_lines(limb: LimbAnalysis, *, color: bool) -> list[str]:
                 pct = 100.0 * hold[j] / limb.torque_rms[j] if limb.torque_rms[j] > 0 else math.nan
                 row += f"  {m} {hold[j]:.4f} ({pct:.2f}%)"
             lines.append(row)
+    return lines
+
+
+def _standard_lines(limb: LimbAnalysis) -> list[str]:
+    """The methods with standard parameters (``consistent``): consistency, weight, masses."""
+    lines: list[str] = []
+    for m, outcome in limb.methods.items():
+        standard = outcome.result.standard
+        if standard is None:
+            continue
+        bodies = standard.bodies
+        margin = min(b.triangle_margin for b in bodies)
+        lines.append(
+            f"  {m}: {sum(b.consistent for b in bodies)}/{len(bodies)} bodies physically "
+            f"consistent (smallest triangle margin {margin:.3g}); prior weight "
+            f"{standard.weight.weight:.3g} ({standard.weight.rule})")
+        index = {n: i for i, n in enumerate(standard.names)}
+        masses = [f"{b.name} {standard.values[index[b.name + '.m']]:.4g}"
+                  f" (prior {standard.prior[index[b.name + '.m']]:.4g})" for b in bodies]
+        lines.append(f"    masses [kg]: {', '.join(masses)}")
     return lines
 
 

@@ -27,6 +27,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,6 +36,9 @@ from legid.errors import ModelError
 from legid.identification.pseudo_inertia import check_body, inertia_tensor
 from legid.outputs import check_target, write_text
 from legid.schema import INERTIAL_PARAMETER_SUFFIXES, inertial_parameter_name
+
+if TYPE_CHECKING:
+    from legid.analysis import Analysis
 
 FloatArray = NDArray[np.float64]
 
@@ -277,3 +281,28 @@ def write_urdf(
     written = identified_urdf(urdf, standard, joint_terms)
     write_text(written.text, Path(path), force=force)
     return written
+
+
+def write_analysis_urdf(analysis: Analysis, path: str | os.PathLike[str], *,
+                        force: bool = False) -> WrittenUrdf:
+    """Write the analyzed robot's URDF (``urdf`` or the log's) with the ``consistent``
+    estimates of every analyzed limb written in (see :func:`write_urdf`).
+
+    Raises:
+        OutputError: the target exists (without ``force``) or cannot be written.
+        ModelError: no limb has a ``consistent`` estimate.
+    """
+    inertial: dict[str, float] = {}
+    terms: dict[str, tuple[float, float]] = {}
+    for limb in analysis.limbs.values():
+        outcome = limb.methods.get("consistent")
+        standard = None if outcome is None else outcome.result.standard
+        if standard is None:
+            continue
+        more_inertial, more_terms = urdf_values(standard.names, standard.values)
+        inertial.update(more_inertial)
+        terms.update(more_terms)
+    if not inertial:
+        raise ModelError("no analyzed limb has a consistent estimate to write: add consistent "
+                         "to `methods`")
+    return write_urdf(path, analysis.model.urdf, inertial, terms, force=force)

@@ -38,6 +38,7 @@ nothing about the prior's own error, and a warning names them.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +64,7 @@ from legid.identification.pseudo_inertia import (
     pseudo_inertia,
 )
 from legid.identification.result import MethodResult
+from legid.identification.standard import StandardEstimate, WeightChoice
 from legid.identification.uncertainty import MIN_BATCHES, jackknife_covariance
 
 FloatArray = NDArray[np.float64]
@@ -76,27 +78,6 @@ _BISECTIONS = 3
 #: A prior body whose smallest pseudo-inertia eigenvalue is below this fraction of the largest
 #: is replaced by a nearby consistent body (see :func:`usable_prior`).
 _PRIOR_MIN_RATIO = 1e-9
-
-
-@dataclass(frozen=True)
-class WeightChoice:
-    """How λ was chosen.
-
-    Attributes:
-        weight: the chosen λ (χ² units of the weighted residuals).
-        shift: s(λ), RMS over identifiable base parameters of the shift from the least-
-            regularized fit, in standard errors.
-        max_shift: the largest single shift, in standard errors.
-        path: (λ, s(λ)) of every weight evaluated, in evaluation order.
-        rule: ``"rms_shift"`` (the rule above), ``"fixed"`` (given) or ``"no_errors"`` (no
-            finite standard error to measure shifts with: λ_min).
-    """
-
-    weight: float
-    shift: float
-    max_shift: float
-    path: tuple[tuple[float, float], ...]
-    rule: str
 
 
 @dataclass(frozen=True)
@@ -126,6 +107,33 @@ class ConsistentResult:
     def consistent(self) -> bool:
         """Every body physically consistent."""
         return all(b.consistent for b in self.bodies)
+
+    def method_result(self) -> MethodResult:
+        """:attr:`result` carrying its standard parameters (``MethodResult.standard``)."""
+        standard = StandardEstimate(self.standard_names, self.standard,
+                                    self.standard_std_errors, self.prior, self.weight,
+                                    self.bodies)
+        return dataclasses.replace(self.result, standard=standard)
+
+
+def refit(acc: LimbAccumulator, base: BaseParameters, nominal: MethodResult, *,
+          errors_in_variables: bool = True) -> MethodResult:
+    """``nominal`` (a ``consistent`` result carrying its standard parameters) refitted to the
+    rows of ``acc`` at the same weight λ and prior, by Newton's method from its θ̂: the
+    first-order response of the estimate to a change of the rows (e.g. an IMU bias shift,
+    ``legid.imu_bias``). Only ``estimates`` and ``fitted_parameters`` change.
+    """
+    standard = nominal.standard
+    if standard is None:
+        raise IdentificationError(f"{nominal.method}: the result carries no standard "
+                                  "parameters to refit from")
+    K = np.asarray(base.combination, dtype=np.float64)
+    layout = StandardLayout.from_names(base.standard_names)
+    rows = weighted_rows(acc, method=nominal.method, errors_in_variables=errors_in_variables)
+    program = ConvexProgram(layout, standard.prior, *reduced_system(rows.A, rows.b, K))
+    theta = program.newton(standard.values, standard.weight.weight)
+    x = K @ theta
+    return dataclasses.replace(nominal, estimates=x, fitted_parameters=x, standard=None)
 
 
 def prior_parameters(names: tuple[str, ...], values: dict[str, float]) -> FloatArray:

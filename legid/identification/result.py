@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from legid.errors import IdentificationError
+
+if TYPE_CHECKING:
+    from legid.identification.standard import StandardEstimate
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -40,6 +44,7 @@ class MethodResult:
         fitted_parameters: (n_b,) finite minimum-norm solution, equal to ``estimates`` where
             identifiable; use it to predict torques.
         n_batches, batch_rows: the batches of the robust covariance (0 when it fell back to iid).
+        standard: the standard parameters behind the estimates (``consistent``), or None.
     """
 
     method: str
@@ -58,6 +63,7 @@ class MethodResult:
     fitted_parameters: FloatArray
     n_batches: int
     batch_rows: int
+    standard: StandardEstimate | None = None
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready content (non-finite numbers become None)."""
@@ -79,6 +85,7 @@ class MethodResult:
             "steps": [list(s) for s in self.steps],
             "n_batches": self.n_batches,
             "batch_rows": self.batch_rows,
+            **({"standard": self.standard.to_dict()} if self.standard is not None else {}),
             "warnings": list(self.warnings),
         }
 
