@@ -1,5 +1,6 @@
-"""The ``consistent`` method: pseudo-inertia checks against pinocchio, and the estimates on the
-shipped paper16 logs against the simulator's truth and against ``direct`` on the same rows."""
+"""The ``consistent`` method: pseudo-inertia checks against pinocchio, and the estimates of
+``legid.analyze`` on the shipped paper16 logs against the simulator's truth and against
+``direct`` on the same rows; the solver's weight rule and jackknife on the pipeline's rows."""
 
 from __future__ import annotations
 
@@ -9,8 +10,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from benchmarks.limb_capture import LimbRun, analyze_limbs
+import legid
+from benchmarks.bench_consistent import REALISTIC_IMU_BIAS, cad_prior, prior_urdf
+from legid.analysis import Analysis, LimbAnalysis
 from legid.errors import IdentificationError
+from legid.identification import LimbAccumulator, solve_direct
 from legid.identification.consistent import (
     WEIGHT_RANGE,
     ConsistentResult,
@@ -22,12 +26,15 @@ from legid.identification.direct import stacked_system, weighted_rows
 from legid.identification.pseudo_inertia import (
     check_body,
     from_pseudo_inertia,
-    inertia_tensor,
     log_det_divergence,
     pseudo_inertia,
 )
+from legid.identification.standard import StandardEstimate
 from legid.identification.uncertainty import leave_one_out_factors
+from legid.io import read_recording
+from legid.model import RobotModel
 from legid.options import AnalysisOptions
+from legid.sample_selection import usable_samples
 
 ROOT = Path(__file__).resolve().parents[1]
 IDEAL = ROOT / "recordings" / "paper16_hang.mcap"
@@ -45,23 +52,44 @@ def random_body(rng: np.random.Generator) -> np.ndarray:
     return np.asarray(inertia.toDynamicParameters())
 
 
-def cad_prior(run: LimbRun, seed: int, off: tuple[float, float] = (0.2, 0.25)) -> np.ndarray:
-    """The truth with every body's mass and inertia about its CoM scaled by 1 ± U(off)."""
-    rng = np.random.default_rng(seed)
-    layout = StandardLayout.from_names(run.base.standard_names)
-    assert run.truth is not None
-    prior = run.truth.copy()
-    for index in layout.inertial:
-        phi = prior[index]
-        m, c = phi[0], phi[1:4] / phi[0]
-        shift = float(c @ c) * np.eye(3) - np.outer(c, c)
-        inertia_c = inertia_tensor(phi) - m * shift
-        a, b = rng.choice([-1.0, 1.0], 2) * rng.uniform(*off, 2)
-        m2 = m * (1 + a)
-        inertia = inertia_c * (1 + b) + m2 * shift
-        prior[index] = [m2, *(m2 * c), inertia[0, 0], inertia[0, 1], inertia[1, 1],
-                        inertia[0, 2], inertia[1, 2], inertia[2, 2]]
-    return prior
+def identification_rows(analysis: Analysis, name: str) -> LimbAccumulator:
+    """The limb's inverse-dynamics rows of the identification part, on the samples the pipeline
+    identifies on (plain rows: no errors-in-variables Grams), from the conditioned signals."""
+    limb = analysis.limbs[name]
+    signals = analysis.whole("identification rows").signals
+    dynamics = limb.dynamics
+    mask = usable_samples(signals, dynamics.columns, limb=name, options=analysis.options,
+                          rate_hz=analysis.setup.rate_hz)
+    mask[analysis.n_identification:] = False
+    index = np.flatnonzero(mask)
+    acc = LimbAccumulator(len(dynamics.columns), len(limb.base.names))
+    for start in range(0, index.size, 4096):
+        rows = index[start:start + 4096]
+        acc.add(dynamics.base_rows(signals, rows), signals.tau[rows][:, dynamics.columns])
+    return acc
+
+
+def standard_of(limb: LimbAnalysis) -> StandardEstimate:
+    standard = limb.methods["consistent"].result.standard
+    assert standard is not None
+    return standard
+
+
+def true_standard(analysis: Analysis, names: tuple[str, ...]) -> np.ndarray:
+    truth = analysis.setup.log.truth
+    assert truth is not None
+    return np.array([float(truth[n]) for n in names])
+
+
+def assert_physical(phi: np.ndarray) -> None:
+    """m > 0, pseudo-inertia positive definite (pinocchio's), triangle inequalities of the
+    principal moments about the CoM (numpy), computed apart from legid's checks."""
+    assert phi[0] > 0
+    assert np.linalg.eigvalsh(pin.PseudoInertia.FromDynamicParameters(phi).toMatrix())[0] > 0
+    inertia = pin.Inertia.FromDynamicParameters(phi)
+    moments = np.linalg.eigvalsh(inertia.inertia)  # about the centre of mass
+    assert np.all(moments > 0)
+    assert np.all(moments.sum() - 2 * moments > 0)
 
 
 # ---------------------------------------------------------------------- pseudo-inertia
@@ -111,59 +139,113 @@ def test_divergence_is_zero_at_the_prior_and_frame_invariant() -> None:
 
 # ---------------------------------------------------------------------- on the shipped logs
 @pytest.fixture(scope="module")
-def ideal() -> LimbRun:
-    return analyze_limbs(IDEAL, AnalysisOptions(limbs=("LF",)))[1]["LF"]
+def ideal() -> Analysis:
+    return legid.analyze(IDEAL, AnalysisOptions(methods=("direct", "consistent")))
 
 
 @pytest.fixture(scope="module")
-def realistic() -> LimbRun:
-    return analyze_limbs(REALISTIC, AnalysisOptions(limbs=("LF",)))[1]["LF"]
+def cad_urdf(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """paper16's URDF with a CAD-like prior: every body 20–25 % off in mass and inertia."""
+    recording = read_recording(REALISTIC)
+    assert recording.urdf is not None and recording.truth is not None
+    names = tuple(RobotModel.from_urdf(recording.urdf).standard_parameters())
+    values = cad_prior(np.array([recording.truth[n] for n in names]), names, 7)
+    return prior_urdf(recording.urdf, names, values, tmp_path_factory.mktemp("prior") / "cad.urdf")
 
 
 @pytest.fixture(scope="module")
-def realistic_cad(realistic: LimbRun) -> ConsistentResult:
-    return solve_consistent(realistic.accumulator, realistic.base, cad_prior(realistic, 7),
-                            reference=realistic.direct)
+def realistic(cad_urdf: Path) -> Analysis:
+    """The shipped realistic log, limb LF, CAD-like prior, the IMU-bias term."""
+    return legid.analyze(REALISTIC, AnalysisOptions(
+        limbs=("LF",), methods=("direct", "consistent"), prior_urdf=str(cad_urdf),
+        imu_bias_std=REALISTIC_IMU_BIAS))
 
 
-def test_ideal_log_every_base_parameter_within_tolerance(ideal: LimbRun) -> None:
-    result = solve_consistent(ideal.accumulator, ideal.base, ideal.regressor.true_parameters(),
-                              reference=ideal.direct)
-    assert ideal.truth is not None
-    true = ideal.base.values(ideal.truth)
-    tolerance = np.maximum(0.01 * np.abs(true), 1e-3)
-    assert np.all(np.abs(result.result.estimates - true) <= tolerance)
-    assert result.consistent
-    np.testing.assert_allclose(result.result.estimates, ideal.base.values(result.standard))
+@pytest.fixture(scope="module")
+def realistic_cad(realistic: Analysis) -> ConsistentResult:
+    """The solver on the realistic log's rows (plain) with the same CAD prior."""
+    limb = realistic.limbs["LF"]
+    return solve_consistent(identification_rows(realistic, "LF"), limb.base,
+                            standard_of(limb).prior)
 
 
-def test_realistic_cad_prior(realistic: LimbRun, realistic_cad: ConsistentResult) -> None:
-    result = realistic_cad
-    assert result.consistent and all(b.triangle_margin > 0 for b in result.bodies)
-    layout = StandardLayout.from_names(realistic.base.standard_names)
-    assert realistic.truth is not None
-    masses, true_masses = result.standard[layout.inertial[:, 0]], realistic.truth[
-        layout.inertial[:, 0]]
+def test_ideal_log_every_base_parameter_within_tolerance(ideal: Analysis) -> None:
+    """Through the pipeline, every limb: as direct, every base parameter within
+    max(1 %, 1e-3) of the simulator's truth, every body physically consistent."""
+    assert set(ideal.limbs) == {"LF", "RF", "LH", "RH"}
+    for limb in ideal.limbs.values():
+        assert limb.true_values is not None
+        tolerance = np.maximum(0.01 * np.abs(limb.true_values), 1e-3)
+        for method in ("direct", "consistent"):
+            estimates = limb.methods[method].result.estimates
+            assert np.all(np.abs(estimates - limb.true_values) <= tolerance), method
+        standard = standard_of(limb)
+        np.testing.assert_allclose(limb.methods["consistent"].result.estimates,
+                                   limb.base.values(standard.values), rtol=0, atol=1e-12)
+        for index in StandardLayout.from_names(standard.names).inertial:
+            assert_physical(standard.values[index])
+        assert standard.consistent and limb.methods["consistent"].holdout_rms is not None
+
+
+def test_pipeline_rows_are_directs(ideal: Analysis) -> None:
+    """The rows rebuilt here from the conditioned signals give the pipeline's direct estimate
+    (the ideal log has no encoder grid: no errors-in-variables term), so the solver tests
+    below run on the pipeline's rows."""
+    limb = ideal.limbs["LF"]
+    direct = solve_direct(identification_rows(ideal, "LF"), limb.base.names)
+    np.testing.assert_allclose(direct.estimates, limb.methods["direct"].result.estimates,
+                               rtol=1e-9, atol=1e-12)
+
+
+def test_realistic_cad_prior(realistic: Analysis) -> None:
+    """Realistic sensors, a prior 20–25 % off: every body consistent, every mass within 1.5× of
+    its truth, held-out torque ≤ 1.1× direct's per joint on the same samples."""
+    limb = realistic.limbs["LF"]
+    standard = standard_of(limb)
+    layout = StandardLayout.from_names(standard.names)
+    for index in layout.inertial:
+        assert_physical(standard.values[index])
+    truth = true_standard(realistic, standard.names)
+    masses, true_masses = standard.values[layout.inertial[:, 0]], truth[layout.inertial[:, 0]]
     assert np.all((masses < 1.5 * true_masses) & (masses > true_masses / 1.5))
-    # Held-out torque no worse than 1.1× direct's on any joint (the same samples).
-    assert realistic.direct_holdout is not None
-    holdout = realistic.holdout_rms(result.result.estimates)
-    assert np.all(holdout <= 1.1 * realistic.direct_holdout)
+    prior_masses = standard.prior[layout.inertial[:, 0]]
+    assert np.all(np.abs(prior_masses / true_masses - 1) >= 0.2 - 1e-12)  # the prior is off
+    direct, consistent = limb.methods["direct"], limb.methods["consistent"]
+    assert direct.holdout_rms is not None and consistent.holdout_rms is not None
+    assert np.all(consistent.holdout_rms <= 1.1 * direct.holdout_rms)
+    # The standard errors (jackknife, regularization bias, IMU biases) cover the truth.
+    assert limb.true_values is not None
+    error = consistent.result.estimates - limb.true_values
+    assert np.mean(np.abs(error) <= 3 * consistent.result.std_errors) >= 0.9
 
 
-def test_weight_rule(realistic: LimbRun, realistic_cad: ConsistentResult) -> None:
+def test_imu_bias_term_enters_consistent_errors(realistic: Analysis, cad_urdf: Path) -> None:
+    """With `imu_bias_std` the consistent estimate's covariance grows by the effect of every
+    bias shift (refitted at the same weight), its estimates stay."""
+    plain = legid.analyze(REALISTIC, AnalysisOptions(
+        limbs=("LF",), methods=("direct", "consistent"), prior_urdf=str(cad_urdf)))
+    with_bias = realistic.limbs["LF"].methods["consistent"].result
+    without = plain.limbs["LF"].methods["consistent"].result
+    np.testing.assert_allclose(with_bias.estimates, without.estimates, rtol=0, atol=0)
+    assert np.all(with_bias.std_errors >= without.std_errors * (1 - 1e-12))
+    assert np.any(with_bias.std_errors > 1.05 * without.std_errors)
+
+
+def test_weight_rule(realistic: Analysis, realistic_cad: ConsistentResult) -> None:
     """Recomputed independently: at the chosen λ the base parameters are within one standard
     error (RMS) of the least-regularized fit, at 10 λ they are not."""
     choice = realistic_cad.weight
-    acc, K = realistic.accumulator, realistic.base.combination
+    acc = identification_rows(realistic, "LF")
+    base = realistic.limbs["LF"].base
+    K = base.combination
     n_rows = acc.n_samples * acc.n_joints
     assert choice.rule == "rms_shift"
     assert WEIGHT_RANGE[0] * n_rows < choice.weight < WEIGHT_RANGE[1] * n_rows
     rows = weighted_rows(acc)
-    layout = StandardLayout.from_names(realistic.base.standard_names)
+    layout = StandardLayout.from_names(base.standard_names)
     program = ConvexProgram(layout, realistic_cad.prior, *reduced_system(rows.A, rows.b, K))
     reference = K @ program.solve(WEIGHT_RANGE[0] * n_rows)
-    sigma = realistic.direct.std_errors
+    sigma = solve_direct(acc, base.names).std_errors
 
     def shift(weight: float) -> float:
         return float(np.sqrt(np.mean(((K @ program.solve(weight) - reference) / sigma) ** 2)))
@@ -173,18 +255,17 @@ def test_weight_rule(realistic: LimbRun, realistic_cad: ConsistentResult) -> Non
 
 
 def test_jackknife_replicate_is_the_solvers_solution(
-    realistic: LimbRun, realistic_cad: ConsistentResult
+    realistic: Analysis, realistic_cad: ConsistentResult
 ) -> None:
     """A replicate's Newton solution from θ̂ is the conic solver's on the replicate's rows."""
-    acc, K = realistic.accumulator, realistic.base.combination
+    acc = identification_rows(realistic, "LF")
+    base = realistic.limbs["LF"].base
+    K = base.combination
     rows = weighted_rows(acc)
-    assert rows.error_grams is not None
     factors = leave_one_out_factors(acc.batch_factors())[3]
-    from legid.identification.direct import corrected_system
-
-    gram = rows.error_grams.sum(axis=0) - rows.error_grams[3]
-    R, c = reduced_system(*corrected_system(factors, gram, rows.weights), K)
-    layout = StandardLayout.from_names(realistic.base.standard_names)
+    A, b = stacked_system(factors, rows.weights)
+    R, c = reduced_system(A, b, K)
+    layout = StandardLayout.from_names(base.standard_names)
     program = ConvexProgram(layout, realistic_cad.prior, R, c)
     weight = realistic_cad.weight.weight
     by_newton = program.newton(realistic_cad.standard, weight)
@@ -192,30 +273,19 @@ def test_jackknife_replicate_is_the_solvers_solution(
     sigma = realistic_cad.result.std_errors
     assert np.max(np.abs(K @ (by_newton - by_solver)) / sigma) < 1e-3
     assert program.objective(by_newton, weight) <= program.objective(by_solver, weight) + 1e-6
-    # Unweighted rows give the same reduced system as the stacked factors.
-    A, b = stacked_system(factors, rows.weights)
-    R2, c2 = reduced_system(A, b, K)
+    # The reduced system has the rows' residual (up to a constant).
     theta = realistic_cad.standard
-    assert np.sum((R2 @ theta - c2) ** 2) <= np.sum((A @ (K @ theta) - b) ** 2) * (1 + 1e-9)
+    assert np.sum((R @ theta - c) ** 2) <= np.sum((A @ (K @ theta) - b) ** 2) * (1 + 1e-9)
 
 
-def test_standard_errors_cover_direct(realistic: LimbRun,
-                                      realistic_cad: ConsistentResult) -> None:
-    """The estimate's covariance includes the regularization's bias: the truth lies within
-    3 reported errors for nearly every base parameter (direct: 31 of 32 here)."""
-    assert realistic.truth is not None
-    error = realistic_cad.result.estimates - realistic.base.values(realistic.truth)
-    assert np.mean(np.abs(error) <= 3 * realistic_cad.result.std_errors) >= 0.9
-
-
-def test_bad_prior(realistic: LimbRun) -> None:
+def test_bad_prior(realistic: Analysis) -> None:
+    acc = identification_rows(realistic, "LF")
+    limb = realistic.limbs["LF"]
     with pytest.raises(IdentificationError, match="prior"):
-        solve_consistent(realistic.accumulator, realistic.base, np.zeros(3),
-                         reference=realistic.direct)
-    prior = realistic.regressor.true_parameters()
-    layout = StandardLayout.from_names(realistic.base.standard_names)
+        solve_consistent(acc, limb.base, np.zeros(3))
+    prior = standard_of(limb).prior.copy()
+    layout = StandardLayout.from_names(limb.base.standard_names)
     prior[layout.inertial[0]] = 0.0  # a massless first body
-    result = solve_consistent(realistic.accumulator, realistic.base, prior,
-                              reference=realistic.direct, weight=1e3)
+    result = solve_consistent(acc, limb.base, prior, weight=1e3)
     assert result.consistent
     assert any("not physically consistent" in w for w in result.result.warnings)
