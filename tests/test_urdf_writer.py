@@ -11,10 +11,11 @@ import pinocchio as pin
 import pybullet as pb
 import pytest
 
-from benchmarks.limb_capture import analyze_limbs
+import legid
 from legid.errors import OutputError
 from legid.identification import predict
-from legid.identification.consistent import ConsistentResult, solve_consistent
+from legid.identification.standard import StandardEstimate
+from legid.io import read_recording
 from legid.model import RobotModel
 from legid.options import AnalysisOptions
 from legid.regressors import BaseMotion, LimbRegressor
@@ -27,24 +28,32 @@ GO2 = ROOT.parent / "shared" / "external" / "unitree-urdfs" / "go2_description.u
 
 
 @pytest.fixture(scope="module")
-def estimate() -> tuple[RobotModel, LimbRegressor, ConsistentResult]:
-    analysis, runs = analyze_limbs(REALISTIC, AnalysisOptions(limbs=("LF",)))
-    run = runs["LF"]
-    prior = run.regressor.true_parameters()
-    prior[run.regressor.parameter_names.index("LF_HIP.m")] *= 1.2  # a prior unlike the truth
-    result = solve_consistent(run.accumulator, run.base, prior, reference=run.direct)
-    return analysis.model, run.regressor, result
+def estimate(tmp_path_factory: pytest.TempPathFactory
+             ) -> tuple[RobotModel, LimbRegressor, StandardEstimate]:
+    """``consistent`` through the pipeline, with a prior URDF whose LF_HIP is 20 % heavier."""
+    recording = read_recording(REALISTIC)
+    assert recording.urdf is not None
+    original = RobotModel.from_urdf(recording.urdf).standard_parameters()
+    hip = {n: 1.2 * v for n, v in original.items() if n.startswith("LF_HIP.")}
+    prior = tmp_path_factory.mktemp("prior") / "prior.urdf"
+    prior.write_text(identified_urdf(recording.urdf, hip, {}).text)
+    analysis = legid.analyze(REALISTIC, AnalysisOptions(
+        limbs=("LF",), methods=("consistent",), prior_urdf=str(prior)))
+    limb = analysis.limbs["LF"]
+    standard = limb.methods["consistent"].result.standard
+    assert standard is not None
+    return analysis.model, limb.dynamics.regressor, standard
 
 
-def _written(tmp_path: Path, model: RobotModel, result: ConsistentResult) -> Path:
-    inertial, terms = urdf_values(result.standard_names, result.standard)
+def _written(tmp_path: Path, model: RobotModel, result: StandardEstimate) -> Path:
+    inertial, terms = urdf_values(result.names, result.values)
     path = tmp_path / "identified.urdf"
     write_urdf(path, model.urdf, inertial, terms)
     return path
 
 
 def test_rnea_on_written_urdf_equals_the_estimates_predictions(
-    tmp_path: Path, estimate: tuple[RobotModel, LimbRegressor, ConsistentResult]
+    tmp_path: Path, estimate: tuple[RobotModel, LimbRegressor, StandardEstimate]
 ) -> None:
     model, regressor, result = estimate
     path = _written(tmp_path, model, result)
@@ -56,7 +65,7 @@ def test_rnea_on_written_urdf_equals_the_estimates_predictions(
     q, dq, ddq = (rng.uniform(-a, a, (n_samples, 4)) for a in (1.5, 3.0, 20.0))
     up = model.imu_rotation_in_base.T @ np.array([0.0, 0.0, STANDARD_GRAVITY])
     rows = regressor.inverse_dynamics(q, dq, ddq, BaseMotion.fixed(n_samples, up))
-    predicted = predict(rows, result.standard)  # = W_b · K θ̂, the estimate's prediction
+    predicted = predict(rows, result.values)  # = W_b · K θ̂, the estimate's prediction
     index = [written.joints[written.getJointId(j)].idx_v for j in limb.joints]
     for k in range(n_samples):
         qk, vk, ak = (np.zeros(written.nv) for _ in range(3))
@@ -67,7 +76,7 @@ def test_rnea_on_written_urdf_equals_the_estimates_predictions(
 
 
 def test_written_urdf_loads_in_pybullet_and_keeps_the_rest(
-    tmp_path: Path, estimate: tuple[RobotModel, LimbRegressor, ConsistentResult]
+    tmp_path: Path, estimate: tuple[RobotModel, LimbRegressor, StandardEstimate]
 ) -> None:
     model, regressor, result = estimate
     path = _written(tmp_path, model, result)
@@ -88,17 +97,17 @@ def test_written_urdf_loads_in_pybullet_and_keeps_the_rest(
     finally:
         pb.disconnect(client)
     for link in regressor.limb.links:
-        i = result.standard_names.index(f"{link}.m")
-        assert masses[link] == pytest.approx(result.standard[i], rel=1e-12)
+        i = result.names.index(f"{link}.m")
+        assert masses[link] == pytest.approx(result.values[i], rel=1e-12)
 
 
 def test_refuses_to_overwrite(tmp_path: Path,
-                              estimate: tuple[RobotModel, LimbRegressor, ConsistentResult]
+                              estimate: tuple[RobotModel, LimbRegressor, StandardEstimate]
                               ) -> None:
     model, _, result = estimate
     path = _written(tmp_path, model, result)
     before = path.read_text()
-    inertial, terms = urdf_values(result.standard_names, result.standard)
+    inertial, terms = urdf_values(result.names, result.values)
     with pytest.raises(OutputError, match="exists"):
         write_urdf(path, model.urdf, inertial, terms)
     assert path.read_text() == before
