@@ -27,6 +27,7 @@ from legid.setup import (
     encoder_noise,
     identification_samples,
     prior_parameters,
+    prior_urdf_text,
     robot_model,
     rotates,
     selected_limbs,
@@ -79,11 +80,12 @@ def analyze(
     """
     options = options or AnalysisOptions()
     options.validate()
+    prior_text = prior_urdf_text(options)  # a bad `prior_urdf` fails before the log is read
     source: BlockSource = (StreamedBlocks(path, options) if streams(path, options)
                            else WholeLogBlocks(path, options))
     first = source.first
     model = robot_model(first.recording, options)
-    prior = prior_parameters(model, options)  # a bad `prior_urdf` fails before any work
+    prior = prior_parameters(model, options, prior_text)
     limbs = selected_limbs(model, options) if options.methods else ()  # unknown names fail
     signals = first.signals
     motion = MotionPolicy.of(use_imu=options.use_imu, has_imu=signals.omega is not None,

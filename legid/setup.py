@@ -109,21 +109,34 @@ def robot_model(recording: Recording, options: AnalysisOptions) -> RobotModel:
     return model
 
 
-def prior_parameters(model: RobotModel, options: AnalysisOptions) -> dict[str, float] | None:
-    """The standard parameters ``consistent`` regularizes towards (name -> value): those of
-    ``options.prior_urdf``, else the model's own; None when ``consistent`` is not asked for.
+def prior_urdf_text(options: AnalysisOptions) -> str | None:
+    """The text of ``options.prior_urdf`` (None when not given or ``consistent`` is not asked
+    for); read before the log, so that a bad file fails at once.
 
     Raises:
-        OptionError: ``prior_urdf`` cannot be read or modelled, or lacks a body or joint of the
+        OptionError: ``prior_urdf`` is not a readable UTF-8 text file.
+    """
+    if options.prior_urdf is None or "consistent" not in options.methods:
+        return None
+    return read_text_file(options.prior_urdf, option="prior_urdf",
+                          what="a URDF (XML) robot description for `prior_urdf`")
+
+
+def prior_parameters(model: RobotModel, options: AnalysisOptions, text: str | None
+                     ) -> dict[str, float] | None:
+    """The standard parameters ``consistent`` regularizes towards (name -> value): those of
+    the prior URDF ``text`` (:func:`prior_urdf_text`), else the model's own; None when
+    ``consistent`` is not asked for.
+
+    Raises:
+        OptionError: the prior URDF cannot be modelled, or lacks a body or joint of the
             analyzed model.
     """
     if "consistent" not in options.methods:
         return None
     own = model.standard_parameters()
-    if options.prior_urdf is None:
+    if text is None:
         return own
-    text = read_text_file(options.prior_urdf, option="prior_urdf",
-                          what="a URDF (XML) robot description")
     try:
         prior = RobotModel.from_urdf(text, limbs={limb.name: list(limb.joints)
                                                  for limb in model.limbs})
@@ -248,6 +261,7 @@ __all__ = [
     "encoder_noise",
     "identification_samples",
     "prior_parameters",
+    "prior_urdf_text",
     "read_log",
     "robot_model",
     "rotates",
