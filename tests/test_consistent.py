@@ -289,3 +289,17 @@ def test_bad_prior(realistic: Analysis) -> None:
     result = solve_consistent(acc, limb.base, prior, weight=1e3)
     assert result.consistent
     assert any("not physically consistent" in w for w in result.result.warnings)
+
+
+def test_streamed_log_gives_the_whole_log_estimate(realistic: Analysis, cad_urdf: Path) -> None:
+    """Block by block (``stream='on'``) the consistent estimate, its errors and its held-out
+    torques are the whole log's: the same rows reach the same solver."""
+    streamed = legid.analyze(REALISTIC, AnalysisOptions(
+        limbs=("LF",), methods=("direct", "consistent"), prior_urdf=str(cad_urdf),
+        imu_bias_std=REALISTIC_IMU_BIAS, stream="on", block_samples=2 * 4096))
+    whole, blocks = (a.limbs["LF"].methods["consistent"] for a in (realistic, streamed))
+    np.testing.assert_allclose(blocks.result.estimates, whole.result.estimates, rtol=1e-9,
+                               atol=1e-12)
+    np.testing.assert_allclose(blocks.result.std_errors, whole.result.std_errors, rtol=1e-6)
+    assert whole.holdout_rms is not None and blocks.holdout_rms is not None
+    np.testing.assert_allclose(blocks.holdout_rms, whole.holdout_rms, rtol=1e-9)
