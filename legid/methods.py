@@ -79,7 +79,8 @@ def _direct(name: MethodName) -> Solver:
 def _eb(name: MethodName) -> Solver:
     def solve(acc: LimbAccumulator, base: BaseParameters, context: SolveContext
               ) -> MethodResult:
-        return solve_eb(acc, base.names, base.link, method=name)
+        return solve_eb(acc, base.names, base.link, method=name,
+                        errors_in_variables=context.corrected)
     return solve
 
 
@@ -102,7 +103,7 @@ def _consistent(acc: LimbAccumulator, base: BaseParameters, context: SolveContex
 METHODS: Mapping[MethodName, Method] = {
     "direct": Method("direct", "inverse_dynamics", _direct("direct"),
                      corrects_errors_in_variables=True),
-    "eb": Method("eb", "inverse_dynamics", _eb("eb")),
+    "eb": Method("eb", "inverse_dynamics", _eb("eb"), corrects_errors_in_variables=True),
     "eb_accfree": Method("eb_accfree", "acceleration_free", _eb("eb_accfree")),
     "direct_accfree": Method("direct_accfree", "acceleration_free", _direct("direct_accfree")),
     "consistent": Method("consistent", "inverse_dynamics", _consistent,
