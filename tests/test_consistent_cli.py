@@ -10,8 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rrd_reading import column, read_chunks
 
 from legid.cli import EXIT_OK, EXIT_USAGE, run
+from legid.diagnostics import paths
 from legid.io import read_recording
 from legid.model import RobotModel
 
@@ -112,3 +114,17 @@ def test_prior_urdf_without_a_link(tmp_path: Path, capsys: pytest.CaptureFixture
     renamed.write_text(recording.urdf.replace('"LF_FOOT"', '"LF_TOE"'))
     line = _usage_error([str(IDEAL), "--limb", "LF", "--prior-urdf", str(renamed)], capsys)
     assert "lacks 10" in line and "LF_FOOT.m" in line and "--prior-urdf" in line
+
+
+def test_rrd_and_report_show_consistent_like_the_others(tmp_path: Path) -> None:
+    doc, rrd, report = tmp_path / "out.json", tmp_path / "out.rrd", tmp_path / "report"
+    assert run([str(IDEAL), "--limb", "LF", "--methods", "direct,consistent", "--json",
+                str(doc), "--rrd", str(rrd), "--report", str(report), "--quiet"]) == EXIT_OK
+    estimates = json.loads(doc.read_text())["limbs"]["LF"]["methods"]["consistent"]["estimates"]
+    chunks = read_chunks(rrd)
+    for entity in (paths.parameters("LF", "consistent"), paths.holdout_rms("LF", "consistent"),
+                   paths.conditioning("LF", "consistent")):
+        assert entity.lstrip("/") in chunks, entity
+    bars = column(chunks, paths.parameters("LF", "consistent").lstrip("/"), "BarChart:values")
+    np.testing.assert_array_equal(np.asarray(bars[0][0]["buffer"], dtype=np.float64), estimates)
+    assert "consistent" in (report / "report.md").read_text()
