@@ -4,7 +4,7 @@
 pipeline built: the accumulator of inverse-dynamics rows (with its error Grams), the base
 parameters, the regressor and ``direct``'s result, so that a new method can be fitted to exactly
 the rows ``direct`` was, and its held-out torques computed on the same samples. It wraps
-``legid.pipeline._identifier`` for the duration of the call (the pipeline exposes no hook for
+``legid.pipeline.identifiers`` for the duration of the call (the pipeline exposes no hook for
 the accumulators yet); it is test and benchmark scaffolding until the method is registered.
 """
 
@@ -77,18 +77,18 @@ class LimbRun:
 @contextlib.contextmanager
 def _captured() -> Iterator[dict[str, LimbIdentifier]]:
     got: dict[str, LimbIdentifier] = {}
-    original = pipeline._identifier
+    original = pipeline.identifiers
 
-    def keep(*args: object, **kwargs: object) -> LimbIdentifier:
-        identifier = original(*args, **kwargs)  # type: ignore[arg-type]
-        got[identifier.limb.name] = identifier
-        return identifier
+    def keep(*args: object, **kwargs: object) -> list[LimbIdentifier]:
+        made = original(*args, **kwargs)  # type: ignore[arg-type]
+        got.update((identifier.limb.name, identifier) for identifier in made)
+        return made
 
-    pipeline._identifier = keep  # type: ignore[assignment]
+    pipeline.identifiers = keep  # type: ignore[assignment]
     try:
         yield got
     finally:
-        pipeline._identifier = original
+        pipeline.identifiers = original
 
 
 def analyze_limbs(path: str | os.PathLike[str], options: AnalysisOptions

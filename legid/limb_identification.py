@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from legid.analysis import LimbAnalysis, MethodOutcome, Setup
+from legid.base_parameters import BaseParameters
 from legid.blocks import Block, acceleration_free_segments
 from legid.encoder_noise import error_rows
 from legid.errors import IdentificationError
@@ -51,7 +52,7 @@ ERROR_VELOCITY_TERMS = False
 
 
 @dataclass
-class _Variant:
+class Variant:
     """Accumulators of one version of the body's motion: as measured (``shift`` None), or
     shifted by one IMU bias; one accumulator per row form the methods need."""
 
@@ -80,10 +81,14 @@ class LimbIdentifier:
         dynamics: the limb's equations with its base parameters.
         warnings: what was noticed about the limb before.
         cache: where to keep the rows evaluated, for every-sample predictions (a whole log only).
+        deferred: only accumulate (a log of several pooled, ``legid.pooled``): the held-out
+            rows go into :attr:`holdout` instead of being predicted, and :meth:`finish` hands
+            over the results solved from every log's accumulators.
     """
 
     def __init__(self, setup: Setup, dynamics: LimbDynamics, *,
-                 warnings: tuple[str, ...] = (), cache: RowCache | None = None) -> None:
+                 warnings: tuple[str, ...] = (), cache: RowCache | None = None,
+                 deferred: bool = False) -> None:
         self.setup, self.dynamics = setup, dynamics
         self.limb = dynamics.limb
         self.warnings: list[str] = list(warnings)
@@ -93,7 +98,7 @@ class LimbIdentifier:
         shifts: list[ImuBiasShift | None] = [None]
         if options.use_imu and setup.log.has_imu:
             shifts += bias_shifts(options.imu_bias_std)
-        self.variants = [_Variant(shift, {form: LimbAccumulator(n, p) for form in needed})
+        self.variants = [Variant(shift, {form: LimbAccumulator(n, p) for form in needed})
                          for shift in shifts]
         self.variance: FloatArray | None = None
         if "direct" in options.methods and setup.encoder is not None:
@@ -106,6 +111,8 @@ class LimbIdentifier:
         self._tau_sq = np.zeros(n)
         self._error_sq: dict[str, FloatArray] = {}
         self._n_holdout = 0
+        self.deferred = deferred
+        self.holdout = LimbAccumulator(n, p) if deferred else None
 
     # ------------------------------------------------------------------ feeding
     def feed(self, block: Block) -> None:
@@ -124,12 +131,12 @@ class LimbIdentifier:
         if g0 < ident_end:
             self._add_inverse_dynamics(block, moving, g0, ident_end)
             self._add_acceleration_free(block, moving)
-        if g1 >= setup.n_identification and self.results is None:
+        if g1 >= setup.n_identification and self.results is None and not self.deferred:
             self.results = self._solve()
         if g1 > setup.n_identification:
             self._add_holdout(block, moving, max(g0, setup.n_identification), g1)
 
-    def _rows(self, block: Block, rows: slice | IntArray, variant: _Variant) -> FloatArray:
+    def _rows(self, block: Block, rows: slice | IntArray, variant: Variant) -> FloatArray:
         """(K, n, n_b) base-regressor rows of the block's local ``rows``."""
         motion = variant.shifted(self.dynamics.motion.motion(block.signals, rows))
         return self.dynamics.base_rows(block.signals, rows, motion)
@@ -226,8 +233,9 @@ class LimbIdentifier:
                 acc.add(self.dynamics.base.reduce(K_rows), Y_rows)
 
     def _add_holdout(self, block: Block, moving: BoolArray, g0: int, g1: int) -> None:
-        """Sum the held-out squared torques and each method's squared prediction errors."""
-        assert self.results is not None
+        """Sum the held-out squared torques and each method's squared prediction errors (their
+        rows into :attr:`holdout` when deferred)."""
+        assert self.results is not None or self.holdout is not None
         tau = block.signals.tau[:, self.dynamics.columns]
         nominal = self.variants[0]
         for rows in chunks(g0 - block.offset, g1 - block.offset):
@@ -241,35 +249,39 @@ class LimbIdentifier:
             W_b = W_all[keep] if self.cache is not None else self._rows(block, idx, nominal)
             self._n_holdout += idx.size
             self._tau_sq += np.sum(tau[idx] ** 2, axis=0)
+            if self.holdout is not None:
+                self.holdout.add(W_b, tau[idx])
+                continue
+            assert self.results is not None
             for name, result in self.results.items():
                 error = tau[idx] - predict(W_b, result.fitted_parameters)
                 self._error_sq[name] = self._error_sq.get(name, 0.0) + np.sum(error**2, axis=0)
 
     # ------------------------------------------------------------------ solving
-    def _solve_variant(self, variant: _Variant) -> dict[MethodName, MethodResult]:
-        out: dict[MethodName, MethodResult] = {}
-        for form, acc in variant.accumulators.items():
-            out.update(solve_all(self.setup.options.methods, form, acc, self.dynamics.base,
-                                 corrected=True))
-        return out
-
     def _solve(self) -> dict[MethodName, MethodResult]:
-        results = self._solve_variant(self.variants[0])
-        if len(self.variants) == 1:
-            return results
-        # The sensitivity of the corrected and of the plain direct estimate differ by
-        # O(E[ΔWᵀΔW] / WᵀW) (< 2 % on a realistic log): the shifted runs are plain, and so is
-        # their reference.
-        reference = dict(results)
-        if self.variance is not None:
-            nominal = self.variants[0].accumulators
-            for name in results:
-                method = METHODS[name]
-                if method.corrects_errors_in_variables:
-                    reference[name] = method.solve(nominal[method.form], self.dynamics.base,
-                                                   False)
-        shifted = [self._solve_variant(v) for v in self.variants[1:]]
-        return add_bias_covariance(results, reference, shifted)
+        return solve_variants(self.variants, self.setup.options.methods, self.dynamics.base,
+                              errors_in_variables=self.variance is not None)
+
+    def finish(self, results: dict[MethodName, MethodResult]) -> None:
+        """Hand a deferred identifier the results (solved from the pooled accumulators) and
+        evaluate them on its held-out rows."""
+        self.results = results
+        if self.holdout is None or self.holdout.n_samples == 0:
+            return
+        factors = self.holdout.triangular_factors()  # ||W x − τ||² = ||R [x; −1]||² per joint
+        for name, result in results.items():
+            x = np.append(result.fitted_parameters, -1.0)
+            self._error_sq[name] = np.sum((factors @ x) ** 2, axis=1)
+
+    def holdout_sums(self) -> tuple[int, FloatArray, dict[str, FloatArray]]:
+        """Held-out samples, Σ τ² and each method's Σ (τ − τ̂)² per joint (after :meth:`finish`
+        when deferred)."""
+        return self._n_holdout, self._tau_sq, self._error_sq
+
+    def with_holdout_sums(self, n: int, tau_sq: FloatArray, error_sq: dict[str, FloatArray]
+                          ) -> None:
+        """Replace the held-out sums (several logs' together)."""
+        self._n_holdout, self._tau_sq, self._error_sq = n, tau_sq, error_sq
 
     def result(self) -> LimbAnalysis:
         """The limb's analysis, once every block was fed."""
@@ -315,6 +327,36 @@ class LimbIdentifier:
         return torque_rms, errors
 
 
+def _solve_variant(variant: Variant, methods: tuple[MethodName, ...], base: BaseParameters
+                   ) -> dict[MethodName, MethodResult]:
+    out: dict[MethodName, MethodResult] = {}
+    for form, acc in variant.accumulators.items():
+        out.update(solve_all(methods, form, acc, base, corrected=True))
+    return out
+
+
+def solve_variants(variants: list[Variant], methods: tuple[MethodName, ...],
+                   base: BaseParameters, *, errors_in_variables: bool
+                   ) -> dict[MethodName, MethodResult]:
+    """Every method's result from the accumulators of the measured motion (``variants[0]``),
+    with the IMU-bias covariance from the shifted ones."""
+    results = _solve_variant(variants[0], methods, base)
+    if len(variants) == 1:
+        return results
+    # The sensitivity of the corrected and of the plain direct estimate differ by
+    # O(E[ΔWᵀΔW] / WᵀW) (< 2 % on a realistic log): the shifted runs are plain, and so is
+    # their reference.
+    reference = dict(results)
+    if errors_in_variables:
+        nominal = variants[0].accumulators
+        for name in results:
+            method = METHODS[name]
+            if method.corrects_errors_in_variables:
+                reference[name] = method.solve(nominal[method.form], base, False)
+    shifted = [_solve_variant(v, methods, base) for v in variants[1:]]
+    return add_bias_covariance(results, reference, shifted)
+
+
 def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | None
                      ) -> LimbAnalysis:
     """The limb's analysis with every method's (and the truth's) prediction on every sample of
@@ -324,4 +366,4 @@ def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | Non
     return dataclasses.replace(analysis, predictions=predicted)
 
 
-__all__ = ["LimbIdentifier", "row_cache", "with_predictions"]
+__all__ = ["LimbIdentifier", "Variant", "row_cache", "solve_variants", "with_predictions"]

@@ -12,49 +12,12 @@ held-out validation). Every figure it returns is computed from the log; nothing 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterator
-from typing import Protocol
+from collections.abc import Callable
 
-from legid.analysis import Analysis, Conditioned, LimbAnalysis, LogFacts, Setup
-from legid.blocks import Block
-from legid.limb_dynamics import LimbDynamics, MotionPolicy
-from legid.limb_identification import LimbIdentifier, row_cache, with_predictions
+from legid.analysis import Analysis, Conditioned, LimbAnalysis, Setup
+from legid.limb_identification import with_predictions
+from legid.log_survey import BlockSource, identifiers, survey_log
 from legid.options import AnalysisOptions
-from legid.regressors import LimbRegressor
-from legid.schema import VelocityConvention
-from legid.setup import (
-    check_excitation,
-    encoder_noise,
-    identification_samples,
-    robot_model,
-    rotates,
-    selected_limbs,
-)
-from legid.streaming import StreamedBlocks, streams
-from legid.survey import Survey
-from legid.whole_log import WholeLogBlocks
-
-
-class BlockSource(Protocol):
-    """Where the blocks of a log come from (:class:`WholeLogBlocks`, :class:`StreamedBlocks`).
-
-    Attributes:
-        first: the first block's recording and conditioned signals.
-        whole: the whole log's (None when it is read block by block).
-        block_samples: samples per block of pass 2 (None: one block).
-        rate_hz: sample rate [Hz].
-        velocity_convention: the convention the signals are conditioned with.
-    """
-
-    first: Conditioned
-    whole: Conditioned | None
-    block_samples: int | None
-    rate_hz: float
-    velocity_convention: VelocityConvention
-
-    def survey_blocks(self) -> Iterator[tuple[Block, tuple[str, ...]]]: ...
-
-    def identify_blocks(self, survey: Survey) -> Iterator[Block]: ...
 
 
 def analyze(
@@ -78,71 +41,24 @@ def analyze(
     """
     options = options or AnalysisOptions()
     options.validate()
-    source: BlockSource = (StreamedBlocks(path, options) if streams(path, options)
-                           else WholeLogBlocks(path, options))
-    first = source.first
-    model = robot_model(first.recording, options)
-    limbs = selected_limbs(model, options) if options.methods else ()  # unknown names fail
-    signals = first.signals
-    motion = MotionPolicy.of(use_imu=options.use_imu, has_imu=signals.omega is not None,
-                             imu_rotation_in_base=model.imu_rotation_in_base)
-    equations = {
-        limb.name: LimbDynamics(
-            LimbRegressor(model, limb.name, friction=options.friction, rotation=options.rotation),
-            motion, signals.joint_names)
-        for limb in limbs
-    }
-    survey = Survey(equations, options, source.rate_hz, source.block_samples)
-    for block, reader_warnings in source.survey_blocks():
-        survey.add(block, reader_warnings)
-    n = survey.n_samples
-    n_identification = identification_samples(n, options, str(path))
-    if source.whole is not None:
-        t_s = source.whole.signals.t_s
-        duration_s = float(t_s[-1] - t_s[0]) if n > 1 else 0.0
-    else:
-        duration_s = survey.duration_s()
-    setup = Setup(
-        log=LogFacts.of(first.recording, str(path)), options=options, model=model, limbs=limbs,
-        joint_names=signals.joint_names, rate_hz=source.rate_hz, settings=signals.settings,
-        imu_settings=signals.imu_settings, imu_frame_id=signals.imu_frame_id,
-        velocity_convention=source.velocity_convention, motion=motion, n_samples=n,
-        n_identification=n_identification, duration_s=duration_s,
-        body_rotates=rotates(survey.rotation, options, n_identification,
-                             signals.omega is not None),
-        encoder=encoder_noise(first.recording, signals, options,
-                              backward=source.velocity_convention == "backward_difference"),
-        block_samples=None if source.whole is not None else source.block_samples,
-    )
-    if on_conditioned is not None and source.whole is not None:
-        on_conditioned(setup, source.whole)
-    identifiers = [_identifier(setup, equations[limb.name], survey, keep_rows=(
-        options.keep_predictions and source.whole is not None)) for limb in limbs]
-    warnings = list(dict.fromkeys([*model.warnings, *survey.warnings]))
+    log = survey_log(path, options)
+    assert log.source is not None
+    whole = log.source.whole
+    setup = log.setup
+    if on_conditioned is not None and whole is not None:
+        on_conditioned(setup, whole)
+    limb_identifiers = identifiers(log, keep_rows=options.keep_predictions and whole is not None)
+    warnings = list(log.warnings)
     results: dict[str, LimbAnalysis] = {}
-    for block in source.identify_blocks(survey) if identifiers else ():
-        for identifier in identifiers:
+    for block in log.blocks() if limb_identifiers else ():
+        for identifier in limb_identifiers:
             identifier.feed(block)
             if block.last:  # a whole log: limb by limb, so that on_limb overlaps the next
                 analysis = identifier.result()
-                if options.keep_predictions and source.whole is not None:
+                if options.keep_predictions and whole is not None:
                     analysis = with_predictions(analysis, block, identifier.cache)
                 _collect(analysis, results, warnings, on_limb)
-    return Analysis(setup, results, tuple(warnings), source.whole)
-
-
-def _identifier(setup: Setup, equations: LimbDynamics, survey: Survey, *, keep_rows: bool
-                ) -> LimbIdentifier:
-    """The limb's identifier, its base parameters found on the survey's structure sample."""
-    limb = equations.limb
-    warnings = check_excitation(
-        limb, survey.moving_identification(limb.name, setup.n_identification),
-        setup.n_identification, setup.options)
-    _, values = survey.structure[limb.name].items(below=setup.n_identification)
-    assert values is not None  # check_excitation refused a limb without moving samples
-    dynamics = equations.find_base(values, body_rotates=setup.body_rotates)
-    return LimbIdentifier(setup, dynamics, warnings=tuple(warnings),
-                          cache=row_cache(setup, dynamics) if keep_rows else None)
+    return Analysis(setup, results, tuple(warnings), whole)
 
 
 def _collect(analysis: LimbAnalysis, results: dict[str, LimbAnalysis], warnings: list[str],

@@ -188,6 +188,44 @@ class LimbAccumulator:
         ]
         self._block_rows *= 2
 
+    @classmethod
+    def pooled(cls, parts: list[LimbAccumulator]) -> LimbAccumulator:
+        """One accumulator of the rows of ``parts`` (e.g. one per log) taken in order.
+
+        Each part's batches are merged pairwise up to the longest batch length of the parts
+        (an adaptive part keeps at most 40 batches after that, too), and the batches are then
+        listed one part after the other: the jackknife deletes a batch of one log at a time,
+        and the factors over all rows are those of the stacked rows.
+        """
+        if not parts:
+            raise IdentificationError("no accumulator to pool; give at least one")
+        first = parts[0]
+        if any((p.n_joints, p.n_params) != (first.n_joints, first.n_params) for p in parts):
+            raise IdentificationError(
+                "the accumulators to pool have different shapes "
+                f"{sorted({(p.n_joints, p.n_params) for p in parts})}: pool one limb's rows "
+                "with the same base parameters"
+            )
+        auto = all(p._auto for p in parts)
+        out = cls(first.n_joints, first.n_params, block_rows=None if auto else first.block_rows)
+        size = max(p.block_rows for p in parts)
+        for part in parts:
+            if part.n_samples == 0:
+                continue
+            copy = cls(part.n_joints, part.n_params)
+            copy.__dict__.update({k: list(v) if isinstance(v, list) else v
+                                  for k, v in part.__dict__.items()})
+            while copy._block_rows < size:
+                copy._double_blocks()
+            out._blocks.extend(copy.batch_factors())
+            out._error_blocks.extend(copy.batch_error_grams())
+            out._n_samples += copy.n_samples
+            out._has_errors = out._has_errors or copy._has_errors
+        out._block_rows = size
+        while auto and len(out._blocks) > _AUTO_MAX_BLOCKS and len(out._blocks) > 1:
+            out._double_blocks()
+        return out
+
     def batch_factors(self) -> FloatArray:
         """(K, n, n_b + 1, n_b + 1) factors of consecutive batches of rows.
 

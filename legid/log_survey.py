@@ -1,0 +1,168 @@
+"""Pass 1 of one log: its model, limbs, conditioned blocks surveyed and its :class:`Setup`.
+
+:func:`survey_log` is what every analysis does before any limb is identified, for one log
+(``legid.pipeline``) or each of several (``legid.pooled``); :func:`identifiers` then makes each
+limb's :class:`~legid.limb_identification.LimbIdentifier` from the survey's structure sample.
+A :class:`SurveyedLog` pickles without its block source, so that a worker process can survey a
+log and hand the result back (``legid.parallel``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from legid.analysis import Conditioned, LogFacts, Setup
+from legid.blocks import Block
+from legid.limb_dynamics import LimbDynamics, MotionPolicy
+from legid.limb_identification import LimbIdentifier, row_cache
+from legid.options import AnalysisOptions
+from legid.regressors import LimbRegressor
+from legid.sampling import StructureValues
+from legid.schema import VelocityConvention
+from legid.setup import (
+    check_excitation,
+    encoder_noise,
+    identification_samples,
+    robot_model,
+    rotates,
+    selected_limbs,
+)
+from legid.streaming import StreamedBlocks, streams
+from legid.survey import Survey
+from legid.whole_log import WholeLogBlocks
+
+
+class BlockSource(Protocol):
+    """Where the blocks of a log come from (:class:`WholeLogBlocks`, :class:`StreamedBlocks`).
+
+    Attributes:
+        first: the first block's recording and conditioned signals.
+        whole: the whole log's (None when it is read block by block).
+        block_samples: samples per block of pass 2 (None: one block).
+        rate_hz: sample rate [Hz].
+        velocity_convention: the convention the signals are conditioned with.
+    """
+
+    first: Conditioned
+    whole: Conditioned | None
+    block_samples: int | None
+    rate_hz: float
+    velocity_convention: VelocityConvention
+
+    def survey_blocks(self) -> Iterator[tuple[Block, tuple[str, ...]]]: ...
+
+    def identify_blocks(self, survey: Survey) -> Iterator[Block]: ...
+
+
+def open_source(path: str | os.PathLike[str], options: AnalysisOptions) -> BlockSource:
+    """The log's blocks: streamed for a long indexed MCAP log (``stream``), else one block."""
+    if streams(path, options):
+        return StreamedBlocks(path, options)
+    return WholeLogBlocks(path, options)
+
+
+@dataclass
+class SurveyedLog:
+    """A log after pass 1.
+
+    Attributes:
+        setup: what the analysis fixed (filters, sample counts, the model).
+        equations: limb name -> its equations (base parameters not found yet).
+        survey: pass 1's counts, boundaries and samples.
+        warnings: the model's and the survey's warnings.
+        source: the log's blocks (None once pickled: pass 2 then reads the log again).
+    """
+
+    setup: Setup
+    equations: dict[str, LimbDynamics]
+    survey: Survey
+    warnings: tuple[str, ...]
+    source: BlockSource | None = field(default=None, repr=False)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["source"] = None  # the conditioned signals stay where they were read
+        return state
+
+    def structure(self, limb: str) -> StructureValues | None:
+        """The limb's sampled moving identification samples (None: there are none)."""
+        _, values = self.survey.structure[limb].items(below=self.setup.n_identification)
+        return values
+
+    def blocks(self) -> Iterator[Block]:
+        """Pass 2's blocks (the log is read again when the source is gone)."""
+        source = self.source or open_source(self.setup.source, self.setup.options)
+        return source.identify_blocks(self.survey)
+
+
+def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> SurveyedLog:
+    """Read and condition the log, survey its blocks and fix its :class:`Setup`.
+
+    Raises:
+        RecordingError, ModelError, SignalError, IdentificationError, OptionError: one line.
+    """
+    source = open_source(path, options)
+    first = source.first
+    model = robot_model(first.recording, options)
+    limbs = selected_limbs(model, options) if options.methods else ()  # unknown names fail
+    signals = first.signals
+    motion = MotionPolicy.of(use_imu=options.use_imu, has_imu=signals.omega is not None,
+                             imu_rotation_in_base=model.imu_rotation_in_base)
+    equations = {
+        limb.name: LimbDynamics(
+            LimbRegressor(model, limb.name, friction=options.friction, rotation=options.rotation),
+            motion, signals.joint_names)
+        for limb in limbs
+    }
+    survey = Survey(equations, options, source.rate_hz, source.block_samples)
+    for block, reader_warnings in source.survey_blocks():
+        survey.add(block, reader_warnings)
+    n = survey.n_samples
+    n_identification = identification_samples(n, options, str(path))
+    if source.whole is not None:
+        t_s = source.whole.signals.t_s
+        duration_s = float(t_s[-1] - t_s[0]) if n > 1 else 0.0
+    else:
+        duration_s = survey.duration_s()
+    setup = Setup(
+        log=LogFacts.of(first.recording, str(path)), options=options, model=model, limbs=limbs,
+        joint_names=signals.joint_names, rate_hz=source.rate_hz, settings=signals.settings,
+        imu_settings=signals.imu_settings, imu_frame_id=signals.imu_frame_id,
+        velocity_convention=source.velocity_convention, motion=motion, n_samples=n,
+        n_identification=n_identification, duration_s=duration_s,
+        body_rotates=rotates(survey.rotation, options, n_identification,
+                             signals.omega is not None),
+        encoder=encoder_noise(first.recording, signals, options,
+                              backward=source.velocity_convention == "backward_difference"),
+        block_samples=None if source.whole is not None else source.block_samples,
+    )
+    warnings = tuple(dict.fromkeys([*model.warnings, *survey.warnings]))
+    return SurveyedLog(setup, equations, survey, warnings, source)
+
+
+def excitation_warnings(log: SurveyedLog, limb: str) -> list[str]:
+    """The limb's excitation warnings (refuses a limb without enough moving samples)."""
+    equations = log.equations[limb]
+    return check_excitation(
+        equations.limb, log.survey.moving_identification(limb, log.setup.n_identification),
+        log.setup.n_identification, log.setup.options)
+
+
+def identifiers(log: SurveyedLog, *, keep_rows: bool) -> list[LimbIdentifier]:
+    """Each limb's identifier, its base parameters found on the log's structure sample."""
+    out = []
+    for name, equations in log.equations.items():
+        warnings = excitation_warnings(log, name)
+        values = log.structure(name)
+        assert values is not None  # check_excitation refused a limb without moving samples
+        dynamics = equations.find_base(values, body_rotates=log.setup.body_rotates)
+        out.append(LimbIdentifier(log.setup, dynamics, warnings=tuple(warnings),
+                                  cache=row_cache(log.setup, dynamics) if keep_rows else None))
+    return out
+
+
+__all__ = ["BlockSource", "SurveyedLog", "excitation_warnings", "identifiers", "open_source",
+           "survey_log"]

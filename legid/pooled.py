@@ -1,0 +1,223 @@
+"""One identification from several logs of one robot: each log conditioned on its own, the
+rows of all of them accumulated per limb.
+
+Pass 1 (:func:`survey_task`) reads, conditions and surveys each log with its own filters,
+edges and gaps. The limbs' base parameters are then found once, from the structure samples of
+every log together (:func:`pooled_bases`). Pass 2 (:func:`rows_task`) feeds each log's blocks
+to deferred limb identifiers, whose accumulators are sufficient statistics of the rows
+(``legid.identification.accumulator``): :func:`analyze_logs` pools them per limb, solves every
+method once, and evaluates the pooled estimates on each log's held-out part. Both passes are
+maps over the logs, through a :class:`~legid.parallel.Runner` (serial, local processes, Dask);
+the answer does not depend on which.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from legid.analysis import Analysis, LimbAnalysis, Setup
+from legid.base_parameters import BaseParameters
+from legid.errors import IdentificationError, RecordingError
+from legid.identification import LimbAccumulator
+from legid.limb_identification import LimbIdentifier, Variant, solve_variants
+from legid.log_survey import SurveyedLog, excitation_warnings, survey_log
+from legid.options import AnalysisOptions
+from legid.parallel import Runner, SerialRunner
+from legid.sampling import StructureValues
+
+FloatArray = NDArray[np.float64]
+
+#: The pooled structure sample keeps at most this many samples per limb (every j-th).
+STRUCTURE_SAMPLES = 8000
+
+
+@dataclass(frozen=True)
+class PooledAnalysis:
+    """The answer of :func:`analyze_logs`.
+
+    Attributes:
+        analysis: the pooled identification: every log's rows (its ``setup`` is the first
+            log's, with the sample counts and durations of all logs; ``setup.source`` lists
+            them); its held-out errors are over every log's held-out part.
+        logs: per log, the setups and its limbs evaluated with the pooled estimates (the
+            held-out errors of that log alone).
+    """
+
+    analysis: Analysis
+    logs: tuple[Analysis, ...]
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        return tuple(log.source for log in self.logs)
+
+
+def survey_task(path: str, options: AnalysisOptions) -> SurveyedLog:
+    """Pass 1 of one log (a task: picklable arguments and result)."""
+    return survey_log(path, options)
+
+
+def rows_task(log: SurveyedLog, bases: dict[str, BaseParameters]) -> list[LimbIdentifier]:
+    """Pass 2 of one log: its rows in deferred identifiers with the pooled base parameters."""
+    identifiers = [
+        LimbIdentifier(log.setup, log.equations[name].with_base(base),
+                       warnings=_excitation(log, name), deferred=True)
+        for name, base in bases.items()
+    ]
+    for block in log.blocks() if identifiers else ():
+        for identifier in identifiers:
+            identifier.feed(block)
+    return identifiers
+
+
+def _excitation(log: SurveyedLog, limb: str) -> tuple[str, ...]:
+    """The limb's excitation warnings in this log; too few moving samples is one more (the
+    other logs may excite the limb)."""
+    try:
+        return tuple(excitation_warnings(log, limb))
+    except IdentificationError as err:
+        return (f"{os.path.basename(log.setup.source)}: {err}",)
+
+
+def check_same_robot(logs: Sequence[SurveyedLog]) -> None:
+    """Refuse logs of different robots: other joints, limbs or kinematics.
+
+    Raises:
+        RecordingError: naming the first log that differs and how.
+    """
+    first = logs[0].setup
+    for log in logs[1:]:
+        setup = log.setup
+        why = _difference(first, setup)
+        if why:
+            raise RecordingError(
+                f"{setup.source} is not a log of the robot of {first.source} ({why}): pool "
+                "only logs of one robot, or analyze them one by one", path=setup.source)
+
+
+def _difference(a: Setup, b: Setup) -> str | None:
+    if a.joint_names != b.joint_names:
+        return f"joints {', '.join(b.joint_names)} instead of {', '.join(a.joint_names)}"
+    limbs_a = [(limb.name, limb.joints) for limb in a.limbs]
+    limbs_b = [(limb.name, limb.joints) for limb in b.limbs]
+    if limbs_a != limbs_b:
+        return "other limbs"
+    ma, mb = a.model.pinocchio_model, b.model.pinocchio_model
+    if list(ma.names) != list(mb.names):
+        return "other joints in its URDF"
+    for j in range(1, ma.njoints):
+        if ma.joints[j].shortname() != mb.joints[j].shortname():
+            return f"joint {ma.names[j]} is of another type"
+        if not np.allclose(ma.jointPlacements[j].homogeneous, mb.jointPlacements[j].homogeneous,
+                           rtol=0.0, atol=1e-9):
+            return f"joint {ma.names[j]} sits elsewhere in its URDF"
+    if a.options.friction != b.options.friction:
+        return "another friction model"
+    return None
+
+
+def pooled_bases(logs: Sequence[SurveyedLog]) -> dict[str, BaseParameters]:
+    """Each limb's base parameters from the structure samples of every log (the body rotates
+    when it rotates in any of them)."""
+    rotates = any(log.setup.body_rotates for log in logs)
+    out: dict[str, BaseParameters] = {}
+    for name, equations in logs[0].equations.items():
+        parts = [values for log in logs if (values := log.structure(name)) is not None]
+        values = StructureValues.concatenate(parts)
+        size = values.q.shape[0]
+        stride = 1
+        while size > stride * STRUCTURE_SAMPLES:
+            stride *= 2
+        keep = np.zeros(size, dtype=bool)
+        keep[::stride] = True
+        out[name] = equations.find_base(values.take(keep), body_rotates=rotates).base
+    return out
+
+
+def _pooled_setup(logs: Sequence[SurveyedLog]) -> Setup:
+    first = logs[0].setup
+    truths = [log.setup.log.truth for log in logs]
+    same_truth = all(t == truths[0] for t in truths)
+    facts = dataclasses.replace(first.log, source=" + ".join(log.setup.source for log in logs),
+                                truth=truths[0] if same_truth else None)
+    return dataclasses.replace(
+        first, log=facts,
+        n_samples=sum(log.setup.n_samples for log in logs),
+        n_identification=sum(log.setup.n_identification for log in logs),
+        duration_s=sum(log.setup.duration_s for log in logs),
+        body_rotates=any(log.setup.body_rotates for log in logs), block_samples=None)
+
+
+def _pool_limb(identifiers: list[LimbIdentifier], setup: Setup) -> LimbAnalysis:
+    """Solve one limb from every log's accumulators; hand the results to each log's
+    identifier; the pooled limb analysis (held-out sums over all logs)."""
+    first = identifiers[0]
+    variants = [
+        Variant(variant.shift, {
+            form: LimbAccumulator.pooled([ident.variants[v].accumulators[form]
+                                          for ident in identifiers])
+            for form in variant.accumulators})
+        for v, variant in enumerate(first.variants)
+    ]
+    results = solve_variants(variants, setup.options.methods, first.dynamics.base,
+                             errors_in_variables=any(i.variance is not None for i in identifiers))
+    for ident in identifiers:
+        ident.finish(results)
+    pooled = copy.copy(first)
+    pooled.setup = setup
+    pooled.results = results
+    pooled.warnings = list(dict.fromkeys(w for i in identifiers for w in i.warnings))
+    pooled._moving = sum(i._moving for i in identifiers)
+    n, tau_sq = 0, np.zeros(len(first.limb.joints))
+    error_sq: dict[str, FloatArray] = {}
+    for ident in identifiers:
+        n_i, tau_i, err_i = ident.holdout_sums()
+        n, tau_sq = n + n_i, tau_sq + tau_i
+        for name, e in err_i.items():
+            error_sq[name] = error_sq.get(name, 0.0) + e
+    pooled.with_holdout_sums(n, tau_sq, error_sq)
+    return pooled.result()
+
+
+def analyze_logs(paths: Sequence[str | os.PathLike[str]], options: AnalysisOptions | None = None,
+                 *, runner: Runner | None = None) -> PooledAnalysis:
+    """Identify every limb from the rows of all ``paths`` (logs of one robot) together.
+
+    Raises:
+        RecordingError: the logs are not of one robot; and whatever one log's analysis raises.
+    """
+    options = options or AnalysisOptions()
+    options.validate()
+    runner = runner or SerialRunner()
+    logs = runner.map(survey_task, [(os.fspath(p), options) for p in paths])
+    check_same_robot(logs)
+    bases = pooled_bases(logs) if options.methods else {}
+    rows = runner.map(rows_task, [(log, bases) for log in logs])
+    setup = _pooled_setup(logs)
+    limbs: dict[str, LimbAnalysis] = {}
+    per_log: list[dict[str, LimbAnalysis]] = [{} for _ in logs]
+    for i, name in enumerate(bases):
+        identifiers = [log_rows[i] for log_rows in rows]
+        limbs[name] = _pool_limb(identifiers, setup)
+        for k, ident in enumerate(identifiers):
+            per_log[k][name] = ident.result()
+    warnings: list[str] = []
+    for log in logs:
+        warnings.extend(f"{os.path.basename(log.setup.source)}: {w}" for w in log.warnings)
+    for name, limb in limbs.items():
+        warnings.extend(f"{name}: {w}" for w in limb.warnings)
+        for method, outcome in limb.methods.items():
+            warnings.extend(f"{name} {method}: {w}" for w in outcome.result.warnings)
+    analyses = tuple(Analysis(log.setup, limbs_k, log.warnings, None)
+                     for log, limbs_k in zip(logs, per_log, strict=True))
+    return PooledAnalysis(Analysis(setup, limbs, tuple(dict.fromkeys(warnings)), None), analyses)
+
+
+__all__ = ["PooledAnalysis", "analyze_logs", "check_same_robot", "pooled_bases", "rows_task",
+           "survey_task"]
