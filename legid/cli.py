@@ -47,6 +47,7 @@ FLAGS: dict[str, str] = {
     "contact_method": "--contact-method", "contact_cutoff_hz": "--contact-cutoff",
     "json": "--json", "rrd": "--rrd", "report": "--report", "stream": "--stream",
     "block_samples": "--block-samples", "force": "--force", "log": "LOG",
+    "jobs": "--jobs", "scheduler": "--scheduler",
 }
 _OPTION = re.compile(r"`([a-z_]+)(?:='([^']*)')?`")
 
@@ -80,7 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
             "methods), validate them on a held-out part, and report."
         ),
     )
-    p.add_argument("log", help="MCAP file, rosbag2 folder or ROS 1 bag")
+    p.add_argument("log", nargs="+",
+                   help="MCAP file, rosbag2 folder or ROS 1 bag; several (files, folders of "
+                        "logs, glob patterns) of one robot are identified together")
     p.add_argument("--limb", action="append", dest="limbs", metavar="NAME",
                    help="analyze only this limb (repeatable; default: every limb)")
     p.add_argument("--methods", default=None,
@@ -147,6 +150,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--block-samples", type=int, default=DEFAULT_BLOCK_SAMPLES, metavar="N",
                    help=f"samples per block when streaming (a multiple of {CHUNK_SAMPLES}; "
                         f"default {DEFAULT_BLOCK_SAMPLES})")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="with several logs: worker processes (default: the cores; 1: serial)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="with several logs: run on this Dask scheduler (tcp://host:8786), or "
+                        "'local' to start a LocalCluster of --jobs workers; the logs must be "
+                        "readable where the workers run (docs/fleet.md)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -256,12 +265,24 @@ def run(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         options = options_from_args(args)
         request = request_from_args(args)
+        from legid.log_paths import expand_logs
         from legid.terminal import format_summary
 
-        result = analyze_log(args.log, options, request)
+        logs = expand_logs(args.log)
+        if len(logs) == 1:
+            result = analyze_log(logs[0], options, request)
+        else:
+            from legid.command import analyze_logs_command
+
+            result = analyze_logs_command(logs, options, request, jobs=args.jobs,
+                                          scheduler=args.scheduler)
         if not args.quiet:
             print(format_summary(result.analysis, color=sys.stdout.isatty(),
                                  contact_forces=result.contact_forces))
+            if result.pooled is not None:
+                from legid.pooled_output import format_sources
+
+                print("\n" + format_sources(result.pooled))
             lines = [*result.written, *(in_flags(n) for n in result.notes)]
             if lines:
                 print("\n" + "\n".join(lines))

@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from legid.analysis import Analysis, LimbAnalysis
     from legid.contact_forces import FootForces
     from legid.diagnostics import BackgroundRrdWriter
+    from legid.pooled import PooledAnalysis
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,7 @@ class CommandResult:
     contact_forces: dict[str, FootForces] | None
     written: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    pooled: PooledAnalysis | None = None
 
 
 def analyze_log(
@@ -129,6 +131,54 @@ def analyze_log(
     if request.rrd:
         result.written.insert(1 if request.json else 0,
                               f"diagnostics: {request.rrd} (open with `rerun {request.rrd}`)")
+    return result
+
+
+def analyze_logs_command(
+    logs: list[str], options: AnalysisOptions, request: OutputRequest, *,
+    jobs: int | None = None, scheduler: str | None = None,
+) -> CommandResult:
+    """Identify every limb from the rows of several logs of one robot together
+    (``legid.pooled``), their passes mapped over ``jobs`` processes or a Dask ``scheduler``
+    (``legid.parallel``); write the JSON. The every-sample outputs of one log (``rrd``,
+    ``report``, ``params``, ``identify_swing``) are refused; the ``.rrd`` implied by ``json``
+    is skipped with a note.
+
+    Raises:
+        OptionError, OutputError: the request cannot work (checked before any work).
+        LegidError: a log, the model or the identification fails, or the logs are not of one
+            robot.
+    """
+    from legid.parallel import runner
+    from legid.pooled import analyze_logs
+
+    options.validate()
+    _check_request(request)
+    wants = [name for name, given in (("rrd", request.rrd and not request.rrd_implied),
+                                      ("report", request.report), ("params", request.params),
+                                      ("identify_swing", request.identify_swing)) if given]
+    if wants:
+        listed = ", ".join(f"`{w}`" for w in wants)
+        raise OptionError(f"{listed} work(s) on one log, and {len(logs)} logs are pooled: drop "
+                          f"{listed} or analyze one log", option=wants[0], value=True)
+    notes = []
+    if request.rrd:
+        notes.append("diagnostics: not written (several logs are pooled; the .rrd shows one "
+                     "log)")
+    request = dataclasses.replace(request, rrd=None)
+    _check_outputs(request)
+    work = runner(jobs, scheduler, tasks=len(logs))
+    try:
+        pooled = analyze_logs(logs, options, runner=work)
+    finally:
+        work.close()
+    result = CommandResult(pooled.analysis, None, notes=notes, pooled=pooled)
+    if request.json:
+        from legid.json_output import write_json
+        from legid.pooled_output import pooled_document
+
+        write_json(pooled_document(pooled), request.json, force=request.force)
+        result.written.append(f"results: {request.json}")
     return result
 
 
@@ -271,4 +321,4 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
             result.written.append(f"report: {page}")
 
 
-__all__ = ["CommandResult", "OutputRequest", "analyze_log"]
+__all__ = ["CommandResult", "OutputRequest", "analyze_log", "analyze_logs_command"]

@@ -92,9 +92,10 @@ class SurveyedLog:
         _, values = self.survey.structure[limb].items(below=self.setup.n_identification)
         return values
 
-    def blocks(self) -> Iterator[Block]:
-        """Pass 2's blocks (the log is read again when the source is gone)."""
-        source = self.source or open_source(self.setup.source, self.setup.options)
+    def blocks(self, path: str | None = None) -> Iterator[Block]:
+        """Pass 2's blocks (the log is read again, from ``path`` if given, when the source is
+        gone)."""
+        source = self.source or open_source(path or self.setup.source, self.setup.options)
         return source.identify_blocks(self.survey)
 
 

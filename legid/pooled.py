@@ -27,6 +27,7 @@ from legid.base_parameters import BaseParameters
 from legid.errors import IdentificationError, RecordingError
 from legid.identification import LimbAccumulator
 from legid.limb_identification import LimbIdentifier, Variant, solve_variants
+from legid.log_paths import local_copy
 from legid.log_survey import SurveyedLog, excitation_warnings, survey_log
 from legid.options import AnalysisOptions
 from legid.parallel import Runner, SerialRunner
@@ -59,8 +60,14 @@ class PooledAnalysis:
 
 
 def survey_task(path: str, options: AnalysisOptions) -> SurveyedLog:
-    """Pass 1 of one log (a task: picklable arguments and result)."""
-    return survey_log(path, options)
+    """Pass 1 of one log (a task: picklable arguments and result); a URL is read through
+    fsspec (``legid.log_paths.local_copy``)."""
+    with local_copy(path) as local:
+        log = survey_log(local, options)
+    if local != path:
+        log.setup = dataclasses.replace(
+            log.setup, log=dataclasses.replace(log.setup.log, source=path))
+    return log
 
 
 def rows_task(log: SurveyedLog, bases: dict[str, BaseParameters]) -> list[LimbIdentifier]:
@@ -70,9 +77,11 @@ def rows_task(log: SurveyedLog, bases: dict[str, BaseParameters]) -> list[LimbId
                        warnings=_excitation(log, name), deferred=True)
         for name, base in bases.items()
     ]
-    for block in log.blocks() if identifiers else ():
-        for identifier in identifiers:
-            identifier.feed(block)
+    if identifiers:
+        with local_copy(log.setup.source) as local:
+            for block in log.blocks(local):
+                for identifier in identifiers:
+                    identifier.feed(block)
     return identifiers
 
 
@@ -144,7 +153,8 @@ def _pooled_setup(logs: Sequence[SurveyedLog]) -> Setup:
     first = logs[0].setup
     truths = [log.setup.log.truth for log in logs]
     same_truth = all(t == truths[0] for t in truths)
-    facts = dataclasses.replace(first.log, source=" + ".join(log.setup.source for log in logs),
+    names = " + ".join(os.path.basename(log.setup.source) for log in logs)
+    facts = dataclasses.replace(first.log, source=names,
                                 truth=truths[0] if same_truth else None)
     return dataclasses.replace(
         first, log=facts,
