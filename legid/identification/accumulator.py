@@ -35,6 +35,8 @@ FloatArray = NDArray[np.float64]
 
 _AUTO_FIRST_BLOCK_ROWS = 16
 _AUTO_MAX_BLOCKS = 40
+#: Most batches a pooled accumulator keeps (those of 8 logs at the adaptive maximum).
+POOLED_MAX_BLOCKS = 8 * _AUTO_MAX_BLOCKS
 
 
 def _triangular(stacked: FloatArray) -> FloatArray:
@@ -192,10 +194,11 @@ class LimbAccumulator:
     def pooled(cls, parts: list[LimbAccumulator]) -> LimbAccumulator:
         """One accumulator of the rows of ``parts`` (e.g. one per log) taken in order.
 
-        Each part's batches are merged pairwise up to the longest batch length of the parts
-        (an adaptive part keeps at most 40 batches after that, too), and the batches are then
-        listed one part after the other: the jackknife deletes a batch of one log at a time,
-        and the factors over all rows are those of the stacked rows.
+        Each part's batches are merged pairwise up to the longest batch length of the parts,
+        and the batches are then listed one part after the other: the jackknife deletes a
+        batch of one log at a time, with the batch length each log would have alone (pooling
+        logs of one length keeps it), and the factors over all rows are those of the stacked
+        rows. Adaptive parts keep at most :data:`POOLED_MAX_BLOCKS` batches (then doubled).
         """
         if not parts:
             raise IdentificationError("no accumulator to pool; give at least one")
@@ -222,7 +225,7 @@ class LimbAccumulator:
             out._n_samples += copy.n_samples
             out._has_errors = out._has_errors or copy._has_errors
         out._block_rows = size
-        while auto and len(out._blocks) > _AUTO_MAX_BLOCKS and len(out._blocks) > 1:
+        while auto and len(out._blocks) > POOLED_MAX_BLOCKS:
             out._double_blocks()
         return out
 
