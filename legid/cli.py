@@ -52,14 +52,17 @@ FLAGS: dict[str, str] = {
 _OPTION = re.compile(r"`([a-z_]+)(?:='([^']*)')?`")
 
 
-def in_flags(message: str) -> str:
+def in_flags(message: str, flags: dict[str, str] | None = None) -> str:
     """A library message with its option names (`` `min_speed` ``, `` `stream='off'` ``) given
-    as this command's flags (``--min-speed``, ``--stream off``)."""
+    as this command's flags (``--min-speed``, ``--stream off``; ``flags``: another command's
+    table)."""
+    table = FLAGS if flags is None else flags
+
     def flag(match: re.Match[str]) -> str:
         name, value = match.group(1), match.group(2)
-        if name not in FLAGS:
+        if name not in table:
             return match.group(0)
-        return FLAGS[name] if value is None else f"{FLAGS[name]} {value}"
+        return table[name] if value is None else f"{table[name]} {value}"
 
     return _OPTION.sub(flag, message)
 

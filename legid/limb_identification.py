@@ -269,9 +269,8 @@ class LimbIdentifier:
         if self.holdout is None or self.holdout.n_samples == 0:
             return
         factors = self.holdout.triangular_factors()  # ||W x − τ||² = ||R [x; −1]||² per joint
-        for name, result in results.items():
-            x = np.append(result.fitted_parameters, -1.0)
-            self._error_sq[name] = np.sum((factors @ x) ** 2, axis=1)
+        self._error_sq = {name: np.sum((factors @ np.append(r.fitted_parameters, -1.0)) ** 2,
+                                       axis=1) for name, r in results.items()}
 
     def holdout_sums(self) -> tuple[int, FloatArray, dict[str, FloatArray]]:
         """Held-out samples, Σ τ² and each method's Σ (τ − τ̂)² per joint (after :meth:`finish`

@@ -195,28 +195,38 @@ def _pool_limb(identifiers: list[LimbIdentifier], setup: Setup) -> LimbAnalysis:
     return pooled.result()
 
 
-def analyze_logs(paths: Sequence[str | os.PathLike[str]], options: AnalysisOptions | None = None,
-                 *, runner: Runner | None = None) -> PooledAnalysis:
-    """Identify every limb from the rows of all ``paths`` (logs of one robot) together.
+def survey_logs(paths: Sequence[str | os.PathLike[str]], options: AnalysisOptions,
+                runner: Runner) -> list[SurveyedLog]:
+    """Pass 1 of every log, mapped through ``runner``."""
+    return runner.map(survey_task, [(os.fspath(p), options) for p in paths])
 
-    Raises:
-        RecordingError: the logs are not of one robot; and whatever one log's analysis raises.
-    """
-    options = options or AnalysisOptions()
-    options.validate()
-    runner = runner or SerialRunner()
-    logs = runner.map(survey_task, [(os.fspath(p), options) for p in paths])
-    check_same_robot(logs)
-    bases = pooled_bases(logs) if options.methods else {}
-    rows = runner.map(rows_task, [(log, bases) for log in logs])
+
+def rows_of(logs: Sequence[SurveyedLog], bases: Sequence[dict[str, BaseParameters]],
+            runner: Runner) -> list[list[LimbIdentifier]]:
+    """Pass 2 of every log (``bases[k]`` for ``logs[k]``), mapped through ``runner``."""
+    return runner.map(rows_task, list(zip(logs, bases, strict=True)))
+
+
+def alone(identifier: LimbIdentifier) -> LimbAnalysis:
+    """The limb from one log's deferred identifier alone: its own accumulators solved, its
+    held-out part evaluated (the identifier is left as it was)."""
+    own = copy.copy(identifier)
+    own.finish(solve_variants(own.variants, own.setup.options.methods, own.dynamics.base,
+                              errors_in_variables=own.variance is not None))
+    return own.result()
+
+
+def pool(logs: Sequence[SurveyedLog], rows: Sequence[list[LimbIdentifier]]) -> PooledAnalysis:
+    """The pooled identification of one robot's logs from their pass-2 identifiers."""
     setup = _pooled_setup(logs)
     limbs: dict[str, LimbAnalysis] = {}
     per_log: list[dict[str, LimbAnalysis]] = [{} for _ in logs]
-    for i, name in enumerate(bases):
+    for i, ident in enumerate(rows[0]):
+        name = ident.limb.name
         identifiers = [log_rows[i] for log_rows in rows]
         limbs[name] = _pool_limb(identifiers, setup)
-        for k, ident in enumerate(identifiers):
-            per_log[k][name] = ident.result()
+        for k, each in enumerate(identifiers):
+            per_log[k][name] = each.result()
     warnings: list[str] = []
     for log in logs:
         warnings.extend(f"{os.path.basename(log.setup.source)}: {w}" for w in log.warnings)
@@ -229,5 +239,21 @@ def analyze_logs(paths: Sequence[str | os.PathLike[str]], options: AnalysisOptio
     return PooledAnalysis(Analysis(setup, limbs, tuple(dict.fromkeys(warnings)), None), analyses)
 
 
-__all__ = ["PooledAnalysis", "analyze_logs", "check_same_robot", "pooled_bases", "rows_task",
-           "survey_task"]
+def analyze_logs(paths: Sequence[str | os.PathLike[str]], options: AnalysisOptions | None = None,
+                 *, runner: Runner | None = None) -> PooledAnalysis:
+    """Identify every limb from the rows of all ``paths`` (logs of one robot) together.
+
+    Raises:
+        RecordingError: the logs are not of one robot; and whatever one log's analysis raises.
+    """
+    options = options or AnalysisOptions()
+    options.validate()
+    runner = runner or SerialRunner()
+    logs = survey_logs(paths, options, runner)
+    check_same_robot(logs)
+    bases = pooled_bases(logs) if options.methods else {}
+    return pool(logs, rows_of(logs, [bases] * len(logs), runner))
+
+
+__all__ = ["PooledAnalysis", "alone", "analyze_logs", "check_same_robot", "pool", "pooled_bases",
+           "rows_of", "rows_task", "survey_logs", "survey_task"]
