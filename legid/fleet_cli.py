@@ -84,6 +84,9 @@ def run(argv: Sequence[str] | None = None) -> int:
         from legid.outputs import check_target
         from legid.parallel import runner
 
+        if not args.threshold > 0:
+            raise UsageError(f"--threshold must be a positive number of standard errors, got "
+                             f"{args.threshold}")
         check_target(args.out, force=args.force, kind="folder")
         robots = fleet_logs(args.fleet)
         work = runner(args.jobs, args.scheduler, tasks=sum(len(v) for v in robots.values()))
