@@ -148,6 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"samples per block when streaming (a multiple of {CHUNK_SAMPLES}; "
                         f"default {DEFAULT_BLOCK_SAMPLES})")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--wide", action="store_true",
+                   help="print every expression whole and every method side by side (default: "
+                        "fit the terminal's width)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
@@ -256,15 +259,15 @@ def run(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         options = options_from_args(args)
         request = request_from_args(args)
-        from legid.terminal import format_summary
+        from legid.live_output import LiveOutput
 
-        result = analyze_log(args.log, options, request)
-        if not args.quiet:
-            print(format_summary(result.analysis, color=sys.stdout.isatty(),
-                                 contact_forces=result.contact_forces))
-            lines = [*result.written, *(in_flags(n) for n in result.notes)]
-            if lines:
-                print("\n" + "\n".join(lines))
+        with LiveOutput(quiet=args.quiet, wide=args.wide, translate=in_flags,
+                        incremental=not request.identify_swing) as out:
+            out.start(args.log)
+            result = analyze_log(args.log, options, request, on_setup=out.setup,
+                                 on_limb=out.limb, on_writing=out.writing)
+            out.finish(result.analysis, result.contact_forces,
+                       [*result.written, *(in_flags(n) for n in result.notes)])
         return EXIT_OK
     except UsageError as err:
         if debug:

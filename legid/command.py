@@ -19,7 +19,7 @@ from legid.options import METHOD_NAMES, AnalysisOptions, MethodName
 from legid.outputs import check_target, probe_writable
 
 if TYPE_CHECKING:
-    from legid.analysis import Analysis, LimbAnalysis
+    from legid.analysis import Analysis, LimbAnalysis, Setup
     from legid.contact_forces import FootForces
     from legid.diagnostics import BackgroundRrdWriter
 
@@ -78,8 +78,14 @@ def analyze_log(
     request: OutputRequest,
     *,
     on_limb: Callable[[LimbAnalysis], None] | None = None,
+    on_setup: Callable[[Setup], None] | None = None,
+    on_writing: Callable[[], None] | None = None,
 ) -> CommandResult:
     """Analyze ``log``, estimate its contact forces where asked or possible, write the outputs.
+
+    ``on_setup`` (the setup fixed, before any limb), ``on_limb`` (each limb as it is done) and
+    ``on_writing`` (the analysis done, the outputs next) let a caller show progress; with
+    ``identify_swing`` they concern the first analysis (the one that finds the swing phases).
 
     Raises:
         OptionError, OutputError: the request cannot work (checked before any work).
@@ -113,10 +119,12 @@ def analyze_log(
 
         analysis = analyze(log, options,
                            on_conditioned=writer.start if writer is not None else None,
-                           on_limb=limb_done)
+                           on_limb=limb_done, on_setup=on_setup)
         forces = _contact_forces(analysis, request, notes)
         if request.identify_swing:
             analysis = _identify_swing(log, options, forces)
+        if on_writing is not None:
+            on_writing()
         if writer is not None:
             writer.submit(analysis, forces)  # the child writes while this process goes on
         result = CommandResult(analysis, forces, notes=notes)

@@ -54,7 +54,7 @@ def to_document(
             "filter": options.filter,
             "holdout": options.holdout,
             "rotation": options.rotation,
-            "use_imu": options.use_imu,
+            "use_imu": setup.motion.from_imu,  # as used: False for a log without IMU
             "friction": list(options.friction.terms),
             "window_s": options.window_s,
             "min_speed": options.min_speed,

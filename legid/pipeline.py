@@ -63,6 +63,7 @@ def analyze(
     *,
     on_conditioned: Callable[[Setup, Conditioned], None] | None = None,
     on_limb: Callable[[LimbAnalysis], None] | None = None,
+    on_setup: Callable[[Setup], None] | None = None,
 ) -> Analysis:
     """Identify the base parameters of every limb of the robot in the log at ``path``.
 
@@ -72,6 +73,8 @@ def analyze(
         on_conditioned: called once the setup is fixed, before identification, with the whole
             log's signals (not called when the log is streamed: there are none).
         on_limb: called with each limb's analysis as soon as it is done.
+        on_setup: called once the setup is fixed (the log read, the samples counted), before
+            any limb is identified, for a whole log and a streamed one alike (progress).
     Raises:
         RecordingError, ModelError, SignalError, IdentificationError, OptionError: with a
             one-line message saying what was expected, what was found and what to do.
@@ -114,6 +117,8 @@ def analyze(
                               backward=source.velocity_convention == "backward_difference"),
         block_samples=None if source.whole is not None else source.block_samples,
     )
+    if on_setup is not None:
+        on_setup(setup)
     if on_conditioned is not None and source.whole is not None:
         on_conditioned(setup, source.whole)
     identifiers = [_identifier(setup, equations[limb.name], survey, keep_rows=(

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from legid.analysis import Analysis, LimbAnalysis
+from legid.labels import decoupling
 from legid.options import MethodName
 
 
@@ -54,8 +55,7 @@ def run_table(analysis: Analysis) -> str:
                     f"{analysis.n_identification} identification, "
                     f"{n - analysis.n_identification} held out"),
         ("IMU", f"`{setup.imu_frame_id}`" if setup.imu_frame_id else "none (body assumed fixed)"),
-        ("decoupling", ("IMU" if opt.use_imu else "none (fixed upright body)")
-         + ("" if opt.rotation else ", rotation ignored")),
+        ("decoupling", decoupling(setup)),
         ("filter", filt),
         ("friction terms", ", ".join(friction) or "none"),
         ("encoder errors in variables", _encoder_text(analysis)),

@@ -1,9 +1,16 @@
-"""What ``legid-analyze`` prints: a Table III per limb, condition numbers, held-out errors and
-the foot contact-force errors."""
+"""What ``legid-analyze`` prints: the header, a Table III per limb (units, the estimate closest
+to the truth marked), condition numbers, held-out errors and the foot contact-force errors.
+
+Tables fit ``width`` characters (the terminal's, see :func:`terminal_width`): expressions are
+clipped and the methods split into several parts when they do not fit; ``wide`` prints every
+expression whole and every method side by side.
+"""
 
 from __future__ import annotations
 
 import math
+import shutil
+import textwrap
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -11,67 +18,123 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from legid import __version__
-from legid.analysis import Analysis, LimbAnalysis
+from legid.analysis import Analysis, LimbAnalysis, Setup
+from legid.labels import base_units, decoupling, percent, significant
+from legid.options import MethodName
+from legid.text_table import Column, render
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
 
-EXPRESSION_WIDTH = 44
+#: Width when the output is not a terminal and ``COLUMNS`` is unset.
+FALLBACK_WIDTH = 100
+BOLD = ("\x1b[1m", "\x1b[0m")
 
 
-def _fmt(value: float | None, width: int = 9) -> str:
-    if value is None or not math.isfinite(value):
-        return "-".rjust(width)
-    if value != 0 and (abs(value) >= 1e4 or abs(value) < 1e-3):
-        return f"{value:.2e}".rjust(width)
-    return f"{value:.4f}".rjust(width)
+def terminal_width() -> int:
+    """The terminal's width in characters (``COLUMNS`` when set, else the terminal's, else
+    :data:`FALLBACK_WIDTH`)."""
+    return shutil.get_terminal_size((FALLBACK_WIDTH, 24)).columns
 
 
-def _clip(text: str, width: int) -> str:
-    return text if len(text) <= width else text[: width - 1] + "…"
+def format_start(source: str) -> str:
+    """The first line, printed before any work."""
+    return f"legid {__version__}: {Path(source).name}"
 
 
-def format_summary(
-    analysis: Analysis,
-    *,
-    color: bool = False,
-    contact_forces: Mapping[str, FootForces] | None = None,
-) -> str:
-    """The text a person reads at a glance: per limb, a Table III, conditions, held-out errors,
-    and the foot contact-force errors when given."""
-    lines: list[str] = []
-    n = analysis.n_samples
-    meta = analysis.setup.log.metadata
-    lines.append(
-        f"legid {__version__}: {Path(analysis.source).name}"
-        + (f" (robot {meta['robot']}, scenario {meta.get('scenario', '?')},"
-           f" sensors {meta.get('sensor_profile', '?')})" if "robot" in meta else "")
-    )
-    split = (
-        f"{analysis.n_identification} identified, {n - analysis.n_identification} held out"
-        if analysis.options.methods else "no identification"
-    )
-    blocks = analysis.setup.block_samples
-    streamed = f" (streamed in blocks of {blocks})" if blocks is not None else ""
-    lines.append(
-        f"{n} samples{streamed}, {split}; filter {analysis.options.filter}; "
-        f"decoupling {'IMU' if analysis.options.use_imu else 'none (body fixed)'}"
-        f"{'' if analysis.options.rotation else ', no rotation'}"
-    )
-    for limb in analysis.limbs.values():
-        lines.append("")
-        lines.extend(_limb_lines(limb, color=color))
-    if contact_forces:
-        lines.append("")
-        lines.extend(_contact_lines(contact_forces))
-    if analysis.warnings:
-        lines.append("")
-        lines.append("warnings:")
-        lines.extend(f"  - {w}" for w in analysis.warnings)
+def _wrap(text: str, width: int | None, indent: str = "  ") -> str:
+    return text if width is None else "\n".join(
+        textwrap.wrap(text, width, subsequent_indent=indent, break_on_hyphens=False))
+
+
+def format_setup(setup: Setup, *, identified: bool = True, width: int | None = None) -> str:
+    """What the analysis fixed: the robot, the samples and their split, the filter, the
+    decoupling (as used: a log without IMU says so); wrapped to ``width`` when given."""
+    meta = setup.log.metadata
+    robot = (f"robot {meta['robot']}, scenario {meta.get('scenario', '?')}, "
+             f"sensors {meta.get('sensor_profile', '?')}; " if "robot" in meta else "")
+    n = setup.n_samples
+    split = (f"{setup.n_identification} identified, {n - setup.n_identification} held out"
+             if identified and setup.options.methods else "no identification")
+    streamed = (f" (streamed in blocks of {setup.block_samples})"
+                if setup.block_samples is not None else "")
+    return _wrap(f"{robot}{n} samples{streamed}, {split}; filter {setup.options.filter}; "
+                 f"decoupling {decoupling(setup)}", width)
+
+
+def format_limb(limb: LimbAnalysis, *, width: int | None = None, wide: bool = False,
+                color: bool = False) -> str:
+    """One limb: its base parameters (expression, unit, truth, every method's estimate ± σ),
+    condition numbers and held-out errors; fitting ``width`` unless ``wide``."""
+    fit = None if wide else (width or terminal_width())
+    bold = BOLD if color else ("", "")
+    base, methods, truth = limb.base, list(limb.methods), limb.true_values
+    lines = [_wrap(f"limb {limb.limb.name}: joints {', '.join(limb.limb.joints)}; "
+                   f"{len(base.names)} base parameters{_unidentifiable(limb)}", fit)]
+    best: list[int | None] = [None] * len(base.names)
+    if truth is not None and methods:
+        for i in range(len(base.names)):
+            errors = [abs(float(limb.methods[m].result.estimates[i]) - float(truth[i]))
+                      for m in methods]
+            best[i] = int(np.argmin(errors))
+    keys = [Column("param", list(base.names), right=False),
+            Column("link", [str(int(k)) for k in base.link]),
+            Column("unit", list(base_units(base)), right=False)]
+    if truth is not None:
+        keys.append(Column("true", [significant(float(v)) for v in truth]))
+    groups = []
+    for k, m in enumerate(methods):
+        result = limb.methods[m].result
+        marked = frozenset(i for i, b in enumerate(best) if b == k)
+        cells = [f"{significant(float(e))} ±{significant(float(s), 2)}"
+                 + ("" if color else "*" if i in marked else " ")
+                 for i, (e, s) in enumerate(zip(result.estimates, result.std_errors,
+                                                 strict=True))]
+        groups.append(Column(f"{m} ± σ", cells, emphasized=marked))
+    flexible = Column("expression", list(base.expressions()), right=False)
+    lines += render(keys, groups, flexible=flexible, width=fit, bold=bold)
+    if truth is not None and methods:
+        lines.append("  (" + ("bold" if color else "*") + ": closest to the truth)")
+    if methods:
+        lines.append("  condition numbers:")
+        lines += [f"    {m:15} " + ", ".join(f"{c:.4g}" for c in
+                                            limb.methods[m].result.condition_numbers)
+                  for m in methods]
+    lines += _holdout_lines(limb, methods, fit)
     return "\n".join(lines)
 
 
-def _contact_lines(contact_forces: Mapping[str, FootForces]) -> list[str]:
+def _unidentifiable(limb: LimbAnalysis) -> str:
+    lost = limb.base.unidentifiable
+    if not lost:
+        return ""
+    if len(lost) <= 6:
+        return f"; not identifiable: {', '.join(lost)}"
+    return f"; {len(lost)} standard parameters enter no base parameter"
+
+
+def _holdout_lines(limb: LimbAnalysis, methods: list[MethodName], width: int | None
+                   ) -> list[str]:
+    rms = limb.torque_rms
+    shown = [m for m in methods if limb.methods[m].holdout_rms is not None]
+    if rms is None or not shown:
+        return []
+    keys = [Column("joint", list(limb.limb.joints), right=False),
+            Column("torque RMS", [significant(float(r)) for r in rms])]
+    groups = []
+    for m in shown:
+        hold = limb.methods[m].holdout_rms
+        assert hold is not None
+        groups.append(Column(m, [
+            f"{significant(float(h), 2)} ({percent(100.0 * h / r if r > 0 else math.nan)})"
+            for h, r in zip(hold, rms, strict=True)]))
+    return [_wrap("  held-out torque RMS error [N·m] (% of the joint's torque RMS):", width,
+                  "    "),
+            *render(keys, groups, width=width)]
+
+
+def format_contacts(contact_forces: Mapping[str, FootForces]) -> str:
+    """The foot contact forces' RMS errors against the truth [N]."""
     first = next(iter(contact_forces.values()))
     lines = [
         f"foot contact forces from the identified dynamics (low-pass {first.cutoff_hz:g} Hz), "
@@ -81,70 +144,48 @@ def _contact_lines(contact_forces: Mapping[str, FootForces]) -> list[str]:
     for foot, forces in contact_forces.items():
         all_, stance, swing = (forces.errors(p) for p in ("all", "stance", "swing"))
 
-        def cell(x: float | None) -> str:
-            return "-".rjust(9) if x is None else f"{x:9.2f}"
+        def cell(x: float | None, w: int = 9) -> str:
+            return ("-" if x is None else f"{x:.2f}").rjust(w)
 
         lines.append(
             f"  {foot:12} {cell(all_['rms_error_vertical'])} {cell(all_['rms_error_3d'])} "
             f"{cell(stance['rms_error_vertical'])} {cell(swing['rms_error_vertical'])} "
-            f"{cell(all_['truth_rms']):>10}"
+            f"{cell(all_['truth_rms'], 10)}"
         )
-    return lines
+    return "\n".join(lines)
 
 
-def _limb_lines(limb: LimbAnalysis, *, color: bool) -> list[str]:
-    base = limb.base
-    methods = list(limb.methods)
-    truth = limb.true_values
-    lines = [
-        f"limb {limb.limb.name}: joints {', '.join(limb.limb.joints)}; "
-        f"{len(base.names)} base parameters"
-        + (f"; not identifiable: {', '.join(base.unidentifiable)}" if base.unidentifiable
-           and len(base.unidentifiable) <= 6 else
-           f"; {len(base.unidentifiable)} standard parameters enter no base parameter"
-           if base.unidentifiable else "")
-    ]
-    header = f"  {'param':6} {'link':>4}  {'expression':{EXPRESSION_WIDTH}} {'true':>9}"
-    for m in methods:
-        header += f"  {m:>19} "
-    lines.append(header)
-    expressions = base.expressions()
-    bold, reset = ("\x1b[1m", "\x1b[0m") if color else ("", "")
-    for i, name in enumerate(base.names):
-        expression = _clip(expressions[i], EXPRESSION_WIDTH).ljust(EXPRESSION_WIDTH)
-        true_cell = _fmt(None if truth is None else float(truth[i]))
-        row = f"  {name:6} {int(base.link[i]):>4}  {expression} {true_cell}"
-        best = None
-        if truth is not None and methods:
-            errors = [abs(float(limb.methods[m].result.estimates[i]) - truth[i]) for m in methods]
-            best = int(np.argmin(errors))
-        for k, m in enumerate(methods):
-            result = limb.methods[m].result
-            cell = f"{_fmt(float(result.estimates[i]))} ±{_fmt(float(result.std_errors[i]), 8)}"
-            if best == k and color:
-                cell = f"{bold}{cell}{reset} "
-            else:
-                cell += "*" if best == k else " "
-            row += f"  {cell}"
-        lines.append(row)
-    if truth is not None and not color:
-        lines.append("  (* closest to the truth)")
-    lines.append("  condition numbers:")
-    for m in methods:
-        conds = ", ".join(f"{c:.4g}" for c in limb.methods[m].result.condition_numbers)
-        lines.append(f"    {m:15} {conds}")
-    if limb.torque_rms is not None:
-        lines.append("  held-out torque RMS error [N·m] (% of the joint's torque RMS):")
-        for j, joint in enumerate(limb.limb.joints):
-            row = f"    {joint:15} torque RMS {limb.torque_rms[j]:8.3f}"
-            for m in methods:
-                hold = limb.methods[m].holdout_rms
-                if hold is None:
-                    continue
-                pct = 100.0 * hold[j] / limb.torque_rms[j] if limb.torque_rms[j] > 0 else math.nan
-                row += f"  {m} {hold[j]:.4f} ({pct:.2f}%)"
-            lines.append(row)
-    return lines
+def format_warnings(warnings: tuple[str, ...]) -> str:
+    """The warnings, one per line ("" when none)."""
+    return "\n".join(["warnings:", *(f"  - {w}" for w in warnings)]) if warnings else ""
 
 
-__all__ = ["format_summary"]
+def format_summary(
+    analysis: Analysis,
+    *,
+    color: bool = False,
+    contact_forces: Mapping[str, FootForces] | None = None,
+    width: int | None = None,
+    wide: bool = False,
+) -> str:
+    """Everything at once: the header, every limb, the contact forces, the warnings."""
+    parts = [format_start(analysis.source), format_setup(analysis.setup)]
+    text = "\n".join(parts)
+    blocks = [format_limb(limb, width=width, wide=wide, color=color)
+              for limb in analysis.limbs.values()]
+    if contact_forces:
+        blocks.append(format_contacts(contact_forces))
+    if analysis.warnings:
+        blocks.append(format_warnings(analysis.warnings))
+    return "\n\n".join([text, *blocks])
+
+
+__all__ = [
+    "format_contacts",
+    "format_limb",
+    "format_setup",
+    "format_start",
+    "format_summary",
+    "format_warnings",
+    "terminal_width",
+]
