@@ -82,6 +82,8 @@ class Setup:
             than gyro noise and bias).
         encoder: the encoders' error model (``direct`` corrects for it), or None.
         block_samples: samples per block when the log is streamed, None for a whole log.
+        ablated: what of the body's measured motion an ablation leaves out of the model while
+            the body moves (e.g. "the body's rotation (`rotation`)"), or None.
     """
 
     log: LogFacts
@@ -101,6 +103,7 @@ class Setup:
     body_rotates: bool
     encoder: EncoderNoise | None
     block_samples: int | None
+    ablated: str | None = None
 
     @property
     def source(self) -> str:

@@ -15,6 +15,7 @@ import argparse
 import math
 import re
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -252,6 +253,14 @@ def _message(err: LegidError) -> str:
     return in_flags(str(err))
 
 
+def _library_warnings(caught: Sequence[warnings.WarningMessage]) -> tuple[str, ...]:
+    """Python warnings a library raised during the run (numpy's RuntimeWarnings), one line each,
+    without repeats."""
+    return tuple(dict.fromkeys(
+        f"{w.category.__name__} in {Path(w.filename).name}:{w.lineno}: {w.message}"
+        for w in caught))
+
+
 def run(argv: Sequence[str] | None = None) -> int:
     """Run ``legid-analyze`` and return its exit code."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
@@ -262,12 +271,16 @@ def run(argv: Sequence[str] | None = None) -> int:
         from legid.live_output import LiveOutput
 
         with LiveOutput(quiet=args.quiet, wide=args.wide, translate=in_flags,
-                        incremental=not request.identify_swing) as out:
-            out.start(args.log)
-            result = analyze_log(args.log, options, request, on_setup=out.setup,
+                        incremental=not request.identify_swing) as out, \
+                warnings.catch_warnings(record=not debug) as caught:
+            if not debug:  # a library's warnings join ours instead of going to stderr
+                warnings.simplefilter("always")
+            result = analyze_log(args.log, options, request,
+                                 on_start=lambda: out.start(args.log), on_setup=out.setup,
                                  on_limb=out.limb, on_writing=out.writing)
             out.finish(result.analysis, result.contact_forces,
-                       [*result.written, *(in_flags(n) for n in result.notes)])
+                       [*result.written, *(in_flags(n) for n in result.notes)],
+                       extra_warnings=_library_warnings(caught or []))
         return EXIT_OK
     except UsageError as err:
         if debug:

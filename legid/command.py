@@ -78,12 +78,14 @@ def analyze_log(
     request: OutputRequest,
     *,
     on_limb: Callable[[LimbAnalysis], None] | None = None,
+    on_start: Callable[[], None] | None = None,
     on_setup: Callable[[Setup], None] | None = None,
     on_writing: Callable[[], None] | None = None,
 ) -> CommandResult:
     """Analyze ``log``, estimate its contact forces where asked or possible, write the outputs.
 
-    ``on_setup`` (the setup fixed, before any limb), ``on_limb`` (each limb as it is done) and
+    ``on_start`` (the request checked, the work begins), ``on_setup`` (the setup fixed, before
+    any limb), ``on_limb`` (each limb as it is done) and
     ``on_writing`` (the analysis done, the outputs next) let a caller show progress; with
     ``identify_swing`` they concern the first analysis (the one that finds the swing phases).
 
@@ -101,6 +103,8 @@ def analyze_log(
     notes: list[str] = []
     options, request = _settle_streaming(log, options, request, notes)
     _check_outputs(request)
+    if on_start is not None:
+        on_start()
     writer = _background_writer(request)
     # The .rrd and the report show every method's torque prediction on every sample: the
     # analysis keeps them from the regressor rows it evaluates anyway. A background writer

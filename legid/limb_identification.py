@@ -306,7 +306,13 @@ class LimbIdentifier:
                 for joint, e, r in zip(self.limb.joints, error, torque_rms, strict=True)
                 if r > 0 and e > POOR_HOLDOUT_FRACTION * r
             ]
-            if poor:
+            if poor and self.setup.ablated is not None:
+                self.warnings.append(
+                    f"{name} predicts the held-out torques poorly ({', '.join(poor)} of their "
+                    f"RMS): the model leaves out {self.setup.ablated} while the body rotates; "
+                    "the ablation, not the recording, is the likely cause"
+                )
+            elif poor:
                 self.warnings.append(
                     f"{name} predicts the held-out torques poorly ({', '.join(poor)} of their "
                     "RMS): the identification part does not excite what the held-out part "

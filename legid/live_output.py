@@ -119,8 +119,9 @@ class LiveOutput:
         self._bar("writing outputs", None)
 
     def finish(self, analysis: Analysis, contact_forces: Mapping[str, FootForces] | None,
-               lines: list[str]) -> None:
-        """The end: limbs not printed yet, contact forces, warnings, the outputs written."""
+               lines: list[str], extra_warnings: tuple[str, ...] = ()) -> None:
+        """The end: limbs not printed yet, contact forces, warnings (the analysis's, then
+        ``extra_warnings``), the outputs written."""
         from legid.terminal import format_contacts, format_setup, format_warnings, terminal_width
 
         self._stop()
@@ -132,9 +133,9 @@ class LiveOutput:
                 self._print("\n" + self._limb_text(limb))
         if contact_forces:
             self._print("\n" + format_contacts(contact_forces))
-        if analysis.warnings:
-            self._print("\n" + format_warnings(tuple(self.translate(w)
-                                                      for w in analysis.warnings)))
+        said = (*(self.translate(w) for w in analysis.warnings), *extra_warnings)
+        if said:
+            self._print("\n" + format_warnings(said))
         if lines:
             self._print("\n" + "\n".join(lines))
 

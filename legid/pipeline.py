@@ -23,6 +23,7 @@ from legid.options import AnalysisOptions
 from legid.regressors import LimbRegressor
 from legid.schema import VelocityConvention
 from legid.setup import (
+    ablated_motion,
     check_excitation,
     encoder_noise,
     identification_samples,
@@ -116,6 +117,8 @@ def analyze(
         encoder=encoder_noise(first.recording, signals, options,
                               backward=source.velocity_convention == "backward_difference"),
         block_samples=None if source.whole is not None else source.block_samples,
+        ablated=ablated_motion(survey.rotation, options, n_identification,
+                               signals.omega is not None),
     )
     if on_setup is not None:
         on_setup(setup)

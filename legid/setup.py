@@ -188,6 +188,18 @@ def rotates(sample: StrideSample[GyroValues], options: AnalysisOptions, n_identi
     return rotation_spread(sample, n_identification) > ROTATION_EXCITATION_RAD_S
 
 
+def ablated_motion(sample: StrideSample[GyroValues], options: AnalysisOptions,
+                   n_identification: int, has_imu: bool) -> str | None:
+    """What of the body's measured rotation an ablation (`use_imu=False`, `rotation=False`)
+    leaves out of the model, or None (no ablation, no IMU, or a body that does not rotate)."""
+    if not has_imu or (options.use_imu and options.rotation):
+        return None
+    if rotation_spread(sample, n_identification) <= ROTATION_EXCITATION_RAD_S:
+        return None
+    return ("the IMU (`use_imu`)" if not options.use_imu
+            else "the body's rotation (`rotation`)")
+
+
 def check_excitation(limb: Limb, n_moving: int, n_identification: int,
                      options: AnalysisOptions) -> list[str]:
     """Refuse a limb with too few moving identification samples; warn when they are few.
@@ -212,6 +224,7 @@ def check_excitation(limb: Limb, n_moving: int, n_identification: int,
 
 __all__ = [
     "ROTATION_EXCITATION_RAD_S",
+    "ablated_motion",
     "check_excitation",
     "encoder_noise",
     "identification_samples",

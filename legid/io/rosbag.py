@@ -7,6 +7,8 @@ notes), so a rosbag2 folder whose storage is MCAP is read file by file with
 
 from __future__ import annotations
 
+import re
+
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -54,6 +56,22 @@ def open_rosbag2_mcap(folder: Path, files: list[Path]) -> LogSource:
     return merged
 
 
+_MARK = re.compile(r'in "[^"]*", line (\d+), column (\d+)')
+
+
+def one_line(message: str) -> str:
+    """A library's multi-line message (a YAML error quotes the source and points at it with a
+    caret) as one line: its first line, what was expected, and where."""
+    lines = [line for line in message.splitlines() if line.strip()]
+    if len(lines) <= 1:
+        return message.strip()
+    marks = [m for line in lines if (m := _MARK.search(line))]
+    said = [line.strip() for line in lines[1:]
+            if not line[:1].isspace() and not _MARK.search(line)]
+    where = f" (line {marks[-1].group(1)}, column {marks[-1].group(2)})" if marks else ""
+    return "; ".join([lines[0].strip().rstrip(":"), *said]) + where
+
+
 def open_with_rosbags(path: Path) -> LogSource:
     """A ROS 1 ``.bag`` or a rosbag2 folder (sqlite3 storage) via rosbags' ``AnyReader``."""
     try:
@@ -61,7 +79,8 @@ def open_with_rosbags(path: Path) -> LogSource:
         reader.open()
     except (AnyReaderError, OSError, ValueError, KeyError) as err:
         raise RecordingError(
-            f"cannot read {path} as a ROS bag: {err}; expected a ROS 1 .bag or a rosbag2 folder",
+            f"cannot read {path} as a ROS bag: {one_line(str(err))}; expected a ROS 1 .bag or a "
+            "rosbag2 folder",
             path=str(path),
         ) from err
     channels: dict[int, ChannelInfo] = {}
