@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from legid.analysis import Analysis, LimbAnalysis, Setup
     from legid.contact_forces import FootForces
     from legid.diagnostics import BackgroundRrdWriter
+    from legid.parameter_files import LimbParameters
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,15 @@ def analyze_log(
     notes: list[str] = []
     options, request = _settle_streaming(log, options, request, notes)
     _check_outputs(request)
+    if options.urdf is not None:  # a bad --urdf is found before the log is read (again later)
+        from legid.text_input import read_text_file
+
+        read_text_file(options.urdf, option="urdf", what="a URDF (XML) robot description")
+    parameters = None
+    if request.params:  # checked before the work, used after it
+        from legid.parameter_files import load_parameters
+
+        parameters = load_parameters(request.params, method=request.contact_method)
     if on_start is not None:
         on_start()
     writer = _background_writer(request)
@@ -124,7 +134,7 @@ def analyze_log(
         analysis = analyze(log, options,
                            on_conditioned=writer.start if writer is not None else None,
                            on_limb=limb_done, on_setup=on_setup)
-        forces = _contact_forces(analysis, request, notes)
+        forces = _contact_forces(analysis, request, parameters, notes)
         if request.identify_swing:
             analysis = _identify_swing(log, options, forces)
         if on_writing is not None:
@@ -217,24 +227,21 @@ def _background_writer(request: OutputRequest) -> BackgroundRrdWriter | None:
     return BackgroundRrdWriter(request.rrd, force=request.force)
 
 
-def _contact_forces(analysis: Analysis, request: OutputRequest, notes: list[str]
+def _contact_forces(analysis: Analysis, request: OutputRequest,
+                    parameters: dict[str, LimbParameters] | None, notes: list[str]
                     ) -> dict[str, FootForces] | None:
     """Foot contact forces: with ``params``, or with the log's own identification when the log
     has true contact wrenches to compare with (not for a streamed log: they need every
     sample)."""
     from legid.contact_forces import DEFAULT_CUTOFF_HZ, estimate_contact_forces
-    from legid.parameter_files import load_parameters
 
     if analysis.streamed:  # params was refused before the analysis
         if analysis.setup.log.contacts:
             notes.append("contact forces: not estimated (the log was analyzed block by block; "
                          "`stream='off'` estimates them)")
         return None
-    if request.params:
-        parameters = load_parameters(request.params, method=request.contact_method)
-    elif analysis.setup.log.contacts and request.contact_method in analysis.options.methods:
-        parameters = None
-    else:
+    if parameters is None and not (analysis.setup.log.contacts
+                                   and request.contact_method in analysis.options.methods):
         return None
     cutoff = (DEFAULT_CUTOFF_HZ if request.contact_cutoff_hz is None
               else request.contact_cutoff_hz)

@@ -8,7 +8,6 @@ notes), so a rosbag2 folder whose storage is MCAP is read file by file with
 from __future__ import annotations
 
 import re
-
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
