@@ -1,8 +1,9 @@
 """A Markdown summary of an analysis: inputs, options, results tables, warnings.
 
 Shared by the ``.rrd`` (:mod:`legid.diagnostics`, shown in a text view) and the static report
-(:mod:`legid.plots`, the head of ``report.md``). Numbers are printed with 4 significant digits
-(display only); units are in the column headers.
+(:mod:`legid.report`, the head of ``report.md``). Numbers are printed with 4 significant
+digits (standard errors and percentages with 2; display only); units are in the column headers
+or, for the base parameters, in their own column.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from legid.analysis import Analysis, LimbAnalysis
-from legid.labels import decoupling
+from legid.labels import base_units, decoupling, significant
 from legid.options import MethodName
 
 
@@ -25,8 +26,9 @@ def markdown_summary(
     (the analysis's, then ``extra_warnings`` from the writer of the summary)."""
     h = "#" * heading_level
     parts = [f"{h} legid analysis of `{Path(analysis.source).name}`", run_table(analysis)]
-    parts.append(f"{h}# Results per limb and method")
-    parts.append(results_table(analysis))
+    if analysis.limbs:
+        parts.append(f"{h}# Results per limb and method")
+        parts.append(results_table(analysis))
     for name, limb in analysis.limbs.items():
         parts.append(f"{h}# Base parameters of {name}")
         parts.append(parameter_table(limb))
@@ -51,32 +53,34 @@ def run_table(analysis: Analysis) -> str:
         ("log", f"`{analysis.source}`"),
         ("robot / scenario / profile / seed", " / ".join(
             meta.get(k, "?") for k in ("robot", "scenario", "sensor_profile", "seed"))),
-        ("samples", f"{n} at {setup.rate_hz:.5g} Hz ({duration:.4g} s): "
-                    f"{analysis.n_identification} identification, "
-                    f"{n - analysis.n_identification} held out"),
+        ("samples", f"{n} at {setup.rate_hz:.5g} Hz ({duration:.4g} s): " + (
+            f"{analysis.n_identification} identification, "
+            f"{n - analysis.n_identification} held out" if analysis.limbs else
+            "no identification (contact forces from `params`)")),
         ("IMU", f"`{setup.imu_frame_id}`" if setup.imu_frame_id else "none (body assumed fixed)"),
         ("decoupling", decoupling(setup)),
         ("filter", filt),
         ("friction terms", ", ".join(friction) or "none"),
         ("encoder errors in variables", _encoder_text(analysis)),
-        ("methods", ", ".join(opt.methods)),
+        ("methods", ", ".join(opt.methods) or "none"),
         ("truth in the log", "yes" if log.truth is not None else "no"),
         ("contacts in the log", ", ".join(log.contacts) or "none"),
     ]
-    return _table(("", ""), rows)
+    return _table(("run", "value"), rows)
 
 
 def results_table(analysis: Analysis) -> str:
     """Per limb and method: condition numbers, residual and held-out torque RMS, truth error."""
     header = ("limb", "method", "base params", "max cond", "residual RMS [N·m]",
-              "held-out RMS [N·m]", "held-out / torque RMS", "max |est − true|/σ")
+              "held-out RMS [N·m]", "held-out / torque RMS [%]", "max |est − true|/σ")
     rows: list[Sequence[str]] = []
     for name, limb in analysis.limbs.items():
         for method, outcome in limb.methods.items():
             r = outcome.result
             rel = "-"
             if outcome.holdout_rms is not None and limb.torque_rms is not None:
-                rel = _num(float(np.max(outcome.holdout_rms / limb.torque_rms)))
+                rel = significant(100.0 * float(np.max(outcome.holdout_rms / limb.torque_rms)),
+                                  2)
             rows.append((
                 name, method, str(len(r.names)),
                 _num(max(r.condition_numbers, default=math.nan)),
@@ -94,20 +98,28 @@ def results_table(analysis: Analysis) -> str:
 
 
 def parameter_table(limb: LimbAnalysis) -> str:
-    """Each base parameter: link, expression, truth, and every method's estimate ± σ."""
+    """Each base parameter: link, unit, expression, truth, and every method's estimate ± σ, the
+    one closest to the truth in bold."""
     methods = list(limb.methods)
-    header = ("name", "link", "expression", "true", *methods)
+    header = ("name", "link", "unit", "expression", "true", *methods)
     expressions = limb.base.expressions()
+    units = base_units(limb.base)
+    truth = limb.true_values
     rows: list[Sequence[str]] = []
     for i, name in enumerate(limb.base.names):
-        truth = _num(float(limb.true_values[i])) if limb.true_values is not None else "-"
         estimates = []
-        for method in methods:
+        errors = [abs(float(limb.methods[m].result.estimates[i] - truth[i]))
+                  for m in methods] if truth is not None else []
+        best = int(np.argmin(errors)) if errors else -1
+        for k, method in enumerate(methods):
             r = limb.methods[method].result
-            estimates.append(f"{_num(float(r.estimates[i]))} ± {_num(float(r.std_errors[i]))}")
-        rows.append((name, str(int(limb.base.link[i])), f"`{expressions[i]}`", truth,
-                     *estimates))
-    return _table(header, rows)
+            cell = (f"{significant(float(r.estimates[i]))} ± "
+                    f"{significant(float(r.std_errors[i]), 2)}")
+            estimates.append(f"**{cell}**" if k == best else cell)
+        rows.append((name, str(int(limb.base.link[i])), units[i], f"`{expressions[i]}`",
+                     significant(float(truth[i])) if truth is not None else "-", *estimates))
+    note = "\n\nBold: the estimate closest to the truth." if truth is not None and methods else ""
+    return _table(header, rows) + note
 
 
 def _encoder_text(analysis: Analysis) -> str:
