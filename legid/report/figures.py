@@ -33,6 +33,11 @@ def _stride(n: int) -> slice:
     return slice(None, None, max(1, n // MAX_POINTS))
 
 
+def _short(value: float, _position: float) -> str:
+    """A tick label with 2 significant digits (``2e-05``), so that no axis needs an offset."""
+    return f"{value:.2g}"
+
+
 def _legend_below(fig: Figure, axes: Any, ncol: int | None = None) -> None:
     """One legend for the figure, below every axis (outside the data, clear of the titles)."""
     handles, labels = [], []
@@ -92,6 +97,7 @@ def torque_figure(figure_cls: type[Figure], pred: LimbPredictions, used: NDArray
             shown = np.where(used, residual, np.nan)[rows]  # the reversals left out: gaps
             ax.plot(t, shown, color=series_color(method), lw=0.7, label=method)
             ax.set_ylim(lo - pad, hi + pad)
+            ax.yaxis.set_major_formatter(_short)  # no offset text over the title
             if k == 0:
                 ax.set_title(f"{method}: measured − predicted [N·m]", fontsize=8)
         for ax in axes[k]:
