@@ -15,6 +15,7 @@ import argparse
 import math
 import re
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -169,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "'local' to start a LocalCluster of --jobs workers; the logs must be "
                         "readable where the workers run (docs/fleet.md)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--wide", action="store_true",
+                   help="print every expression whole and every method side by side (default: "
+                        "fit the terminal's width)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
@@ -275,6 +279,14 @@ def _message(err: LegidError) -> str:
     return in_flags(str(err))
 
 
+def _library_warnings(caught: Sequence[warnings.WarningMessage]) -> tuple[str, ...]:
+    """Python warnings a library raised during the run (numpy's RuntimeWarnings), one line each,
+    without repeats."""
+    return tuple(dict.fromkeys(
+        f"{w.category.__name__} in {Path(w.filename).name}:{w.lineno}: {w.message}"
+        for w in caught))
+
+
 def run(argv: Sequence[str] | None = None) -> int:
     """Run ``legid-analyze`` and return its exit code."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
@@ -282,27 +294,33 @@ def run(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         options = options_from_args(args)
         request = request_from_args(args)
+        from legid.live_output import LiveOutput
         from legid.log_paths import expand_logs
-        from legid.terminal import format_summary
 
         logs = expand_logs(args.log)
-        if len(logs) == 1:
-            result = analyze_log(logs[0], options, request)
-        else:
-            from legid.command import analyze_logs_command
+        pooled = len(logs) > 1
+        with LiveOutput(quiet=args.quiet, wide=args.wide, translate=in_flags,
+                        incremental=not request.identify_swing and not pooled) as out, \
+                warnings.catch_warnings(record=not debug) as caught:
+            if not debug:  # a library's warnings join ours instead of going to stderr
+                warnings.simplefilter("always")
+            if not pooled:
+                result = analyze_log(logs[0], options, request,
+                                     on_start=lambda: out.start(logs[0]), on_setup=out.setup,
+                                     on_limb=out.limb, on_writing=out.writing)
+            else:
+                from legid.command import analyze_logs_command
 
-            result = analyze_logs_command(logs, options, request, jobs=args.jobs,
-                                          scheduler=args.scheduler)
-        if not args.quiet:
-            print(format_summary(result.analysis, color=sys.stdout.isatty(),
-                                 contact_forces=result.contact_forces))
-            if result.pooled is not None:
-                from legid.pooled_output import format_sources
+                out.start(f"{len(logs)} logs ({logs[0]}, …)")
+                result = analyze_logs_command(logs, options, request, jobs=args.jobs,
+                                              scheduler=args.scheduler)
+            out.finish(result.analysis, result.contact_forces,
+                       [*result.written, *(in_flags(n) for n in result.notes)],
+                       extra_warnings=_library_warnings(caught or []))
+        if result.pooled is not None and not args.quiet:
+            from legid.pooled_output import format_sources
 
-                print("\n" + format_sources(result.pooled))
-            lines = [*result.written, *(in_flags(n) for n in result.notes)]
-            if lines:
-                print("\n" + "\n".join(lines))
+            print("\n" + format_sources(result.pooled))
         return EXIT_OK
     except UsageError as err:
         if debug:

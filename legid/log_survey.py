@@ -23,6 +23,7 @@ from legid.regressors import LimbRegressor
 from legid.sampling import StructureValues
 from legid.schema import VelocityConvention
 from legid.setup import (
+    ablated_motion,
     check_excitation,
     encoder_noise,
     identification_samples,
@@ -144,6 +145,8 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
                               backward=source.velocity_convention == "backward_difference"),
         block_samples=None if source.whole is not None else source.block_samples,
         prior=prior,
+        ablated=ablated_motion(survey.rotation, options, n_identification,
+                               signals.omega is not None),
     )
     warnings = tuple(dict.fromkeys([*model.warnings, *survey.warnings]))
     return SurveyedLog(setup, equations, survey, warnings, source)
