@@ -14,7 +14,14 @@ from pathlib import Path
 
 from legid.errors import LegidError, UsageError
 from recorder.gait import TrotParameters
-from recorder.scenarios import EXCITATIONS, SCENARIOS, ScenarioConfig, ShakeMotion, record
+from recorder.scenarios import (
+    COULOMB_MODELS,
+    EXCITATIONS,
+    SCENARIOS,
+    ScenarioConfig,
+    ShakeMotion,
+    record,
+)
 from recorder.sensors import PROFILES
 
 _DESCRIPTION = "Simulate a legged robot in PyBullet and write a ROS 2 MCAP log with its truth."
@@ -60,12 +67,25 @@ def build_parser() -> argparse.ArgumentParser:
                         help="torques a*sin(w t)+b per joint name or suffix, for "
                         "--excitation sinusoids, e.g. 'HAA=6,3.1416,0;HFE=6,3.1416,7.5;...'")
     parser.add_argument("--urdf", type=Path, help="record this robot instead of paper16")
-    parser.add_argument("--fv", type=float, default=1.0,
-                        help="[N·m·s/rad] viscous friction on every joint (default: 1)")
-    parser.add_argument("--fc", type=float, default=1.0,
-                        help="[N·m] Coulomb friction on every joint (default: 1)")
+    parser.add_argument("--fv", type=float, default=None,
+                        help="[N·m·s/rad] viscous friction on every joint (default: 1 for "
+                        "paper16, scaled to the robot's size for --urdf robots)")
+    parser.add_argument("--fc", type=float, default=None,
+                        help="[N·m] Coulomb friction on every joint (default: 1 for paper16, "
+                        "scaled to the robot's size for --urdf robots)")
     parser.add_argument("--fo", type=float, default=0.0,
                         help="[N·m] friction offset on every joint (default: 0)")
+    parser.add_argument("--coulomb", choices=COULOMB_MODELS, default="auto",
+                        help="stiction: Coulomb friction as velocity motors bounded by --fc, a "
+                        "joint at rest sticks; explicit: the torque -fc*sgn(dq) of the "
+                        "analyzer's model, which chatters on light joints; auto: explicit "
+                        "unless it would chatter (default: auto)")
+    parser.add_argument("--substeps", type=int, default=0,
+                        help="simulator steps per joint sample (default: 0, as many as the "
+                        "viscous friction needs to stay stable)")
+    parser.add_argument("--mesh-path", type=Path, action="append", default=[], metavar="DIR",
+                        help="folder to find package:// and relative meshes in (repeatable; "
+                        "ROS_PACKAGE_PATH and AMENT_PREFIX_PATH are searched too)")
     parser.add_argument("--shake-translation", type=_floats3, metavar="X,Y,Z",
                         help="[m] shake amplitudes (default: 0.02,0.02,0.03)")
     parser.add_argument("--shake-translation-hz", type=_floats3, metavar="X,Y,Z",
@@ -117,8 +137,8 @@ def _config(args: argparse.Namespace) -> ScenarioConfig:
         scenario=args.scenario, profile=profile, seed=args.seed,
         duration_s=args.duration, joint_rate_hz=args.joint_rate, imu_rate_hz=args.imu_rate,
         excitation=args.excitation, sinusoids=args.sinusoids, urdf=args.urdf,
-        fv=args.fv, fc=args.fc, fo=args.fo, shake=shake, trot=trot,
-        stand_pose=args.stand_pose,
+        fv=args.fv, fc=args.fc, fo=args.fo, coulomb=args.coulomb, substeps=args.substeps,
+        mesh_paths=tuple(args.mesh_path), shake=shake, trot=trot, stand_pose=args.stand_pose,
     )
 
 
@@ -140,6 +160,42 @@ class _ProgressBar:
         sys.stderr.flush()
 
 
+#: Bytes of log per joint sample and joint, measured on paper16's shipped recordings (zstd):
+#: 15 with ideal sensors (0.96 MB for 4 s × 16 joints), 33 with noisy ones (2.1 MB).
+_BYTES_PER_JOINT_SAMPLE = {True: 15.0, False: 33.0}
+_LONG_RECORDING_S = 600.0  # [s] longer recordings get a note with their estimated size
+
+
+def _warn(message: str) -> None:
+    print(f"legid-record: warning: {message}", file=sys.stderr)
+
+
+def _check_size(config: ScenarioConfig, out: Path) -> None:
+    """Note the estimated size of a long recording; refuse one the disk cannot hold."""
+    import math
+    import shutil
+
+    from recorder.sensors import profile
+
+    if not math.isfinite(config.duration_s) or config.duration_s < _LONG_RECORDING_S:
+        return
+    joints = 16 if config.urdf is None else 12  # a typical legged robot; an estimate only
+    per_second = (config.joint_rate_hz * joints
+                  * _BYTES_PER_JOINT_SAMPLE[profile(config.profile).is_ideal])
+    size = per_second * config.duration_s
+    folder = out.parent if str(out.parent) else Path(".")
+    try:
+        free = shutil.disk_usage(folder if folder.exists() else Path(".")).free
+    except OSError:
+        free = None
+    if free is not None and size > free:
+        raise UsageError(f"a {config.duration_s:g} s recording needs about {size / 1e9:.1f} GB "
+                         f"and {folder} has {free / 1e9:.1f} GB free; shorten --duration")
+    print(f"legid-record: note: {config.duration_s:g} s of log, about {size / 1e9:.2g} GB "
+          f"({per_second / 1e6:.2g} MB per second of log); memory stays bounded",
+          file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
@@ -150,7 +206,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         out: Path = args.out
         if out.exists() and not args.force:
             raise UsageError(f"{out} already exists; choose another --out or pass --force")
-        result = record(config, out, force=args.force, progress=_ProgressBar(not args.quiet))
+        _check_size(config, out)
+        result = record(config, out, force=args.force, progress=_ProgressBar(not args.quiet),
+                        warn=_warn)
     except UsageError as err:
         if debug:
             raise
@@ -170,8 +228,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"legid-record: internal error: {type(err).__name__}: {err}; rerun with --debug "
               "and report the traceback", file=sys.stderr)
         return 1
-    n = result.joints.t_ns.size
-    print(f"wrote {out} ({n} joint samples, {len(result.joints.names)} joints, "
+    print(f"wrote {out} ({result.samples} joint samples, {len(result.joints)} joints, "
           f"scenario {config.scenario}, profile {config.profile}, seed {config.seed})")
     return 0
 

@@ -2,15 +2,16 @@
 
 The only module that writes MCAP. Messages are serialized in bulk with the vectorized CDR
 layouts of :mod:`legid.io.cdr` (checked byte for byte against rosbags in the tests), interleaved
-in stamp order with ``log_time = publish_time = header.stamp``, and stored in zstd chunks. The
-file is written beside the target and renamed, so a failure never leaves a partial log.
+in stamp order with ``log_time = publish_time = header.stamp``, and stored in zstd chunks.
+:class:`McapStream` writes a recording block by block while it runs (memory bounded);
+:func:`write_mcap` writes whole arrays. The file is written beside the target and committed
+(``legid.outputs.AtomicFile``), so a failure never leaves a partial log.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,11 +22,12 @@ from numpy.typing import NDArray
 from rosbags.typesys import Stores, get_typestore
 
 from legid import schema
-from legid.errors import RecordingError
+from legid.errors import OutputError, RecordingError
 from legid.io import cdr
+from legid.outputs import AtomicFile
 from legid.recording import ImuSamples, JointSamples, PoseSamples, WrenchSamples
 
-__all__ = ["write_mcap"]
+__all__ = ["McapStream", "write_mcap"]
 
 _LIBRARY = "legid-record"
 _CHUNK_SIZE = 4 * 1024 * 1024  # [bytes] fewer, larger zstd chunks: faster to write and read
@@ -71,7 +73,7 @@ def write_mcap(
     base_pose: PoseSamples | None = None,
     force: bool = False,
 ) -> None:
-    """Write a log-contract MCAP file.
+    """Write a log-contract MCAP file from whole arrays (one :class:`McapStream` block).
 
     Args:
         path: the ``.mcap`` file to create.
@@ -90,20 +92,16 @@ def write_mcap(
         RecordingError: the target exists (without ``force``), an array has the wrong shape,
             or the file cannot be written.
     """
-    target = Path(path)
-    if target.exists() and not force:
-        raise RecordingError(
-            f"{target} already exists; choose another path or pass force=True (--force)",
-            path=str(target),
-        )
-    streams = _streams(
-        joints=joints,
-        imu=imu,
-        urdf=urdf,
-        contacts=contacts or {},
-        commanded=commanded,
-        base_pose=base_pose,
-    )
+    _check_records(path, metadata, truth)
+    with McapStream(path, urdf=urdf, force=force) as stream:
+        stream.add(joints=joints, imu=imu, contacts=contacts, commanded=commanded,
+                   base_pose=base_pose)
+        stream.finish(metadata, truth)
+
+
+def _check_records(
+    path: str | os.PathLike[str], metadata: Mapping[str, str], truth: Mapping[str, str] | None
+) -> dict[str, dict[str, str]]:
     records = {schema.METADATA_NAME: dict(metadata)}
     if truth is not None:
         records[schema.TRUTH_METADATA_NAME] = dict(truth)
@@ -113,93 +111,166 @@ def write_mcap(
             raise RecordingError(
                 f"metadata record {name!r} needs string values; {bad[:3]} are not: "
                 "encode them as JSON strings",
-                path=str(target),
+                path=str(path),
             )
-
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            _write(stream, streams, urdf=urdf, records=records)
-        os.chmod(tmp_name, 0o644)  # mkstemp creates 0600; a log is meant to be shared
-        os.replace(tmp_name, target)
-    except OSError as err:
-        raise RecordingError(f"cannot write {target}: {err}", path=str(target)) from err
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp_name)
+    return records
 
 
-def _write(
-    stream: object, streams: list[_Stream], *, urdf: str, records: Mapping[str, dict[str, str]]
-) -> None:
-    typestore = get_typestore(Stores.ROS2_HUMBLE)
-    writer = Writer(stream, chunk_size=_CHUNK_SIZE, compression=CompressionType.ZSTD)  # type: ignore[arg-type]
-    writer.start(profile=schema.MCAP_PROFILE, library=_LIBRARY)
-    schema_ids: dict[str, int] = {}
-    channel_ids: list[int] = []
-    for s in streams:
-        if s.msgtype not in schema_ids:
-            text, _ = typestore.generate_msgdef(s.msgtype, ros_version=2)
-            schema_ids[s.msgtype] = writer.register_schema(
+class McapStream:
+    """A log-contract MCAP file written block by block as a recording runs.
+
+    Memory does not grow with the duration: messages go to zstd chunks of
+    :data:`_CHUNK_SIZE` that are written out as they fill, and only the chunk index stays.
+    Blocks must follow each other in time (every stamp of a block before every stamp of the
+    next); within a block, messages are interleaved in stamp order (ties keep the topic order
+    robot description, joints, IMU, contacts, commanded torques, tf), so the file is the same,
+    byte for byte, whatever the block sizes. The file is built under a temporary name and
+    committed by :meth:`finish` (linked without replacing, unless ``force``); an exception in
+    the ``with`` block, or :meth:`discard`, leaves no file.
+
+    Args:
+        path: the ``.mcap`` file to create.
+        urdf: the robot description (``/robot_description`` at the first stamp and the
+            ``robot.urdf`` attachment).
+        force: replace an existing file.
+
+    Raises:
+        RecordingError: the target exists (without ``force``) or cannot be written.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, urdf: str, force: bool = False) -> None:
+        self._target = Path(path)
+        if self._target.exists() and not force:
+            raise RecordingError(
+                f"{self._target} already exists; choose another path or pass force=True "
+                "(--force)", path=str(self._target))
+        try:
+            self._file = AtomicFile(self._target, force=force)
+            self._out = self._file.open("wb")
+        except OutputError as err:
+            raise RecordingError(str(err), path=str(self._target)) from err
+        self._urdf = urdf
+        self._typestore = get_typestore(Stores.ROS2_HUMBLE)
+        self._writer = Writer(self._out, chunk_size=_CHUNK_SIZE,  # type: ignore[arg-type]
+                              compression=CompressionType.ZSTD)
+        self._writer.start(profile=schema.MCAP_PROFILE, library=_LIBRARY)
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._sequence: dict[str, int] = {}
+        self._first_stamp: int | None = None
+        self._last_stamp = -1
+
+    def add(
+        self,
+        *,
+        joints: JointSamples,
+        imu: ImuSamples | None = None,
+        contacts: Mapping[str, WrenchSamples] | None = None,
+        commanded: JointSamples | None = None,
+        base_pose: PoseSamples | None = None,
+    ) -> None:
+        """Append one block of samples (the topics of the first block fix the file's topics).
+
+        Raises:
+            RecordingError: an array has the wrong shape, or the block starts before the end
+                of the previous one.
+        """
+        first = self._first_stamp is None
+        streams = _streams(joints=joints, imu=imu, urdf=self._urdf if first else None,
+                           contacts=contacts or {}, commanded=commanded, base_pose=base_pose)
+        stamps = np.concatenate([s.t_ns for s in streams])
+        if not len(stamps):
+            return
+        if int(stamps.min()) < self._last_stamp:
+            raise RecordingError(
+                f"a block starts at {int(stamps.min())} ns, before the previous block's last "
+                f"stamp {self._last_stamp} ns; add blocks in time order", path=str(self._target))
+        if first:
+            self._first_stamp = int(stamps.min())
+            for s in streams:
+                self._register(s)
+        channel_ids = [self._channels[s.topic] for s in streams]
+        which = np.concatenate([np.full(len(s.t_ns), k, dtype=np.int64)
+                                for k, s in enumerate(streams)])
+        rows = np.concatenate([np.arange(len(s.t_ns), dtype=np.int64) for s in streams])
+        order = np.argsort(stamps, kind="stable")
+        blobs = [s.payloads.tobytes() for s in streams]
+        sizes = [s.payloads.shape[1] for s in streams]
+        offsets = [self._sequence[s.topic] for s in streams]
+        add = self._writer.add_message
+        for t, k, i in zip(
+            stamps[order].tolist(), which[order].tolist(), rows[order].tolist(), strict=True
+        ):
+            size = sizes[k]
+            add(channel_ids[k], log_time=t, data=blobs[k][i * size : (i + 1) * size],
+                publish_time=t, sequence=offsets[k] + i)
+        for s in streams:
+            self._sequence[s.topic] += len(s.t_ns)
+        self._last_stamp = int(stamps.max())
+
+    def _register(self, s: _Stream) -> None:
+        if s.msgtype not in self._schemas:
+            text, _ = self._typestore.generate_msgdef(s.msgtype, ros_version=2)
+            self._schemas[s.msgtype] = self._writer.register_schema(
                 name=s.msgtype, encoding=schema.SCHEMA_ENCODING, data=text.encode()
             )
-        channel_ids.append(
-            writer.register_channel(
-                topic=s.topic,
-                message_encoding=schema.MESSAGE_ENCODING,
-                schema_id=schema_ids[s.msgtype],
-                metadata={"offered_qos_profiles": s.qos},
-            )
+        self._channels[s.topic] = self._writer.register_channel(
+            topic=s.topic, message_encoding=schema.MESSAGE_ENCODING,
+            schema_id=self._schemas[s.msgtype], metadata={"offered_qos_profiles": s.qos},
         )
+        self._sequence[s.topic] = 0
 
-    # Interleave every stream in stamp order (stable: ties keep the stream order).
-    stamps = np.concatenate([s.t_ns for s in streams])
-    which = np.concatenate([np.full(len(s.t_ns), k, dtype=np.int64) for k, s in enumerate(streams)])
-    rows = np.concatenate([np.arange(len(s.t_ns), dtype=np.int64) for s in streams])
-    order = np.argsort(stamps, kind="stable")
-    blobs = [s.payloads.tobytes() for s in streams]
-    sizes = [s.payloads.shape[1] for s in streams]
-    add = writer.add_message
-    for t, k, i in zip(
-        stamps[order].tolist(), which[order].tolist(), rows[order].tolist(), strict=True
-    ):
-        size = sizes[k]
-        add(
-            channel_ids[k],
-            log_time=t,
-            data=blobs[k][i * size : (i + 1) * size],
-            publish_time=t,
-            sequence=i,
+    def finish(self, metadata: Mapping[str, str], truth: Mapping[str, str] | None = None) -> Path:
+        """Write the URDF attachment, the metadata records and the summary; commit the file.
+
+        Raises:
+            RecordingError: a record value is not a string, or the file cannot be committed.
+        """
+        records = _check_records(self._target, metadata, truth)
+        log_start = self._first_stamp or 0
+        self._writer.add_attachment(
+            log_time=log_start, create_time=log_start, name=schema.URDF_ATTACHMENT_NAME,
+            media_type=schema.URDF_MEDIA_TYPE, data=self._urdf.encode(),
         )
+        for name, record in records.items():
+            self._writer.add_metadata(name, record)
+        self._writer.finish()
+        try:
+            self._out.close()
+            return self._file.commit()
+        except (OSError, OutputError) as err:
+            self.discard()
+            raise RecordingError(f"cannot write {self._target}: {err}",
+                                 path=str(self._target)) from err
 
-    log_start = int(stamps.min()) if len(stamps) else 0
-    writer.add_attachment(
-        log_time=log_start,
-        create_time=log_start,
-        name=schema.URDF_ATTACHMENT_NAME,
-        media_type=schema.URDF_MEDIA_TYPE,
-        data=urdf.encode(),
-    )
-    for name, record in records.items():
-        writer.add_metadata(name, record)
-    writer.finish()
+    def discard(self) -> None:
+        """Remove the temporary file; the target is not touched."""
+        with contextlib.suppress(OSError):
+            self._out.close()
+        self._file.discard()
+
+    def __enter__(self) -> McapStream:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, *exc: object) -> None:
+        if kind is not None:
+            self.discard()
+        else:
+            self._file.discard()  # not finished: no file (no-op after a commit)
 
 
 def _streams(
     *,
     joints: JointSamples,
     imu: ImuSamples | None,
-    urdf: str,
+    urdf: str | None,
     contacts: Mapping[str, WrenchSamples],
     commanded: JointSamples | None,
     base_pose: PoseSamples | None,
 ) -> list[_Stream]:
     t0 = int(joints.t_ns[0]) if len(joints.t_ns) else 0
-    streams = [
-        _string_stream(schema.ROBOT_DESCRIPTION_TOPIC, urdf, t0),
-        _joint_stream(schema.JOINT_STATES_TOPIC, joints),
-    ]
+    streams = [] if urdf is None else [_string_stream(schema.ROBOT_DESCRIPTION_TOPIC, urdf, t0)]
+    streams.append(_joint_stream(schema.JOINT_STATES_TOPIC, joints))
     if imu is not None:
         streams.append(_imu_stream(imu))
     for foot, wrench in contacts.items():

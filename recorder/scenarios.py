@@ -15,25 +15,31 @@ forward dynamics at step k exactly (semi-implicit Euler).
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata as _dist
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from legid import schema
 from legid.errors import SimulationError, UsageError
+from legid.mesh_paths import search_paths_from_environment
 from legid.model import RobotModel
 from legid.recording import ImuSamples, JointSamples, PoseSamples, WrenchSamples
-from recorder import excitation as exc
 from recorder import sensors
+from recorder.attached import AttachedRun
+from recorder.blocks import JointFriction, StepBlock
 from recorder.gait import TrotController, TrotParameters, parse_stand_pose
-from recorder.sim import BaseState, Simulation, strip_unresolved_meshes
+from recorder.joint_friction import MAX_SUBSTEPS, needs_stiction, scaled_friction, substeps
+from recorder.sim import Simulation
+from recorder.stability import StabilityMonitor
 from recorder.truth import true_parameters, truth_record
+from recorder.urdf_prep import prepare_urdf
 
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -41,10 +47,7 @@ Vec3 = tuple[float, float, float]
 PAPER16_URDF = Path(__file__).resolve().parent / "robots" / "paper16.urdf"
 SCENARIOS = ("hang", "shake", "trot")
 EXCITATIONS = ("auto", "table2", "sinusoids", "multisine", "fourier")
-MULTISINE_FREQUENCIES_HZ = (0.25, 0.5, 0.75, 1.0)  # [Hz] around Table II's 0.5 Hz
-PIN_MAX_FORCE = 1.0e6  # [N] the shake constraint must never saturate
-CONTROL_BANDWIDTH_HZ = 8.0  # [Hz] joint PD for trajectory excitations
-CONTROL_DAMPING = 1.0  # critical damping of the joint PD
+COULOMB_MODELS = ("auto", "stiction", "explicit")
 GROUND_CLEARANCE_M = 0.001  # [m] the trot starts with the feet this high above the ground
 FALLEN_HEIGHT_FRACTION = 0.6  # a trot whose base sinks below this share of its height fell
 
@@ -99,7 +102,14 @@ class ScenarioConfig:
             ``table2``, ``sinusoids`` (with ``sinusoids``), ``multisine``, ``fourier``.
         sinusoids: ``"KEY=a,omega,b;..."`` for ``excitation="sinusoids"``.
         urdf: robot description file; None for the embedded paper16.
-        fv, fc, fo: friction on every joint [N·m·s/rad, N·m, N·m].
+        fv, fc, fo: friction on every joint [N·m·s/rad, N·m, N·m]; ``fv``/``fc`` None: 1 for
+            paper16, scaled to the robot's size otherwise (``recorder.joint_friction``).
+        coulomb: ``stiction`` (velocity motors bounded by fc: a joint at rest sticks),
+            ``explicit`` (the torque −fc·sgn(q̇), the analyzer's model; chatters on light
+            joints) or ``auto`` (explicit unless it would chatter,
+            ``recorder.joint_friction.needs_stiction``).
+        substeps: simulator steps per joint sample (0: as many as viscous friction needs).
+        mesh_paths: extra folders to find ``package://`` and relative meshes in.
         base_height_m: height of the base link origin [m].
         shake: the prescribed body motion of ``shake``.
         trot: gait timing and size of ``trot`` (``recorder.gait.TrotParameters``).
@@ -116,9 +126,12 @@ class ScenarioConfig:
     excitation: str = "auto"
     sinusoids: str | None = None
     urdf: Path | None = None
-    fv: float = 1.0
-    fc: float = 1.0
+    fv: float | None = None
+    fc: float | None = None
     fo: float = 0.0
+    coulomb: str = "auto"
+    substeps: int = 0
+    mesh_paths: tuple[Path, ...] = ()
     base_height_m: float = 1.5
     shake: ShakeMotion = field(default_factory=ShakeMotion)
     trot: TrotParameters = field(default_factory=TrotParameters)
@@ -143,6 +156,7 @@ class SimulationResult:
             base link (the welded pose for ``hang``).
         urdf: the URDF text; metadata: the ``legid`` record; truth: ``legid.truth`` record;
         parameters: true parameter values by name.
+        warnings: meshes not found (one line each).
     """
 
     joints: JointSamples
@@ -163,220 +177,159 @@ class SimulationResult:
     truth: dict[str, str]
     parameters: dict[str, float]
     contacts: dict[str, WrenchSamples] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
 
 Progress = Callable[[int, int], None]
+BLOCK_SAMPLES = 1000  # samples simulated, measured and written at a time
+
+
+@dataclass(frozen=True)
+class RecordingSummary:
+    """What :func:`record` wrote: ``path``, ``samples`` (joint samples), ``joints`` (names),
+    ``friction`` (as applied) and ``warnings`` (meshes not found)."""
+
+    path: Path
+    samples: int
+    joints: tuple[str, ...]
+    friction: JointFriction
+    warnings: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class _Measured:
+    """One block after the sensors: the truth and the messages of samples k0 .. k0 + m − 1."""
+
+    block: StepBlock
+    imu_truth: sensors.ImuTruth
+    joints: JointSamples
+    imu: ImuSamples
+    commanded: JointSamples
+    base_pose: PoseSamples
+    contacts: dict[str, WrenchSamples]
+
+
+class _Plan:
+    """Everything a run needs, set up before the first step (URDF, model, friction, drive)."""
+
+    def __init__(self, config: ScenarioConfig) -> None:
+        _check(config)
+        self.config = config
+        urdf_text, urdf_dir, self.robot_name = _load_urdf(config.urdf)
+        self.urdf = urdf_text
+        paths = (*config.mesh_paths, *search_paths_from_environment())
+        prepared = prepare_urdf(urdf_text, urdf_dir, paths)
+        self.warnings = prepared.warnings
+        self.model = RobotModel.from_urdf(prepared.text)
+        self.dt = 1.0 / config.joint_rate_hz
+        self.n = round(config.duration_s * config.joint_rate_hz)
+        self.stride = round(config.joint_rate_hz / config.imu_rate_hz)
+        self.friction = _joint_friction(config, urdf_text, urdf_dir, paths, self.dt)
+        rng = np.random.default_rng(config.seed)
+        self.run: AttachedRun | _TrotRun
+        if config.scenario == "trot":
+            self.run = _TrotRun(config, self.model, urdf_text, urdf_dir, paths, self.n, self.dt,
+                                self.friction)
+        else:
+            self.run = AttachedRun(config, urdf_text, urdf_dir, paths, self.n, self.dt, rng,
+                                   self.friction)
+        names = self.run.names
+        f = self.friction
+        self.parameters = true_parameters(self.model, names, fv=f.fv, fc=f.fc, fo=f.fo)
+        self.metadata = _metadata(config, self.model, self.robot_name, self.run.drive, f)
+        self.monitor = StabilityMonitor(
+            names, self.dt, f.fv, np.zeros_like(f.fc) if f.stiction else f.fc, f.fo,
+            commanded_speed=self.run.commanded_speed, coulomb_kick=f.coulomb_kick,
+            advice=_stability_advice(config, f),
+        )
+        self.sensors = sensors.SensorStream(
+            sensors.profile(config.profile), config.seed, self.dt, config.imu_rate_hz)
+
+    def measured(self, progress: Progress | None) -> Iterator[_Measured]:
+        """Simulate and measure, block by block (checks limits and stability on each)."""
+        model, names, dt = self.model, self.run.names, self.dt
+        imu_link = model.imu_link or model.base_link
+        step_ns = round(dt * 1e9)
+        for block in self.run.blocks(BLOCK_SAMPLES):
+            m = block.size
+            _check_limits(names, block.q, self.run.lower, self.run.upper)
+            self.monitor.check(block.k0, block.q, block.dq, block.tau)
+            truth = sensors.ideal_imu(
+                block.states, dt, imu_position_in_base=model.imu_position_in_base,
+                base_from_imu=model.imu_rotation_in_base,
+            )
+            t_ns = np.arange(block.k0, block.k0 + m, dtype=np.int64) * step_ns
+            q_m, dq_m, tau_m = self.sensors.joints(block.q[:m], block.dq[:m], block.tau)
+            rows = np.flatnonzero((np.arange(block.k0, block.k0 + m) % self.stride) == 0)
+            gyro, accel = self.sensors.imu(truth.omega[rows], truth.specific_force[rows])
+            states = block.states
+            yield _Measured(
+                block, truth,
+                JointSamples(t_ns, names, q_m, dq_m, tau_m),
+                ImuSamples(t_ns[rows], imu_link, truth.orientation_xyzw[rows], gyro, accel),
+                JointSamples(t_ns, names, block.q[:m].copy(), block.dq[:m].copy(),
+                             block.tau.copy()),
+                PoseSamples(t_ns, "world", model.base_link, states.position[:m].copy(),
+                            states.rotation_xyzw[:m].copy()),
+                {foot: WrenchSamples(t_ns, "world", force, torque)
+                 for foot, (force, torque) in block.contacts.items()},
+            )
+            if progress is not None:
+                progress(block.k0 + m, self.n)
+
+    def close(self) -> None:
+        self.run.close()
 
 
 def simulate(config: ScenarioConfig, *, progress: Progress | None = None) -> SimulationResult:
     """Run the scenario and apply the sensor profile (no file I/O besides reading the URDF).
 
+    The whole recording is kept in memory; :func:`record` streams it to a file instead.
+
     Raises:
         UsageError: inconsistent configuration. ModelError: unusable URDF.
-        SimulationError: the motion left the joint limits or the simulation failed.
+        SimulationError: the motion left the joint limits, the simulation is unstable, or it
+            failed.
     """
-    _check(config)
-    urdf_text, urdf_dir, robot_name = _load_urdf(config.urdf)
-    model = RobotModel.from_urdf(strip_unresolved_meshes(urdf_text, urdf_dir))
-    prof = sensors.profile(config.profile)
-    dt = 1.0 / config.joint_rate_hz
-    n = round(config.duration_s * config.joint_rate_hz)
-    stride = round(config.joint_rate_hz / config.imu_rate_hz)
-    rng = np.random.default_rng(config.seed)
-    if config.scenario == "trot":
-        run = _run_trot(config, model, urdf_text, urdf_dir, n, dt, progress)
-    else:
-        run = _run_attached(config, urdf_text, urdf_dir, n, dt, rng, progress)
-    names, q, dq, tau = run.names, run.q, run.dq, run.tau
-    _check_limits(names, q, run.lower, run.upper)
-    j = len(names)
-    fv, fc, fo = (np.full(j, value) for value in (config.fv, config.fc, config.fo))
+    plan = _Plan(config)
+    try:
+        pieces = list(plan.measured(progress))
+    finally:
+        plan.close()
+    dt = plan.dt
 
-    ddq = np.diff(dq, axis=0) / dt
-    imu_link = model.imu_link or model.base_link
-    states = run.states
-    truth_imu = sensors.ideal_imu(
-        states, dt, imu_position_in_base=model.imu_position_in_base,
-        base_from_imu=model.imu_rotation_in_base,
-    )
-    t_ns = (np.arange(n, dtype=np.int64) * round(dt * 1e9)).astype(np.int64)
-    q_m, dq_m, tau_m = sensors.measure_joints(q[:n], dq[:n], tau, prof, rng, dt)
-    imu_rows = np.arange(0, n, stride)
-    gyro, accel = sensors.measure_imu(
-        truth_imu.omega[imu_rows], truth_imu.specific_force[imu_rows], prof, rng,
-        config.imu_rate_hz,
-    )
-    joints = JointSamples(t_ns, names, q_m, dq_m, tau_m)
-    commanded = JointSamples(t_ns, names, q[:n].copy(), dq[:n].copy(), tau.copy())
-    imu = ImuSamples(t_ns[imu_rows], imu_link, truth_imu.orientation_xyzw[imu_rows], gyro, accel)
-    base_pose = PoseSamples(
-        t_ns, "world", model.base_link,
-        states.position[:n].copy(),
-        states.rotation_xyzw[:n].copy(),
-    )
-    contacts = {
-        foot: WrenchSamples(t_ns, "world", force, torque)
-        for foot, (force, torque) in run.contacts.items()
-    }
-    parameters = true_parameters(model, names, fv=fv, fc=fc, fo=fo)
-    metadata = _metadata(config, model, robot_name, run.drive)
+    def cat(get: Callable[[_Measured], FloatArray]) -> FloatArray:
+        return np.concatenate([get(p) for p in pieces])
+
     return SimulationResult(
-        joints=joints, imu=imu, commanded=commanded, base_pose=base_pose,
-        q=q[:n].copy(), dq=dq[:n].copy(), ddq=ddq, tau=tau,
-        omega=truth_imu.omega, omega_dot=truth_imu.omega_dot,
-        specific_force=truth_imu.specific_force,
-        prescribed_position=run.target_position, prescribed_rotation=run.target_rotation,
-        urdf=urdf_text, metadata=metadata, truth=truth_record(parameters),
-        parameters=parameters, contacts=contacts,
+        joints=_join([p.joints for p in pieces]), imu=_join([p.imu for p in pieces]),
+        commanded=_join([p.commanded for p in pieces]),
+        base_pose=_join([p.base_pose for p in pieces]),
+        q=cat(lambda p: p.block.q[:-1]), dq=cat(lambda p: p.block.dq[:-1]),
+        ddq=cat(lambda p: np.diff(p.block.dq, axis=0) / dt), tau=cat(lambda p: p.block.tau),
+        omega=cat(lambda p: p.imu_truth.omega), omega_dot=cat(lambda p: p.imu_truth.omega_dot),
+        specific_force=cat(lambda p: p.imu_truth.specific_force),
+        prescribed_position=cat(lambda p: p.block.target_position),
+        prescribed_rotation=cat(lambda p: p.block.target_rotation),
+        urdf=plan.urdf, metadata=plan.metadata, truth=truth_record(plan.parameters),
+        parameters=plan.parameters, warnings=plan.warnings,
+        contacts={foot: _join([p.contacts[foot] for p in pieces]) for foot in pieces[0].contacts},
     )
 
 
-@dataclass(frozen=True)
-class _Run:
-    """The raw outcome of a scenario's simulation loop (N steps, N + 1 states)."""
-
-    names: tuple[str, ...]
-    q: FloatArray  # (N + 1, J)
-    dq: FloatArray  # (N + 1, J)
-    tau: FloatArray  # (N, J)
-    states: BaseState  # N + 1 rows
-    target_position: FloatArray  # (N, 3)
-    target_rotation: FloatArray  # (N, 3, 3)
-    lower: FloatArray
-    upper: FloatArray
-    drive: dict[str, Any]
-    contacts: dict[str, tuple[FloatArray, FloatArray]]  # foot -> (N, 3) force, (N, 3) torque
+_Samples = TypeVar("_Samples", JointSamples, ImuSamples, PoseSamples, WrenchSamples)
 
 
-def _run_attached(
-    config: ScenarioConfig,
-    urdf_text: str,
-    urdf_dir: Path | None,
-    n: int,
-    dt: float,
-    rng: np.random.Generator,
-    progress: Progress | None,
-) -> _Run:
-    """``hang`` and ``shake``: the body welded or moved by a constraint, the feet free."""
-    origin = np.array([0.0, 0.0, config.base_height_m])
-    fixed = config.scenario == "hang"
-    with Simulation(urdf_text, dt=dt, fixed_base=True, base_position=origin,
-                    urdf_dir=urdf_dir) as helper:
-        names = helper.joint_names
-        drive = _make_drive(config, names, helper, rng)
-        q0, v0 = drive.initial_state()
-    j = len(names)
-    fv, fc, fo = (np.full(j, value) for value in (config.fv, config.fc, config.fo))
-
-    q = np.empty((n + 1, j))
-    dq = np.empty((n + 1, j))
-    tau = np.empty((n, j))
-    base_rows = np.empty((n + 1, 13))
-    target_p = np.empty((n, 3))
-    target_r = np.empty((n, 3, 3))
-    with Simulation(urdf_text, dt=dt, fixed_base=fixed, base_position=origin,
-                    urdf_dir=urdf_dir) as sim:
-        sim.reset_joints(q0, v0)
-        if not fixed:
-            p, r = config.shake.pose(0.0, origin)
-            sim.pin_base(p, r, PIN_MAX_FORCE)
-        for k in range(n + 1):
-            q[k], dq[k] = sim.joint_state()
-            base_rows[k] = sim.base_sample()
-            if k == n:
-                break
-            t = k * dt
-            target_p[k], target_r[k] = config.shake.pose(t, origin) if not fixed else (
-                origin, np.eye(3)
-            )
-            tau[k] = drive.torque(t, q[k], dq[k])
-            net = tau[k] - fv * dq[k] - fc * np.sign(dq[k]) - fo
-            if not fixed:
-                p, r = config.shake.pose(t + dt, origin)
-                sim.move_pin(p, r, PIN_MAX_FORCE)
-            sim.step(net)
-            if progress is not None and (k % 500 == 0 or k == n - 1):
-                progress(k + 1, n)
-        lower, upper = sim.lower, sim.upper
-        states = sim.base_states(base_rows)
-    return _Run(names, q, dq, tau, states, target_p, target_r, lower, upper,
-                drive.describe(), {})
-
-
-def _run_trot(
-    config: ScenarioConfig,
-    model: RobotModel,
-    urdf_text: str,
-    urdf_dir: Path | None,
-    n: int,
-    dt: float,
-    progress: Progress | None,
-) -> _Run:
-    """``trot``: the floating robot on flat ground, driven by :class:`TrotController`."""
-    with Simulation(urdf_text, dt=dt, fixed_base=False, base_position=(0.0, 0.0, 10.0),
-                    urdf_dir=urdf_dir) as probe:
-        names = probe.joint_names
-        mass = probe.total_mass()
-        lower, upper = probe.lower, probe.upper
-    j = len(names)
-    fv, fc, fo = (np.full(j, value) for value in (config.fv, config.fc, config.fo))
-    stand = parse_stand_pose(config.stand_pose, names) if config.stand_pose else None
-    controller = TrotController(
-        model, names,
-        true_parameters=true_parameters(model, names, fv=fv, fc=fc, fo=fo),
-        total_mass=mass, lower=lower, upper=upper, dt=dt,
-        friction=(config.fv, config.fc, config.fo), parameters=config.trot,
-        stand_pose=stand,
-    )
-    origin = np.array([0.0, 0.0, controller.height + GROUND_CLEARANCE_M])
-    q = np.empty((n + 1, j))
-    dq = np.empty((n + 1, j))
-    tau = np.empty((n, j))
-    base_rows = np.empty((n + 1, 13))
-    feet = [limb.foot for limb in model.limbs]
-    force = {foot: np.zeros((n, 3)) for foot in feet}
-    torque = {foot: np.zeros((n, 3)) for foot in feet}
-    with Simulation(urdf_text, dt=dt, fixed_base=False, base_position=origin,
-                    urdf_dir=urdf_dir) as sim:
-        sim.add_ground(lateral_friction=config.trot.foot_friction)
-        links = sim.link_names()
-        missing = [foot for foot in feet if foot not in links]
-        if missing:
-            raise SimulationError(
-                f"foot link(s) {missing} are not PyBullet links (merged fixed links?); expected "
-                "each limb's foot to be a URDF link below a joint"
-            )
-        for foot in feet:
-            sim.set_link_friction(links[foot], config.trot.foot_friction)
-        sim.reset_joints(controller.q_stand)
-        controller.limit_gains(sim.mass_matrix(controller.q_stand))
-        for k in range(n + 1):
-            q[k], dq[k] = sim.joint_state()
-            base_rows[k] = sim.base_sample()
-            if k == n:
-                break
-            state = sim.base_states(base_rows[k:k + 1])
-            if state.position[0, 2] < FALLEN_HEIGHT_FRACTION * controller.height:
-                raise SimulationError(
-                    f"the robot fell at t = {k * dt:.2f} s (base at {state.position[0, 2]:.3f} "
-                    f"m, standing height {controller.height:.3f} m); try a slower --trot-speed, "
-                    "a longer --trot-period or another --stand-pose"
-                )
-            tau[k] = controller.torque(
-                k * dt, q[k], dq[k], state.world_from_base[0], state.linear_velocity[0]
-            )
-            sim.step(tau[k] - fv * dq[k] - fc * np.sign(dq[k]) - fo)
-            for foot in feet:
-                force[foot][k], torque[foot][k] = sim.contact_wrench(links[foot])
-            if progress is not None and (k % 500 == 0 or k == n - 1):
-                progress(k + 1, n)
-        states = sim.base_states(base_rows)
-    contacts = {foot: (force[foot], torque[foot]) for foot in feet}
-    drive = controller.describe()
-    drive["contacts"] = ("ground wrench on each foot in the world frame, torque about the foot "
-                         "link origin; sample k is the contact during step k → k + 1")
-    return _Run(names, q, dq, tau, states, states.position[:n].copy(),
-                states.world_from_base[:n].copy(), lower, upper, drive, contacts)
+def _join(parts: Sequence[_Samples]) -> _Samples:
+    """One samples record of consecutive blocks (array fields joined, the others the first's)."""
+    first = parts[0]
+    values = {}
+    for f in dataclasses.fields(first):
+        value = getattr(first, f.name)
+        if isinstance(value, np.ndarray):
+            value = np.concatenate([getattr(p, f.name) for p in parts])
+        values[f.name] = value
+    return type(first)(**values)
 
 
 def record(
@@ -385,138 +338,180 @@ def record(
     *,
     force: bool = False,
     progress: Progress | None = None,
-) -> SimulationResult:
-    """Simulate and write the MCAP log ``out`` (refused if it exists, unless ``force``)."""
-    from recorder.mcap_writer import write_mcap
+    warn: Callable[[str], None] | None = None,
+) -> RecordingSummary:
+    """Simulate and write the MCAP log ``out`` as the simulation runs (memory bounded; refused
+    if it exists, unless ``force``). A failure leaves no file.
+
+    Raises:
+        UsageError: the target exists, or the configuration is inconsistent.
+        ModelError, SimulationError, RecordingError: see :func:`simulate`; the file failed.
+    """
+    from recorder.mcap_writer import McapStream
 
     target = Path(out)
     if target.exists() and not force:
         raise UsageError(f"{target} already exists; choose another --out or pass --force")
-    result = simulate(config, progress=progress)
-    measured_differs = not sensors.profile(config.profile).is_ideal
-    write_mcap(
-        target, joints=result.joints, imu=result.imu, urdf=result.urdf,
-        metadata=result.metadata, truth=result.truth, contacts=result.contacts or None,
-        commanded=result.commanded if measured_differs else None,
-        base_pose=result.base_pose, force=force,
-    )
-    return result
+    plan = _Plan(config)
+    if warn is not None:
+        for line in plan.warnings:
+            warn(line)
+    commanded = not sensors.profile(config.profile).is_ideal
+    try:
+        with McapStream(target, urdf=plan.urdf, force=force) as stream:
+            for piece in plan.measured(progress):
+                stream.add(joints=piece.joints, imu=piece.imu, contacts=piece.contacts or None,
+                           commanded=piece.commanded if commanded else None,
+                           base_pose=piece.base_pose)
+            stream.finish(plan.metadata, truth_record(plan.parameters))
+    finally:
+        plan.close()
+    return RecordingSummary(target, plan.n, plan.run.names, plan.friction, plan.warnings)
 
 
-# ---------------------------------------------------------------------- drives
-class _TorqueDrive:
-    """Open-loop motor torques (Table II, user sinusoids, multisine); starts at equilibrium."""
+def _joint_friction(
+    config: ScenarioConfig, urdf_text: str, urdf_dir: Path | None, paths: Sequence[Path],
+    dt: float,
+) -> JointFriction:
+    """The friction of the run: the configured values, or defaults scaled to the robot."""
+    with Simulation(urdf_text, dt=dt, fixed_base=True, urdf_dir=urdf_dir,
+                    mesh_paths=paths) as helper:
+        j = len(helper.joint_names)
+        inertia = np.diag(helper.mass_matrix(np.zeros(j))) if j else np.zeros(0)
+        moving = helper.moving_mass()
+    if config.urdf is None:
+        fv_default, fc_default = 1.0, 1.0  # the paper's values for paper16
+    else:
+        fv_default, fc_default = scaled_friction(inertia, moving)
+    fv = fv_default if config.fv is None else config.fv
+    fc = fc_default if config.fc is None else config.fc
+    steps = config.substeps if config.substeps else substeps(inertia, fv, dt)
+    stiction = (config.coulomb == "stiction"
+                or (config.coulomb == "auto" and needs_stiction(inertia, fc, dt / steps)))
+    kick = (np.zeros(j) if stiction
+            else fc * (dt / steps) / np.maximum(inertia, np.finfo(float).tiny))
+    return JointFriction(np.full(j, fv), np.full(j, fc), np.full(j, config.fo),
+                         stiction=stiction, substeps=steps, coulomb_kick=kick)
 
-    def __init__(self, source: exc.TorqueSinusoids | exc.TorqueMultisine, q0: FloatArray):
-        self._source = source
-        self._q0 = q0
 
-    def initial_state(self) -> tuple[FloatArray, FloatArray]:
-        return self._q0, np.zeros_like(self._q0)
-
-    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
-        return self._source.torque(t)
-
-    def describe(self) -> dict[str, Any]:
-        out = self._source.describe()
-        out["initial_posture"] = "static equilibrium under the bias torques, at rest"
-        out["q0"] = self._q0.tolist()
-        return out
+def _stability_advice(config: ScenarioConfig, f: JointFriction) -> str:
+    fv = float(f.fv[0]) if len(f.fv) else 0.0
+    fc = float(f.fc[0]) if len(f.fc) else 0.0
+    advice = (f"lower --fv/--fc (now {fv:g} N·m·s/rad, {fc:g} N·m; leave them unset for "
+              "defaults scaled to the robot)")
+    if not f.stiction:
+        advice += ", use --coulomb stiction"
+    if config.substeps:
+        advice += f", leave --substeps ({config.substeps}) automatic"
+    return advice + " or raise --joint-rate"
 
 
-class _TrajectoryDrive:
-    """PD + feedforward (fixed-base inverse dynamics + friction) along a Fourier trajectory."""
+class _TrotRun:
+    """``trot``: the floating robot on flat ground, driven by :class:`TrotController`."""
 
     def __init__(
-        self, trajectory: exc.FourierTrajectory, helper: Simulation, config: ScenarioConfig
+        self,
+        config: ScenarioConfig,
+        model: RobotModel,
+        urdf_text: str,
+        urdf_dir: Path | None,
+        mesh_paths: Sequence[Path],
+        n: int,
+        dt: float,
+        friction: JointFriction,
     ) -> None:
-        self._trajectory = trajectory
-        self._helper = helper
-        q0, _, _ = trajectory.state(0.0)
-        inertia = np.clip(np.diag(helper.mass_matrix(q0)), 1e-4, None)
-        w = 2.0 * np.pi * CONTROL_BANDWIDTH_HZ
-        self._kp = inertia * w * w
-        self._kd = inertia * 2.0 * CONTROL_DAMPING * w
-        self._friction = (config.fv, config.fc, config.fo)
-        # Feed-forward inverse dynamics are precomputed here: the helper is closed afterwards.
-        self._ff_cache: dict[int, FloatArray] = {}
-        self._dt = 1.0 / config.joint_rate_hz
-        n = round(config.duration_s * config.joint_rate_hz)
-        for k in range(n):
-            qd, dqd, ddqd = trajectory.state(k * self._dt)
-            self._ff_cache[k] = helper.inverse_dynamics(qd, dqd, ddqd)
-
-    def initial_state(self) -> tuple[FloatArray, FloatArray]:
-        q0, dq0, _ = self._trajectory.state(0.0)
-        return q0, dq0
-
-    def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
-        qd, dqd, _ = self._trajectory.state(t)
-        fv, fc, fo = self._friction
-        ff = self._ff_cache[round(t / self._dt)] + fv * dqd + fc * np.sign(dqd) + fo
-        return ff + self._kp * (qd - q) + self._kd * (dqd - v)
-
-    def describe(self) -> dict[str, Any]:
-        out = self._trajectory.describe()
-        out["controller"] = {
-            "law": "tau = ID_fixed_base(qd, dqd, ddqd) + friction(dqd) "
-            "+ kp (qd - q) + kd (dqd - dq)",
-            "kp": self._kp.tolist(),
-            "kd": self._kd.tolist(),
-        }
-        return out
-
-
-_Drive = _TorqueDrive | _TrajectoryDrive
-
-
-def _make_drive(
-    config: ScenarioConfig, names: tuple[str, ...], helper: Simulation, rng: np.random.Generator
-) -> _Drive:
-    kind = config.excitation
-    if kind == "auto":
-        kind = "table2" if config.urdf is None else "fourier"
-    if kind == "fourier":
-        trajectory = exc.fourier_in_limits(helper.lower, helper.upper, rng)
-        return _TrajectoryDrive(trajectory, helper, config)
-    if kind == "sinusoids":
-        if not config.sinusoids:
-            raise UsageError("--excitation sinusoids needs --sinusoids KEY=a,omega,b;...")
-        source: exc.TorqueSinusoids | exc.TorqueMultisine = exc.sinusoids_by_suffix(
-            names, exc.parse_sinusoids(config.sinusoids)
+        self._config, self._model = config, model
+        self._urdf = (urdf_text, urdf_dir, tuple(mesh_paths))
+        self._n, self._dt, self._friction = n, dt, friction
+        with Simulation(urdf_text, dt=dt, fixed_base=False, base_position=(0.0, 0.0, 10.0),
+                        urdf_dir=urdf_dir, mesh_paths=mesh_paths) as probe:
+            self.names = probe.joint_names
+            mass = probe.total_mass()
+            self.lower, self.upper = probe.lower, probe.upper
+        f = friction
+        stand = parse_stand_pose(config.stand_pose, self.names) if config.stand_pose else None
+        scalar = (float(f.fv[0]), float(f.fc[0]), float(f.fo[0])) if len(f.fv) else (0.0,) * 3
+        self._controller = TrotController(
+            model, self.names,
+            true_parameters=true_parameters(model, self.names, fv=f.fv, fc=f.fc, fo=f.fo),
+            total_mass=mass, lower=self.lower, upper=self.upper, dt=dt,
+            friction=scalar, parameters=config.trot, stand_pose=stand,
         )
-    else:
-        table2 = exc.sinusoids_by_suffix(names, exc.TABLE_II)
-        source = table2 if kind == "table2" else exc.multisine_from_sinusoids(
-            table2, rng, frequencies_hz=MULTISINE_FREQUENCIES_HZ
-        )
-    bias = source.torque(0.0)
-    return _TorqueDrive(source, _equilibrium(helper, bias))
+        self.drive: dict[str, Any] = self._controller.describe()
+        self.drive["contacts"] = (
+            "ground wrench on each foot in the world frame, torque about the foot link origin; "
+            "sample k is the contact during step k → k + 1 (the mean over its sub-steps)")
+        self.commanded_speed: FloatArray | None = None
 
+    def blocks(self, size: int) -> Iterator[StepBlock]:
+        config, controller, (text, folder, paths) = self._config, self._controller, self._urdf
+        n, dt, f = self._n, self._dt, self._friction
+        explicit_fc = None if f.stiction else f.fc
+        origin = np.array([0.0, 0.0, controller.height + GROUND_CLEARANCE_M])
+        feet = [limb.foot for limb in self._model.limbs]
+        j = len(self.names)
+        with Simulation(text, dt=dt / f.substeps, fixed_base=False, base_position=origin,
+                        urdf_dir=folder, mesh_paths=paths) as sim:
+            sim.add_ground(lateral_friction=config.trot.foot_friction)
+            links = sim.link_names()
+            missing = [foot for foot in feet if foot not in links]
+            if missing:
+                raise SimulationError(
+                    f"foot link(s) {missing} are not PyBullet links (merged fixed links?); "
+                    "expected each limb's foot to be a URDF link below a joint"
+                )
+            for foot in feet:
+                sim.set_link_friction(links[foot], config.trot.foot_friction)
+            sim.reset_joints(controller.q_stand)
+            if f.stiction:
+                sim.set_coulomb(f.fc)
+            controller.limit_gains(sim.mass_matrix(controller.q_stand))
+            q_prev, dq_prev = sim.joint_state()
+            row_prev = sim.base_sample()
+            for k0 in range(0, n, size):
+                m = min(size, n - k0)
+                q, dq, tau = np.empty((m + 1, j)), np.empty((m + 1, j)), np.empty((m, j))
+                rows = np.empty((m + 1, 13))
+                force = {foot: np.zeros((m, 3)) for foot in feet}
+                torque = {foot: np.zeros((m, 3)) for foot in feet}
+                q[0], dq[0], rows[0] = q_prev, dq_prev, row_prev
+                for i in range(m):
+                    k = k0 + i
+                    state = sim.base_states(rows[i:i + 1])
+                    if state.position[0, 2] < FALLEN_HEIGHT_FRACTION * controller.height:
+                        raise SimulationError(
+                            f"the robot fell at t = {k * dt:.2f} s (base at "
+                            f"{state.position[0, 2]:.3f} m, standing height "
+                            f"{controller.height:.3f} m); try a slower --trot-speed, a longer "
+                            "--trot-period or another --stand-pose"
+                        )
+                    tau[i] = controller.torque(
+                        k * dt, q[i], dq[i], state.world_from_base[0], state.linear_velocity[0]
+                    )
+                    v = dq[i]
+                    for s in range(f.substeps):
+                        if s:
+                            v = sim.joint_state()[1]
+                        net = tau[i] - f.fv * v - f.fo
+                        sim.step(net if explicit_fc is None
+                                 else tau[i] - f.fv * v - explicit_fc * np.sign(v) - f.fo)
+                        for foot in feet:
+                            wf, wt = sim.contact_wrench(links[foot])
+                            if f.substeps == 1:
+                                force[foot][i], torque[foot][i] = wf, wt
+                            else:
+                                force[foot][i] += wf / f.substeps
+                                torque[foot][i] += wt / f.substeps
+                    q[i + 1], dq[i + 1] = sim.joint_state()
+                    rows[i + 1] = sim.base_sample()
+                q_prev, dq_prev, row_prev = q[m], dq[m], rows[m]
+                states = sim.base_states(rows)
+                yield StepBlock(k0, q, dq, tau, states, states.position[:m].copy(),
+                                states.world_from_base[:m].copy(),
+                                {foot: (force[foot], torque[foot]) for foot in feet})
 
-def _equilibrium(helper: Simulation, bias: FloatArray) -> FloatArray:
-    """Posture q (J,) where gravity balances ``bias`` (Newton from q = 0, hanging legs)."""
-    q = np.zeros_like(bias)
-    eye = np.eye(q.size)
-    for _ in range(50):
-        residual = helper.gravity_torque(q) - bias
-        if np.max(np.abs(residual)) < 1e-10:
-            return q
-        jac = np.column_stack(
-            [(helper.gravity_torque(q + 1e-6 * e) - helper.gravity_torque(q - 1e-6 * e)) / 2e-6
-             for e in eye]
-        )
-        try:
-            q = q - np.linalg.solve(jac, residual)
-        except np.linalg.LinAlgError as err:
-            raise SimulationError(
-                "no static equilibrium for the bias torques (singular gravity Jacobian); "
-                "use --excitation fourier for this robot"
-            ) from err
-    raise SimulationError(
-        "no static equilibrium for the bias torques after 50 Newton steps; the biases exceed "
-        "what gravity can hold; use --excitation fourier or smaller biases"
-    )
+    def close(self) -> None:
+        """Nothing to release (the simulation lives inside :meth:`blocks`)."""
 
 
 # ---------------------------------------------------------------------- helpers
@@ -526,6 +521,7 @@ def _check(config: ScenarioConfig) -> None:
     if config.excitation not in EXCITATIONS:
         raise UsageError(f"unknown excitation {config.excitation!r}; expected one of {EXCITATIONS}")
     sensors.profile(config.profile)
+    _check_numbers(config)
     if not config.duration_s > 0 or not config.joint_rate_hz > 0 or not config.imu_rate_hz > 0:
         raise UsageError(
             f"duration and rates must be > 0; got {config.duration_s} s, "
@@ -539,6 +535,25 @@ def _check(config: ScenarioConfig) -> None:
         )
     if config.duration_s * config.joint_rate_hz < 2:
         raise UsageError("the recording needs at least 2 samples; lengthen --duration")
+
+
+def _check_numbers(config: ScenarioConfig) -> None:
+    """Finite durations, rates and friction; non-negative friction coefficients."""
+    values = {"--duration": config.duration_s, "--joint-rate": config.joint_rate_hz,
+              "--imu-rate": config.imu_rate_hz, "--fo": config.fo}
+    for flag, value in values.items():
+        if not np.isfinite(value):
+            raise UsageError(f"{flag} must be a finite number, got {value}")
+    for flag, friction in (("--fv", config.fv), ("--fc", config.fc)):
+        if friction is not None and not (np.isfinite(friction) and friction >= 0.0):
+            raise UsageError(f"{flag} must be a finite number >= 0, got {friction}; friction "
+                             "takes energy out (leave it unset for a default scaled to the robot)")
+    if config.coulomb not in COULOMB_MODELS:
+        raise UsageError(f"unknown Coulomb model {config.coulomb!r}; expected one of "
+                         f"{COULOMB_MODELS}")
+    if not 0 <= config.substeps <= MAX_SUBSTEPS:
+        raise UsageError(f"--substeps must be 0 (automatic) to {MAX_SUBSTEPS}, got "
+                         f"{config.substeps}")
 
 
 def _load_urdf(path: Path | None) -> tuple[str, Path | None, str]:
@@ -570,10 +585,14 @@ def _check_limits(
 
 
 def _metadata(
-    config: ScenarioConfig, model: RobotModel, robot: str, drive: dict[str, Any]
+    config: ScenarioConfig, model: RobotModel, robot: str, drive: dict[str, Any],
+    joint_friction: JointFriction,
 ) -> dict[str, str]:
     friction = ["fv", "fc"] + (["fo"] if config.fo != 0.0 else [])
-    excitation = {"scenario_drive": drive}
+    excitation: dict[str, Any] = {"scenario_drive": drive}
+    if joint_friction.stiction or joint_friction.substeps != 1:
+        # absent: explicit Coulomb friction, one simulator step per sample (the former model)
+        excitation["joint_friction"] = joint_friction.describe()
     if config.scenario == "shake":
         excitation["base_motion"] = config.shake.describe()
     return {
@@ -616,9 +635,11 @@ def _rotation_rpy(rpy: FloatArray) -> FloatArray:
 
 
 __all__ = [
+    "COULOMB_MODELS",
     "EXCITATIONS",
     "PAPER16_URDF",
     "SCENARIOS",
+    "RecordingSummary",
     "ScenarioConfig",
     "ShakeMotion",
     "SimulationResult",

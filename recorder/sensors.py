@@ -16,7 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from legid.errors import UsageError
-from recorder.sim import GRAVITY, BaseState, matrix_to_quat_xyzw, quat_multiply
+from recorder.rotations import matrix_to_quat_xyzw, quat_multiply
+from recorder.sim import GRAVITY, BaseState
 
 FloatArray = NDArray[np.float64]
 
@@ -207,3 +208,67 @@ def measure_imu(
             0.0, prof.accel_noise_density * np.sqrt(rate_hz), accel.shape
         )
     return gyro, accel
+
+
+class SensorStream:
+    """A sensor profile applied block by block, with the same result whatever the block sizes.
+
+    Each noise source draws from its own generator (spawned from ``seed``): torque noise, the
+    two IMU biases (drawn once, at the start), gyro noise, accelerometer noise. Velocities from
+    the encoder are backward differences that carry across blocks.
+
+    Args:
+        prof: the profile. seed: the recording's seed. dt: joint sample period [s].
+        imu_rate_hz: IMU rate [Hz].
+    """
+
+    def __init__(self, prof: SensorProfile, seed: int, dt: float, imu_rate_hz: float) -> None:
+        self._prof = prof
+        self._dt = dt
+        self._rate = imu_rate_hz
+        torque, bias, gyro, accel = (
+            np.random.default_rng(child) for child in np.random.SeedSequence(seed).spawn(4)
+        )
+        self._torque_rng, self._gyro_rng, self._accel_rng = torque, gyro, accel
+        self._gyro_bias = (bias.normal(0.0, prof.gyro_bias, size=3) if prof.gyro_bias > 0.0
+                           else np.zeros(3))
+        self._accel_bias = (bias.normal(0.0, prof.accel_bias, size=3) if prof.accel_bias > 0.0
+                            else np.zeros(3))
+        self._last_q: FloatArray | None = None
+
+    def joints(
+        self, position: FloatArray, velocity: FloatArray, torque: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Readings of the next (m, J) exact positions, velocities and torques
+        (see :func:`measure_joints`)."""
+        prof = self._prof
+        q = position.copy()
+        dq = velocity.copy()
+        tau = torque.copy()
+        if prof.encoder_bits > 0:
+            step = 2.0 * np.pi / 2.0**prof.encoder_bits
+            q = np.round(position / step) * step
+        if prof.velocity_from_encoder and len(q):
+            previous = q[:1] if self._last_q is None else self._last_q[None, :]
+            backward = np.diff(np.concatenate([previous, q]), axis=0) / self._dt
+            dq = backward if self._last_q is not None else np.concatenate([dq[:1], backward[1:]])
+        if len(q):
+            self._last_q = q[-1].copy()
+        if prof.torque_noise > 0.0:
+            tau = tau + self._torque_rng.normal(0.0, prof.torque_noise, size=tau.shape)
+        return q, dq, tau
+
+    def imu(self, omega: FloatArray, specific_force: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Gyro and accelerometer readings of the next (M, 3) exact IMU samples
+        (see :func:`measure_imu`)."""
+        prof = self._prof
+        gyro = omega + self._gyro_bias if prof.gyro_bias > 0.0 else omega.copy()
+        accel = (specific_force + self._accel_bias if prof.accel_bias > 0.0
+                 else specific_force.copy())
+        if prof.gyro_noise_density > 0.0:
+            gyro = gyro + self._gyro_rng.normal(
+                0.0, prof.gyro_noise_density * np.sqrt(self._rate), gyro.shape)
+        if prof.accel_noise_density > 0.0:
+            accel = accel + self._accel_rng.normal(
+                0.0, prof.accel_noise_density * np.sqrt(self._rate), accel.shape)
+        return gyro, accel

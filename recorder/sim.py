@@ -14,11 +14,9 @@ from __future__ import annotations
 
 import contextlib
 import os
-import re
 import sys
 import tempfile
-import xml.etree.ElementTree as ET
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +25,8 @@ from numpy.typing import NDArray
 
 from legid.errors import ModelError, SimulationError
 from legid.schema import STANDARD_GRAVITY
+from recorder.rotations import matrix_to_quat_xyzw, quat_multiply, quat_to_matrix
+from recorder.urdf_prep import strip_unresolved_meshes
 
 FloatArray = NDArray[np.float64]
 
@@ -62,53 +62,6 @@ with _quiet_stdout():
     import pybullet as pb
 
 
-def strip_unresolved_meshes(urdf_text: str, base_dir: Path | None = None) -> str:
-    """Prepare a URDF for PyBullet without changing its dynamics as pinocchio reads them.
-
-    Mesh paths become absolute; ``<visual>``/``<collision>`` elements whose mesh is missing are
-    removed (dynamics need no meshes, and PyBullet refuses some files whose meshes are missing);
-    ``package://`` and relative paths are resolved against ``base_dir`` (the URDF's folder).
-    A non-root link without ``<inertial>`` gets an explicit zero one: the URDF (and pinocchio)
-    mean massless, PyBullet would otherwise give it 1 kg and a unit inertia.
-    """
-    try:
-        root = ET.fromstring(urdf_text)
-    except ET.ParseError as err:
-        raise ModelError(f"URDF is not valid XML ({err}); pass a well-formed URDF file") from err
-    children = {el.get("link") for el in root.iter("child")}
-    for link in root.iter("link"):
-        if link.find("inertial") is None and link.get("name") in children:
-            inertial = ET.SubElement(link, "inertial")
-            ET.SubElement(inertial, "mass", value="0")
-            ET.SubElement(
-                inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0"
-            )
-        for tag in ("visual", "collision"):
-            for element in list(link.findall(tag)):
-                mesh = element.find("geometry/mesh")
-                if mesh is None:
-                    continue
-                found = _resolve_mesh(mesh.get("filename", ""), base_dir)
-                if found is None:
-                    link.remove(element)
-                else:
-                    mesh.set("filename", str(found))
-    return ET.tostring(root, encoding="unicode")
-
-
-def _resolve_mesh(filename: str, base_dir: Path | None) -> Path | None:
-    if filename.startswith("file://"):
-        filename = filename[len("file://") :]
-    elif filename.startswith("package://"):
-        filename = re.sub(r"^package://[^/]+/", "", filename)
-    path = Path(filename)
-    if path.is_absolute():
-        return path if path.is_file() else None
-    if base_dir is not None and (base_dir / path).is_file():
-        return (base_dir / path).resolve()
-    return None
-
-
 @dataclass(frozen=True)
 class BaseState:
     """Pose and velocity of the URDF base link frame in the world, one row per sample.
@@ -142,6 +95,7 @@ class Simulation:
         base_position: (3,) initial position of the base link origin [m].
         base_rotation_xyzw: (4,) initial world_from_base quaternion.
         urdf_dir: folder to resolve relative mesh paths against (they are dropped if missing).
+        mesh_paths: extra mesh search roots (``recorder.urdf_prep``).
     """
 
     def __init__(
@@ -153,6 +107,7 @@ class Simulation:
         base_position: Sequence[float] | FloatArray = (0.0, 0.0, 1.5),
         base_rotation_xyzw: Sequence[float] | FloatArray = (0.0, 0.0, 0.0, 1.0),
         urdf_dir: Path | None = None,
+        mesh_paths: Sequence[Path] = (),
     ) -> None:
         if not dt > 0.0:
             raise SimulationError(f"time step must be > 0 s, got {dt}; pass a positive rate")
@@ -163,7 +118,7 @@ class Simulation:
                 "cannot start a PyBullet DIRECT client; check the pybullet install"
             )
         self._pin: int | None = None
-        text = strip_unresolved_meshes(urdf_text, urdf_dir)
+        text = strip_unresolved_meshes(urdf_text, urdf_dir, mesh_paths)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "robot.urdf"
             path.write_text(text, encoding="utf-8")
@@ -241,6 +196,23 @@ class Simulation:
         v = np.array([s[1] for s in states], dtype=np.float64)
         return q, v
 
+    def set_coulomb(self, fc: FloatArray) -> None:
+        """Coulomb friction with stiction, (J,) [N·m]: a velocity motor with target 0 whose
+        force is bounded by ``fc`` per joint, solved with the contacts (a joint at rest sticks
+        while |other torques| ≤ fc; sliding, it opposes the velocity with exactly fc)."""
+        self._coulomb = np.asarray(fc, dtype=np.float64).copy()
+        if self._indices:
+            pb.setJointMotorControlArray(
+                self._robot, self._indices, pb.VELOCITY_CONTROL,
+                targetVelocities=[0.0] * len(self._indices), forces=self._coulomb.tolist(),
+                physicsClientId=self._client,
+            )
+
+    def motor_friction(self) -> FloatArray:
+        """(J,) torque [N·m] the Coulomb motors of :meth:`set_coulomb` applied in the last step."""
+        states = pb.getJointStates(self._robot, self._indices, physicsClientId=self._client)
+        return np.array([s[3] for s in states], dtype=np.float64)
+
     def step(self, torque: FloatArray) -> None:
         """Apply the net joint torques (J,) [N·m] for one step and advance by ``dt``."""
         pb.setJointMotorControlArray(
@@ -248,6 +220,27 @@ class Simulation:
             physicsClientId=self._client,
         )
         pb.stepSimulation(physicsClientId=self._client)
+
+    def advance(
+        self, torque: FloatArray, velocity: FloatArray, fv: FloatArray, fo: FloatArray,
+        fc: FloatArray | None, substeps: int,
+        before_step: Callable[[int], None] | None = None,
+    ) -> None:
+        """One sample: ``substeps`` steps of ``dt / substeps`` under the motor torque (J,) [N·m]
+        held, viscous ``fv`` and offset ``fo`` friction re-evaluated at every step, explicit
+        Coulomb ``fc·sgn(q̇)`` when ``fc`` is given (else the motors of :meth:`set_coulomb`).
+        ``velocity`` is q̇ at the sample (the first step's); ``before_step(i)`` runs before step
+        i (e.g. to move a constraint)."""
+        v = velocity
+        for i in range(substeps):
+            if i:
+                v = self.joint_state()[1]
+            if before_step is not None:
+                before_step(i)
+            if fc is None:
+                self.step(torque - fv * v - fo)
+            else:  # the order of the terms of the former explicit model (same bytes)
+                self.step(torque - fv * v - fc * np.sign(v) - fo)
 
     def gravity_torque(self, position: FloatArray) -> FloatArray:
         """(J,) joint torques [N·m] that hold a fixed-base robot still at ``position`` (J,)."""
@@ -350,6 +343,12 @@ class Simulation:
         links = range(-1, pb.getNumJoints(robot, physicsClientId=client))
         return float(sum(pb.getDynamicsInfo(robot, i, physicsClientId=client)[0] for i in links))
 
+    def moving_mass(self) -> float:
+        """Mass [kg] of the links below a joint (the base excluded)."""
+        client, robot = self._client, self._robot
+        links = range(pb.getNumJoints(robot, physicsClientId=client))
+        return float(sum(pb.getDynamicsInfo(robot, i, physicsClientId=client)[0] for i in links))
+
     def contact_wrench(self, link_index: int) -> tuple[FloatArray, FloatArray]:
         """The ground's wrench on one link during the last step, in the world frame.
 
@@ -392,51 +391,3 @@ class Simulation:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def quat_to_matrix(xyzw: FloatArray) -> FloatArray:
-    """(..., 3, 3) rotation matrices of (..., 4) quaternions (x, y, z, w)."""
-    q = xyzw / np.linalg.norm(xyzw, axis=-1, keepdims=True)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    rows = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ]
-    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
-
-
-def quat_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Hamilton product a ⊗ b of (..., 4) quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return np.stack(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ],
-        axis=-1,
-    )
-
-
-def matrix_to_quat_xyzw(rot: FloatArray) -> FloatArray:
-    """(x, y, z, w) with w >= 0 of a rotation matrix (Shepperd's method)."""
-    m = rot
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s]
-    out = np.array(q, dtype=np.float64)
-    out /= np.linalg.norm(out)
-    return out if out[3] >= 0 else -out

@@ -23,8 +23,6 @@ from recorder.scenarios import ScenarioConfig, SimulationResult, simulate
 # (those give errors of 1e-2..1 N·m).
 CLOSURE_TOL = 1e-3
 DURATION_S = 1.0  # [s] long enough for every joint to move (Table II period is 2 s)
-FV = 1.0  # [N·m·s/rad] the recorder's default friction (paper §4)
-FC = 1.0  # [N·m]
 G = STANDARD_GRAVITY  # [m/s²] the simulator's gravity
 
 
@@ -52,6 +50,9 @@ def closure_error(result: SimulationResult) -> np.ndarray:
     # Continuous joints (e.g. wheels) have q = (cos θ, sin θ) in pinocchio.
     unbounded = [model.joints[model.getJointId(name)].nq == 2 for name in joints.names]
     vcols = [model.joints[model.getJointId(name)].idx_v for name in joints.names]
+    # the friction the recorder applied, from the log's truth (scaled to the robot's size)
+    fv = np.array([result.parameters[f"{name}.fv"] for name in joints.names])
+    fc = np.array([result.parameters[f"{name}.fc"] for name in joints.names])
     errors = np.empty((ddq.shape[0], len(joints.names)))
     for k in range(ddq.shape[0]):
         q = pin.neutral(model)
@@ -66,7 +67,7 @@ def closure_error(result: SimulationResult) -> np.ndarray:
         a[3:6] = wd
         a[vcols] = ddq[k]
         tau = pin.rnea(model, data, q, v, a)[vcols]
-        tau += FV * joints.velocity[k] + FC * np.sign(joints.velocity[k])
+        tau += fv * joints.velocity[k] + fc * np.sign(joints.velocity[k])
         errors[k] = np.abs(joints.effort[k] - tau)
     return errors
 
