@@ -34,10 +34,12 @@ from legid.recording import ImuSamples, JointSamples, PoseSamples, WrenchSamples
 from recorder import sensors
 from recorder.attached import AttachedRun
 from recorder.blocks import JointFriction, StepBlock
-from recorder.gait import TrotController, TrotParameters, parse_stand_pose
+from recorder.contacts import LimbContacts
+from recorder.gait import TrotParameters, parse_stand_pose
 from recorder.joint_friction import MAX_SUBSTEPS, needs_stiction, scaled_friction, substeps
 from recorder.sim import Simulation
 from recorder.stability import StabilityMonitor
+from recorder.trot_control import TrotController
 from recorder.truth import true_parameters, truth_record
 from recorder.urdf_prep import prepare_urdf
 
@@ -432,15 +434,14 @@ class _TrotRun:
         stand = parse_stand_pose(config.stand_pose, self.names) if config.stand_pose else None
         scalar = (float(f.fv[0]), float(f.fc[0]), float(f.fo[0])) if len(f.fv) else (0.0,) * 3
         self._controller = TrotController(
-            model, self.names,
-            true_parameters=true_parameters(model, self.names, fv=f.fv, fc=f.fc, fo=f.fo),
-            total_mass=mass, lower=self.lower, upper=self.upper, dt=dt,
+            model, self.names, total_mass=mass, lower=self.lower, upper=self.upper, dt=dt,
             friction=scalar, parameters=config.trot, stand_pose=stand,
         )
         self.drive: dict[str, Any] = self._controller.describe()
         self.drive["contacts"] = (
-            "ground wrench on each foot in the world frame, torque about the foot link origin; "
-            "sample k is the contact during step k → k + 1 (the mean over its sub-steps)")
+            "ground wrench on every link of each limb, summed per limb, in the world frame, "
+            "torque about the foot link origin; sample k is the contact during step k → k + 1"
+            + (" (the mean over its sub-steps)" if friction.substeps > 1 else ""))
         self.commanded_speed: FloatArray | None = None
 
     def blocks(self, size: int) -> Iterator[StepBlock]:
@@ -448,67 +449,55 @@ class _TrotRun:
         n, dt, f = self._n, self._dt, self._friction
         explicit_fc = None if f.stiction else f.fc
         origin = np.array([0.0, 0.0, controller.height + GROUND_CLEARANCE_M])
-        feet = [limb.foot for limb in self._model.limbs]
         j = len(self.names)
         with Simulation(text, dt=dt / f.substeps, fixed_base=False, base_position=origin,
                         urdf_dir=folder, mesh_paths=paths) as sim:
             sim.add_ground(lateral_friction=config.trot.foot_friction)
-            links = sim.link_names()
-            missing = [foot for foot in feet if foot not in links]
-            if missing:
-                raise SimulationError(
-                    f"foot link(s) {missing} are not PyBullet links (merged fixed links?); "
-                    "expected each limb's foot to be a URDF link below a joint"
-                )
-            for foot in feet:
-                sim.set_link_friction(links[foot], config.trot.foot_friction)
+            probe = LimbContacts(sim, self._model.limbs, 0)
+            for foot in probe.force:
+                for link in probe.links_of(foot):
+                    sim.set_link_friction(link, config.trot.foot_friction)
             sim.reset_joints(controller.q_stand)
             if f.stiction:
                 sim.set_coulomb(f.fc)
-            controller.limit_gains(sim.mass_matrix(controller.q_stand))
             q_prev, dq_prev = sim.joint_state()
             row_prev = sim.base_sample()
             for k0 in range(0, n, size):
                 m = min(size, n - k0)
                 q, dq, tau = np.empty((m + 1, j)), np.empty((m + 1, j)), np.empty((m, j))
                 rows = np.empty((m + 1, 13))
-                force = {foot: np.zeros((m, 3)) for foot in feet}
-                torque = {foot: np.zeros((m, 3)) for foot in feet}
+                contacts = LimbContacts(sim, self._model.limbs, m)
                 q[0], dq[0], rows[0] = q_prev, dq_prev, row_prev
                 for i in range(m):
                     k = k0 + i
-                    state = sim.base_states(rows[i:i + 1])
-                    if state.position[0, 2] < FALLEN_HEIGHT_FRACTION * controller.height:
+                    position, rotation, velocity, omega = sim.base_link_state(rows[i])
+                    if position[2] < FALLEN_HEIGHT_FRACTION * controller.height:
                         raise SimulationError(
-                            f"the robot fell at t = {k * dt:.2f} s (base at "
-                            f"{state.position[0, 2]:.3f} m, standing height "
-                            f"{controller.height:.3f} m); try a slower --trot-speed, a longer "
-                            "--trot-period or another --stand-pose"
+                            f"the robot fell at t = {k * dt:.2f} s (base at {position[2]:.3f} "
+                            f"m, standing height {controller.height:.3f} m); try a slower "
+                            "--trot-speed, a longer --trot-period or another --stand-pose"
                         )
-                    tau[i] = controller.torque(
-                        k * dt, q[i], dq[i], state.world_from_base[0], state.linear_velocity[0]
-                    )
+                    tau[i] = controller.torque(k * dt, q[i], dq[i], position, rotation, velocity,
+                                               omega)
                     v = dq[i]
                     for s in range(f.substeps):
                         if s:
                             v = sim.joint_state()[1]
-                        net = tau[i] - f.fv * v - f.fo
-                        sim.step(net if explicit_fc is None
-                                 else tau[i] - f.fv * v - explicit_fc * np.sign(v) - f.fo)
-                        for foot in feet:
-                            wf, wt = sim.contact_wrench(links[foot])
-                            if f.substeps == 1:
-                                force[foot][i], torque[foot][i] = wf, wt
-                            else:
-                                force[foot][i] += wf / f.substeps
-                                torque[foot][i] += wt / f.substeps
+                        if explicit_fc is None:
+                            sim.step(tau[i] - f.fv * v - f.fo)
+                        else:
+                            sim.step(tau[i] - f.fv * v - explicit_fc * np.sign(v) - f.fo)
+                        contacts.record(i)  # summed over the sub-steps
                     q[i + 1], dq[i + 1] = sim.joint_state()
                     rows[i + 1] = sim.base_sample()
+                wrenches = contacts.wrenches()
+                if f.substeps > 1:
+                    wrenches = {foot: (force / f.substeps, torque / f.substeps)
+                                for foot, (force, torque) in wrenches.items()}
                 q_prev, dq_prev, row_prev = q[m], dq[m], rows[m]
                 states = sim.base_states(rows)
                 yield StepBlock(k0, q, dq, tau, states, states.position[:m].copy(),
-                                states.world_from_base[:m].copy(),
-                                {foot: (force[foot], torque[foot]) for foot in feet})
+                                states.world_from_base[:m].copy(), wrenches)
 
     def close(self) -> None:
         """Nothing to release (the simulation lives inside :meth:`blocks`)."""

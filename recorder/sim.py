@@ -19,6 +19,7 @@ import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -118,6 +119,7 @@ class Simulation:
                 "cannot start a PyBullet DIRECT client; check the pybullet install"
             )
         self._pin: int | None = None
+        self._ground: int | None = None
         text = strip_unresolved_meshes(urdf_text, urdf_dir, mesh_paths)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "robot.urdf"
@@ -379,6 +381,44 @@ class Simulation:
             torque += np.cross(np.asarray(c[5]) - origin, f)
         return force, torque
 
+    def base_link_state(
+        self, sample: Sequence[float]
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """One :meth:`base_sample` row as the URDF base link's position (3,) [m],
+        world_from_base (3, 3), origin velocity (3,) [m/s] and angular velocity (3,) [rad/s]
+        (what :meth:`base_states` computes, for one row without its vectorization overhead)."""
+        p_com = np.array(sample[0:3])
+        r_inertial = np.array(pb.getMatrixFromQuaternion(sample[3:7])).reshape(3, 3)
+        rot = r_inertial @ self._inertial_rot.T
+        arm = rot @ self._com_in_base
+        w = np.array(sample[10:13])
+        velocity = np.array(sample[7:10]) - _cross(w, arm)
+        return p_com - arm, rot, velocity, w
+
+    def link_parents(self) -> dict[int, int]:
+        """PyBullet link index -> its parent link index (-1: the base), for every joint."""
+        client, robot = self._client, self._robot
+        return {
+            index: int(pb.getJointInfo(robot, index, physicsClientId=client)[16])
+            for index in range(pb.getNumJoints(robot, physicsClientId=client))
+        }
+
+    def link_pose(self, link_index: int) -> tuple[FloatArray, FloatArray]:
+        """(3,) world position [m] and (3, 3) world_from_link rotation of a link's URDF frame
+        (after the last step or reset)."""
+        state = pb.getLinkState(self._robot, link_index, physicsClientId=self._client)
+        rot = np.array(pb.getMatrixFromQuaternion(state[5]), dtype=np.float64).reshape(3, 3)
+        return np.array(state[4], dtype=np.float64), rot
+
+    def ground_contacts(self) -> tuple[tuple[Any, ...], ...]:
+        """PyBullet's contact points between the robot (body A) and the ground of
+        :meth:`add_ground` during the last step (empty without a ground)."""
+        if self._ground is None:
+            return ()
+        return tuple(pb.getContactPoints(
+            bodyA=self._robot, bodyB=self._ground, physicsClientId=self._client
+        ))
+
     def close(self) -> None:
         """Disconnect the PyBullet client (idempotent)."""
         if self._client >= 0:
@@ -391,3 +431,9 @@ class Simulation:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a × b of two (3,) vectors (numpy's cross costs ~10 µs per call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])

@@ -3,9 +3,10 @@
 Mesh references are resolved with :func:`legid.mesh_paths.resolve_mesh` (``package://``, relative
 and ``file://`` paths the way ROS tools do, inside the URDF's folder and package and the search
 paths only) and made absolute; a ``<visual>`` or ``<collision>`` whose mesh is not found is
-removed, and a warning names it and what replaces it. A non-root link without ``<inertial>``
-gets an explicit zero one: the URDF (and pinocchio) mean massless, PyBullet would otherwise give
-it 1 kg and a unit inertia.
+removed, and a warning names it and what replaces it. A link without ``<inertial>`` gets an
+explicit zero one (the root 1e-9 kg, which PyBullet needs to let the body move): the URDF (and
+pinocchio) mean massless, PyBullet would otherwise give it 1 kg and a unit inertia (Go1's root
+``base``: a 14.1 kg robot for pinocchio's 13.1).
 """
 
 from __future__ import annotations
@@ -51,12 +52,15 @@ def prepare_urdf(
     warnings: list[str] = []
     for link in root.iter("link"):
         name = link.get("name", "?")
-        if link.find("inertial") is None and name in children:
+        if link.find("inertial") is None:
+            # A massless root would make PyBullet's body static: it gets 1e-9 kg instead
+            # (1e-10 of a 10 kg robot's weight), every other link exactly zero.
+            root_link = name not in children
+            mass, inertia = ("1e-9", "1e-12") if root_link else ("0", "0")
             inertial = ET.SubElement(link, "inertial")
-            ET.SubElement(inertial, "mass", value="0")
-            ET.SubElement(
-                inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0"
-            )
+            ET.SubElement(inertial, "mass", value=mass)
+            ET.SubElement(inertial, "inertia", ixx=inertia, ixy="0", ixz="0", iyy=inertia,
+                          iyz="0", izz=inertia)
         missing: dict[str, list[str]] = {"visual": [], "collision": []}
         for tag in ("visual", "collision"):
             for element in list(link.findall(tag)):

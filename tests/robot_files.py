@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import sysconfig
 from importlib import metadata
 from pathlib import Path
 
+import pybullet_data
 import pytest
 
 
@@ -19,3 +21,28 @@ def example_robot_data(relative: str) -> Path:
     if not path.exists():
         pytest.skip(f"{path} not found in the example-robot-data install")
     return path
+
+
+def robot_file(path: Path) -> Path:
+    """``path`` if it exists, else skip the test (the package or checkout is missing)."""
+    if not path.is_file():
+        pytest.skip(f"{path} is not installed")
+    return path
+
+
+EXAMPLE_ROBOTS = (
+    Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
+)
+PYBULLET_DATA = Path(pybullet_data.getDataPath())
+UNITREE = Path(__file__).resolve().parents[1] / ".." / "shared" / "external" / "unitree-urdfs"
+
+HYQ = EXAMPLE_ROBOTS / "hyq_description/robots/hyq_no_sensors.urdf"
+ANYMAL_B = EXAMPLE_ROBOTS / "anymal_b_simple_description/robots/anymal.urdf"
+ANYMAL_C = EXAMPLE_ROBOTS / "anymal_c_simple_description/urdf/anymal.urdf"
+SOLO12 = EXAMPLE_ROBOTS / "solo_description/robots/solo12.urdf"
+A1 = PYBULLET_DATA / "a1/a1.urdf"
+LAIKAGO = PYBULLET_DATA / "laikago/laikago_toes_zup.urdf"
+MINI_CHEETAH = PYBULLET_DATA / "mini_cheetah/mini_cheetah.urdf"
+GO1 = UNITREE / "go1.urdf"
+GO2 = UNITREE / "go2_description.urdf"
+ALIENGO = UNITREE / "aliengo.urdf"
