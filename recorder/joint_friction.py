@@ -9,15 +9,16 @@ over paper16's,
     f_c = √(s μ) · 1 N·m    (torques scale as m·L and inertias as m·L², so m·L = √(I·m)),
 
 rounded to two significant digits. Viscous friction is applied explicitly, which is stable only
-while f_v·h / I ≪ 1 for the step h: :func:`substeps` splits a sample into enough steps of the
-simulator that f_v·h ≤ :data:`MAX_DAMPING_PER_STEP`·I on every joint.
+while f_v·h·λ_max(M⁻¹) < 2 for the step h (accurate when ≪ 1): :func:`substeps` splits a
+sample into enough steps of the simulator that it is at most :data:`MAX_DAMPING_PER_STEP`
+(M at the zero pose; paper16 needs 0.042 at 1 kHz, one step).
 
 Coulomb friction as the explicit torque −f_c·sgn(q̇) (the analyzer's model, and PyBullet's
-fastest) kicks a joint at rest by f_c·h / I each step, so it dithers about zero velocity: on a
-light joint that is the chattering of issue 15. :func:`needs_stiction` says when the kick exceeds
-:data:`MAX_COULOMB_KICK` (0.01 rad/s: a dither of 1e-5 rad per step, below a 19-bit encoder's
-step); the recorder then models Coulomb friction with stiction (velocity motors bounded by f_c,
-3–5× slower per PyBullet step).
+fastest) kicks a joint at rest by up to h·|M⁻¹|·f_c each step (:func:`coulomb_kick`), so it dithers
+about zero velocity; the analyzer's model still holds exactly, but on a light joint the kick is
+rad/s per step (solo12 with f_c = 1: 6 rad/s). :func:`needs_stiction` says when the kick exceeds
+:data:`MAX_COULOMB_KICK` (paper16 with f_c = 1: 0.048 rad/s); the recorder then models Coulomb
+friction with stiction (velocity motors bounded by f_c, 3–5× slower per PyBullet step).
 """
 
 from __future__ import annotations
@@ -33,12 +34,11 @@ FloatArray = NDArray[np.float64]
 
 PAPER16_JOINT_INERTIA = 4.7787  # [kg·m²] median diagonal of paper16's mass matrix at q = 0
 PAPER16_MOVING_MASS = 56.21  # [kg] paper16's links below a joint
-MAX_DAMPING_PER_STEP = 0.05  # [-] f_v·h / I per simulator step
-INERTIA_MARGIN = 0.5  # the diagonal at the zero pose times this bounds it over the motion
+MAX_DAMPING_PER_STEP = 0.1  # [-] f_v·h·λ_max(M⁻¹) per simulator step
 MAX_SUBSTEPS = 64
-MAX_COULOMB_KICK = 0.01  # [rad/s] velocity change per step an explicit fc·sgn(q̇) may cause
+MAX_COULOMB_KICK = 0.1  # [rad/s] velocity change per step an explicit fc·sgn(q̇) may cause
 
-__all__ = ["needs_stiction", "scaled_friction", "substeps"]
+__all__ = ["coulomb_kick", "needs_stiction", "scaled_friction", "substeps"]
 
 
 def _two_digits(x: float) -> float:
@@ -53,34 +53,39 @@ def scaled_friction(joint_inertia: FloatArray, moving_mass: float) -> tuple[floa
     return _two_digits(s), _two_digits(math.sqrt(max(s * mu, 0.0)))
 
 
-def substeps(joint_inertia: FloatArray, fv: float, dt: float) -> int:
+def substeps(mass_matrix: FloatArray, fv: float, dt: float) -> int:
     """Simulator steps per sample of ``dt`` [s] that keep explicit viscous friction ``fv``
-    stable on joints of these (J,) inertias [kg·m²].
+    [N·m·s/rad] stable for the (J, J) joint-space mass matrix [kg·m²]: f_v·h·λ_max(M⁻¹) ≤
+    :data:`MAX_DAMPING_PER_STEP` (the explicit damper's step is unstable beyond 2).
 
     Raises:
         UsageError: more than :data:`MAX_SUBSTEPS` would be needed.
     """
-    inertia = INERTIA_MARGIN * float(np.min(joint_inertia)) if len(joint_inertia) else 0.0
-    if fv <= 0.0:
+    if fv <= 0.0 or not len(mass_matrix):
         return 1
-    if inertia <= 0.0:
+    lightest = float(np.linalg.eigvalsh(mass_matrix).min())
+    if lightest <= 0.0:
         raise UsageError(
-            f"a joint has no inertia to damp (mass-matrix diagonal {float(np.min(joint_inertia))}"
-            f" kg·m²) but fv = {fv}; set fv to 0 or give the links below it mass")
-    needed = math.ceil(fv * dt / (MAX_DAMPING_PER_STEP * inertia) - 1e-12)
+            f"the joints have a direction without inertia (smallest mass-matrix eigenvalue "
+            f"{lightest:.3g} kg·m²) but fv = {fv}; set --fv 0 or give the links mass")
+    needed = math.ceil(fv * dt / (MAX_DAMPING_PER_STEP * lightest) - 1e-12)
     if needed > MAX_SUBSTEPS:
         raise UsageError(
-            f"fv = {fv} N·m·s/rad is too strong for a joint of inertia "
-            f"{inertia / INERTIA_MARGIN:.3g} kg·m² at a {1 / dt:g} Hz joint rate ({needed} "
-            f"simulator steps per sample, at most {MAX_SUBSTEPS}); lower --fv or raise "
-            "--joint-rate")
+            f"fv = {fv} N·m·s/rad is too strong for this robot's lightest joint motion "
+            f"({lightest:.3g} kg·m²) at a {1 / dt:g} Hz joint rate ({needed} simulator steps "
+            f"per sample, at most {MAX_SUBSTEPS}); lower --fv or raise --joint-rate")
     return max(needed, 1)
 
 
-def needs_stiction(joint_inertia: FloatArray, fc: float, h: float) -> bool:
-    """True when explicit Coulomb friction ``fc`` [N·m] would kick the lightest of these (J,)
-    joint inertias [kg·m²] by more than :data:`MAX_COULOMB_KICK` in a step of ``h`` [s]."""
-    if fc <= 0.0 or not len(joint_inertia):
-        return False
-    lightest = float(np.min(joint_inertia))
-    return lightest <= 0.0 or fc * h / lightest > MAX_COULOMB_KICK
+def coulomb_kick(mass_matrix: FloatArray, fc: FloatArray, h: float) -> FloatArray:
+    """(J,) the largest velocity change [rad/s] explicit Coulomb friction ``fc`` (J,) [N·m]
+    gives each joint in a step of ``h`` [s]: h·|M⁻¹|·fc (the dither of a joint about rest)."""
+    if not len(mass_matrix):
+        return np.zeros(0)
+    return np.asarray(h * (np.abs(np.linalg.inv(mass_matrix)) @ fc), dtype=np.float64)
+
+
+def needs_stiction(kick: FloatArray) -> bool:
+    """True when explicit Coulomb friction would kick a joint by more than
+    :data:`MAX_COULOMB_KICK` per step (see :func:`coulomb_kick`)."""
+    return bool(len(kick)) and float(np.max(kick)) > MAX_COULOMB_KICK

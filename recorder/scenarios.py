@@ -36,7 +36,13 @@ from recorder.attached import AttachedRun
 from recorder.blocks import JointFriction, StepBlock
 from recorder.contacts import LimbContacts
 from recorder.gait import TrotParameters, parse_stand_pose
-from recorder.joint_friction import MAX_SUBSTEPS, needs_stiction, scaled_friction, substeps
+from recorder.joint_friction import (
+    MAX_SUBSTEPS,
+    coulomb_kick,
+    needs_stiction,
+    scaled_friction,
+    substeps,
+)
 from recorder.sim import Simulation
 from recorder.stability import StabilityMonitor
 from recorder.trot_control import TrotController
@@ -379,21 +385,21 @@ def _joint_friction(
     with Simulation(urdf_text, dt=dt, fixed_base=True, urdf_dir=urdf_dir,
                     mesh_paths=paths) as helper:
         j = len(helper.joint_names)
-        inertia = np.diag(helper.mass_matrix(np.zeros(j))) if j else np.zeros(0)
+        mass_matrix = helper.mass_matrix(np.zeros(j)) if j else np.zeros((0, 0))
         moving = helper.moving_mass()
     if config.urdf is None:
         fv_default, fc_default = 1.0, 1.0  # the paper's values for paper16
     else:
-        fv_default, fc_default = scaled_friction(inertia, moving)
+        fv_default, fc_default = scaled_friction(np.diag(mass_matrix), moving)
     fv = fv_default if config.fv is None else config.fv
     fc = fc_default if config.fc is None else config.fc
-    steps = config.substeps if config.substeps else substeps(inertia, fv, dt)
+    steps = config.substeps if config.substeps else substeps(mass_matrix, fv, dt)
+    kick = coulomb_kick(mass_matrix, np.full(j, fc), dt / steps)
     stiction = (config.coulomb == "stiction"
-                or (config.coulomb == "auto" and needs_stiction(inertia, fc, dt / steps)))
-    kick = (np.zeros(j) if stiction
-            else fc * (dt / steps) / np.maximum(inertia, np.finfo(float).tiny))
+                or (config.coulomb == "auto" and needs_stiction(kick)))
     return JointFriction(np.full(j, fv), np.full(j, fc), np.full(j, config.fo),
-                         stiction=stiction, substeps=steps, coulomb_kick=kick)
+                         stiction=stiction, substeps=steps,
+                         coulomb_kick=np.zeros(j) if stiction else kick)
 
 
 def _stability_advice(config: ScenarioConfig, f: JointFriction) -> str:

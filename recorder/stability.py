@@ -9,8 +9,9 @@ Checked on every block of samples, so that a bad run stops early and no log is w
   motion reverses a few times per second, a chattering joint at every step;
 - **energy from friction**: the dissipative torques the simulator applies explicitly
   (−f_v q̇ − f_c sgn(q̇) − f_o, held over a sample) must take energy out: their work
-  Σ τ_f·Δq over a block on a joint above :data:`ENERGY_SLACK` of the motor's work there means
-  the integration injects energy (an explicit damper too stiff for the time step);
+  Σ τ_f·Δq over a block on a joint (samples faster than the chattering floor) above
+  :data:`ENERGY_SLACK` of the motor's work there means the integration injects energy (an
+  explicit damper too stiff for the time step);
 - **runaway velocity**: a non-finite state, a joint moving more than :data:`MAX_STEP_ANGLE`
   in one sample, or faster than :data:`SPEED_FACTOR` times the drive's fastest commanded
   velocity (when the drive commands a motion).
@@ -115,7 +116,9 @@ class StabilityMonitor:
             v = dq[:-1]
             friction = -self._fv * v - self._fc * np.sign(v) - self._fo
             dq_step = np.diff(q, axis=0)
-            given = (friction * dq_step).sum(axis=0)  # > 0: friction put energy in
+            # samples about rest are the dither of explicit Coulomb friction: not counted
+            moving = (np.abs(v) > self._floor) & (np.abs(dq[1:]) > self._floor)
+            given = (friction * dq_step * moving).sum(axis=0)  # > 0: friction put energy in
             motor = np.abs(tau * dq_step).sum(axis=0)
             bad = given > ENERGY_SLACK * motor + ENERGY_FLOOR
             if np.any(bad):

@@ -107,7 +107,7 @@ def test_friction_too_strong_for_any_sub_step_is_a_usage_error(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     urdf = example_robot_data(ROBOTS[0])
-    code, err = _record(capsys, "--urdf", str(urdf), "--fv", "1", "--out",
+    code, err = _record(capsys, "--urdf", str(urdf), "--fv", "10", "--out",
                         str(tmp_path / "x.mcap"))
     assert code == 2 and len(err) == 1 and "too strong" in err[0], err
     assert list(tmp_path.iterdir()) == []
