@@ -4,7 +4,8 @@ writing; with ``--robots``, one row per robot (``benchmarks/recorder_robots.py``
 Runs side by side in one process, best of ``repeats``: ``simulate`` (PyBullet loop, sensors,
 truth) for ``hang``, ``shake`` and ``trot``, and ``record`` (the same plus the MCAP file). The
 real-time factor is simulated seconds per wall-clock second (targets: at least 20x for ``hang``,
-2x for ``trot``).
+2x for ``trot``). With ``--memory MINUTES...``, the peak memory of long realistic hangs, each in
+a fresh process (target: 60 minutes in under 1 GB).
 """
 
 from __future__ import annotations
@@ -27,6 +28,48 @@ def _best(fn: Callable[[], object], repeats: int) -> float:
     return best
 
 
+_MEASURE = """
+import resource, sys, time
+from pathlib import Path
+from recorder.scenarios import ScenarioConfig, record, simulate
+mode, minutes, out = sys.argv[1], float(sys.argv[2]), Path(sys.argv[3])
+config = ScenarioConfig(scenario="hang", profile="realistic", duration_s=60.0 * minutes)
+start = time.perf_counter()
+if mode == "record":
+    record(config, out, force=True)
+else:
+    simulate(config)
+wall = time.perf_counter() - start
+size = out.stat().st_size if out.exists() else 0
+print(wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, size)
+"""
+
+
+def memory_rows(minutes: list[float]) -> str:
+    """Peak memory of a realistic paper16 hang recorded to a file (streamed) for each duration
+    [min], each in a fresh process; and of ``simulate`` (everything in memory) for the shortest."""
+    import subprocess
+    import sys
+
+    lines = ["| recording | how | wall [s] | real-time factor | peak RSS [MB] | file [MB] |",
+             "|---|---|---|---|---|---|"]
+    runs = [("record", m) for m in minutes] + [("simulate", min(minutes))]
+    with tempfile.TemporaryDirectory() as tmp:
+        for mode, m in runs:
+            out = Path(tmp) / "hang.mcap"
+            done = subprocess.run([sys.executable, "-c", _MEASURE, mode, str(m), str(out)],
+                                  check=True, capture_output=True, text=True)
+            wall, rss, size = (float(x) for x in done.stdout.split())
+            how = "record (streamed MCAP)" if mode == "record" else "simulate (in memory)"
+            lines.append(f"| {m:g} min realistic hang | {how} | {wall:.0f} | "
+                         f"{60 * m / wall:.1f}x | {rss / 1e6:.0f} | "
+                         f"{size / 1e6:.0f} |" if size else
+                         f"| {m:g} min realistic hang | {how} | {wall:.0f} | "
+                         f"{60 * m / wall:.1f}x | {rss / 1e6:.0f} | - |")
+            out.unlink(missing_ok=True)
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Measure and print a Markdown section."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -34,7 +77,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--robots", action="store_true",
                         help="one row per robot (hang, shake, trot, contact forces) instead")
     parser.add_argument("--robot", action="append", help="with --robots: only this robot")
+    parser.add_argument("--memory", type=float, nargs="+", metavar="MINUTES",
+                        help="peak memory of realistic hangs of these durations [min] instead "
+                        "(issue 15: 60 min in < 1 GB)")
     args = parser.parse_args(argv)
+    if args.memory:
+        print(memory_rows(args.memory))
+        return 0
     if args.robots:
         from benchmarks.recorder_robots import run
 
