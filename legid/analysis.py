@@ -84,6 +84,8 @@ class Setup:
         block_samples: samples per block when the log is streamed, None for a whole log.
         prior: standard parameters (name -> value) the ``consistent`` method regularizes
             towards: the ``prior_urdf``'s, or the model's; None when ``consistent`` is not run.
+        ablated: what of the body's measured motion an ablation leaves out of the model while
+            the body moves (e.g. "the body's rotation (`rotation`)"), or None.
     """
 
     log: LogFacts
@@ -104,6 +106,7 @@ class Setup:
     encoder: EncoderNoise | None
     block_samples: int | None
     prior: Mapping[str, float] | None = None
+    ablated: str | None = None
 
     @property
     def source(self) -> str:

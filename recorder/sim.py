@@ -21,6 +21,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -68,8 +69,9 @@ def strip_unresolved_meshes(urdf_text: str, base_dir: Path | None = None) -> str
     Mesh paths become absolute; ``<visual>``/``<collision>`` elements whose mesh is missing are
     removed (dynamics need no meshes, and PyBullet refuses some files whose meshes are missing);
     ``package://`` and relative paths are resolved against ``base_dir`` (the URDF's folder).
-    A non-root link without ``<inertial>`` gets an explicit zero one: the URDF (and pinocchio)
-    mean massless, PyBullet would otherwise give it 1 kg and a unit inertia.
+    A link without ``<inertial>`` gets an explicit zero one (the root 1e-9 kg, which PyBullet
+    needs to let the body move): the URDF (and pinocchio) mean massless, PyBullet would otherwise
+    give it 1 kg and a unit inertia (Go1's root ``base``: a 14.1 kg robot for pinocchio's 13.1).
     """
     try:
         root = ET.fromstring(urdf_text)
@@ -77,12 +79,15 @@ def strip_unresolved_meshes(urdf_text: str, base_dir: Path | None = None) -> str
         raise ModelError(f"URDF is not valid XML ({err}); pass a well-formed URDF file") from err
     children = {el.get("link") for el in root.iter("child")}
     for link in root.iter("link"):
-        if link.find("inertial") is None and link.get("name") in children:
+        if link.find("inertial") is None:
+            # A massless root would make PyBullet's body static: it gets 1e-9 kg instead
+            # (1e-10 of a 10 kg robot's weight), every other link exactly zero.
+            root_link = link.get("name") not in children
+            mass, inertia = ("1e-9", "1e-12") if root_link else ("0", "0")
             inertial = ET.SubElement(link, "inertial")
-            ET.SubElement(inertial, "mass", value="0")
-            ET.SubElement(
-                inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0"
-            )
+            ET.SubElement(inertial, "mass", value=mass)
+            ET.SubElement(inertial, "inertia", ixx=inertia, ixy="0", ixz="0", iyy=inertia,
+                          iyz="0", izz=inertia)
         for tag in ("visual", "collision"):
             for element in list(link.findall(tag)):
                 mesh = element.find("geometry/mesh")
@@ -163,6 +168,7 @@ class Simulation:
                 "cannot start a PyBullet DIRECT client; check the pybullet install"
             )
         self._pin: int | None = None
+        self._ground: int | None = None
         text = strip_unresolved_meshes(urdf_text, urdf_dir)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "robot.urdf"
@@ -380,6 +386,44 @@ class Simulation:
             torque += np.cross(np.asarray(c[5]) - origin, f)
         return force, torque
 
+    def base_link_state(
+        self, sample: Sequence[float]
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """One :meth:`base_sample` row as the URDF base link's position (3,) [m],
+        world_from_base (3, 3), origin velocity (3,) [m/s] and angular velocity (3,) [rad/s]
+        (what :meth:`base_states` computes, for one row without its vectorization overhead)."""
+        p_com = np.array(sample[0:3])
+        r_inertial = np.array(pb.getMatrixFromQuaternion(sample[3:7])).reshape(3, 3)
+        rot = r_inertial @ self._inertial_rot.T
+        arm = rot @ self._com_in_base
+        w = np.array(sample[10:13])
+        velocity = np.array(sample[7:10]) - _cross(w, arm)
+        return p_com - arm, rot, velocity, w
+
+    def link_parents(self) -> dict[int, int]:
+        """PyBullet link index -> its parent link index (-1: the base), for every joint."""
+        client, robot = self._client, self._robot
+        return {
+            index: int(pb.getJointInfo(robot, index, physicsClientId=client)[16])
+            for index in range(pb.getNumJoints(robot, physicsClientId=client))
+        }
+
+    def link_pose(self, link_index: int) -> tuple[FloatArray, FloatArray]:
+        """(3,) world position [m] and (3, 3) world_from_link rotation of a link's URDF frame
+        (after the last step or reset)."""
+        state = pb.getLinkState(self._robot, link_index, physicsClientId=self._client)
+        rot = np.array(pb.getMatrixFromQuaternion(state[5]), dtype=np.float64).reshape(3, 3)
+        return np.array(state[4], dtype=np.float64), rot
+
+    def ground_contacts(self) -> tuple[tuple[Any, ...], ...]:
+        """PyBullet's contact points between the robot (body A) and the ground of
+        :meth:`add_ground` during the last step (empty without a ground)."""
+        if self._ground is None:
+            return ()
+        return tuple(pb.getContactPoints(
+            bodyA=self._robot, bodyB=self._ground, physicsClientId=self._client
+        ))
+
     def close(self) -> None:
         """Disconnect the PyBullet client (idempotent)."""
         if self._client >= 0:
@@ -392,6 +436,12 @@ class Simulation:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a × b of two (3,) vectors (numpy's cross costs ~10 µs per call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
 
 
 def quat_to_matrix(xyzw: FloatArray) -> FloatArray:
