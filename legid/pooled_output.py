@@ -35,6 +35,7 @@ def source_document(log: Analysis) -> dict[str, Any]:
         "n_identification": int(setup.n_identification),
         "duration_s": float(setup.duration_s),
         "streamed_blocks_of": setup.block_samples,
+        "encoder_step_rad": setup.encoder_step,
         "filters": {
             "joints": setup.settings.to_dict(),
             "imu": None if setup.imu_settings is None else setup.imu_settings.to_dict(),
