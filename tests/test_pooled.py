@@ -166,3 +166,34 @@ def test_cli_refuses_one_log_outputs_and_empty_folders(
     assert run([str(tmp_path / "nothing*.mcap")]) == 2
     assert "matches no file" in capsys.readouterr().err
     assert run([a, b, "--jobs", "0"]) == 2
+
+
+def test_pooled_accumulators_are_the_accumulator_of_the_stacked_rows() -> None:
+    from legid.identification import LimbAccumulator
+
+    rng = np.random.default_rng(5)
+    n, p = 3, 5
+    W = rng.normal(size=(256, n, p))
+    y = rng.normal(size=(256, n))
+    E = rng.normal(size=(256, n, p, 2))
+    parts = []
+    for lo, hi in ((0, 160), (160, 256)):
+        acc = LimbAccumulator(n, p, block_rows=16)
+        acc.add(W[lo:hi], y[lo:hi], E[lo:hi])
+        parts.append(acc)
+    whole = LimbAccumulator(n, p, block_rows=16)
+    whole.add(W, y, E)
+    pooled = LimbAccumulator.pooled(parts)
+    assert pooled.n_samples == 256
+
+    def gram(r: np.ndarray) -> np.ndarray:  # R is unique up to row signs: compare RᵀR
+        return np.swapaxes(r, -1, -2) @ r
+
+    np.testing.assert_allclose(gram(pooled.batch_factors()), gram(whole.batch_factors()),
+                               rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(pooled.batch_error_grams(), whole.batch_error_grams(),
+                               rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(gram(pooled.triangular_factors()),
+                               gram(whole.triangular_factors()), rtol=1e-12, atol=1e-10)
+    with pytest.raises(Exception, match="different shapes"):
+        LimbAccumulator.pooled([parts[0], LimbAccumulator(n, p + 1)])
