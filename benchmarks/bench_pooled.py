@@ -1,7 +1,7 @@
 """Several logs (issue 18): pooled against single logs, serial against processes and Dask, and a
 simulated fleet through ``legid-fleet``'s analysis.
 
-1. Two 20 s ``realistic`` paper16 hang logs (seeds 1, 2), every limb, every method, with the
+1. Two 20 s ``realistic`` paper16 hang logs (seeds 1, 2), limb LF, every method, with the
    realistic profile's residual IMU biases given (``imu_bias_std``): each alone and pooled;
    per method the median standard error and the median |error| against the simulator's truth
    over every base parameter of every limb. Targets: pooled median σ ≤ 0.8 × either alone;
@@ -11,8 +11,9 @@ simulated fleet through ``legid-fleet``'s analysis.
    difference of any estimate or standard error from the serial run (target ≤ 1e-9).
 3. A simulated fleet: two robots, three 10 s realistic hang logs each (seeds 101–103,
    201–203); the second robot's viscous friction is 1.5 N·m·s/rad on its third day
-   (``legid-record --fv 1.5``) instead of 1. ``direct``, 4σ, with and without the IMU
-   biases. Target: every joint's ``fv`` of the worn robot flagged, nothing on the healthy one.
+   (``legid-record --fv 1.5``) instead of 1. Every limb, ``direct``, 4σ, the IMU biases given
+   (``--no-bias`` adds the run without them). Target: every joint's ``fv`` of the worn robot
+   flagged, nothing on the healthy one.
 
 ``--quick``: 6 s and 4 s logs. ``--folder DIR`` keeps (and reuses) the recordings.
 """
@@ -74,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_pooled")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--folder", type=Path, default=None)
+    parser.add_argument("--no-bias", action="store_true",
+                        help="also run the fleet without the IMU biases")
     args = parser.parse_args(argv)
     long_s, day_s = (6.0, 4.0) if args.quick else (20.0, 10.0)
     with tempfile.TemporaryDirectory() as temp:
@@ -81,17 +84,15 @@ def main(argv: list[str] | None = None) -> int:
         logs = [_record(folder, f"hang{long_s:g}_{seed}.mcap", ScenarioConfig(
             scenario="hang", profile="realistic", duration_s=long_s, seed=seed))
             for seed in (1, 2)]
-        options = AnalysisOptions(imu_bias_std=IMU_BIAS)
+        options = AnalysisOptions(limbs=("LF",), imu_bias_std=IMU_BIAS)
         print(f"## Several logs (`benchmarks/bench_pooled.py`{' --quick' if args.quick else ''})"
               "\n")
-        print(f"### Pooled against single logs: two {long_s:g} s realistic hang logs, every "
-              "limb, `--imu-bias-std 0.00087,0.0098`\n")
+        print(f"### Pooled against single logs: two {long_s:g} s realistic hang logs, limb LF, "
+              "`--imu-bias-std 0.00087,0.0098`\n")
         single = [_medians(legid.analyze(log, options).limbs) for log in logs]
         times: dict[str, float] = {}
         runs: dict[str, PooledAnalysis] = {}
-        runners: list[tuple[str, type[Runner] | None]] = [
-            ("serial", None), ("--jobs 2", None), ("--scheduler local (2 workers)", None)]
-        for label, _ in runners:
+        for label in ("serial", "--jobs 2", "--scheduler local (2 workers)"):
             start = time.perf_counter()
             work: Runner
             if label == "serial":
@@ -132,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         print("| IMU biases given | robot | changes flagged | fv flagged on day 3 | "
               "other parameters flagged |")
         print("|---|---|---|---|---|")
-        for bias in (IMU_BIAS, None):
+        for bias in (IMU_BIAS, None) if args.no_bias else (IMU_BIAS,):
             opts = AnalysisOptions(methods=("direct",), imu_bias_std=bias)
             work = ProcessRunner(2)
             try:
