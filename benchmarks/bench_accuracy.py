@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from legid import AnalysisOptions, analyze
 from legid.analysis import LimbAnalysis
-from legid.options import METHOD_NAMES as METHODS
+from legid.options import DEFAULT_METHODS as METHODS
 from legid.schema import inertial_parameter_name, joint_parameter_name
 from recorder.scenarios import ScenarioConfig, record
 from recorder.sensors import PROFILES

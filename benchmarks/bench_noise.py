@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 
 from legid import AnalysisOptions, analyze
 from legid.analysis import Analysis
-from legid.options import METHOD_NAMES as METHODS
+from legid.options import DEFAULT_METHODS as METHODS
 from legid.recording import ImuSamples, JointSamples
 from legid.regressors import BaseMotion, LimbRegressor
 from legid.sample_selection import moving_samples
