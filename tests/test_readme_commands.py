@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).parents[1]
-OUTPUT_FLAGS = ("--out", "--json", "--report", "--rrd")
+OUTPUT_FLAGS = ("--out", "--json", "--report", "--rrd", "--urdf-out")
 PROGRAMS = {"legid-record": "recorder.cli", "legid-analyze": "legid.cli"}
 
 
