@@ -84,6 +84,10 @@ class Setup:
         encoder: the encoders' error model (``direct`` corrects for it), or None.
         block_samples: samples per block when the log is streamed, None for a whole log.
         joint_settings: each joint's q filter, in ``joint_names`` order (empty: ``settings``).
+        prior: standard parameters (name -> value) the ``consistent`` method regularizes
+            towards: the ``prior_urdf``'s, or the model's; None when ``consistent`` is not run.
+        ablated: what of the body's measured motion an ablation leaves out of the model while
+            the body moves (e.g. "the body's rotation (`rotation`)"), or None.
     """
 
     log: LogFacts
@@ -104,6 +108,8 @@ class Setup:
     encoder: EncoderNoise | None
     block_samples: int | None
     joint_settings: tuple[FilterSettings, ...] = ()
+    prior: Mapping[str, float] | None = None
+    ablated: str | None = None
 
     @property
     def source(self) -> str:

@@ -15,6 +15,7 @@ import argparse
 import math
 import re
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from legid.friction import FRICTION_TERMS, TERM_MEANING, FrictionModel
 from legid.options import (
     CHUNK_SAMPLES,
     DEFAULT_BLOCK_SAMPLES,
+    DEFAULT_METHODS,
     DEFAULT_MIN_SPEED,
     FILTER_NAMES,
     METHOD_NAMES,
@@ -48,18 +50,23 @@ FLAGS: dict[str, str] = {
     "contact_method": "--contact-method", "contact_cutoff_hz": "--contact-cutoff",
     "json": "--json", "rrd": "--rrd", "report": "--report", "stream": "--stream",
     "block_samples": "--block-samples", "force": "--force", "log": "LOG",
+    "prior_urdf": "--prior-urdf", "urdf_out": "--urdf-out",
+    "jobs": "--jobs", "scheduler": "--scheduler",
 }
 _OPTION = re.compile(r"`([a-z_]+)(?:='([^']*)')?`")
 
 
-def in_flags(message: str) -> str:
+def in_flags(message: str, flags: dict[str, str] | None = None) -> str:
     """A library message with its option names (`` `min_speed` ``, `` `stream='off'` ``) given
-    as this command's flags (``--min-speed``, ``--stream off``)."""
+    as this command's flags (``--min-speed``, ``--stream off``; ``flags``: another command's
+    table)."""
+    table = FLAGS if flags is None else flags
+
     def flag(match: re.Match[str]) -> str:
         name, value = match.group(1), match.group(2)
-        if name not in FLAGS:
+        if name not in table:
             return match.group(0)
-        return FLAGS[name] if value is None else f"{FLAGS[name]} {value}"
+        return table[name] if value is None else f"{table[name]} {value}"
 
     return _OPTION.sub(flag, message)
 
@@ -81,15 +88,24 @@ def build_parser() -> argparse.ArgumentParser:
             "methods), validate them on a held-out part, and report."
         ),
     )
-    p.add_argument("log", help="MCAP file, rosbag2 folder or ROS 1 bag")
+    p.add_argument("log", nargs="+",
+                   help="MCAP file, rosbag2 folder or ROS 1 bag; several (files, folders of "
+                        "logs, glob patterns) of one robot are identified together")
     p.add_argument("--limb", action="append", dest="limbs", metavar="NAME",
                    help="analyze only this limb (repeatable; default: every limb)")
     p.add_argument("--methods", default=None,
                    help=f"comma-separated subset of {','.join(METHOD_NAMES)}, or 'all' or "
-                        "'none' (default: all; 'none' with --params)")
+                        f"'none' (default: {','.join(DEFAULT_METHODS)}, and consistent with "
+                        "--urdf-out or --prior-urdf; 'none' with --params)")
     p.add_argument("--filter", choices=FILTER_NAMES, default="savgol",
                    help="differentiation filter (default: savgol)")
     p.add_argument("--urdf", help="robot description to use instead of the one in the log")
+    p.add_argument("--prior-urdf", metavar="FILE",
+                   help="CAD model the consistent method regularizes towards (default: the "
+                        "robot description analyzed, --urdf or the log's)")
+    p.add_argument("--urdf-out", metavar="OUT.urdf",
+                   help="write the robot description with the consistent method's identified "
+                        "inertials and joint friction of the analyzed limbs")
     p.add_argument("--topic", action="append", default=[], metavar="KEY=TOPIC",
                    help="remap a topic, e.g. --topic imu=/body/imu (repeatable)")
     p.add_argument("--topics-file", help="TOML file of topic remappings")
@@ -152,7 +168,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--block-samples", type=int, default=DEFAULT_BLOCK_SAMPLES, metavar="N",
                    help=f"samples per block when streaming (a multiple of {CHUNK_SAMPLES}; "
                         f"default {DEFAULT_BLOCK_SAMPLES})")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="with several logs: worker processes (default: the cores; 1: serial)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="with several logs: run on this Dask scheduler (tcp://host:8786), or "
+                        "'local' to start a LocalCluster of --jobs workers; the logs must be "
+                        "readable where the workers run (docs/fleet.md)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--wide", action="store_true",
+                   help="print every expression whole and every method side by side (default: "
+                        "fit the terminal's width)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
@@ -169,9 +194,12 @@ def _number(text: str) -> float:
     return value
 
 
-def _methods(text: str | None, has_params: bool) -> tuple[MethodName, ...]:
+def _methods(text: str | None, has_params: bool, wants_consistent: bool = False
+             ) -> tuple[MethodName, ...]:
     if text is None:
-        return () if has_params else METHOD_NAMES
+        if wants_consistent:
+            return (*DEFAULT_METHODS, "consistent")
+        return () if has_params else DEFAULT_METHODS
     if text in ("all", "none"):
         return METHOD_NAMES if text == "all" else ()
     names = tuple(m.strip() for m in text.split(",") if m.strip())
@@ -221,7 +249,8 @@ def _cutoffs(text: str | None) -> dict[str, float] | None:
 
 def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
     """Turn parsed arguments into validated :class:`AnalysisOptions`."""
-    methods = _methods(args.methods, bool(args.params))
+    methods = _methods(args.methods, bool(args.params),
+                       wants_consistent=bool(args.urdf_out or args.prior_urdf))
     if not methods and not args.params:
         raise UsageError("--methods none needs --params FILE.json (there is nothing else to do)")
     options = AnalysisOptions(
@@ -243,6 +272,7 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
         filter_cutoff_hz=_cutoffs(args.cutoff),
         stream=args.stream,
         block_samples=args.block_samples,
+        prior_urdf=args.prior_urdf,
     )
     options.validate()
     return options
@@ -261,7 +291,7 @@ def request_from_args(args: argparse.Namespace) -> OutputRequest:
         json=args.json_out, rrd=rrd, rrd_implied=implied, report=args.report,
         params=args.params, identify_swing=args.identify_swing,
         contact_method=args.contact_method, contact_cutoff_hz=args.contact_cutoff,
-        force=args.force, in_process=args.debug,
+        force=args.force, in_process=args.debug, urdf_out=args.urdf_out,
     )
 
 
@@ -272,6 +302,14 @@ def _message(err: LegidError) -> str:
     return in_flags(str(err))
 
 
+def _library_warnings(caught: Sequence[warnings.WarningMessage]) -> tuple[str, ...]:
+    """Python warnings a library raised during the run (numpy's RuntimeWarnings), one line each,
+    without repeats."""
+    return tuple(dict.fromkeys(
+        f"{w.category.__name__} in {Path(w.filename).name}:{w.lineno}: {w.message}"
+        for w in caught))
+
+
 def run(argv: Sequence[str] | None = None) -> int:
     """Run ``legid-analyze`` and return its exit code."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
@@ -279,19 +317,37 @@ def run(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         options = options_from_args(args)
         request = request_from_args(args)
-        from legid.terminal import format_summary
+        from legid.live_output import LiveOutput
+        from legid.log_paths import expand_logs
 
-        result = analyze_log(args.log, options, request)
-        if not args.quiet:
-            print(format_summary(result.analysis, color=sys.stdout.isatty(),
-                                 contact_forces=result.contact_forces))
-            if result.validation:
-                from legid.validation import format_validation
+        logs = expand_logs(args.log)
+        pooled = len(logs) > 1
+        with LiveOutput(quiet=args.quiet, wide=args.wide, translate=in_flags,
+                        incremental=not request.identify_swing and not pooled) as out, \
+                warnings.catch_warnings(record=not debug) as caught:
+            if not debug:  # a library's warnings join ours instead of going to stderr
+                warnings.simplefilter("always")
+            if not pooled:
+                result = analyze_log(logs[0], options, request,
+                                     on_start=lambda: out.start(logs[0]), on_setup=out.setup,
+                                     on_limb=out.limb, on_writing=out.writing)
+            else:
+                from legid.command import analyze_logs_command
 
-                print("\n" + "\n".join(format_validation(result.validation)))
-            lines = [*result.written, *(in_flags(n) for n in result.notes)]
-            if lines:
-                print("\n" + "\n".join(lines))
+                out.start(f"{len(logs)} logs ({logs[0]}, …)")
+                result = analyze_logs_command(logs, options, request, jobs=args.jobs,
+                                              scheduler=args.scheduler)
+            out.finish(result.analysis, result.contact_forces,
+                       [*result.written, *(in_flags(n) for n in result.notes)],
+                       extra_warnings=_library_warnings(caught or []))
+        if result.pooled is not None and not args.quiet:
+            from legid.pooled_output import format_sources
+
+            print("\n" + format_sources(result.pooled))
+        if result.validation and not args.quiet:
+            from legid.validation import format_validation
+
+            print("\n" + "\n".join(format_validation(result.validation)))
         return EXIT_OK
     except UsageError as err:
         if debug:

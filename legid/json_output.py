@@ -59,7 +59,7 @@ def to_document(
             "filter": options.filter,
             "holdout": options.holdout,
             "rotation": options.rotation,
-            "use_imu": options.use_imu,
+            "use_imu": setup.motion.from_imu,  # as used: False for a log without IMU
             "friction": list(options.friction.terms),
             "window_s": options.window_s,
             "min_speed": options.min_speed,
@@ -67,6 +67,8 @@ def to_document(
             "encoder_resolution": options.encoder_resolution,
             "imu_bias_std": list(options.imu_bias_std) if options.imu_bias_std else None,
             "filter_cutoff_hz": dict(options.filter_cutoff_hz or {}) or None,
+            "prior_urdf": (None if options.prior_urdf is None
+                           else Path(options.prior_urdf).name),
         },
         "filters": {
             "joints": setup.settings.to_dict(),
@@ -139,6 +141,8 @@ def _limb_document(limb: LimbAnalysis) -> dict[str, Any]:
             entry["holdout_rms_all"] = _floats(outcome.holdout_rms_all)
             entry["holdout_relative_all"] = _floats(outcome.holdout_rms_all
                                                     / limb.torque_rms_all)
+        if result.standard is not None:
+            entry["standard_parameters"] = result.standard.to_dict()
         methods[name] = entry
     return {
         "joints": list(limb.limb.joints),
