@@ -34,6 +34,7 @@ from legid.options import (
     AnalysisOptions,
     MethodName,
 )
+from legid.outputs import exit_cleanly_on_sigterm
 
 EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
 #: Option (Python name) -> its flag, for messages.
@@ -47,6 +48,7 @@ FLAGS: dict[str, str] = {
     "contact_method": "--contact-method", "contact_cutoff_hz": "--contact-cutoff",
     "json": "--json", "rrd": "--rrd", "report": "--report", "stream": "--stream",
     "block_samples": "--block-samples", "force": "--force", "log": "LOG",
+    "rrd_full_rate": "--rrd-full-rate", "mesh_paths": "--mesh-path",
 }
 _OPTION = re.compile(r"`([a-z_]+)(?:='([^']*)')?`")
 
@@ -136,6 +138,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the diagnostics for the Rerun viewer (default with --json: "
                         "beside it, OUT.rrd; open with `rerun OUT.rrd`)")
     p.add_argument("--no-rrd", action="store_true", help="do not write the .rrd")
+    p.add_argument("--rrd-full-rate", action="store_true",
+                   help="log every sample in the .rrd (default: long series decimated for "
+                        "display, ~0.3 MB per second of log)")
+    p.add_argument("--mesh-path", action="append", default=[], metavar="DIR",
+                   help="folder the .rrd may read the robot's meshes from (repeatable); a URDF "
+                        "from the log gets no meshes without it, an --urdf file its own package's")
     p.add_argument("--report", metavar="DIR",
                    help="write a static report (Markdown + PNG figures; needs matplotlib, the "
                         "'report' extra) into DIR")
@@ -238,7 +246,8 @@ def request_from_args(args: argparse.Namespace) -> OutputRequest:
         json=args.json_out, rrd=rrd, rrd_implied=implied, report=args.report,
         params=args.params, identify_swing=args.identify_swing,
         contact_method=args.contact_method, contact_cutoff_hz=args.contact_cutoff,
-        force=args.force, in_process=args.debug,
+        force=args.force, in_process=args.debug, rrd_full_rate=args.rrd_full_rate,
+        mesh_paths=tuple(args.mesh_path),
     )
 
 
@@ -252,6 +261,7 @@ def _message(err: LegidError) -> str:
 def run(argv: Sequence[str] | None = None) -> int:
     """Run ``legid-analyze`` and return its exit code."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
+    exit_cleanly_on_sigterm()  # SIGTERM removes temporaries, like Ctrl-C
     try:
         args = build_parser().parse_args(argv)
         options = options_from_args(args)

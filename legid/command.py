@@ -41,6 +41,8 @@ class OutputRequest:
         contact_cutoff_hz: low-pass cutoff of the contact forces [Hz] (None: the default).
         force: replace existing outputs.
         in_process: write the ``.rrd`` in this process (no forked writer).
+        rrd_full_rate: log every sample in the ``.rrd`` (default: decimated for display).
+        mesh_paths: folders the ``.rrd`` may read the robot's meshes from.
     """
 
     json: str | None = None
@@ -53,6 +55,8 @@ class OutputRequest:
     contact_cutoff_hz: float | None = None
     force: bool = False
     in_process: bool = False
+    rrd_full_rate: bool = False
+    mesh_paths: tuple[str, ...] = ()
 
 
 @dataclass
@@ -118,11 +122,11 @@ def analyze_log(
         if request.identify_swing:
             analysis = _identify_swing(log, options, forces)
         if writer is not None:
-            writer.submit(analysis, forces)  # the child writes while this process goes on
+            # The .rrd first: a run stopped while the child writes leaves no output at all
+            # (not a JSON without its .rrd).
+            writer.finish(analysis, forces)
         result = CommandResult(analysis, forces, notes=notes)
         _write_outputs(result, request, in_process=writer is None)
-        if writer is not None:
-            writer.wait()
     finally:
         if writer is not None:
             writer.abort()
@@ -202,7 +206,8 @@ def _background_writer(request: OutputRequest) -> BackgroundRrdWriter | None:
 
     if not can_write_in_background():
         return None
-    return BackgroundRrdWriter(request.rrd, force=request.force)
+    return BackgroundRrdWriter(request.rrd, force=request.force,
+                               mesh_paths=request.mesh_paths, full_rate=request.rrd_full_rate)
 
 
 def _contact_forces(analysis: Analysis, request: OutputRequest, notes: list[str]
@@ -262,7 +267,8 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
             from legid.diagnostics import write_rrd
 
             write_rrd(analysis, request.rrd, force=request.force, predictions=predictions,
-                      contact_forces=forces)
+                      contact_forces=forces, mesh_paths=request.mesh_paths,
+                      full_rate=request.rrd_full_rate)
         if request.report:
             from legid.report import write_report
 

@@ -249,6 +249,31 @@ def discard_pending() -> None:
         _PENDING.discard(path)
 
 
+class Terminated(SystemExit):
+    """SIGTERM turned into an exception, so that ``finally`` blocks and the context managers
+    of unfinished outputs remove their temporaries (exit status 143, as the signal's)."""
+
+
+def _terminated(signum: int, frame: object) -> None:
+    raise Terminated(128 + signum)
+
+
+def exit_cleanly_on_sigterm() -> None:
+    """Make SIGTERM (what ``timeout`` and CI runners send) unwind like Ctrl-C: temporaries are
+    removed and nothing half-written is committed. Call from the main thread of a command."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminated)
+
+
+def forget_pending() -> None:
+    """Forget the temporaries tracked so far without removing them: in a forked child, the
+    ones it inherited are its parent's to remove."""
+    _PENDING.clear()
+
+
 def _link_without_replacing(temp: Path, target: Path) -> None:
     """Move ``temp`` to ``target`` unless ``target`` exists (checked by the kernel)."""
     try:
@@ -273,8 +298,11 @@ def _link_without_replacing(temp: Path, target: Path) -> None:
 __all__ = [
     "AtomicFile",
     "AtomicFolder",
+    "Terminated",
     "check_target",
     "discard_pending",
+    "exit_cleanly_on_sigterm",
+    "forget_pending",
     "probe_writable",
     "write_text",
 ]

@@ -217,7 +217,7 @@ def test_unitree_urdfs_without_meshes_load_after_sanitizing(name: str, tmp_path:
         pytest.skip("shared/external/unitree-urdfs is not available")
     text = source.read_text()
     clean = tmp_path / "robot.urdf"
-    clean.write_text(sanitize_urdf(text, base_dir=None))
+    clean.write_text(sanitize_urdf(text, None))
     tree = rru.UrdfTree.from_file_path(clean)
     n_joints = len(ET.fromstring(text).findall("joint"))
     assert len(tree.joints()) == n_joints  # no joint lost with the meshes

@@ -19,6 +19,7 @@ with :func:`legid.diagnostics.write_rrd`.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import dataclasses
 import multiprocessing as mp
 import os
@@ -26,7 +27,7 @@ import queue
 import signal
 import tempfile
 import threading
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from multiprocessing.reduction import ForkingPickler
@@ -34,7 +35,8 @@ from typing import TYPE_CHECKING, Any
 
 from legid.analysis import Analysis, Conditioned, LimbAnalysis, Setup
 from legid.diagnostics.paths import check_rrd_target
-from legid.errors import LegidError, UsageError
+from legid.errors import LegidError, OutputError, UsageError
+from legid.outputs import discard_pending, forget_pending
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
@@ -84,9 +86,13 @@ class BackgroundRrdWriter:
             writer.abort()  # no-op after finish
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, force: bool = False) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, force: bool = False,
+                 mesh_paths: Sequence[str | os.PathLike[str]] = (),
+                 full_rate: bool = False) -> None:
         self.path = os.fspath(check_rrd_target(path, force=force))
         self.force = force
+        self._session_options = {"mesh_paths": tuple(os.fspath(p) for p in mesh_paths),
+                                 "full_rate": full_rate}
         _probe_writable(self.path)  # fail now, not after the analysis
         self._process: Any = None
         self._conn: Connection | None = None
@@ -103,7 +109,9 @@ class BackgroundRrdWriter:
         context = mp.get_context("fork")
         parent, child = context.Pipe()
         self._process = context.Process(
-            target=_child_main, args=(child, setup, inputs, self.path, self.force),
+            target=_child_main,
+            args=(child, parent, os.getpid(), setup, inputs, self.path, self.force,
+                  self._session_options),
             name="legid-rrd", daemon=True,
         )
         self._process.start()
@@ -164,6 +172,7 @@ class BackgroundRrdWriter:
 
         Raises:
             DiagnosticsError: the child failed (its one-line message) or nothing was submitted.
+            OutputError: the target appeared while the child wrote it (without ``force``).
             UsageError: the child found the target unusable (exists, not writable).
         """
         if self._conn is None or not self._submitted:
@@ -175,6 +184,9 @@ class BackgroundRrdWriter:
         except (EOFError, OSError):
             kind, message = "error", "the writer process died"
         self._close()
+        if kind == "output":
+            text, target, exists = message  # type: ignore[str-unpack]
+            raise OutputError(str(text), target=str(target), exists=bool(exists))
         if kind == "usage":
             raise UsageError(message)
         if kind != "ok":
@@ -221,16 +233,31 @@ def _probe_writable(path: str) -> None:
                          ) from err
 
 
-def _child_main(conn: Connection, setup: Setup, inputs: Conditioned, path: str,
-                force: bool) -> None:
-    """The forked child: inputs now, results when they come, then rename into place."""
+def _child_main(conn: Connection, parent_end: Connection, parent_pid: int, setup: Setup,
+                inputs: Conditioned, path: str, force: bool,
+                session_options: Mapping[str, Any]) -> None:
+    """The forked child: inputs now, results when they come, then link into place.
+
+    It ends with its parent: it closes the parent's end of the pipe it inherited (so that the
+    parent's exit is an end-of-file here), asks the kernel for SIGTERM when the parent dies
+    (``PR_SET_PDEATHSIG``) and, on SIGTERM, removes its temporary file and exits.
+    """
+    parent_end.close()
+    forget_pending()  # the parent's temporaries are the parent's; this one's are tracked
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it aborts the child
+
+    def terminated(signum: int, frame: object) -> None:
+        discard_pending()  # no rerun call here: it may be what was interrupted
+        os._exit(128 + signum)
+
+    signal.signal(signal.SIGTERM, terminated)
+    _die_with_parent(parent_pid)
     with contextlib.suppress(OSError):
         os.nice(CHILD_NICENESS)  # the analysis keeps its core; rerun's threads get the rest
     try:
         from legid.diagnostics.writer import RrdSession
 
-        session = RrdSession(path, force=force)
+        session = RrdSession(path, force=force, **session_options)
         try:
             session.log_inputs(setup, inputs)
             kind, results = conn.recv()
@@ -245,6 +272,8 @@ def _child_main(conn: Connection, setup: Setup, inputs: Conditioned, path: str,
         finally:
             session.discard()
         conn.send(("ok", ""))
+    except OutputError as err:  # sent as its parts: the class does not unpickle
+        _reply(conn, "output", (str(err), err.target, err.exists))
     except UsageError as err:
         _reply(conn, "usage", str(err))
     except LegidError as err:
@@ -255,7 +284,20 @@ def _child_main(conn: Connection, setup: Setup, inputs: Conditioned, path: str,
         _reply(conn, "error", f"{type(err).__name__}: {err}")
 
 
-def _reply(conn: Connection, kind: str, message: str) -> None:
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Have the kernel send SIGTERM to this process when its parent dies (Linux), and exit now
+    if the parent already died (the fork and the request race)."""
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != parent_pid:
+        os._exit(0)
+
+
+def _reply(conn: Connection, kind: str, message: object) -> None:
     with contextlib.suppress(OSError):
         conn.send((kind, message))
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ import rerun.urdf as rru
 
 from legid.diagnostics import paths
 from legid.diagnostics.style import SKELETON_COLOR, rgb
+from legid.mesh_paths import read_mesh, resolve_mesh
 from legid.recording import Recording
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
@@ -39,50 +41,94 @@ def robot_frame(recording: Recording, root_link: str) -> str:
     return root_link
 
 
-def sanitize_urdf(text: str, base_dir: Path | None) -> str:
-    """URDF text that Rerun's loader accepts: meshes that do not resolve to a file are dropped
-    (with their visual/collision element) and only the first ``<material>`` of a visual kept.
+#: Largest mesh file copied into the ``.rrd`` [bytes], and the largest total.
+MAX_MESH_BYTES = 64 * 2**20
+MAX_MESHES_BYTES = 256 * 2**20
+
+
+def sanitize_urdf(
+    text: str,
+    urdf_dir: Path | None,
+    search_paths: Sequence[Path] = (),
+    copy_to: Path | None = None,
+) -> str:
+    """URDF text that Rerun's loader accepts and that reads no file the user did not allow:
+    every mesh is resolved by :func:`legid.mesh_paths.resolve_mesh` (allowed roots, mesh types,
+    regular files only) and copied into ``copy_to`` (its ``filename`` then names the copy);
+    a visual or collision whose mesh does not resolve is dropped, textures are dropped, and
+    only the first ``<material>`` of a visual is kept.
 
     Args:
         text: URDF XML.
-        base_dir: directory relative mesh paths resolve against (None: only absolute paths).
+        urdf_dir: folder of the URDF file the user gave (its package resolves meshes); None
+            for a URDF taken from a log (only ``search_paths`` then).
+        search_paths: folders the user named for meshes.
+        copy_to: folder for the mesh copies (None: every mesh is dropped).
     Raises:
         ET.ParseError: the text is not XML.
     """
     root = ET.fromstring(text)
+    copied: dict[Path, str] = {}
+    budget = [MAX_MESHES_BYTES]
     for link in root.iter("link"):
         for kind in ("visual", "collision"):
             for element in list(link.findall(kind)):
                 mesh = element.find("geometry/mesh")
-                if mesh is not None and not _mesh_exists(mesh.get("filename", ""), base_dir):
-                    link.remove(element)
-                    continue
+                if mesh is not None:
+                    local = _copy_mesh(mesh.get("filename", ""), urdf_dir, search_paths,
+                                       copy_to, copied, budget)
+                    if local is None:
+                        link.remove(element)
+                        continue
+                    mesh.set("filename", local)
                 for extra in element.findall("material")[1:]:
                     element.remove(extra)
+    for material in root.iter("material"):
+        for texture in list(material.findall("texture")):
+            material.remove(texture)
     return ET.tostring(root, encoding="unicode")
 
 
-def _mesh_exists(filename: str, base_dir: Path | None) -> bool:
-    if not filename or filename.startswith("package://"):
-        return False
-    path = Path(filename.removeprefix("file://"))
-    if not path.is_absolute():
-        if base_dir is None:
-            return False
-        path = base_dir / path
-    return path.is_file()
+def _copy_mesh(
+    uri: str,
+    urdf_dir: Path | None,
+    search_paths: Sequence[Path],
+    copy_to: Path | None,
+    copied: dict[Path, str],
+    budget: list[int],
+) -> str | None:
+    """The path of a private copy of an allowed mesh, or None."""
+    if copy_to is None:
+        return None
+    found = resolve_mesh(uri, urdf_dir, search_paths)
+    if found is None:
+        return None
+    if found in copied:
+        return copied[found]
+    data = read_mesh(found, max_bytes=min(MAX_MESH_BYTES, budget[0]))
+    if data is None:
+        return None
+    budget[0] -= len(data)
+    local = copy_to / f"mesh{len(copied)}{found.suffix.lower()}"
+    local.write_bytes(data)
+    copied[found] = str(local)
+    return str(local)
 
 
 def log_robot(
-    rec: rr.RecordingStream, recording: Recording, urdf_path: str | None
+    rec: rr.RecordingStream,
+    recording: Recording,
+    urdf_path: str | None,
+    mesh_paths: Sequence[str | Path] = (),
 ) -> tuple[str | None, list[str]]:
     """Log the robot, its skeleton and its recorded motion.
 
     Args:
         rec: the stream.
         recording: the log (URDF text, raw joint positions, body poses).
-        urdf_path: the ``--urdf`` file when given (its folder resolves relative meshes), else
-            the log's own description is used.
+        urdf_path: the ``--urdf`` file when given (its package resolves meshes), else the
+            log's own description is used (its meshes only from ``mesh_paths``).
+        mesh_paths: folders the user allowed meshes to be read from.
     Returns:
         (the 3D view's frame, or None without a usable URDF; warnings).
     """
@@ -90,17 +136,19 @@ def log_robot(
     text = Path(urdf_path).read_text() if urdf_path else recording.urdf
     if text is None:
         return None, ["no robot description: the 3D view is empty"]
-    base_dir = Path(urdf_path).resolve().parent if urdf_path else None
-    try:
-        clean = sanitize_urdf(text, base_dir)
-    except ET.ParseError as err:
-        return None, [f"the robot description is not XML ({err}): the 3D view is empty"]
+    urdf_dir = Path(urdf_path).resolve().parent if urdf_path else None
     with tempfile.TemporaryDirectory(prefix="legid-urdf-") as folder:
+        try:
+            clean = sanitize_urdf(text, urdf_dir, [Path(p) for p in mesh_paths], Path(folder))
+        except ET.ParseError as err:
+            return None, [f"the robot description is not XML ({err}): the 3D view is empty"]
         path = Path(folder) / "robot.urdf"
         path.write_text(clean)
         try:
             tree = rru.UrdfTree.from_file_path(path, entity_path_prefix=paths.ROBOT)
-            tree.log_urdf_to_recording(rec)
+            # Geometry only: every joint's transform is ours (the loader's /tf_static frames
+            # would shadow the animated ones, and the robot would not move in the viewer).
+            rec.send_chunks(tree.stream(include_joint_transforms=False))
         except RuntimeError as err:  # Rerun's URDF parser: unsupported tags, bad geometry
             return None, [f"Rerun cannot load the URDF ({err}): the 3D view is empty"]
     root = tree.root_link().name
@@ -158,19 +206,23 @@ def revolute_quaternions(
 
 
 def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Recording) -> list[str]:
+    """Every joint's parent_from_child transform on its own entity: fixed joints and joints
+    without data once, statically, at rest; the others' frames and translation statically and
+    their rotation (revolute) or whole transform (prismatic) per decimated sample. Returns the
+    movable joints without data."""
     joints = recording.joints
     rows = _decimation(joints.t_ns)
     t_s = (joints.t_ns[rows] - joints.t_ns[0]) * 1e-9
     index = [rr.TimeColumn("time", duration=t_s)]
     missing = []
     for joint in tree.joints():
-        if joint.joint_type not in _MOVABLE:
-            continue
-        if joint.name not in joints.names:
-            missing.append(joint.name)
+        entity = paths.joint_transform(joint.name)
+        if joint.joint_type not in _MOVABLE or joint.name not in joints.names:
+            if joint.joint_type in _MOVABLE:
+                missing.append(joint.name)
+            rec.log(entity, joint.compute_transform(0.0, clamp=False), static=True)
             continue
         values = joints.position[rows, joints.names.index(joint.name)]
-        entity = paths.joint_transform(joint.name)
         if joint.joint_type == "prismatic":
             columns = joint.compute_transform_columns(values.tolist(), clamp=False)
             rec.send_columns(entity, indexes=index, columns=columns)

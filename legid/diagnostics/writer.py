@@ -12,8 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -32,7 +31,7 @@ from legid.diagnostics.series import (
     log_torques,
     log_true_contacts,
 )
-from legid.errors import UsageError
+from legid.outputs import AtomicFile
 from legid.predictions import LimbPredictions, predict_limb
 
 if TYPE_CHECKING:
@@ -45,24 +44,28 @@ class RrdSession:
     """One ``.rrd`` being written: a temporary file beside the target, renamed by
     :meth:`commit` (the target never holds a half-written file)."""
 
-    def __init__(self, path: str | os.PathLike[str], *, force: bool = False) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, force: bool = False,
+                 mesh_paths: Sequence[str | os.PathLike[str]] = (),
+                 full_rate: bool = False) -> None:
         """Open the temporary file.
 
+        Args:
+            path: the ``.rrd`` to create.
+            force: replace an existing file.
+            mesh_paths: folders meshes may be read from besides the ``urdf`` file's package.
+            full_rate: log every sample of the long series (default: decimated for display,
+                :mod:`legid.diagnostics.decimation`).
         Raises:
             UsageError: ``path`` exists and ``force`` is False, is a folder, or its folder is
                 not writable.
         """
         self.target = check_rrd_target(path, force=force)
-        try:
-            self.target.parent.mkdir(parents=True, exist_ok=True)
-            fd, self._tmp = tempfile.mkstemp(prefix=f".{self.target.name}.", suffix=".tmp",
-                                             dir=self.target.parent)
-        except OSError as err:
-            raise UsageError(f"cannot write {self.target}: {err.strerror}; choose a writable "
-                             "`rrd` path") from err
-        os.close(fd)
+        self._out = AtomicFile(self.target, force=force)
+        self.temp = str(self._out.temp)
+        self.mesh_paths = tuple(os.fspath(p) for p in mesh_paths)
+        self.full_rate = full_rate
         self.rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
-        self.rec.save(self._tmp)
+        self.rec.save(self.temp)
         self._frame: str | None = None
         self._robot_warnings: list[str] = []
         self._limbs_logged: set[str] = set()
@@ -72,7 +75,8 @@ class RrdSession:
         analyzed, IMU signals, true contact forces, the hold-out marker, the blueprint."""
         rec = self.rec
         rec.send_recording_name(Path(setup.source).name)
-        self._frame, self._robot_warnings = log_robot(rec, inputs.recording, setup.options.urdf)
+        self._frame, self._robot_warnings = log_robot(rec, inputs.recording, setup.options.urdf,
+                                                      self.mesh_paths)
         log_holdout_marker(rec, inputs.signals, setup.n_identification)
         log_joint_signals(rec, inputs.recording, inputs.signals,
                           {limb.name: limb.joints for limb in setup.limbs})
@@ -113,18 +117,21 @@ class RrdSession:
         log_summary(rec, analysis, self._robot_warnings)
 
     def commit(self) -> None:
-        """Flush, close and move the file to its target."""
+        """Flush, close and move the file to its target: without ``force`` by a link that
+        fails if the target appeared meanwhile (another run's output is never replaced).
+
+        Raises:
+            OutputError: the target appeared while this file was written (without ``force``).
+        """
         self.rec.flush()
         self.rec.disconnect()
-        os.chmod(self._tmp, 0o644)  # mkstemp creates 0600; an .rrd is meant to be shared
-        os.replace(self._tmp, self.target)
+        self._out.commit()
 
     def discard(self) -> None:
         """Close and delete the temporary file (the target is left as it was)."""
         with contextlib.suppress(Exception):
             self.rec.disconnect()
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(self._tmp)
+        self._out.discard()
 
 
 def write_rrd(
@@ -134,6 +141,8 @@ def write_rrd(
     force: bool = False,
     predictions: Mapping[str, LimbPredictions] | None = None,
     contact_forces: Mapping[str, FootForces] | None = None,
+    mesh_paths: Sequence[str | os.PathLike[str]] = (),
+    full_rate: bool = False,
 ) -> None:
     """Write the analysis as a Rerun recording, opened with ``rerun PATH``.
 
@@ -145,12 +154,15 @@ def write_rrd(
             the static report (computed here when None).
         contact_forces: foot contact forces estimated from the identified dynamics
             (:func:`legid.contact_forces.estimate_contact_forces`), logged beside the truth.
+        mesh_paths: folders the robot's meshes may be read from besides the ``urdf`` file's
+            own package (a URDF from the log gets meshes from these only).
+        full_rate: every sample of the long series (default: decimated for display).
     Raises:
         UsageError: ``path`` exists and ``force`` is False, or the folder is not writable; the
             log was analyzed block by block.
     """
     inputs = analysis.whole("the .rrd")
-    session = RrdSession(path, force=force)
+    session = RrdSession(path, force=force, mesh_paths=mesh_paths, full_rate=full_rate)
     try:
         session.log_inputs(analysis.setup, inputs)
         session.log_results(analysis, predictions, contact_forces or {})
