@@ -1,130 +1,143 @@
-"""Where a URDF's mesh files may be read from: allowed roots only (a URDF can be untrusted).
+"""Resolve a URDF's mesh references the way ROS tools do, inside allowed folders only.
 
-A mesh reference (``package://NAME/rest``, ``file:///abs``, an absolute or a relative path)
-resolves to a file only inside an *allowed root*:
+Pure functions (no pybullet, no numpy): the recorder uses them to load collision meshes, the
+analyzer's diagnostics to embed visual meshes. A URDF is untrusted input, so a reference resolves
+only to a regular file with a mesh suffix (:data:`MESH_SUFFIXES`) inside an allowed root:
 
-- the URDF's own package when the URDF is a file the user gave (``urdf_dir``): the nearest
-  ancestor of its folder named ``NAME`` for ``package://NAME/...``; for relative paths and
-  ``file://`` URLs, the package folder (the nearest ancestor with a ``package.xml``, else the
-  parent of a folder named ``urdf``, else the URDF's folder);
-- every explicit search path (``S/NAME/rest`` or, when ``S`` is itself named ``NAME``,
-  ``S/rest``; relative and absolute paths inside ``S``).
+- the URDF's own folder and its package (the nearest ancestor, at most
+  :data:`PACKAGE_SEARCH_DEPTH` levels up, named as the ``package://`` package or holding a
+  ``package.xml``), when the URDF is a file the user named;
+- the search paths the caller passes (``--mesh-path``, :func:`search_paths_from_environment`).
 
-The file must be a regular file (no device, FIFO or socket) whose real path (symbolic links
-followed) stays in the root, with a mesh suffix (:data:`MESH_SUFFIXES`). A URDF that came from
-inside a log has no ``urdf_dir``: it gets no mesh unless the user gives a search path. Pure
-functions, no simulator import: the recorder and the ``.rrd`` writer share them.
+Forms understood: ``package://PKG/REST`` (``PKG`` found as ``ROOT/PKG``, ``ROOT/share/PKG``
+(ament and the example-robot-data layout) or ``ROOT`` itself when named ``PKG``), ``file://``
+URLs and absolute paths (kept only inside an allowed root), and paths relative to the URDF's
+folder. Symbolic links are followed before the root check, so a link cannot lead outside.
 """
 
 from __future__ import annotations
 
 import os
 import stat
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from urllib.parse import unquote
 
-#: File types a mesh reference may name (compared case-insensitively).
-MESH_SUFFIXES: tuple[str, ...] = (".stl", ".dae", ".obj", ".glb", ".gltf", ".ply")
-#: How far up from the URDF's folder its package is looked for.
-_PACKAGE_DEPTH = 4
+__all__ = [
+    "MESH_SUFFIXES",
+    "PACKAGE_SEARCH_DEPTH",
+    "allowed_roots",
+    "resolve_mesh",
+    "search_paths_from_environment",
+]
 
-
-def package_root(urdf_dir: Path) -> Path:
-    """The folder of the package holding a URDF found in ``urdf_dir``: the nearest ancestor
-    (up to four levels) with a ``package.xml``, else the parent of a folder named ``urdf``,
-    else ``urdf_dir`` itself."""
-    folder = urdf_dir.resolve()
-    for candidate in [folder, *folder.parents][:_PACKAGE_DEPTH]:
-        if (candidate / "package.xml").is_file():
-            return candidate
-    if folder.name.lower() in ("urdf", "urdfs") and folder.parent != folder:
-        return folder.parent
-    return folder
+#: Mesh file types a loader may read (lower case).
+MESH_SUFFIXES = frozenset({".stl", ".dae", ".obj", ".ply", ".glb", ".gltf", ".3ds", ".fbx"})
+#: How many folders above the URDF's own one may be its package root.
+PACKAGE_SEARCH_DEPTH = 3
+_PACKAGE = "package://"
+_FILE = "file://"
 
 
-def _candidates(uri: str, urdf_dir: Path | None, search_paths: Sequence[Path]
-                ) -> list[tuple[Path, Path]]:
-    """(candidate path, its allowed root) pairs, in the order they are tried."""
-    roots = [Path(s).resolve() for s in search_paths]
-    if uri.startswith("package://"):
-        name, _, rest = uri.removeprefix("package://").partition("/")
-        if not name or not rest:
-            return []
-        pairs: list[tuple[Path, Path]] = []
-        if urdf_dir is not None:
-            for ancestor in [urdf_dir.resolve(), *urdf_dir.resolve().parents]:
-                if ancestor.name == name:
-                    pairs.append((ancestor / rest, ancestor))
-                    break
-        for root in roots:
-            pairs.append((root / name / rest, root / name))
-            if root.name == name:
-                pairs.append((root / rest, root))
-        return pairs
-    if "://" in uri and not uri.startswith("file://"):
-        return []  # http:// and other schemes: never fetched
-    path = Path(uri.removeprefix("file://"))
-    own = [package_root(urdf_dir)] if urdf_dir is not None else []
-    if path.is_absolute():
-        return [(path, root) for root in [*own, *roots]]
-    bases = [urdf_dir.resolve()] if urdf_dir is not None else []
-    return ([(bases[0] / path, own[0])] if bases else []) + [(root / path, root)
-                                                             for root in roots]
+def search_paths_from_environment(environ: Mapping[str, str] | None = None) -> list[Path]:
+    """Search roots ROS sets up: ``ROS_PACKAGE_PATH`` entries (ROS 1) and ``share`` below each
+    ``AMENT_PREFIX_PATH`` entry (ROS 2), in that order; empty entries are skipped."""
+    env = os.environ if environ is None else environ
+    roots = [Path(p) for p in env.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
+    roots += [Path(p) / "share" for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return roots
 
 
-def _allowed(candidate: Path, root: Path) -> Path | None:
-    """The candidate's real path when it is a regular mesh file inside ``root``, else None."""
-    try:
-        real = candidate.resolve(strict=True)
-        info = os.stat(real)
-    except (OSError, RuntimeError):  # missing, a symlink loop, unreadable
-        return None
-    if not stat.S_ISREG(info.st_mode) or real.suffix.lower() not in MESH_SUFFIXES:
-        return None
-    if not real.is_relative_to(root.resolve()):
-        return None
-    return real
+def allowed_roots(
+    uri: str, urdf_dir: Path | None, search_paths: Sequence[Path]
+) -> list[Path]:
+    """The folders ``uri`` may resolve into (existing ones, symbolic links followed)."""
+    roots: list[Path] = []
+    if urdf_dir is not None:
+        roots.append(urdf_dir)
+        roots.extend(_package_roots(urdf_dir, _package_name(uri)))
+    roots.extend(search_paths)
+    out: list[Path] = []
+    for root in roots:
+        try:
+            real = root.resolve(strict=True)
+        except (OSError, RuntimeError):
+            continue
+        if real.is_dir() and real not in out and real != Path(real.anchor):
+            out.append(real)
+    return out
 
 
 def resolve_mesh(uri: str, urdf_dir: Path | None, search_paths: Sequence[Path]) -> Path | None:
-    """The mesh file a URDF reference names, or None when it is not inside an allowed root.
+    """The mesh file ``uri`` names, or None when it is not found inside an allowed root.
 
     Args:
-        uri: the ``filename`` of a ``<mesh>`` (``package://``, ``file://``, a path).
-        urdf_dir: the folder of the URDF file the user gave, or None for a URDF taken from a
-            log (no filesystem meshes then, except from ``search_paths``).
-        search_paths: folders the user named explicitly.
+        uri: the ``filename`` attribute of a URDF ``<mesh>``.
+        urdf_dir: folder of the URDF file the user named (None: a URDF from a log, which may
+            only use ``search_paths``).
+        search_paths: extra roots in priority order (e.g. ``--mesh-path``, then
+            :func:`search_paths_from_environment`).
+
     Returns:
-        The real (symlink-free) path of a regular mesh file, or None.
+        The resolved absolute path of a regular file with a suffix in :data:`MESH_SUFFIXES`.
     """
-    if not uri or "\x00" in uri:
-        return None
-    for candidate, root in _candidates(uri.strip(), urdf_dir, search_paths):
-        found = _allowed(candidate, root)
+    roots = allowed_roots(uri, urdf_dir, search_paths)
+    for candidate in _candidates(uri.strip(), urdf_dir, search_paths):
+        found = _checked(candidate, roots)
         if found is not None:
             return found
     return None
 
 
-def read_mesh(path: Path, *, max_bytes: int) -> bytes | None:
-    """The bytes of a mesh :func:`resolve_mesh` returned, read without following a link
-    swapped in since, refusing anything but a regular file of at most ``max_bytes``."""
-    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
-    try:
-        fd = os.open(path, flags)
-    except OSError:
+def _package_name(uri: str) -> str | None:
+    if not uri.startswith(_PACKAGE):
         return None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode) or info.st_size > max_bytes:
-            return None
-        with os.fdopen(fd, "rb", closefd=False) as handle:
-            data = handle.read(max_bytes + 1)
-        return data if len(data) <= max_bytes else None
-    except OSError:
-        return None
-    finally:
-        os.close(fd)
+    name = uri[len(_PACKAGE):].split("/", 1)[0]
+    return name or None
 
 
-__all__ = ["MESH_SUFFIXES", "package_root", "read_mesh", "resolve_mesh"]
+def _package_roots(urdf_dir: Path, package: str | None) -> list[Path]:
+    """Ancestors of ``urdf_dir`` (at most PACKAGE_SEARCH_DEPTH up) that are a package root."""
+    out = []
+    for level, folder in enumerate([urdf_dir, *urdf_dir.parents]):
+        if level > PACKAGE_SEARCH_DEPTH or folder == Path(folder.anchor):
+            break
+        if (package is not None and folder.name == package) or (folder / "package.xml").is_file():
+            out.append(folder)
+    return out
+
+
+def _candidates(uri: str, urdf_dir: Path | None, search_paths: Sequence[Path]) -> list[Path]:
+    if uri.startswith(_PACKAGE):
+        package, _, rest = uri[len(_PACKAGE):].partition("/")
+        if not package or not rest:
+            return []
+        bases = [] if urdf_dir is None else _package_roots(urdf_dir, package)
+        bases = [b for b in bases if b.name == package]
+        for root in search_paths:
+            bases += [root / package, root / "share" / package]
+            if root.name == package:
+                bases.append(root)
+        return [base / rest for base in bases]
+    if uri.startswith(_FILE):
+        uri = unquote(uri[len(_FILE):])
+    path = Path(uri)
+    if path.is_absolute():
+        return [path]
+    if not uri:
+        return []
+    bases = ([] if urdf_dir is None else [urdf_dir]) + list(search_paths)
+    return [base / path for base in bases]
+
+
+def _checked(candidate: Path, roots: Sequence[Path]) -> Path | None:
+    try:
+        real = candidate.resolve(strict=True)
+        mode = real.stat().st_mode
+    except (OSError, RuntimeError):
+        return None
+    if not stat.S_ISREG(mode) or real.suffix.lower() not in MESH_SUFFIXES:
+        return None
+    if not any(real.is_relative_to(root) for root in roots):
+        return None
+    return real

@@ -105,6 +105,7 @@ def test_a_user_urdf_reads_its_own_package(tmp_path: Path, recording: Recording,
     meshes, refs = hostile
     package = tmp_path / "robot_description"
     (package / "urdf").mkdir(parents=True)
+    (package / "package.xml").write_text("<package><name>robot_description</name></package>")
     (package / "meshes").symlink_to(meshes, target_is_directory=True)
     (package / "meshes2").mkdir()
     (package / "meshes2" / "leg.STL").write_bytes(STL.replace(b"solid t", b"solid u"))

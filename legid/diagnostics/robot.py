@@ -13,6 +13,8 @@ keeps the motion visible when a URDF has no usable geometry.
 
 from __future__ import annotations
 
+import os
+import stat
 import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
@@ -24,7 +26,7 @@ import rerun.urdf as rru
 
 from legid.diagnostics import paths
 from legid.diagnostics.style import SKELETON_COLOR, rgb
-from legid.mesh_paths import read_mesh, resolve_mesh
+from legid.mesh_paths import resolve_mesh, search_paths_from_environment
 from legid.recording import Recording
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
@@ -115,6 +117,28 @@ def _copy_mesh(
     return str(local)
 
 
+def read_mesh(path: Path, *, max_bytes: int) -> bytes | None:
+    """The bytes of a mesh :func:`legid.mesh_paths.resolve_mesh` returned, read without
+    following a link swapped in since, refusing anything but a regular file of at most
+    ``max_bytes`` (the check and the read are one open file)."""
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError:
+        return None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode) or info.st_size > max_bytes:
+            return None
+        with os.fdopen(fd, "rb", closefd=False) as handle:
+            data = handle.read(max_bytes + 1)
+        return data if len(data) <= max_bytes else None
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
+
+
 def log_robot(
     rec: rr.RecordingStream,
     recording: Recording,
@@ -128,7 +152,8 @@ def log_robot(
         recording: the log (URDF text, raw joint positions, body poses).
         urdf_path: the ``--urdf`` file when given (its package resolves meshes), else the
             log's own description is used (its meshes only from ``mesh_paths``).
-        mesh_paths: folders the user allowed meshes to be read from.
+        mesh_paths: folders the user allowed meshes to be read from (then ROS's
+            ``ROS_PACKAGE_PATH`` and ``AMENT_PREFIX_PATH``).
     Returns:
         (the 3D view's frame, or None without a usable URDF; warnings).
     """
@@ -139,7 +164,8 @@ def log_robot(
     urdf_dir = Path(urdf_path).resolve().parent if urdf_path else None
     with tempfile.TemporaryDirectory(prefix="legid-urdf-") as folder:
         try:
-            clean = sanitize_urdf(text, urdf_dir, [Path(p) for p in mesh_paths], Path(folder))
+            search = [Path(p) for p in mesh_paths] + search_paths_from_environment()
+            clean = sanitize_urdf(text, urdf_dir, search, Path(folder))
         except ET.ParseError as err:
             return None, [f"the robot description is not XML ({err}): the 3D view is empty"]
         path = Path(folder) / "robot.urdf"
