@@ -22,6 +22,7 @@ from rrd_reading import scalars as _scalars
 from legid import AnalysisOptions, analyze
 from legid.analysis import Analysis
 from legid.diagnostics import default_rrd_path, paths, write_rrd
+from legid.diagnostics.decimation import DISPLAY_RATE_HZ
 from legid.diagnostics.robot import sanitize_urdf
 from legid.errors import UsageError
 from legid.predictions import TRUTH
@@ -41,7 +42,7 @@ def analysis(short_hang: Path) -> Analysis:
 @pytest.fixture(scope="module")
 def rrd(analysis: Analysis, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("rrd") / "hang.rrd"
-    write_rrd(analysis, out)
+    write_rrd(analysis, out, full_rate=True)  # every sample: compared with the analysis
     return out
 
 
@@ -122,6 +123,31 @@ def test_values_are_the_analysis_arrays(
         np.testing.assert_allclose(residual, torques[:, 0] - torques[:, s], rtol=0, atol=1e-12)
 
 
+def test_default_rrd_is_decimated_for_display(
+    analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]], tmp_path: Path
+) -> None:
+    """By default every long series keeps every k-th sample (k = rate / DISPLAY_RATE_HZ), the
+    actual values at those samples, and the file is several times smaller."""
+    out = tmp_path / "light.rrd"
+    write_rrd(analysis, out)
+    light = read_chunks(out)
+    sig = analysis.inputs.signals
+    step = int((sig.t_s.shape[0] - 1) / (sig.t_s[-1] - sig.t_s[0]) // DISPLAY_RATE_HZ)
+    assert step >= 5  # a 1 kHz log
+    name, limb = next(iter(analysis.limbs.items()))
+    for entity in (paths.torques(name, limb.limb.joints[0]),
+                   paths.joint_signal(name, "dq", "filtered"),
+                   paths.imu("angular_velocity", "filtered")):
+        np.testing.assert_array_equal(_scalars(light, entity), _scalars(chunks, entity)[::step])
+        np.testing.assert_allclose(_times_s(light, entity), _times_s(chunks, entity)[::step],
+                                   rtol=0, atol=TIME_TOL_S)
+    raw = paths.joint_signal(name, "q", "raw")
+    assert _scalars(light, raw).shape[0] == len(range(0, _scalars(chunks, raw).shape[0], step))
+    full = tmp_path / "full.rrd"
+    write_rrd(analysis, full, full_rate=True)
+    assert out.stat().st_size < 0.5 * full.stat().st_size
+
+
 def test_truth_prediction_follows_the_measured_torque(
     analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
 ) -> None:
@@ -157,7 +183,7 @@ def test_robot_is_animated_with_the_recorded_joints(
         # Joint motion changes the joint's rotation: the quaternions are not all the rest pose.
         assert np.ptp(quats, axis=0).max() > 1e-3
         # Each rotation is the one Rerun's own URDF loader computes for the recorded angle
-        # (the animation is decimated to ANIMATION_RATE_HZ: row k is sample k·step).
+        # (the fixture's file is written at full rate: row k is sample k·step, step 1).
         step = recording.joints.position.shape[0] // quats.shape[0]
         for k in (0, quats.shape[0] // 2, quats.shape[0] - 1):
             angle = float(recording.joints.position[k * step, index])

@@ -18,18 +18,33 @@ import rerun.blueprint as rrb
 
 from legid.analysis import TRUTH, Setup
 from legid.diagnostics import paths
+from legid.diagnostics.robot import RobotView
 from legid.model import Limb
 from legid.options import METHOD_NAMES
 
+#: Legends sit outside the curves' usual place (the top left: a fit starts at rest) and are
+#: shown once per tab column (the residual plots share the torque plots' series).
+_LEGEND = rrb.PlotLegend(corner=rrb.Corner2D.LeftTop, visible=True)
+_NO_LEGEND = rrb.PlotLegend(visible=False)
 
-def default_blueprint(setup: Setup, *, has_robot: bool) -> rrb.Blueprint:
+
+def robot_view(robot: RobotView) -> rrb.Spatial3DView:
+    """The animated robot, seen from a camera that frames all of it."""
+    return rrb.Spatial3DView(
+        origin=paths.ROBOT, name="robot (recorded motion)",
+        eye_controls=rrb.EyeControls3D(position=robot.eye, look_target=robot.target,
+                                       eye_up=(0.0, 0.0, 1.0)),
+    )
+
+
+def default_blueprint(setup: Setup, *, robot: RobotView | None) -> rrb.Blueprint:
     """The blueprint saved in the ``.rrd`` (the viewer opens on it). It depends only on what
     is known before identification (limbs, methods, streams), so it can be sent before the
     results."""
     methods = [m for m in METHOD_NAMES if m in setup.options.methods]
     has_truth = setup.log.truth is not None
     limbs = setup.limbs
-    tabs: list[rrb.Container | rrb.View] = [_overview(limbs, has_robot=has_robot)]
+    tabs: list[rrb.Container | rrb.View] = [_overview(limbs, robot=robot)]
     tabs += [_limb_tab(limb, methods, has_truth=has_truth) for limb in limbs]
     tabs.append(_imu_tab(setup))
     return rrb.Blueprint(
@@ -39,17 +54,18 @@ def default_blueprint(setup: Setup, *, has_robot: bool) -> rrb.Blueprint:
     )
 
 
-def _overview(limbs: Sequence[Limb], *, has_robot: bool) -> rrb.Container:
+def _overview(limbs: Sequence[Limb], *, robot: RobotView | None) -> rrb.Container:
     left: list[rrb.Container | rrb.View] = []
-    if has_robot:
-        left.append(rrb.Spatial3DView(origin=paths.ROBOT, name="robot (recorded motion)"))
+    if robot is not None:
+        left.append(robot_view(robot))
     left.append(rrb.Grid(*[
         rrb.BarChartView(origin=f"validation/{limb.name}",
-                         name=f"{limb.name} held-out RMS [N·m]")
+                         name=f"{limb.name} held-out RMS [N·m]: "
+                              + ", ".join(f"{k} {j}" for k, j in enumerate(limb.joints)))
         for limb in limbs
     ]))
     return rrb.Horizontal(
-        rrb.Vertical(*left, row_shares=[2, 1] if has_robot else None),
+        rrb.Vertical(*left, row_shares=[2, 1] if robot is not None else None),
         rrb.TextDocumentView(origin=paths.SUMMARY, name="summary"),
         column_shares=[1, 1],
         name="Overview",
@@ -60,18 +76,23 @@ def _limb_tab(limb: Limb, methods: Sequence[str], *, has_truth: bool) -> rrb.Con
     name, joints = limb.name, limb.joints
     fits = rrb.Horizontal(
         rrb.Vertical(*[
-            rrb.TimeSeriesView(origin=paths.torques(name, j), name=f"{j} torque [N·m]")
-            for j in joints
+            rrb.TimeSeriesView(origin=paths.torques(name, j), name=f"{j} torque [N·m]",
+                               plot_legend=_LEGEND if k == 0 else _NO_LEGEND)
+            for k, j in enumerate(joints)
         ]),
         rrb.Vertical(*[
-            rrb.TimeSeriesView(origin=paths.residuals(name, j), name=f"{j} residual [N·m]")
+            rrb.TimeSeriesView(origin=paths.residuals(name, j),
+                               name=f"{j} residual [N·m] (measured − predicted)",
+                               plot_legend=_NO_LEGEND)
             for j in joints
         ]),
         name="fits",
     )
     units = {"q": "[rad]", "dq": "[rad/s]", "ddq": "[rad/s²]"}
     signals = rrb.Vertical(*[
-        rrb.TimeSeriesView(origin=paths.joint_signals(name, qty), name=f"{name} {qty} {units[qty]}")
+        rrb.TimeSeriesView(origin=paths.joint_signals(name, qty),
+                           name=f"{name} {qty} {units[qty]} (raw: faded grey)",
+                           plot_legend=_LEGEND if qty == "q" else _NO_LEGEND)
         for qty in paths.QUANTITIES
     ], name="signals")
     charts = [rrb.BarChartView(origin=paths.parameters(name, TRUTH), name="truth")] \
@@ -80,10 +101,10 @@ def _limb_tab(limb: Limb, methods: Sequence[str], *, has_truth: bool) -> rrb.Con
                for m in methods]
     charts += [rrb.BarChartView(origin=paths.conditioning(name, m), name=f"{m} log10 cond")
                for m in methods]
-    parameters = rrb.Horizontal(
+    parameters = rrb.Vertical(  # the table gets the full width: every column visible
         rrb.TextDocumentView(origin=paths.parameter_table(name), name="base parameters"),
-        rrb.Grid(*charts, grid_columns=2),
-        column_shares=[3, 2],
+        rrb.Grid(*charts, grid_columns=4),
+        row_shares=[3, 2],
         name="parameters",
     )
     return rrb.Tabs(fits, signals, parameters, name=name)

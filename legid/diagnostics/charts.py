@@ -26,6 +26,13 @@ def _bars(values: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.where(np.isfinite(v), v, 0.0)
 
 
+def side_by_side(n: int, k: int, count: int) -> tuple[NDArray[np.float64], float]:
+    """Bar positions of series ``k`` of ``count`` drawn side by side at each of ``n`` joints
+    (joint j's group is centred on j), and the bar width."""
+    width = 0.8 / max(count, 1)
+    return np.arange(n, dtype=np.float64) + (k - 0.5 * (count - 1)) * width, width
+
+
 def log_limb_parameters(rec: rr.RecordingStream, name: str, limb: LimbAnalysis) -> None:
     """One limb's truth and estimates per method, condition numbers (log10), held-out RMS
     (bar charts) and its Markdown parameter table."""
@@ -33,6 +40,7 @@ def log_limb_parameters(rec: rr.RecordingStream, name: str, limb: LimbAnalysis) 
         rec.log(paths.parameters(name, TRUTH),
                 rr.BarChart(_bars(limb.true_values), color=rgb(series_color(TRUTH))),
                 static=True)
+    holdout = [m for m, o in limb.methods.items() if o.holdout_rms is not None]
     for method, outcome in limb.methods.items():
         result = outcome.result
         rec.log(paths.parameters(name, method),
@@ -43,8 +51,11 @@ def log_limb_parameters(rec: rr.RecordingStream, name: str, limb: LimbAnalysis) 
                             color=rgb(series_color(method))),
                 static=True)
         if outcome.holdout_rms is not None:
+            x, width = side_by_side(len(outcome.holdout_rms), holdout.index(method),
+                                    len(holdout))
             rec.log(paths.holdout_rms(name, method),
-                    rr.BarChart(_bars(outcome.holdout_rms), color=rgb(series_color(method))),
+                    rr.BarChart(_bars(outcome.holdout_rms), color=rgb(series_color(method)),
+                                abscissa=x, widths=np.full(x.shape, width)),
                     static=True)
     rec.log(paths.parameter_table(name),
             rr.TextDocument(parameter_table(limb), media_type=rr.MediaType.MARKDOWN),

@@ -18,6 +18,7 @@ import stat
 import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,15 +26,59 @@ import rerun as rr
 import rerun.urdf as rru
 
 from legid.diagnostics import paths
+from legid.diagnostics.decimation import DISPLAY_RATE_HZ, display_rows
 from legid.diagnostics.style import SKELETON_COLOR, rgb
 from legid.mesh_paths import resolve_mesh, search_paths_from_environment
 from legid.recording import Recording
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
-#: The animation is decimated to at most this rate [Hz]: the viewer draws at display rate, and
-#: every transform row carries two frame names (the file would be 5× larger at 1 kHz).
-ANIMATION_RATE_HZ = 100.0
+#: The animation is decimated to at most this rate [Hz] (unless ``full_rate``): the viewer
+#: draws at display rate.
+ANIMATION_RATE_HZ = DISPLAY_RATE_HZ
 SKELETON_RADIUS_M = 0.008
+
+
+@dataclass(frozen=True)
+class RobotView:
+    """Where the 3D view looks: its frame, and a camera that shows the whole robot.
+
+    Attributes:
+        frame: the frame the view is drawn in (the log's world, else the root link).
+        target: (3,) point looked at, in ``frame`` [m].
+        eye: (3,) camera position, in ``frame`` [m].
+    """
+
+    frame: str
+    target: tuple[float, float, float]
+    eye: tuple[float, float, float]
+
+
+def robot_reach(tree: rru.UrdfTree) -> float:
+    """Longest chain from the root, summed over its joint offsets [m] (≥ 0.1): an upper bound
+    of the robot's size, for the camera distance."""
+    children: dict[str, list[rru.UrdfJoint]] = {}
+    for joint in tree.joints():
+        children.setdefault(joint.parent_link, []).append(joint)
+
+    def reach(link: str, depth: int) -> float:
+        if depth > 200:  # a deeper tree is not drawn sensibly anyway
+            return 0.0
+        return max((float(np.linalg.norm(j.origin_xyz)) + reach(j.child_link, depth + 1)
+                    for j in children.get(link, [])), default=0.0)
+
+    return max(reach(tree.root_link().name, 0), 0.1)
+
+
+def camera(recording: Recording, frame: str, reach_m: float) -> RobotView:
+    """A view from the front-left, above, far enough for the whole robot (its reach around the
+    body's first pose; the root's origin without one)."""
+    pose = recording.base_pose
+    centre = (np.asarray(pose.translation, dtype=np.float64)[0]
+              if pose is not None and len(pose.translation) else np.zeros(3))
+    target = centre + np.array([0.0, 0.0, -0.3 * reach_m])
+    eye = target + reach_m * np.array([2.2, 2.6, 1.4])
+    return RobotView(frame, (float(target[0]), float(target[1]), float(target[2])),
+                     (float(eye[0]), float(eye[1]), float(eye[2])))
 
 
 def robot_frame(recording: Recording, root_link: str) -> str:
@@ -144,7 +189,8 @@ def log_robot(
     recording: Recording,
     urdf_path: str | None,
     mesh_paths: Sequence[str | Path] = (),
-) -> tuple[str | None, list[str]]:
+    full_rate: bool = False,
+) -> tuple[RobotView | None, list[str]]:
     """Log the robot, its skeleton and its recorded motion.
 
     Args:
@@ -154,8 +200,9 @@ def log_robot(
             log's own description is used (its meshes only from ``mesh_paths``).
         mesh_paths: folders the user allowed meshes to be read from (then ROS's
             ``ROS_PACKAGE_PATH`` and ``AMENT_PREFIX_PATH``).
+        full_rate: animate with every sample (default: at most :data:`ANIMATION_RATE_HZ`).
     Returns:
-        (the 3D view's frame, or None without a usable URDF; warnings).
+        (the 3D view's frame and camera, or None without a usable URDF; warnings).
     """
     warnings: list[str] = []
     text = Path(urdf_path).read_text() if urdf_path else recording.urdf
@@ -181,11 +228,11 @@ def log_robot(
     frame = robot_frame(recording, root)
     rec.log(paths.ROBOT, rr.CoordinateFrame(frame), static=True)
     _log_skeleton(rec, tree)
-    missing = _animate_joints(rec, tree, recording)
+    missing = _animate_joints(rec, tree, recording, full_rate)
     if missing:
         warnings.append(f"joints without data stay at rest in the 3D view: {', '.join(missing)}")
-    _animate_body(rec, recording, frame, root)
-    return frame, warnings
+    _animate_body(rec, recording, frame, root, full_rate)
+    return camera(recording, frame, robot_reach(tree)), warnings
 
 
 def _log_skeleton(rec: rr.RecordingStream, tree: rru.UrdfTree) -> None:
@@ -231,13 +278,14 @@ def revolute_quaternions(
     return _quaternion_product(_rpy_quaternion(origin_rpy), about_axis)
 
 
-def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Recording) -> list[str]:
+def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Recording,
+                    full_rate: bool) -> list[str]:
     """Every joint's parent_from_child transform on its own entity: fixed joints and joints
     without data once, statically, at rest; the others' frames and translation statically and
     their rotation (revolute) or whole transform (prismatic) per decimated sample. Returns the
     movable joints without data."""
     joints = recording.joints
-    rows = _decimation(joints.t_ns)
+    rows = display_rows(joints.t_ns, full_rate=full_rate, scale=1e-9)
     t_s = (joints.t_ns[rows] - joints.t_ns[0]) * 1e-9
     index = [rr.TimeColumn("time", duration=t_s)]
     missing = []
@@ -261,11 +309,12 @@ def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Reco
     return missing
 
 
-def _animate_body(rec: rr.RecordingStream, recording: Recording, frame: str, root: str) -> None:
+def _animate_body(rec: rr.RecordingStream, recording: Recording, frame: str, root: str,
+                  full_rate: bool) -> None:
     pose = recording.base_pose
     if pose is None or frame == root:
         return
-    rows = _decimation(pose.t_ns)
+    rows = display_rows(pose.t_ns, full_rate=full_rate, scale=1e-9)
     t_s = (pose.t_ns[rows] - recording.joints.t_ns[0]) * 1e-9
     n = t_s.shape[0]
     rec.send_columns(
@@ -278,11 +327,3 @@ def _animate_body(rec: rr.RecordingStream, recording: Recording, frame: str, roo
             child_frame=[root] * n,
         ),
     )
-
-
-def _decimation(t_ns: np.ndarray) -> slice:
-    """Every k-th sample so that the rate stays at most :data:`ANIMATION_RATE_HZ`."""
-    if t_ns.shape[0] < 2:
-        return slice(None)
-    rate_hz = 1e9 * (t_ns.shape[0] - 1) / float(t_ns[-1] - t_ns[0])
-    return slice(None, None, max(1, int(rate_hz // ANIMATION_RATE_HZ)))

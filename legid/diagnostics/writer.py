@@ -22,7 +22,7 @@ from legid.analysis import Analysis, Conditioned, LimbAnalysis, Setup
 from legid.diagnostics.blueprint import default_blueprint
 from legid.diagnostics.charts import log_limb_parameters, log_summary
 from legid.diagnostics.paths import check_rrd_target, default_rrd_path
-from legid.diagnostics.robot import log_robot
+from legid.diagnostics.robot import RobotView, log_robot
 from legid.diagnostics.series import (
     log_estimated_contacts,
     log_holdout_marker,
@@ -66,7 +66,7 @@ class RrdSession:
         self.full_rate = full_rate
         self.rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
         self.rec.save(self.temp)
-        self._frame: str | None = None
+        self._view: RobotView | None = None
         self._robot_warnings: list[str] = []
         self._limbs_logged: set[str] = set()
 
@@ -75,14 +75,14 @@ class RrdSession:
         analyzed, IMU signals, true contact forces, the hold-out marker, the blueprint."""
         rec = self.rec
         rec.send_recording_name(Path(setup.source).name)
-        self._frame, self._robot_warnings = log_robot(rec, inputs.recording, setup.options.urdf,
-                                                      self.mesh_paths)
+        self._view, self._robot_warnings = log_robot(rec, inputs.recording, setup.options.urdf,
+                                                      self.mesh_paths, self.full_rate)
         log_holdout_marker(rec, inputs.signals, setup.n_identification)
         log_joint_signals(rec, inputs.recording, inputs.signals,
-                          {limb.name: limb.joints for limb in setup.limbs})
-        log_imu(rec, inputs.recording, inputs.signals)
-        log_true_contacts(rec, inputs.recording)
-        rec.send_blueprint(default_blueprint(setup, has_robot=self._frame is not None))
+                          {limb.name: limb.joints for limb in setup.limbs}, self.full_rate)
+        log_imu(rec, inputs.recording, inputs.signals, self.full_rate)
+        log_true_contacts(rec, inputs.recording, self.full_rate)
+        rec.send_blueprint(default_blueprint(setup, robot=self._view))
         rec.flush()  # encode and write the bulk now, not after the results
 
     def log_limb(
@@ -95,7 +95,8 @@ class RrdSession:
         """One limb's measured vs predicted torques and residuals, parameters and condition
         numbers (``predictions`` from :func:`legid.predictions.predict_limb` when None)."""
         name = limb.limb.name
-        log_torques(self.rec, {name: predictions or predict_limb(setup, inputs, limb)})
+        log_torques(self.rec, {name: predictions or predict_limb(setup, inputs, limb)},
+                    self.full_rate)
         log_limb_parameters(self.rec, name, limb)
         self._limbs_logged.add(name)
 
@@ -113,7 +114,7 @@ class RrdSession:
             if name not in self._limbs_logged:
                 self.log_limb(limb, analysis.setup, inputs,
                               predictions[name] if predictions else None)
-        log_estimated_contacts(rec, contact_forces)
+        log_estimated_contacts(rec, contact_forces, self.full_rate)
         log_summary(rec, analysis, self._robot_warnings)
 
     def commit(self) -> None:
