@@ -58,7 +58,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="one round instead of fifteen")
     parser.add_argument("--log", type=Path, default=LOG)
     parser.add_argument("--no-report", action="store_true", help="skip the static report")
+    parser.add_argument("--size-log", type=Path, action="append", default=[],
+                        help="also measure the .rrd size of this log (repeatable)")
+    parser.add_argument("--sizes-only", action="store_true",
+                        help="only the .rrd sizes (decimated and full rate), no timings")
     args = parser.parse_args(argv)
+    if args.sizes_only:
+        _sizes([args.log, *args.size_log])
+        return 0
     repeats = 1 if args.quick else 15
     best: dict[str, float] = {}
 
@@ -142,8 +149,28 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nWhole commands: `legid-analyze LOG --json OUT --no-rrd` {plain:.2f} s, with "
           f"`--rrd` {with_rrd:.2f} s (+{100 * (with_rrd / plain - 1):.0f}%).\n")
     print(f".rrd size: {size_mb:.1f} MB ({size_mb / (n / kept.inputs.signals.rate_hz):.2f} MB per "
-          "second of log).")
+          "second of log).\n")
+    _sizes([args.log, *args.size_log])
     return 0
+
+
+def _sizes(logs: list[Path]) -> None:
+    """The .rrd's size per second of log, decimated for display (the default) and at full
+    rate (``--rrd-full-rate``); the budget is 0.5 MB per second of a realistic log."""
+    print("| log | duration [s] | default .rrd [MB] | per s [MB/s] | full rate [MB] | per s "
+          "[MB/s] | full / default |")
+    print("|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as folder:
+        for log in logs:
+            analysis = analyze(log, AnalysisOptions(keep_predictions=True))
+            t = analysis.inputs.recording.joints.t_ns
+            duration = float(t[-1] - t[0]) * 1e-9
+            light, full = Path(folder) / "light.rrd", Path(folder) / "full.rrd"
+            write_rrd(analysis, light, force=True)
+            write_rrd(analysis, full, force=True, full_rate=True)
+            a, b = light.stat().st_size / 1e6, full.stat().st_size / 1e6
+            print(f"| `{log.name}` | {duration:.1f} | {a:.2f} | {a / duration:.3f} | {b:.2f} | "
+                  f"{b / duration:.3f} | {b / a:.1f} |")
 
 
 if __name__ == "__main__":
