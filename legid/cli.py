@@ -36,6 +36,7 @@ from legid.options import (
     AnalysisOptions,
     MethodName,
 )
+from legid.outputs import exit_cleanly_on_sigterm
 
 EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
 #: Option (Python name) -> its flag, for messages.
@@ -52,6 +53,7 @@ FLAGS: dict[str, str] = {
     "block_samples": "--block-samples", "force": "--force", "log": "LOG",
     "prior_urdf": "--prior-urdf", "urdf_out": "--urdf-out",
     "jobs": "--jobs", "scheduler": "--scheduler",
+    "rrd_full_rate": "--rrd-full-rate", "mesh_paths": "--mesh-path",
 }
 _OPTION = re.compile(r"`([a-z_]+)(?:='([^']*)')?`")
 
@@ -157,6 +159,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the diagnostics for the Rerun viewer (default with --json: "
                         "beside it, OUT.rrd; open with `rerun OUT.rrd`)")
     p.add_argument("--no-rrd", action="store_true", help="do not write the .rrd")
+    p.add_argument("--rrd-full-rate", action="store_true",
+                   help="log every sample in the .rrd (default: long series decimated for "
+                        "display, ~0.3 MB per second of log)")
+    p.add_argument("--mesh-path", action="append", default=[], metavar="DIR",
+                   help="folder the .rrd may read the robot's meshes from (repeatable); a URDF "
+                        "from the log gets no meshes without it, an --urdf file its own package's")
     p.add_argument("--report", metavar="DIR",
                    help="write a static report (Markdown + PNG figures; needs matplotlib, the "
                         "'report' extra) into DIR")
@@ -292,6 +300,7 @@ def request_from_args(args: argparse.Namespace) -> OutputRequest:
         params=args.params, identify_swing=args.identify_swing,
         contact_method=args.contact_method, contact_cutoff_hz=args.contact_cutoff,
         force=args.force, in_process=args.debug, urdf_out=args.urdf_out,
+        rrd_full_rate=args.rrd_full_rate, mesh_paths=tuple(args.mesh_path),
     )
 
 
@@ -313,6 +322,7 @@ def _library_warnings(caught: Sequence[warnings.WarningMessage]) -> tuple[str, .
 def run(argv: Sequence[str] | None = None) -> int:
     """Run ``legid-analyze`` and return its exit code."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
+    exit_cleanly_on_sigterm()  # SIGTERM removes temporaries, like Ctrl-C
     try:
         args = build_parser().parse_args(argv)
         options = options_from_args(args)

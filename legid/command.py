@@ -46,6 +46,8 @@ class OutputRequest:
         in_process: write the ``.rrd`` in this process (no forked writer).
         urdf_out: where to write the robot's URDF with the ``consistent`` estimates' inertials
             and joint friction, or None.
+        rrd_full_rate: log every sample in the ``.rrd`` (default: decimated for display).
+        mesh_paths: folders the ``.rrd`` may read the robot's meshes from.
     """
 
     json: str | None = None
@@ -59,6 +61,8 @@ class OutputRequest:
     force: bool = False
     in_process: bool = False
     urdf_out: str | None = None
+    rrd_full_rate: bool = False
+    mesh_paths: tuple[str, ...] = ()
 
 
 @dataclass
@@ -152,7 +156,9 @@ def analyze_log(
         if on_writing is not None:
             on_writing()
         if writer is not None:
-            writer.submit(analysis, forces)  # the child writes while this process goes on
+            # The .rrd first: a run stopped while the child writes leaves no output at all
+            # (not a JSON without its .rrd).
+            writer.finish(analysis, forces)
         validation = None
         if request.params:
             from legid.validation import validate
@@ -160,8 +166,6 @@ def analyze_log(
             validation = validate(analysis, request.params)
         result = CommandResult(analysis, forces, notes=notes, validation=validation)
         _write_outputs(result, request, in_process=writer is None)
-        if writer is not None:
-            writer.wait()
     finally:
         if writer is not None:
             writer.abort()
@@ -290,7 +294,8 @@ def _background_writer(request: OutputRequest) -> BackgroundRrdWriter | None:
 
     if not can_write_in_background():
         return None
-    return BackgroundRrdWriter(request.rrd, force=request.force)
+    return BackgroundRrdWriter(request.rrd, force=request.force,
+                               mesh_paths=request.mesh_paths, full_rate=request.rrd_full_rate)
 
 
 def _contact_forces(analysis: Analysis, request: OutputRequest,
@@ -356,7 +361,8 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
             from legid.diagnostics import write_rrd
 
             write_rrd(analysis, request.rrd, force=request.force, predictions=predictions,
-                      contact_forces=forces)
+                      contact_forces=forces, mesh_paths=request.mesh_paths,
+                      full_rate=request.rrd_full_rate)
         if request.report:
             from legid.report import write_report
 

@@ -13,8 +13,12 @@ keeps the motion visible when a URDF has no usable geometry.
 
 from __future__ import annotations
 
+import os
+import stat
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,14 +26,59 @@ import rerun as rr
 import rerun.urdf as rru
 
 from legid.diagnostics import paths
+from legid.diagnostics.decimation import DISPLAY_RATE_HZ, display_rows
 from legid.diagnostics.style import SKELETON_COLOR, rgb
+from legid.mesh_paths import resolve_mesh, search_paths_from_environment
 from legid.recording import Recording
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
-#: The animation is decimated to at most this rate [Hz]: the viewer draws at display rate, and
-#: every transform row carries two frame names (the file would be 5× larger at 1 kHz).
-ANIMATION_RATE_HZ = 100.0
+#: The animation is decimated to at most this rate [Hz] (unless ``full_rate``): the viewer
+#: draws at display rate.
+ANIMATION_RATE_HZ = DISPLAY_RATE_HZ
 SKELETON_RADIUS_M = 0.008
+
+
+@dataclass(frozen=True)
+class RobotView:
+    """Where the 3D view looks: its frame, and a camera that shows the whole robot.
+
+    Attributes:
+        frame: the frame the view is drawn in (the log's world, else the root link).
+        target: (3,) point looked at, in ``frame`` [m].
+        eye: (3,) camera position, in ``frame`` [m].
+    """
+
+    frame: str
+    target: tuple[float, float, float]
+    eye: tuple[float, float, float]
+
+
+def robot_reach(tree: rru.UrdfTree) -> float:
+    """Longest chain from the root, summed over its joint offsets [m] (≥ 0.1): an upper bound
+    of the robot's size, for the camera distance."""
+    children: dict[str, list[rru.UrdfJoint]] = {}
+    for joint in tree.joints():
+        children.setdefault(joint.parent_link, []).append(joint)
+
+    def reach(link: str, depth: int) -> float:
+        if depth > 200:  # a deeper tree is not drawn sensibly anyway
+            return 0.0
+        return max((float(np.linalg.norm(j.origin_xyz)) + reach(j.child_link, depth + 1)
+                    for j in children.get(link, [])), default=0.0)
+
+    return max(reach(tree.root_link().name, 0), 0.1)
+
+
+def camera(recording: Recording, frame: str, reach_m: float) -> RobotView:
+    """A view from the front-left, above, far enough for the whole robot (its reach around the
+    body's first pose; the root's origin without one)."""
+    pose = recording.base_pose
+    centre = (np.asarray(pose.translation, dtype=np.float64)[0]
+              if pose is not None and len(pose.translation) else np.zeros(3))
+    target = centre + np.array([0.0, 0.0, -0.3 * reach_m])
+    eye = target + reach_m * np.array([2.2, 2.6, 1.4])
+    return RobotView(frame, (float(target[0]), float(target[1]), float(target[2])),
+                     (float(eye[0]), float(eye[1]), float(eye[2])))
 
 
 def robot_frame(recording: Recording, root_link: str) -> str:
@@ -39,79 +88,151 @@ def robot_frame(recording: Recording, root_link: str) -> str:
     return root_link
 
 
-def sanitize_urdf(text: str, base_dir: Path | None) -> str:
-    """URDF text that Rerun's loader accepts: meshes that do not resolve to a file are dropped
-    (with their visual/collision element) and only the first ``<material>`` of a visual kept.
+#: Largest mesh file copied into the ``.rrd`` [bytes], and the largest total.
+MAX_MESH_BYTES = 64 * 2**20
+MAX_MESHES_BYTES = 256 * 2**20
+
+
+def sanitize_urdf(
+    text: str,
+    urdf_dir: Path | None,
+    search_paths: Sequence[Path] = (),
+    copy_to: Path | None = None,
+) -> str:
+    """URDF text that Rerun's loader accepts and that reads no file the user did not allow:
+    every mesh is resolved by :func:`legid.mesh_paths.resolve_mesh` (allowed roots, mesh types,
+    regular files only) and copied into ``copy_to`` (its ``filename`` then names the copy);
+    a visual or collision whose mesh does not resolve is dropped, textures are dropped, and
+    only the first ``<material>`` of a visual is kept.
 
     Args:
         text: URDF XML.
-        base_dir: directory relative mesh paths resolve against (None: only absolute paths).
+        urdf_dir: folder of the URDF file the user gave (its package resolves meshes); None
+            for a URDF taken from a log (only ``search_paths`` then).
+        search_paths: folders the user named for meshes.
+        copy_to: folder for the mesh copies (None: every mesh is dropped).
     Raises:
         ET.ParseError: the text is not XML.
     """
     root = ET.fromstring(text)
+    copied: dict[Path, str] = {}
+    budget = [MAX_MESHES_BYTES]
     for link in root.iter("link"):
         for kind in ("visual", "collision"):
             for element in list(link.findall(kind)):
                 mesh = element.find("geometry/mesh")
-                if mesh is not None and not _mesh_exists(mesh.get("filename", ""), base_dir):
-                    link.remove(element)
-                    continue
+                if mesh is not None:
+                    local = _copy_mesh(mesh.get("filename", ""), urdf_dir, search_paths,
+                                       copy_to, copied, budget)
+                    if local is None:
+                        link.remove(element)
+                        continue
+                    mesh.set("filename", local)
                 for extra in element.findall("material")[1:]:
                     element.remove(extra)
+    for material in root.iter("material"):
+        for texture in list(material.findall("texture")):
+            material.remove(texture)
     return ET.tostring(root, encoding="unicode")
 
 
-def _mesh_exists(filename: str, base_dir: Path | None) -> bool:
-    if not filename or filename.startswith("package://"):
-        return False
-    path = Path(filename.removeprefix("file://"))
-    if not path.is_absolute():
-        if base_dir is None:
-            return False
-        path = base_dir / path
-    return path.is_file()
+def _copy_mesh(
+    uri: str,
+    urdf_dir: Path | None,
+    search_paths: Sequence[Path],
+    copy_to: Path | None,
+    copied: dict[Path, str],
+    budget: list[int],
+) -> str | None:
+    """The path of a private copy of an allowed mesh, or None."""
+    if copy_to is None:
+        return None
+    found = resolve_mesh(uri, urdf_dir, search_paths)
+    if found is None:
+        return None
+    if found in copied:
+        return copied[found]
+    data = read_mesh(found, max_bytes=min(MAX_MESH_BYTES, budget[0]))
+    if data is None:
+        return None
+    budget[0] -= len(data)
+    local = copy_to / f"mesh{len(copied)}{found.suffix.lower()}"
+    local.write_bytes(data)
+    copied[found] = str(local)
+    return str(local)
+
+
+def read_mesh(path: Path, *, max_bytes: int) -> bytes | None:
+    """The bytes of a mesh :func:`legid.mesh_paths.resolve_mesh` returned, read without
+    following a link swapped in since, refusing anything but a regular file of at most
+    ``max_bytes`` (the check and the read are one open file)."""
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError:
+        return None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode) or info.st_size > max_bytes:
+            return None
+        with os.fdopen(fd, "rb", closefd=False) as handle:
+            data = handle.read(max_bytes + 1)
+        return data if len(data) <= max_bytes else None
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
 
 
 def log_robot(
-    rec: rr.RecordingStream, recording: Recording, urdf_path: str | None
-) -> tuple[str | None, list[str]]:
+    rec: rr.RecordingStream,
+    recording: Recording,
+    urdf_path: str | None,
+    mesh_paths: Sequence[str | Path] = (),
+    full_rate: bool = False,
+) -> tuple[RobotView | None, list[str]]:
     """Log the robot, its skeleton and its recorded motion.
 
     Args:
         rec: the stream.
         recording: the log (URDF text, raw joint positions, body poses).
-        urdf_path: the ``--urdf`` file when given (its folder resolves relative meshes), else
-            the log's own description is used.
+        urdf_path: the ``--urdf`` file when given (its package resolves meshes), else the
+            log's own description is used (its meshes only from ``mesh_paths``).
+        mesh_paths: folders the user allowed meshes to be read from (then ROS's
+            ``ROS_PACKAGE_PATH`` and ``AMENT_PREFIX_PATH``).
+        full_rate: animate with every sample (default: at most :data:`ANIMATION_RATE_HZ`).
     Returns:
-        (the 3D view's frame, or None without a usable URDF; warnings).
+        (the 3D view's frame and camera, or None without a usable URDF; warnings).
     """
     warnings: list[str] = []
     text = Path(urdf_path).read_text() if urdf_path else recording.urdf
     if text is None:
         return None, ["no robot description: the 3D view is empty"]
-    base_dir = Path(urdf_path).resolve().parent if urdf_path else None
-    try:
-        clean = sanitize_urdf(text, base_dir)
-    except ET.ParseError as err:
-        return None, [f"the robot description is not XML ({err}): the 3D view is empty"]
+    urdf_dir = Path(urdf_path).resolve().parent if urdf_path else None
     with tempfile.TemporaryDirectory(prefix="legid-urdf-") as folder:
+        try:
+            search = [Path(p) for p in mesh_paths] + search_paths_from_environment()
+            clean = sanitize_urdf(text, urdf_dir, search, Path(folder))
+        except ET.ParseError as err:
+            return None, [f"the robot description is not XML ({err}): the 3D view is empty"]
         path = Path(folder) / "robot.urdf"
         path.write_text(clean)
         try:
             tree = rru.UrdfTree.from_file_path(path, entity_path_prefix=paths.ROBOT)
-            tree.log_urdf_to_recording(rec)
+            # Geometry only: every joint's transform is ours (the loader's /tf_static frames
+            # would shadow the animated ones, and the robot would not move in the viewer).
+            rec.send_chunks(tree.stream(include_joint_transforms=False))
         except RuntimeError as err:  # Rerun's URDF parser: unsupported tags, bad geometry
             return None, [f"Rerun cannot load the URDF ({err}): the 3D view is empty"]
     root = tree.root_link().name
     frame = robot_frame(recording, root)
     rec.log(paths.ROBOT, rr.CoordinateFrame(frame), static=True)
     _log_skeleton(rec, tree)
-    missing = _animate_joints(rec, tree, recording)
+    missing = _animate_joints(rec, tree, recording, full_rate)
     if missing:
         warnings.append(f"joints without data stay at rest in the 3D view: {', '.join(missing)}")
-    _animate_body(rec, recording, frame, root)
-    return frame, warnings
+    _animate_body(rec, recording, frame, root, full_rate)
+    return camera(recording, frame, robot_reach(tree)), warnings
 
 
 def _log_skeleton(rec: rr.RecordingStream, tree: rru.UrdfTree) -> None:
@@ -157,20 +278,25 @@ def revolute_quaternions(
     return _quaternion_product(_rpy_quaternion(origin_rpy), about_axis)
 
 
-def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Recording) -> list[str]:
+def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Recording,
+                    full_rate: bool) -> list[str]:
+    """Every joint's parent_from_child transform on its own entity: fixed joints and joints
+    without data once, statically, at rest; the others' frames and translation statically and
+    their rotation (revolute) or whole transform (prismatic) per decimated sample. Returns the
+    movable joints without data."""
     joints = recording.joints
-    rows = _decimation(joints.t_ns)
+    rows = display_rows(joints.t_ns, full_rate=full_rate, scale=1e-9)
     t_s = (joints.t_ns[rows] - joints.t_ns[0]) * 1e-9
     index = [rr.TimeColumn("time", duration=t_s)]
     missing = []
     for joint in tree.joints():
-        if joint.joint_type not in _MOVABLE:
-            continue
-        if joint.name not in joints.names:
-            missing.append(joint.name)
+        entity = paths.joint_transform(joint.name)
+        if joint.joint_type not in _MOVABLE or joint.name not in joints.names:
+            if joint.joint_type in _MOVABLE:
+                missing.append(joint.name)
+            rec.log(entity, joint.compute_transform(0.0, clamp=False), static=True)
             continue
         values = joints.position[rows, joints.names.index(joint.name)]
-        entity = paths.joint_transform(joint.name)
         if joint.joint_type == "prismatic":
             columns = joint.compute_transform_columns(values.tolist(), clamp=False)
             rec.send_columns(entity, indexes=index, columns=columns)
@@ -183,11 +309,12 @@ def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Reco
     return missing
 
 
-def _animate_body(rec: rr.RecordingStream, recording: Recording, frame: str, root: str) -> None:
+def _animate_body(rec: rr.RecordingStream, recording: Recording, frame: str, root: str,
+                  full_rate: bool) -> None:
     pose = recording.base_pose
     if pose is None or frame == root:
         return
-    rows = _decimation(pose.t_ns)
+    rows = display_rows(pose.t_ns, full_rate=full_rate, scale=1e-9)
     t_s = (pose.t_ns[rows] - recording.joints.t_ns[0]) * 1e-9
     n = t_s.shape[0]
     rec.send_columns(
@@ -200,11 +327,3 @@ def _animate_body(rec: rr.RecordingStream, recording: Recording, frame: str, roo
             child_frame=[root] * n,
         ),
     )
-
-
-def _decimation(t_ns: np.ndarray) -> slice:
-    """Every k-th sample so that the rate stays at most :data:`ANIMATION_RATE_HZ`."""
-    if t_ns.shape[0] < 2:
-        return slice(None)
-    rate_hz = 1e9 * (t_ns.shape[0] - 1) / float(t_ns[-1] - t_ns[0])
-    return slice(None, None, max(1, int(rate_hz // ANIMATION_RATE_HZ)))
