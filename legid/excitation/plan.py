@@ -1,0 +1,316 @@
+"""Excitation of a whole robot: one optimized series per limb (``design``), the other joints at
+rest, sampled at the output rate and checked against every limit on that grid, with the
+prediction (``prediction``) of every limb. :func:`predict_motion` gives the same prediction for
+any sampled motion (the recorder's Table II or multisine, for comparison)."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from legid.base_parameters import BaseParameters, structural_base_parameters
+from legid.errors import OptionError
+from legid.excitation.design import (
+    CRITERIA,
+    BodyMotion,
+    Criterion,
+    LimbDesign,
+    LimbProblem,
+    Progress,
+    optimize_limb,
+)
+from legid.excitation.fourier import FourierSeries, RestingFourier
+from legid.excitation.limits import JointLimits
+from legid.excitation.prediction import (
+    DEFAULT_HOLDOUT,
+    REALISTIC_TORQUE_NOISE,
+    Prediction,
+    predict,
+)
+from legid.model import RobotModel
+from legid.regressors import BaseMotion, LimbRegressor
+from legid.schema import STANDARD_GRAVITY
+
+FloatArray = NDArray[np.float64]
+_PREDICTION_ROWS = 2000  # rows of a sampled motion the prediction uses (evenly spread)
+
+
+@dataclass(frozen=True)
+class ExcitationSettings:
+    """What to design.
+
+    Attributes:
+        duration_s: length of the motion [s]; frequency_hz: fundamental [Hz] (rounded so that a
+            whole number of periods fills the duration); harmonics: L.
+        criterion: ``d-optimal`` (log det of the information, default) or ``condition``.
+        starts: random starts per limb; time_budget_s: for the whole robot [s]; seed: of the
+            starts. max_acceleration: |q̈| bound [rad/s²] or None.
+        rate_hz: output sample rate [Hz]. torque_noise: σ_τ of the predictions [N·m];
+        holdout: share of the log the analysis holds out (the rest identifies).
+    """
+
+    duration_s: float = 20.0
+    frequency_hz: float = 0.2
+    harmonics: int = 5
+    criterion: Criterion = "d-optimal"
+    starts: int = 3
+    time_budget_s: float = 100.0
+    seed: int = 1
+    max_acceleration: float | None = None
+    rate_hz: float = 1000.0
+    torque_noise: float = REALISTIC_TORQUE_NOISE
+    holdout: float = DEFAULT_HOLDOUT
+
+    def validate(self) -> None:
+        """Raises OptionError naming the first bad option."""
+        checks = (
+            ("duration", self.duration_s > 0, "a duration > 0 s"),
+            ("base_frequency", self.frequency_hz > 0, "a frequency > 0 Hz"),
+            ("harmonics", 2 <= self.harmonics <= 20, "2 to 20 harmonics"),
+            ("criterion", self.criterion in CRITERIA, f"one of {', '.join(CRITERIA)}"),
+            ("starts", self.starts >= 1, "at least 1 start"),
+            ("time_budget", self.time_budget_s > 0, "a budget > 0 s"),
+            ("max_acceleration", self.max_acceleration is None or self.max_acceleration > 0,
+             "a bound > 0 rad/s²"),
+            ("rate", self.rate_hz > 0 and self.rate_hz * self.duration_s >= 2,
+             "a rate > 0 Hz giving at least 2 samples"),
+            ("torque_noise", self.torque_noise > 0, "a noise > 0 N·m"),
+        )
+        for option, ok, expected in checks:
+            if not ok:
+                value = getattr(self, {"duration": "duration_s", "base_frequency": "frequency_hz",
+                                       "time_budget": "time_budget_s", "rate": "rate_hz"}
+                                .get(option, option))
+                raise OptionError(f"`{option}` must be {expected}; found {value}",
+                                  option=option, value=value)
+
+    @property
+    def periods(self) -> int:
+        """Whole periods in the duration."""
+        return max(1, round(self.duration_s * self.frequency_hz))
+
+    @property
+    def used_frequency_hz(self) -> float:
+        """The fundamental actually used: periods / duration [Hz]."""
+        return self.periods / self.duration_s
+
+    @property
+    def identification_samples(self) -> float:
+        """Samples the analysis identifies from: (1 − holdout) · duration · rate."""
+        return (1.0 - self.holdout) * self.duration_s * self.rate_hz
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A sampled joint trajectory.
+
+    Attributes:
+        t_s: (T,) [s] from 0; joint_names: (J,); q, dq, ddq: (T, J) [rad, rad/s, rad/s²].
+    """
+
+    t_s: FloatArray
+    joint_names: tuple[str, ...]
+    q: FloatArray
+    dq: FloatArray
+    ddq: FloatArray
+
+    def columns(self, joints: Sequence[str]) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """q, q̇, q̈ (T, len(joints)) of ``joints`` (by name)."""
+        index = [self.joint_names.index(j) for j in joints]
+        return self.q[:, index], self.dq[:, index], self.ddq[:, index]
+
+
+@dataclass(frozen=True)
+class LimbExcitation:
+    """One limb's designed series, its base parameters and what it promises."""
+
+    name: str
+    joints: tuple[str, ...]
+    base: BaseParameters
+    design: LimbDesign
+    prediction: Prediction
+    start_prediction: Prediction
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """The designed excitation of a robot (``limbs``: the optimized ones, in model order)."""
+
+    settings: ExcitationSettings
+    trajectory: Trajectory
+    limbs: Mapping[str, LimbExcitation]
+    rest: Mapping[str, float] = field(default_factory=dict)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready summary (series coefficients, predictions, optimization)."""
+        s = self.settings
+        return {
+            "criterion": s.criterion,
+            "duration_s": s.duration_s,
+            "frequency_hz": s.used_frequency_hz,
+            "periods": s.periods,
+            "harmonics": s.harmonics,
+            "seed": s.seed,
+            "rate_hz": s.rate_hz,
+            "noise_model": {"torque_noise_nm": s.torque_noise,
+                            "identification_samples": s.identification_samples,
+                            "holdout": s.holdout,
+                            "bound": "Cramér–Rao bound of torque-sensor noise only"},
+            "rest_posture": dict(self.rest),
+            "limbs": {
+                name: {
+                    "joints": list(limb.joints),
+                    "series": limb.design.series.describe(),
+                    "optimization": {
+                        "starts": limb.design.starts, "iterations": limb.design.iterations,
+                        "seconds": limb.design.seconds, "shrink": limb.design.shrink,
+                        "stopped_by_time_budget": limb.design.stopped_by_budget,
+                    },
+                    "start": limb.start_prediction.to_dict(limb.base),
+                    "optimized": limb.prediction.to_dict(limb.base),
+                }
+                for name, limb in self.limbs.items()
+            },
+        }
+
+
+def hang(model: RobotModel) -> BodyMotion:
+    """The body welded upright: the IMU reads only the specific force +g up."""
+    up = model.imu_rotation_in_base.T @ np.array([0.0, 0.0, STANDARD_GRAVITY])
+    return lambda t: BaseMotion.fixed(np.size(t), up)
+
+
+def design_excitation(
+    model: RobotModel,
+    settings: ExcitationSettings,
+    *,
+    limbs: Sequence[str] | None = None,
+    body: BodyMotion | None = None,
+    progress: Progress | None = None,
+) -> Excitation:
+    """Design the excitation of ``limbs`` (default all) of ``model``; other joints rest.
+
+    Raises:
+        OptionError: a bad setting or limb name. ModelError: no motion within the limits.
+    """
+    settings.validate()
+    names = [limb.name for limb in model.limbs]
+    chosen = list(limbs if limbs else names)
+    unknown = [name for name in chosen if name not in names]
+    if unknown:
+        raise OptionError(f"no limb {unknown[0]!r}; `limb` must be among {', '.join(names)}",
+                          option="limb", value=unknown[0])
+    body = body or hang(model)
+    moving = body is not None and not _is_fixed(body)
+    rng = np.random.default_rng(settings.seed)
+    f = settings.used_frequency_hz
+    t = np.arange(round(settings.duration_s * settings.rate_hz)) / settings.rate_hz
+    J = len(model.joint_names)
+    q = np.zeros((t.size, J))
+    dq, ddq = np.zeros_like(q), np.zeros_like(q)
+    all_limits = JointLimits.from_model(model, model.joint_names)
+    rest = np.clip(0.0, all_limits.lower, all_limits.upper)
+    q[:] = rest
+    out: dict[str, LimbExcitation] = {}
+    budget = settings.time_budget_s / len(chosen)
+    for i, name in enumerate(chosen):
+        limb = model.limb(name)
+        regressor = LimbRegressor(model, name)
+        base = structural_base_parameters(regressor, moving_base=moving, seed=settings.seed)
+        limits = JointLimits.from_model(model, limb.joints,
+                                        max_acceleration=settings.max_acceleration)
+        fourier = RestingFourier(len(limb.joints), settings.harmonics, f)
+        problem = LimbProblem(regressor, base, limits, fourier, body,
+                              criterion=settings.criterion)
+        if progress is not None:
+            progress(f"limb {name} ({i + 1}/{len(chosen)}): {len(limb.joints)} joints, "
+                     f"{base.rank} base parameters, {fourier.size} coefficients")
+        _, design = optimize_limb(problem, rng, starts=settings.starts, time_budget_s=budget,
+                                  progress=progress)
+        series, shrink = _checked(regressor, problem.delta, limits, design.series, body,
+                                  settings.rate_hz)
+        design = dataclasses.replace(design, series=series, shrink=shrink)
+        cols = [model.joint_names.index(j) for j in limb.joints]
+        q[:, cols], dq[:, cols], ddq[:, cols] = series.evaluate(t)
+        values = base.values(problem.delta)
+        period = np.linspace(0.0, series.period_s, 240, endpoint=False)
+        after = _predict_series(regressor, base, series, body, period, values, settings)
+        before = _predict_series(regressor, base, design.start, body, period, values, settings)
+        out[name] = LimbExcitation(name, limb.joints, base, design, after, before)
+    # Exact zeros at the ends (the series is at rest at every whole period; round-off aside).
+    dq[0], ddq[0] = 0.0, 0.0
+    rest_map = {j: float(rest[k]) for k, j in enumerate(model.joint_names)
+                if not any(j in out[n].joints for n in out)}
+    return Excitation(settings, Trajectory(t, model.joint_names, q, dq, ddq), out, rest_map)
+
+
+def _is_fixed(body: BodyMotion) -> bool:
+    m = body(np.linspace(0.0, 1.0, 5))
+    return bool(np.all(m.angular_velocity == 0) and np.all(m.angular_acceleration == 0)
+                and np.all(m.specific_force == m.specific_force[0]))
+
+
+def _predict_series(regressor: LimbRegressor, base: BaseParameters, series: FourierSeries,
+                    body: BodyMotion, t: FloatArray, values: FloatArray,
+                    settings: ExcitationSettings) -> Prediction:
+    q, dq, ddq = series.evaluate(t)
+    W_b = base.reduce(regressor.inverse_dynamics(q, dq, ddq, body(t)))
+    return predict(W_b, values, identification_samples=settings.identification_samples,
+                   torque_noise=settings.torque_noise)
+
+
+def _checked(regressor: LimbRegressor, delta: FloatArray, limits: JointLimits,
+             series: FourierSeries, body: BodyMotion, rate_hz: float
+             ) -> tuple[FourierSeries, float]:
+    """The series shrunk about its mean posture until every limit holds at ``rate_hz`` over a
+    period, and the factor applied."""
+    t = np.arange(max(2, round(series.period_s * rate_hz))) / rate_hz
+    motion = body(t)
+    scale = 1.0
+    current = series
+    for _ in range(200):
+        q, dq, ddq = current.evaluate(t)
+        tau = regressor.inverse_dynamics(q, dq, ddq, motion) @ delta
+        if limits.violation(q, dq, ddq, tau)[0] <= 0:
+            return current, scale
+        scale *= 0.99
+        current = FourierSeries(series.q0, series.a * scale, series.b * scale,
+                                series.frequency_hz)
+    worst, what = limits.violation(q, dq, ddq, tau)
+    raise OptionError(f"limb {regressor.limb.name}: the motion exceeds the {what} by "
+                      f"{worst:.1%}; lower `max_acceleration` or `harmonics`",
+                      option="harmonics")
+
+
+def predict_motion(
+    model: RobotModel,
+    trajectory: Trajectory,
+    limbs: Sequence[str],
+    settings: ExcitationSettings,
+    *,
+    body: BodyMotion | None = None,
+    bases: Mapping[str, BaseParameters] | None = None,
+) -> dict[str, Prediction]:
+    """The prediction of a sampled motion for each of ``limbs`` (its identification part: the
+    first 1 − holdout of the samples), with the base parameters ``bases`` when given."""
+    body = body or hang(model)
+    n_id = max(2, int((1.0 - settings.holdout) * trajectory.t_s.size))
+    rows = np.unique(np.linspace(0, n_id - 1, min(n_id, _PREDICTION_ROWS)).astype(np.intp))
+    out = {}
+    for name in limbs:
+        limb = model.limb(name)
+        regressor = LimbRegressor(model, name)
+        base = (bases or {}).get(name) or structural_base_parameters(regressor, moving_base=False)
+        q, dq, ddq = trajectory.columns(limb.joints)
+        W = regressor.inverse_dynamics(q[rows], dq[rows], ddq[rows], body(trajectory.t_s[rows]))
+        standard = model.standard_parameters()
+        delta = np.array([standard.get(p, 0.0) for p in regressor.parameter_names])
+        out[name] = predict(base.reduce(W), base.values(delta),
+                            identification_samples=settings.identification_samples,
+                            torque_noise=settings.torque_noise)
+    return out
