@@ -48,14 +48,17 @@ def build_parser() -> argparse.ArgumentParser:
                         help="sensor profile (default: realistic for trot, ideal otherwise); "
                         "see docs/sensors.md")
     parser.add_argument("--seed", type=int, default=1, help="random seed (default: 1)")
-    parser.add_argument("--duration", type=float, default=4.0, help="[s] (default: 4)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="[s] (default: 4, or the length of an --excitation FILE)")
     parser.add_argument("--joint-rate", type=float, default=1000.0,
                         help="[Hz] joint rate = simulation rate (default: 1000)")
     parser.add_argument("--imu-rate", type=float, default=1000.0,
                         help="[Hz] IMU rate, must divide the joint rate (default: 1000)")
-    parser.add_argument("--excitation", choices=EXCITATIONS, default="auto",
-                        help="auto: Table II torques for paper16, Fourier trajectories for "
-                        "--urdf robots (default: auto)")
+    parser.add_argument("--excitation", default="auto", metavar="KIND|FILE",
+                        help=f"one of {', '.join(e for e in EXCITATIONS if e != 'file')} or a "
+                        "legid-excite trajectory FILE (.csv/.mcap) played by position tracking; "
+                        "auto: Table II torques for paper16, Fourier trajectories for --urdf "
+                        "robots (default: auto)")
     parser.add_argument("--sinusoids", metavar="KEY=a,w,b;...",
                         help="torques a*sin(w t)+b per joint name or suffix, for "
                         "--excitation sinusoids, e.g. 'HAA=6,3.1416,0;HFE=6,3.1416,7.5;...'")
@@ -113,13 +116,36 @@ def _config(args: argparse.Namespace) -> ScenarioConfig:
     )
     trot.validate()
     profile = args.profile or ("realistic" if args.scenario == "trot" else "ideal")
+    kind, excitation_file = _excitation(args.excitation)
+    duration = args.duration if args.duration is not None else (
+        _file_duration(excitation_file) if excitation_file is not None else 4.0)
     return ScenarioConfig(
         scenario=args.scenario, profile=profile, seed=args.seed,
-        duration_s=args.duration, joint_rate_hz=args.joint_rate, imu_rate_hz=args.imu_rate,
-        excitation=args.excitation, sinusoids=args.sinusoids, urdf=args.urdf,
+        duration_s=duration, joint_rate_hz=args.joint_rate, imu_rate_hz=args.imu_rate,
+        excitation=kind, excitation_file=excitation_file, sinusoids=args.sinusoids,
+        urdf=args.urdf,
         fv=args.fv, fc=args.fc, fo=args.fo, shake=shake, trot=trot,
         stand_pose=args.stand_pose,
     )
+
+
+def _excitation(value: str) -> tuple[str, Path | None]:
+    """(kind, file): a name of EXCITATIONS, or a trajectory file path."""
+    if value in EXCITATIONS and value != "file":
+        return value, None
+    path = Path(value)
+    if not path.is_file():
+        raise UsageError(f"--excitation {value!r} is neither one of "
+                         f"{', '.join(e for e in EXCITATIONS if e != 'file')} nor an existing "
+                         "trajectory file; give a kind or a legid-excite .csv/.mcap")
+    return "file", path
+
+
+def _file_duration(path: Path) -> float:
+    from legid.excitation.trajectory_file import read_trajectory
+
+    t = read_trajectory(path).t_s
+    return float(2.0 * t[-1] - t[-2])  # the last sample plus one interval
 
 
 class _ProgressBar:

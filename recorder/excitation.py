@@ -1,4 +1,5 @@
-"""Joint excitations: torque sinusoids (paper Table II), torque multisines, Fourier trajectories.
+"""Joint excitations: torque sinusoids (paper Table II), torque multisines, Fourier trajectories,
+and sampled trajectories from a file (``legid-excite``'s CSV or MCAP).
 
 A *torque* excitation gives the motor torque τ(t) directly (the paper's way: no trajectory, no
 controller). A *trajectory* excitation gives q_d(t), q̇_d(t), q̈_d(t) that a joint controller
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -216,3 +218,59 @@ def fourier_in_limits(
     a, b = a * scale[:, None], b * scale[:, None]
     q0 = centre - offset.mean(axis=0) * scale
     return FourierTrajectory(q0, a, b, omega_f)
+
+
+@dataclass(frozen=True)
+class SampledTrajectory:
+    """A trajectory given as samples (a ``legid-excite`` file), interpolated linearly.
+
+    Attributes:
+        t_s: (T,) [s] from 0; q, dq, ddq: (T, J) in the simulator's joint order; source: the
+            file it came from.
+    """
+
+    t_s: FloatArray
+    q: FloatArray
+    dq: FloatArray
+    ddq: FloatArray
+    source: str
+
+    @classmethod
+    def from_file(cls, path: str, joint_names: Sequence[str]) -> SampledTrajectory:
+        """Read ``path`` (CSV or MCAP of ``legid-excite``) and order its joints as the robot's.
+
+        Raises:
+            RecordingError: unreadable file. UsageError: its joints are not the robot's.
+        """
+        from legid.excitation.trajectory_file import read_trajectory
+
+        trajectory = read_trajectory(path)
+        missing = [j for j in joint_names if j not in trajectory.joint_names]
+        extra = [j for j in trajectory.joint_names if j not in joint_names]
+        if missing or extra:
+            raise UsageError(
+                f"{path} does not fit this robot: "
+                + (f"no data for joint(s) {', '.join(missing)}" if missing else "")
+                + ("; " if missing and extra else "")
+                + (f"unknown joint(s) {', '.join(extra)}" if extra else "")
+                + "; design it for this URDF (legid-excite with the same robot)"
+            )
+        q, dq, ddq = trajectory.columns(list(joint_names))
+        return cls(trajectory.t_s, q, dq, ddq, str(path))
+
+    @property
+    def duration_s(self) -> float:
+        """The span the samples cover: the last time plus one sample interval [s]."""
+        return float(2.0 * self.t_s[-1] - self.t_s[-2])
+
+    def state(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(J,) q_d [rad], q̇_d [rad/s], q̈_d [rad/s²] at ``t`` [s] (held after the end)."""
+        k = int(np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, self.t_s.size - 2))
+        w = float(np.clip((t - self.t_s[k]) / (self.t_s[k + 1] - self.t_s[k]), 0.0, 1.0))
+        q, dq, ddq = ((1.0 - w) * a[k] + w * a[k + 1] for a in (self.q, self.dq, self.ddq))
+        return q, dq, ddq
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready description."""
+        return {"kind": "trajectory_file", "file": Path(self.source).name,
+                "samples": int(self.t_s.size), "duration_s": self.duration_s}

@@ -40,7 +40,7 @@ Vec3 = tuple[float, float, float]
 
 PAPER16_URDF = Path(__file__).resolve().parent / "robots" / "paper16.urdf"
 SCENARIOS = ("hang", "shake", "trot")
-EXCITATIONS = ("auto", "table2", "sinusoids", "multisine", "fourier")
+EXCITATIONS = ("auto", "table2", "sinusoids", "multisine", "fourier", "file")
 MULTISINE_FREQUENCIES_HZ = (0.25, 0.5, 0.75, 1.0)  # [Hz] around Table II's 0.5 Hz
 PIN_MAX_FORCE = 1.0e6  # [N] the shake constraint must never saturate
 CONTROL_BANDWIDTH_HZ = 8.0  # [Hz] joint PD for trajectory excitations
@@ -96,7 +96,10 @@ class ScenarioConfig:
         joint_rate_hz: joint sampling rate = simulation rate [Hz].
         imu_rate_hz: IMU rate [Hz]; must divide ``joint_rate_hz``.
         excitation: ``auto`` (Table II for paper16, Fourier trajectories otherwise),
-            ``table2``, ``sinusoids`` (with ``sinusoids``), ``multisine``, ``fourier``.
+            ``table2``, ``sinusoids`` (with ``sinusoids``), ``multisine``, ``fourier``, or
+            ``file`` (with ``excitation_file``).
+        excitation_file: a ``legid-excite`` trajectory (CSV or MCAP) played by position
+            tracking with the URDF's effort limits, for ``excitation="file"``.
         sinusoids: ``"KEY=a,omega,b;..."`` for ``excitation="sinusoids"``.
         urdf: robot description file; None for the embedded paper16.
         fv, fc, fo: friction on every joint [N·m·s/rad, N·m, N·m].
@@ -115,6 +118,7 @@ class ScenarioConfig:
     imu_rate_hz: float = 1000.0
     excitation: str = "auto"
     sinusoids: str | None = None
+    excitation_file: Path | None = None
     urdf: Path | None = None
     fv: float = 1.0
     fc: float = 1.0
@@ -186,7 +190,7 @@ def simulate(config: ScenarioConfig, *, progress: Progress | None = None) -> Sim
     if config.scenario == "trot":
         run = _run_trot(config, model, urdf_text, urdf_dir, n, dt, progress)
     else:
-        run = _run_attached(config, urdf_text, urdf_dir, n, dt, rng, progress)
+        run = _run_attached(config, model, urdf_text, urdf_dir, n, dt, rng, progress)
     names, q, dq, tau = run.names, run.q, run.dq, run.tau
     _check_limits(names, q, run.lower, run.upper)
     j = len(names)
@@ -250,6 +254,7 @@ class _Run:
 
 def _run_attached(
     config: ScenarioConfig,
+    model: RobotModel,
     urdf_text: str,
     urdf_dir: Path | None,
     n: int,
@@ -263,7 +268,7 @@ def _run_attached(
     with Simulation(urdf_text, dt=dt, fixed_base=True, base_position=origin,
                     urdf_dir=urdf_dir) as helper:
         names = helper.joint_names
-        drive = _make_drive(config, names, helper, rng)
+        drive = _make_drive(config, names, helper, rng, model)
         q0, v0 = drive.initial_state()
     j = len(names)
     fv, fc, fo = (np.full(j, value) for value in (config.fv, config.fc, config.fo))
@@ -425,12 +430,15 @@ class _TorqueDrive:
 
 
 class _TrajectoryDrive:
-    """PD + feedforward (fixed-base inverse dynamics + friction) along a Fourier trajectory."""
+    """PD + feedforward (fixed-base inverse dynamics + friction) along a trajectory, the
+    motor torque clipped to ``effort`` (J,) [N·m] when given."""
 
     def __init__(
-        self, trajectory: exc.FourierTrajectory, helper: Simulation, config: ScenarioConfig
+        self, trajectory: exc.FourierTrajectory | exc.SampledTrajectory, helper: Simulation,
+        config: ScenarioConfig, effort: FloatArray | None = None,
     ) -> None:
         self._trajectory = trajectory
+        self._effort = effort
         self._helper = helper
         q0, _, _ = trajectory.state(0.0)
         inertia = np.clip(np.diag(helper.mass_matrix(q0)), 1e-4, None)
@@ -454,7 +462,8 @@ class _TrajectoryDrive:
         qd, dqd, _ = self._trajectory.state(t)
         fv, fc, fo = self._friction
         ff = self._ff_cache[round(t / self._dt)] + fv * dqd + fc * np.sign(dqd) + fo
-        return ff + self._kp * (qd - q) + self._kd * (dqd - v)
+        tau = ff + self._kp * (qd - q) + self._kd * (dqd - v)
+        return tau if self._effort is None else np.clip(tau, -self._effort, self._effort)
 
     def describe(self) -> dict[str, Any]:
         out = self._trajectory.describe()
@@ -463,6 +472,7 @@ class _TrajectoryDrive:
             "+ kp (qd - q) + kd (dqd - dq)",
             "kp": self._kp.tolist(),
             "kd": self._kd.tolist(),
+            "effort_limit": None if self._effort is None else self._effort.tolist(),
         }
         return out
 
@@ -471,9 +481,12 @@ _Drive = _TorqueDrive | _TrajectoryDrive
 
 
 def _make_drive(
-    config: ScenarioConfig, names: tuple[str, ...], helper: Simulation, rng: np.random.Generator
+    config: ScenarioConfig, names: tuple[str, ...], helper: Simulation, rng: np.random.Generator,
+    model: RobotModel,
 ) -> _Drive:
     kind = config.excitation
+    if kind == "file":
+        return _file_drive(config, names, helper, model)
     if kind == "auto":
         kind = "table2" if config.urdf is None else "fourier"
     if kind == "fourier":
@@ -492,6 +505,23 @@ def _make_drive(
         )
     bias = source.torque(0.0)
     return _TorqueDrive(source, _equilibrium(helper, bias))
+
+
+def _file_drive(config: ScenarioConfig, names: tuple[str, ...], helper: Simulation,
+                model: RobotModel) -> _TrajectoryDrive:
+    """Position tracking of a ``legid-excite`` file, torques within the URDF's effort limits."""
+    if config.excitation_file is None:
+        raise UsageError("excitation 'file' needs a trajectory file (--excitation FILE)")
+    trajectory = exc.SampledTrajectory.from_file(str(config.excitation_file), names)
+    if config.duration_s > trajectory.duration_s + 0.5 / config.joint_rate_hz:
+        raise UsageError(
+            f"{config.excitation_file} lasts {trajectory.duration_s:g} s, shorter than the "
+            f"{config.duration_s:g} s asked; give --duration {trajectory.duration_s:g} or less"
+        )
+    pm = model.pinocchio_model
+    effort = np.array([float(pm.effortLimit[pm.joints[pm.getJointId(j)].idx_v]) for j in names])
+    effort = np.where((effort > 0) & (effort < 1e10), effort, np.inf)
+    return _TrajectoryDrive(trajectory, helper, config, effort)
 
 
 def _equilibrium(helper: Simulation, bias: FloatArray) -> FloatArray:
@@ -525,6 +555,9 @@ def _check(config: ScenarioConfig) -> None:
         raise UsageError(f"unknown scenario {config.scenario!r}; expected one of {SCENARIOS}")
     if config.excitation not in EXCITATIONS:
         raise UsageError(f"unknown excitation {config.excitation!r}; expected one of {EXCITATIONS}")
+    if config.excitation == "file" and config.scenario == "trot":
+        raise UsageError("a trajectory file plays on the attached body only; use --scenario hang "
+                         "or shake with --excitation FILE")
     sensors.profile(config.profile)
     if not config.duration_s > 0 or not config.joint_rate_hz > 0 or not config.imu_rate_hz > 0:
         raise UsageError(

@@ -1,7 +1,7 @@
 """Finite Fourier series per joint (Swevers et al. 1997) that start and end at rest.
 
 ``q_j(t) = q0_j + Σ_l [a_jl sin(l ω t) − b_jl cos(l ω t)] / (l ω)``, l = 1..L, ω = 2π f. The
-series is periodic with period 1/f; with ``Σ_l b_jl = 0`` (q̇(0) = 0) and ``Σ_l l a_jl = 0``
+series is periodic with period 1/f; with ``Σ_l a_jl = 0`` (q̇(0) = 0) and ``Σ_l l b_jl = 0``
 (q̈(0) = 0) it is at rest at t = 0 and at every whole period. :class:`RestingFourier` maps a free
 vector x onto coefficients that meet both constraints exactly (a_j1 and b_j1 are solved from the
 others), so an optimizer sees no equality constraint; q, q̇ and q̈ are linear in x.
@@ -65,8 +65,8 @@ def _basis(t: FloatArray, frequency_hz: float, harmonics: int
 class RestingFourier:
     """The linear map x -> coefficients of series at rest at t = 0 (and every period).
 
-    x holds, per joint, ``[q0, a_2..a_L, b_2..b_L]`` (2L − 1 values); ``a_1 = −Σ l a_l`` and
-    ``b_1 = −Σ b_l`` over l ≥ 2. With L = 1 a joint can only stand still at q0.
+    x holds, per joint, ``[q0, a_2..a_L, b_2..b_L]`` (2L − 1 values); ``a_1 = −Σ a_l`` and
+    ``b_1 = −Σ l b_l`` over l ≥ 2. With L = 1 a joint can only stand still at q0.
     """
 
     def __init__(self, n_joints: int, harmonics: int, frequency_hz: float) -> None:
@@ -91,8 +91,8 @@ class RestingFourier:
         b = np.zeros((self.n_joints, L))
         a[:, 1:] = m[:, 1:L]
         b[:, 1:] = m[:, L:]
-        a[:, 0] = -(a[:, 1:] @ np.arange(2, L + 1, dtype=np.float64))
-        b[:, 0] = -b[:, 1:].sum(axis=1)
+        a[:, 0] = -a[:, 1:].sum(axis=1)
+        b[:, 0] = -(b[:, 1:] @ np.arange(2, L + 1, dtype=np.float64))
         return FourierSeries(q0, a, b, self.frequency_hz)
 
     def free(self, series: FourierSeries) -> FloatArray:

@@ -72,7 +72,7 @@ def write_mcap_file(trajectory: Trajectory, path: Path, summary: dict[str, Any])
                                           schema_id=schema, metadata={})
         writer.add_message(channel, log_time=0, publish_time=0, data=bytes(payload), sequence=0)
         writer.add_metadata("legid.excitation", {"summary": json.dumps(summary)})
-        writer.finish()
+        writer.finish()  # type: ignore[no-untyped-call]
 
 
 def read_trajectory(path: str | os.PathLike[str]) -> Trajectory:
