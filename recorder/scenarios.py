@@ -31,8 +31,10 @@ from legid.model import RobotModel
 from legid.recording import ImuSamples, JointSamples, PoseSamples, WrenchSamples
 from recorder import excitation as exc
 from recorder import sensors
-from recorder.gait import TrotController, TrotParameters, parse_stand_pose
+from recorder.contacts import LimbContacts
+from recorder.gait import TrotParameters, parse_stand_pose
 from recorder.sim import BaseState, Simulation, strip_unresolved_meshes
+from recorder.trot_control import TrotController
 from recorder.truth import true_parameters, truth_record
 
 FloatArray = NDArray[np.float64]
@@ -328,7 +330,6 @@ def _run_trot(
     stand = parse_stand_pose(config.stand_pose, names) if config.stand_pose else None
     controller = TrotController(
         model, names,
-        true_parameters=true_parameters(model, names, fv=fv, fc=fc, fo=fo),
         total_mass=mass, lower=lower, upper=upper, dt=dt,
         friction=(config.fv, config.fc, config.fo), parameters=config.trot,
         stand_pose=stand,
@@ -339,49 +340,38 @@ def _run_trot(
     tau = np.empty((n, j))
     base_rows = np.empty((n + 1, 13))
     feet = [limb.foot for limb in model.limbs]
-    force = {foot: np.zeros((n, 3)) for foot in feet}
-    torque = {foot: np.zeros((n, 3)) for foot in feet}
     with Simulation(urdf_text, dt=dt, fixed_base=False, base_position=origin,
                     urdf_dir=urdf_dir) as sim:
         sim.add_ground(lateral_friction=config.trot.foot_friction)
-        links = sim.link_names()
-        missing = [foot for foot in feet if foot not in links]
-        if missing:
-            raise SimulationError(
-                f"foot link(s) {missing} are not PyBullet links (merged fixed links?); expected "
-                "each limb's foot to be a URDF link below a joint"
-            )
+        contacts = LimbContacts(sim, model.limbs, n)
         for foot in feet:
-            sim.set_link_friction(links[foot], config.trot.foot_friction)
+            for link in contacts.links_of(foot):
+                sim.set_link_friction(link, config.trot.foot_friction)
         sim.reset_joints(controller.q_stand)
-        controller.limit_gains(sim.mass_matrix(controller.q_stand))
         for k in range(n + 1):
             q[k], dq[k] = sim.joint_state()
             base_rows[k] = sim.base_sample()
             if k == n:
                 break
-            state = sim.base_states(base_rows[k:k + 1])
-            if state.position[0, 2] < FALLEN_HEIGHT_FRACTION * controller.height:
+            position, rotation, velocity, omega = sim.base_link_state(base_rows[k])
+            if position[2] < FALLEN_HEIGHT_FRACTION * controller.height:
                 raise SimulationError(
-                    f"the robot fell at t = {k * dt:.2f} s (base at {state.position[0, 2]:.3f} "
+                    f"the robot fell at t = {k * dt:.2f} s (base at {position[2]:.3f} "
                     f"m, standing height {controller.height:.3f} m); try a slower --trot-speed, "
                     "a longer --trot-period or another --stand-pose"
                 )
-            tau[k] = controller.torque(
-                k * dt, q[k], dq[k], state.world_from_base[0], state.linear_velocity[0]
-            )
+            tau[k] = controller.torque(k * dt, q[k], dq[k], position, rotation, velocity, omega)
             sim.step(tau[k] - fv * dq[k] - fc * np.sign(dq[k]) - fo)
-            for foot in feet:
-                force[foot][k], torque[foot][k] = sim.contact_wrench(links[foot])
+            contacts.record(k)
             if progress is not None and (k % 500 == 0 or k == n - 1):
                 progress(k + 1, n)
         states = sim.base_states(base_rows)
-    contacts = {foot: (force[foot], torque[foot]) for foot in feet}
     drive = controller.describe()
-    drive["contacts"] = ("ground wrench on each foot in the world frame, torque about the foot "
-                         "link origin; sample k is the contact during step k → k + 1")
+    drive["contacts"] = ("ground wrench on every link of each limb, summed per limb, in the world "
+                         "frame, torque about the foot link origin; sample k is the contact "
+                         "during step k → k + 1")
     return _Run(names, q, dq, tau, states, states.position[:n].copy(),
-                states.world_from_base[:n].copy(), lower, upper, drive, contacts)
+                states.world_from_base[:n].copy(), lower, upper, drive, contacts.wrenches())
 
 
 def record(
