@@ -195,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
           "|error| / max(|true|, 1e-3), median and p90 over seeds × parameters; tolerance "
           "max(1 %·|true|, 1e-3). Held-out: RMS of the torque error on the last 25 % / the "
           "joint's torque RMS (median over joints and seeds / worst). Optimization: "
-          "`legid-excite` for every limb, default budget (100 s), on this machine.\n\n"
+          "`legid-excite` for every limb, default budget (75 s), on this machine.\n\n"
           + "\n".join(sections))
     return 0
 

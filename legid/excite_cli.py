@@ -56,8 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--base-frequency", type=float, default=0.2,
                    help="[Hz] fundamental, rounded to a whole number of periods (default: 0.2)")
     p.add_argument("--starts", type=int, default=3, help="random starts per limb (default: 3)")
-    p.add_argument("--time-budget", type=float, default=100.0,
-                   help="[s] for the whole optimization (default: 100)")
+    p.add_argument("--time-budget", type=float, default=75.0,
+                   help="[s] for the whole optimization (default: 75)")
     p.add_argument("--max-acceleration", type=float,
                    help="[rad/s²] bound on every joint's acceleration (default: none)")
     p.add_argument("--rate", type=float, default=1000.0, help="[Hz] output rate (default: 1000)")

@@ -421,14 +421,21 @@ class _TorqueDrive:
 
 class _TrajectoryDrive:
     """PD + feedforward (fixed-base inverse dynamics + friction) along a trajectory, the
-    motor torque clipped to ``effort`` (J,) [N·m] when given."""
+    motor torque clipped to ``effort`` (J,) [N·m] when given.
+
+    With ``computed_torque`` the PD acts through the mass matrix at the desired posture,
+    ``M(q_d) (w² e + 2ζw ė)``: the error dynamics decouple, which a diagonal PD does not do
+    for a straight hanging leg (measured: paper16's resting legs at q = 0 oscillate at the
+    effort limit within 5 steps under the diagonal gains)."""
 
     def __init__(
         self, trajectory: exc.FourierTrajectory | exc.SampledTrajectory, helper: Simulation,
-        config: ScenarioConfig, effort: FloatArray | None = None,
+        config: ScenarioConfig, effort: FloatArray | None = None, *,
+        computed_torque: bool = False,
     ) -> None:
         self._trajectory = trajectory
         self._effort = effort
+        self._mass: dict[int, FloatArray] | None = {} if computed_torque else None
         self._helper = helper
         q0, _, _ = trajectory.state(0.0)
         inertia = np.clip(np.diag(helper.mass_matrix(q0)), 1e-4, None)
@@ -443,6 +450,9 @@ class _TrajectoryDrive:
         for k in range(n):
             qd, dqd, ddqd = trajectory.state(k * self._dt)
             self._ff_cache[k] = helper.inverse_dynamics(qd, dqd, ddqd)
+            if self._mass is not None:
+                self._mass[k] = helper.mass_matrix(qd)
+        self._w = w
 
     def initial_state(self) -> tuple[FloatArray, FloatArray]:
         q0, dq0, _ = self._trajectory.state(0.0)
@@ -451,15 +461,22 @@ class _TrajectoryDrive:
     def torque(self, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
         qd, dqd, _ = self._trajectory.state(t)
         fv, fc, fo = self._friction
-        ff = self._ff_cache[round(t / self._dt)] + fv * dqd + fc * np.sign(dqd) + fo
-        tau = ff + self._kp * (qd - q) + self._kd * (dqd - v)
+        k = round(t / self._dt)
+        ff = self._ff_cache[k] + fv * dqd + fc * np.sign(dqd) + fo
+        if self._mass is not None:
+            w = self._w
+            tau = ff + self._mass[k] @ (w * w * (qd - q) + 2.0 * CONTROL_DAMPING * w * (dqd - v))
+        else:
+            tau = ff + self._kp * (qd - q) + self._kd * (dqd - v)
         return tau if self._effort is None else np.clip(tau, -self._effort, self._effort)
 
     def describe(self) -> dict[str, Any]:
         out = self._trajectory.describe()
         out["controller"] = {
             "law": "tau = ID_fixed_base(qd, dqd, ddqd) + friction(dqd) "
-            "+ kp (qd - q) + kd (dqd - dq)",
+            + ("+ M(qd) (w^2 (qd - q) + 2 zeta w (dqd - dq))" if self._mass is not None
+               else "+ kp (qd - q) + kd (dqd - dq)"),
+            "bandwidth_hz": CONTROL_BANDWIDTH_HZ, "damping": CONTROL_DAMPING,
             "kp": self._kp.tolist(),
             "kd": self._kd.tolist(),
             "effort_limit": None if self._effort is None else self._effort.tolist(),
@@ -511,7 +528,7 @@ def _file_drive(config: ScenarioConfig, names: tuple[str, ...], helper: Simulati
     pm = model.pinocchio_model
     effort = np.array([float(pm.effortLimit[pm.joints[pm.getJointId(j)].idx_v]) for j in names])
     effort = np.where((effort > 0) & (effort < 1e10), effort, np.inf)
-    return _TrajectoryDrive(trajectory, helper, config, effort)
+    return _TrajectoryDrive(trajectory, helper, config, effort, computed_torque=True)
 
 
 def _equilibrium(helper: Simulation, bias: FloatArray) -> FloatArray:

@@ -212,3 +212,27 @@ def test_trajectory_columns_by_name() -> None:
     traj = Trajectory(t, ("a", "b"), np.c_[t, -t], np.zeros((3, 2)), np.zeros((3, 2)))
     q, _, _ = traj.columns(["b"])
     assert q[:, 0].tolist() == [0.0, -1.0, -2.0]
+
+
+def test_playback_holds_resting_legs_still(tmp_path: Path,
+                                           designed: tuple[RobotModel, Excitation]) -> None:
+    """Joints the file keeps at rest stay nearly at rest: a diagonal PD made paper16's straight
+    hanging legs oscillate at the effort limit (3.7 rad/s RMS); what remains is the simulator's
+    explicit Coulomb friction flipping sign at rest (a few 0.01 rad/s)."""
+    from recorder.scenarios import ScenarioConfig, simulate
+
+    model, excitation = designed
+    traj = excitation.trajectory
+    path = tmp_path / "t.csv"
+    path.write_text(csv_text(traj), encoding="utf-8")
+    urdf = None if model.limbs[0].name == "LF" else GO1
+    result = simulate(ScenarioConfig(scenario="hang", profile="ideal", excitation="file",
+                                     excitation_file=path, duration_s=1.0, urdf=urdf))
+    order = [traj.joint_names.index(j) for j in result.joints.names]
+    resting = np.ptp(traj.q[:, order], axis=0) == 0
+    assert resting.any()
+    assert np.max(np.abs(result.dq[:, resting])) < 0.1  # [rad/s]
+    pm = model.pinocchio_model
+    effort = np.array([pm.effortLimit[pm.joints[pm.getJointId(j)].idx_v]
+                       for j in result.joints.names])
+    assert np.all(np.abs(result.tau[:, resting]) < 0.5 * effort[resting])

@@ -59,7 +59,7 @@ class ExcitationSettings:
     harmonics: int = 5
     criterion: Criterion = "d-optimal"
     starts: int = 3
-    time_budget_s: float = 100.0
+    time_budget_s: float = 75.0
     seed: int = 1
     max_acceleration: float | None = None
     rate_hz: float = 1000.0
