@@ -218,7 +218,7 @@ def test_playback_holds_resting_legs_still(tmp_path: Path,
                                            designed: tuple[RobotModel, Excitation]) -> None:
     """Joints the file keeps at rest stay nearly at rest: a diagonal PD made paper16's straight
     hanging legs oscillate at the effort limit (3.7 rad/s RMS); what remains is the simulator's
-    explicit Coulomb friction flipping sign at rest (a few 0.01 rad/s)."""
+    explicit Coulomb friction flipping sign at rest, one step's worth of it: fc·dt·(M⁻¹)_jj."""
     from recorder.scenarios import ScenarioConfig, simulate
 
     model, excitation = designed
@@ -231,8 +231,15 @@ def test_playback_holds_resting_legs_still(tmp_path: Path,
     order = [traj.joint_names.index(j) for j in result.joints.names]
     resting = np.ptp(traj.q[:, order], axis=0) == 0
     assert resting.any()
-    assert np.max(np.abs(result.dq[:, resting])) < 0.1  # [rad/s]
     pm = model.pinocchio_model
+    rest = traj.q[0, order]
+    config = np.array([rest[result.joints.names.index(pm.names[j])] for j in range(1, pm.njoints)])
+    minv = pin.computeMinverse(pm, pm.createData(), config)
+    minv = np.triu(minv) + np.triu(minv, 1).T
+    rows = np.abs(minv).sum(axis=1)  # every joint's friction flipping at once
+    rows = np.array([rows[pm.joints[pm.getJointId(j)].idx_v] for j in result.joints.names])
+    one_step = 1.0 * 1e-3 * rows  # fc = 1 N·m, dt = 1 ms [rad/s]
+    assert np.all(np.max(np.abs(result.dq[:, resting]), axis=0) < 2.0 * one_step[resting])
     effort = np.array([pm.effortLimit[pm.joints[pm.getJointId(j)].idx_v]
                        for j in result.joints.names])
     assert np.all(np.abs(result.tau[:, resting]) < 0.5 * effort[resting])
