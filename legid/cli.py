@@ -15,6 +15,7 @@ import argparse
 import math
 import re
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -49,18 +50,22 @@ FLAGS: dict[str, str] = {
     "json": "--json", "rrd": "--rrd", "report": "--report", "stream": "--stream",
     "block_samples": "--block-samples", "force": "--force", "log": "LOG",
     "prior_urdf": "--prior-urdf", "urdf_out": "--urdf-out",
+    "jobs": "--jobs", "scheduler": "--scheduler",
 }
 _OPTION = re.compile(r"`([a-z_]+)(?:='([^']*)')?`")
 
 
-def in_flags(message: str) -> str:
+def in_flags(message: str, flags: dict[str, str] | None = None) -> str:
     """A library message with its option names (`` `min_speed` ``, `` `stream='off'` ``) given
-    as this command's flags (``--min-speed``, ``--stream off``)."""
+    as this command's flags (``--min-speed``, ``--stream off``; ``flags``: another command's
+    table)."""
+    table = FLAGS if flags is None else flags
+
     def flag(match: re.Match[str]) -> str:
         name, value = match.group(1), match.group(2)
-        if name not in FLAGS:
+        if name not in table:
             return match.group(0)
-        return FLAGS[name] if value is None else f"{FLAGS[name]} {value}"
+        return table[name] if value is None else f"{table[name]} {value}"
 
     return _OPTION.sub(flag, message)
 
@@ -82,7 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
             "methods), validate them on a held-out part, and report."
         ),
     )
-    p.add_argument("log", help="MCAP file, rosbag2 folder or ROS 1 bag")
+    p.add_argument("log", nargs="+",
+                   help="MCAP file, rosbag2 folder or ROS 1 bag; several (files, folders of "
+                        "logs, glob patterns) of one robot are identified together")
     p.add_argument("--limb", action="append", dest="limbs", metavar="NAME",
                    help="analyze only this limb (repeatable; default: every limb)")
     p.add_argument("--methods", default=None,
@@ -156,7 +163,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--block-samples", type=int, default=DEFAULT_BLOCK_SAMPLES, metavar="N",
                    help=f"samples per block when streaming (a multiple of {CHUNK_SAMPLES}; "
                         f"default {DEFAULT_BLOCK_SAMPLES})")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="with several logs: worker processes (default: the cores; 1: serial)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="with several logs: run on this Dask scheduler (tcp://host:8786), or "
+                        "'local' to start a LocalCluster of --jobs workers; the logs must be "
+                        "readable where the workers run (docs/fleet.md)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--wide", action="store_true",
+                   help="print every expression whole and every method side by side (default: "
+                        "fit the terminal's width)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
@@ -263,6 +279,14 @@ def _message(err: LegidError) -> str:
     return in_flags(str(err))
 
 
+def _library_warnings(caught: Sequence[warnings.WarningMessage]) -> tuple[str, ...]:
+    """Python warnings a library raised during the run (numpy's RuntimeWarnings), one line each,
+    without repeats."""
+    return tuple(dict.fromkeys(
+        f"{w.category.__name__} in {Path(w.filename).name}:{w.lineno}: {w.message}"
+        for w in caught))
+
+
 def run(argv: Sequence[str] | None = None) -> int:
     """Run ``legid-analyze`` and return its exit code."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
@@ -270,15 +294,33 @@ def run(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         options = options_from_args(args)
         request = request_from_args(args)
-        from legid.terminal import format_summary
+        from legid.live_output import LiveOutput
+        from legid.log_paths import expand_logs
 
-        result = analyze_log(args.log, options, request)
-        if not args.quiet:
-            print(format_summary(result.analysis, color=sys.stdout.isatty(),
-                                 contact_forces=result.contact_forces))
-            lines = [*result.written, *(in_flags(n) for n in result.notes)]
-            if lines:
-                print("\n" + "\n".join(lines))
+        logs = expand_logs(args.log)
+        pooled = len(logs) > 1
+        with LiveOutput(quiet=args.quiet, wide=args.wide, translate=in_flags,
+                        incremental=not request.identify_swing and not pooled) as out, \
+                warnings.catch_warnings(record=not debug) as caught:
+            if not debug:  # a library's warnings join ours instead of going to stderr
+                warnings.simplefilter("always")
+            if not pooled:
+                result = analyze_log(logs[0], options, request,
+                                     on_start=lambda: out.start(logs[0]), on_setup=out.setup,
+                                     on_limb=out.limb, on_writing=out.writing)
+            else:
+                from legid.command import analyze_logs_command
+
+                out.start(f"{len(logs)} logs ({logs[0]}, …)")
+                result = analyze_logs_command(logs, options, request, jobs=args.jobs,
+                                              scheduler=args.scheduler)
+            out.finish(result.analysis, result.contact_forces,
+                       [*result.written, *(in_flags(n) for n in result.notes)],
+                       extra_warnings=_library_warnings(caught or []))
+        if result.pooled is not None and not args.quiet:
+            from legid.pooled_output import format_sources
+
+            print("\n" + format_sources(result.pooled))
         return EXIT_OK
     except UsageError as err:
         if debug:

@@ -19,9 +19,11 @@ from legid.options import DEFAULT_METHODS, METHOD_NAMES, AnalysisOptions, Method
 from legid.outputs import check_target, probe_writable
 
 if TYPE_CHECKING:
-    from legid.analysis import Analysis, LimbAnalysis
+    from legid.analysis import Analysis, LimbAnalysis, Setup
     from legid.contact_forces import FootForces
     from legid.diagnostics import BackgroundRrdWriter
+    from legid.parameter_files import LimbParameters
+    from legid.pooled import PooledAnalysis
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,7 @@ class CommandResult:
     contact_forces: dict[str, FootForces] | None
     written: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    pooled: PooledAnalysis | None = None
 
 
 def analyze_log(
@@ -81,8 +84,16 @@ def analyze_log(
     request: OutputRequest,
     *,
     on_limb: Callable[[LimbAnalysis], None] | None = None,
+    on_start: Callable[[], None] | None = None,
+    on_setup: Callable[[Setup], None] | None = None,
+    on_writing: Callable[[], None] | None = None,
 ) -> CommandResult:
     """Analyze ``log``, estimate its contact forces where asked or possible, write the outputs.
+
+    ``on_start`` (the request checked, the work begins), ``on_setup`` (the setup fixed, before
+    any limb), ``on_limb`` (each limb as it is done) and
+    ``on_writing`` (the analysis done, the outputs next) let a caller show progress; with
+    ``identify_swing`` they concern the first analysis (the one that finds the swing phases).
 
     Raises:
         OptionError, OutputError: the request cannot work (checked before any work).
@@ -101,6 +112,17 @@ def analyze_log(
     notes: list[str] = []
     options, request = _settle_streaming(log, options, request, notes)
     _check_outputs(request)
+    if options.urdf is not None:  # a bad --urdf is found before the log is read (again later)
+        from legid.text_input import read_text_file
+
+        read_text_file(options.urdf, option="urdf", what="a URDF (XML) robot description")
+    parameters = None
+    if request.params:  # checked before the work, used after it
+        from legid.parameter_files import load_parameters
+
+        parameters = load_parameters(request.params, method=request.contact_method)
+    if on_start is not None:
+        on_start()
     writer = _background_writer(request)
     # The .rrd and the report show every method's torque prediction on every sample: the
     # analysis keeps them from the regressor rows it evaluates anyway. A background writer
@@ -119,10 +141,12 @@ def analyze_log(
 
         analysis = analyze(log, options,
                            on_conditioned=writer.start if writer is not None else None,
-                           on_limb=limb_done)
-        forces = _contact_forces(analysis, request, notes)
+                           on_limb=limb_done, on_setup=on_setup)
+        forces = _contact_forces(analysis, request, parameters, notes)
         if request.identify_swing:
             analysis = _identify_swing(log, options, forces)
+        if on_writing is not None:
+            on_writing()
         if writer is not None:
             writer.submit(analysis, forces)  # the child writes while this process goes on
         result = CommandResult(analysis, forces, notes=notes)
@@ -135,6 +159,54 @@ def analyze_log(
     if request.rrd:
         result.written.insert(1 if request.json else 0,
                               f"diagnostics: {request.rrd} (open with `rerun {request.rrd}`)")
+    return result
+
+
+def analyze_logs_command(
+    logs: list[str], options: AnalysisOptions, request: OutputRequest, *,
+    jobs: int | None = None, scheduler: str | None = None,
+) -> CommandResult:
+    """Identify every limb from the rows of several logs of one robot together
+    (``legid.pooled``), their passes mapped over ``jobs`` processes or a Dask ``scheduler``
+    (``legid.parallel``); write the JSON. The every-sample outputs of one log (``rrd``,
+    ``report``, ``params``, ``identify_swing``) are refused; the ``.rrd`` implied by ``json``
+    is skipped with a note.
+
+    Raises:
+        OptionError, OutputError: the request cannot work (checked before any work).
+        LegidError: a log, the model or the identification fails, or the logs are not of one
+            robot.
+    """
+    from legid.parallel import runner
+    from legid.pooled import analyze_logs
+
+    options.validate()
+    _check_request(request)
+    wants = [name for name, given in (("rrd", request.rrd and not request.rrd_implied),
+                                      ("report", request.report), ("params", request.params),
+                                      ("identify_swing", request.identify_swing)) if given]
+    if wants:
+        listed = ", ".join(f"`{w}`" for w in wants)
+        raise OptionError(f"{listed} work(s) on one log, and {len(logs)} logs are pooled: drop "
+                          f"{listed} or analyze one log", option=wants[0], value=True)
+    notes = []
+    if request.rrd:
+        notes.append("diagnostics: not written (several logs are pooled; the .rrd shows one "
+                     "log)")
+    request = dataclasses.replace(request, rrd=None)
+    _check_outputs(request)
+    work = runner(jobs, scheduler, tasks=len(logs))
+    try:
+        pooled = analyze_logs(logs, options, runner=work)
+    finally:
+        work.close()
+    result = CommandResult(pooled.analysis, None, notes=notes, pooled=pooled)
+    if request.json:
+        from legid.json_output import write_json
+        from legid.pooled_output import pooled_document
+
+        write_json(pooled_document(pooled), request.json, force=request.force)
+        result.written.append(f"results: {request.json}")
     return result
 
 
@@ -212,24 +284,21 @@ def _background_writer(request: OutputRequest) -> BackgroundRrdWriter | None:
     return BackgroundRrdWriter(request.rrd, force=request.force)
 
 
-def _contact_forces(analysis: Analysis, request: OutputRequest, notes: list[str]
+def _contact_forces(analysis: Analysis, request: OutputRequest,
+                    parameters: dict[str, LimbParameters] | None, notes: list[str]
                     ) -> dict[str, FootForces] | None:
     """Foot contact forces: with ``params``, or with the log's own identification when the log
     has true contact wrenches to compare with (not for a streamed log: they need every
     sample)."""
     from legid.contact_forces import DEFAULT_CUTOFF_HZ, estimate_contact_forces
-    from legid.parameter_files import load_parameters
 
     if analysis.streamed:  # params was refused before the analysis
         if analysis.setup.log.contacts:
             notes.append("contact forces: not estimated (the log was analyzed block by block; "
                          "`stream='off'` estimates them)")
         return None
-    if request.params:
-        parameters = load_parameters(request.params, method=request.contact_method)
-    elif analysis.setup.log.contacts and request.contact_method in analysis.options.methods:
-        parameters = None
-    else:
+    if parameters is None and not (analysis.setup.log.contacts
+                                   and request.contact_method in analysis.options.methods):
         return None
     cutoff = (DEFAULT_CUTOFF_HZ if request.contact_cutoff_hz is None
               else request.contact_cutoff_hz)
@@ -284,4 +353,4 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
             result.written.append(f"report: {page}")
 
 
-__all__ = ["CommandResult", "OutputRequest", "analyze_log"]
+__all__ = ["CommandResult", "OutputRequest", "analyze_log", "analyze_logs_command"]
