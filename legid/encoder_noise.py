@@ -56,10 +56,13 @@ class EncoderNoise:
 
 
 def _refined_step(differences: FloatArray, step: float) -> float:
-    """The step fitted by least squares to the differences of at most 20 steps [rad]."""
+    """The step fitted by least squares to the differences of at most 20 steps [rad], to ten
+    significant digits."""
     few = differences[differences < 20.5 * step]
     n = np.round(few / step)
-    return float(np.sum(few * n) / np.sum(n * n))
+    # Ten significant digits: the fit of a part of the log (a streamed block) and of the whole
+    # agree beyond round-off, and the variance moves by < 1e-9 of itself.
+    return float(f"{np.sum(few * n) / np.sum(n * n):.10g}")
 
 
 def quantization_step(position: FloatArray) -> FloatArray:
