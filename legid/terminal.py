@@ -100,8 +100,29 @@ def format_limb(limb: LimbAnalysis, *, width: int | None = None, wide: bool = Fa
         lines += [f"    {m:15} " + ", ".join(f"{c:.4g}" for c in
                                             limb.methods[m].result.condition_numbers)
                   for m in methods]
+    lines += [_wrap(line, fit, "      ") for line in _standard_lines(limb)]
     lines += _holdout_lines(limb, methods, fit)
     return "\n".join(lines)
+
+
+def _standard_lines(limb: LimbAnalysis) -> list[str]:
+    """The methods with standard parameters (``consistent``): consistency, weight, masses."""
+    lines: list[str] = []
+    for m, outcome in limb.methods.items():
+        standard = outcome.result.standard
+        if standard is None:
+            continue
+        bodies = standard.bodies
+        margin = min(b.triangle_margin for b in bodies)
+        lines.append(
+            f"  {m}: {sum(b.consistent for b in bodies)}/{len(bodies)} bodies physically "
+            f"consistent (smallest triangle margin {margin:.3g}); prior weight "
+            f"{standard.weight.weight:.3g} ({standard.weight.rule})")
+        index = {n: i for i, n in enumerate(standard.names)}
+        masses = [f"{b.name} {standard.values[index[b.name + '.m']]:.4g}"
+                  f" (prior {standard.prior[index[b.name + '.m']]:.4g})" for b in bodies]
+        lines.append(f"    masses [kg]: {', '.join(masses)}")
+    return lines
 
 
 def _unidentifiable(limb: LimbAnalysis) -> str:
