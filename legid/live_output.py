@@ -8,7 +8,7 @@ Not a TTY: the same lines, flushed as they come, no bar. Quiet: nothing.
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from types import TracebackType
 from typing import TYPE_CHECKING, Any, TextIO
 
@@ -119,9 +119,11 @@ class LiveOutput:
         self._bar("writing outputs", None)
 
     def finish(self, analysis: Analysis, contact_forces: Mapping[str, FootForces] | None,
-               lines: list[str], extra_warnings: tuple[str, ...] = ()) -> None:
+               lines: list[str], extra_warnings: tuple[str, ...] = (),
+               extra_blocks: Sequence[str] = ()) -> None:
         """The end: limbs not printed yet, contact forces, warnings (the analysis's, then
-        ``extra_warnings``), the outputs written."""
+        ``extra_warnings``), ``extra_blocks`` (e.g. a pooled run's sources), the outputs
+        written."""
         from legid.terminal import format_contacts, format_setup, format_warnings, terminal_width
 
         self._stop()
@@ -136,6 +138,8 @@ class LiveOutput:
         said = (*(self.translate(w) for w in analysis.warnings), *extra_warnings)
         if said:
             self._print("\n" + format_warnings(said))
+        for block in extra_blocks:
+            self._print("\n" + block)
         if lines:
             self._print("\n" + "\n".join(lines))
 

@@ -101,7 +101,7 @@ def format_limb(limb: LimbAnalysis, *, width: int | None = None, wide: bool = Fa
         lines += [f"    {m:15} " + ", ".join(f"{c:.4g}" for c in
                                             limb.methods[m].result.condition_numbers)
                   for m in methods]
-    lines += _standard_lines(limb)
+    lines += [_wrap(line, fit, "      ") for line in _standard_lines(limb)]
     lines += _holdout_lines(limb, methods, fit)
     return "\n".join(lines)
 
