@@ -46,7 +46,7 @@ FLAGS: dict[str, str] = {
     "window_s": "--window", "friction": "--friction", "velocity": "--velocity",
     "min_speed": "--min-speed", "encoder_resolution": "--encoder-resolution",
     "imu_bias_std": "--imu-bias-std", "filter_cutoff_hz": "--cutoff",
-    "rotation": "--no-rotation", "use_imu": "--no-imu",
+    "rotation": "--no-rotation", "use_imu": "--no-imu", "still_body": "--still-body",
     "params": "--params", "identify_swing": "--identify-swing",
     "contact_method": "--contact-method", "contact_cutoff_hz": "--contact-cutoff",
     "json": "--json", "rrd": "--rrd", "report": "--report", "stream": "--stream",
@@ -140,6 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "bias is invisible in the residuals)")
     p.add_argument("--no-rotation", action="store_true",
                    help="ablation: ignore the body's rotation (the paper's §2 simplification)")
+    p.add_argument("--still-body", action="store_true",
+                   help="the body is still (welded, on a bench): gravity once from the whole "
+                        "log's mean specific force, no per-sample IMU noise")
     p.add_argument("--no-imu", action="store_true",
                    help="ablation: ignore the IMU; assume the body fixed and upright")
     p.add_argument("--params", metavar="FILE.json",
@@ -278,6 +281,7 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
         encoder_resolution=args.encoder_resolution,
         imu_bias_std=_imu_bias_std(args.imu_bias_std),
         filter_cutoff_hz=_cutoffs(args.cutoff),
+        still_body=args.still_body,
         stream=args.stream,
         block_samples=args.block_samples,
         prior_urdf=args.prior_urdf,

@@ -67,6 +67,7 @@ def to_document(
             "encoder_resolution": options.encoder_resolution,
             "imu_bias_std": list(options.imu_bias_std) if options.imu_bias_std else None,
             "filter_cutoff_hz": dict(options.filter_cutoff_hz or {}) or None,
+            "still_body": options.still_body,
             "prior_urdf": (None if options.prior_urdf is None
                            else Path(options.prior_urdf).name),
         },

@@ -15,6 +15,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+import numpy as np
+
 from legid.analysis import Conditioned, LogFacts, Setup
 from legid.blocks import Block
 from legid.limb_dynamics import LimbDynamics, MotionPolicy
@@ -22,9 +24,10 @@ from legid.limb_identification import LimbIdentifier, row_cache
 from legid.options import AnalysisOptions
 from legid.regressors import LimbRegressor
 from legid.sample_selection import SelectionLevel
-from legid.sampling import StructureValues
+from legid.sampling import StructureValues, rotation_spread
 from legid.schema import VelocityConvention
 from legid.setup import (
+    ROTATION_EXCITATION_RAD_S,
     ablated_motion,
     check_excitation,
     encoder_noise,
@@ -135,6 +138,15 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
     survey = Survey(equations, options, source.rate_hz, source.block_samples)
     for block, reader_warnings in source.survey_blocks():
         survey.add(block, reader_warnings)
+    still_warnings: list[str] = []
+    if options.still_body and options.use_imu and signals.specific_force is not None:
+        motion, still_warnings = still_motion(survey, options)
+        equations = {name: LimbDynamics(e.regressor, motion, signals.joint_names)
+                     for name, e in equations.items()}
+        rest = Survey(equations, options, source.rate_hz, source.block_samples)
+        for block, reader_warnings in source.survey_blocks():
+            rest.add(block, reader_warnings)
+        survey = rest
     n = survey.n_samples
     n_identification = identification_samples(n, options, str(path))
     if source.whole is not None:
@@ -148,8 +160,8 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
         imu_settings=signals.imu_settings, imu_frame_id=signals.imu_frame_id,
         velocity_convention=source.velocity_convention, motion=motion, n_samples=n,
         n_identification=n_identification, duration_s=duration_s,
-        body_rotates=rotates(survey.rotation, options, n_identification,
-                             signals.omega is not None),
+        body_rotates=motion.from_imu and rotates(
+            survey.rotation, options, n_identification, signals.omega is not None),
         encoder=encoder_noise(first.recording, signals, options,
                               backward=source.velocity_convention == "backward_difference"),
         block_samples=None if source.whole is not None else source.block_samples,
@@ -159,7 +171,8 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
         joint_settings=signals.joint_settings,
     )
     levels = selection_levels(survey, setup)
-    warnings = tuple(dict.fromkeys([*model.warnings, *survey.warnings, *bias_warnings]))
+    warnings = tuple(dict.fromkeys([*model.warnings, *survey.warnings, *bias_warnings,
+                                    *still_warnings]))
     if any(level != "margin" for level, _ in levels.values()):
         # The structure sample of a relaxed limb follows its samples: survey them again.
         survey = Survey(equations, options, source.rate_hz, source.block_samples,
@@ -167,6 +180,21 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
         for block, _ in source.survey_blocks():
             survey.add(block)
     return SurveyedLog(setup, equations, survey, warnings, source, levels)
+
+
+def still_motion(survey: Survey, options: AnalysisOptions) -> tuple[MotionPolicy, list[str]]:
+    """A still body (``still_body``): ω = ω̇ = 0, and the specific force the whole log's mean
+    (the gravity direction once, without the per-sample IMU noise); with what it found."""
+    mean = survey.force_sum / max(1, survey.force_n)
+    norm = float(np.linalg.norm(mean))
+    tilt = float(np.degrees(np.arccos(np.clip(mean[2] / norm, -1.0, 1.0)))) if norm else 0.0
+    notes = [f"`still_body`: the body is taken as still, gravity from the whole log's mean "
+             f"specific force ({norm:.4g} m/s², {tilt:.2f}° from the IMU's z axis)"]
+    spread = rotation_spread(survey.rotation, survey.n_samples)
+    if spread > ROTATION_EXCITATION_RAD_S:
+        notes.append(f"`still_body` was asked, but the gyro spreads by {spread:.3g} rad/s: the "
+                     "body rotates, and the model leaves its motion out")
+    return MotionPolicy(from_imu=False, up_in_imu=np.asarray(mean, np.float64)), notes
 
 
 def excitation_warnings(log: SurveyedLog, limb: str) -> list[str]:

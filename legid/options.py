@@ -86,6 +86,9 @@ class AnalysisOptions:
             memory (``legid.streaming``; an indexed MCAP file only). ``"auto"`` streams logs of
             more than :data:`STREAM_ABOVE_VALUES` joint values.
         block_samples: samples per block when streaming (a multiple of :data:`CHUNK_SAMPLES`).
+        still_body: the body is still (welded, on a bench): ω = ω̇ = 0 and the gravity
+            direction taken once from the whole log's mean specific force, instead of the
+            IMU's per-sample signals and their noise (needs an IMU).
         filter_cutoff_hz: cutoff frequencies [Hz] that replace the bandwidth rule's choice:
             ``"joints"`` every joint's, a joint's name its limb's filter, ``"imu"`` the IMU's
             (``legid.signals.choice``); also read from the ``[filter]`` table of
@@ -115,6 +118,7 @@ class AnalysisOptions:
     stream: StreamMode = "auto"
     block_samples: int = DEFAULT_BLOCK_SAMPLES
     filter_cutoff_hz: Mapping[str, float] | None = None
+    still_body: bool = False
     prior_urdf: str | None = None
 
     def validate(self) -> None:

@@ -43,6 +43,8 @@ class Survey:
         rotation: the sampled gyro.
         structure: limb -> its sampled moving samples.
         moving_runs: limb -> (start, stop) global runs of its moving samples.
+        force_sum, force_n: the sum of the specific force [m/s²] (3,) over the conditioned
+            samples, and their count (the still body's gravity, ``still_body``).
         level_runs: limb -> level -> the same runs at every selection level.
         warnings: the readers' warnings of every block, and the signal stage's of the first and
             last blocks (the edges of inner blocks are not the log's).
@@ -68,6 +70,8 @@ class Survey:
             name: {level: [] for level in SELECTION_LEVELS} for name in dynamics}
         self.moving_runs = {name: self.level_runs[name][self.levels[name]] for name in dynamics}
         self.warnings: list[str] = []
+        self.force_sum = np.zeros(3)  # Σ specific force [m/s²] over the conditioned samples
+        self.force_n = 0
 
     def add(self, block: Block, reader_warnings: Sequence[str] = ()) -> None:
         """Survey the next block's core."""
@@ -86,6 +90,9 @@ class Survey:
         self.last_ns = int(t[-1])
         if signals.omega is not None:
             self.rotation.add(g, GyroValues(signals.omega[core]))
+        if signals.specific_force is not None:
+            self.force_sum += signals.specific_force[core].sum(axis=0)
+            self.force_n += t.shape[0]
         for name, dynamics in self.dynamics.items():
             for level in SELECTION_LEVELS:
                 mask = usable_samples(signals, dynamics.columns, limb=name,
