@@ -196,9 +196,27 @@ def _check_size(config: ScenarioConfig, out: Path) -> None:
           file=sys.stderr)
 
 
+class _TerminatedError(Exception):
+    """SIGTERM arrived (``timeout``, CI runners): unwind so that no partial file is left."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _TerminatedError
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code."""
+    import signal
+
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return _main(argv, debug)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: Sequence[str] | None, debug: bool) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -222,6 +240,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("legid-record: interrupted", file=sys.stderr)
         return 130
+    except _TerminatedError:
+        print("legid-record: terminated; no file written", file=sys.stderr)
+        return 143
     except Exception as err:  # a bug, not bad input: one line, the traceback with --debug
         if debug:
             raise

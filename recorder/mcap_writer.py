@@ -150,14 +150,22 @@ class McapStream:
                 "(--force)", path=str(self._target))
         try:
             self._file = AtomicFile(self._target, force=force)
-            self._out = self._file.open("wb")
         except OutputError as err:
             raise RecordingError(str(err), path=str(self._target)) from err
+        try:
+            self._out = self._file.open("wb")
+        except BaseException:
+            self._file.discard()
+            raise
         self._urdf = urdf
-        self._typestore = get_typestore(Stores.ROS2_HUMBLE)
-        self._writer = Writer(self._out, chunk_size=_CHUNK_SIZE,  # type: ignore[arg-type]
-                              compression=CompressionType.ZSTD)
-        self._writer.start(profile=schema.MCAP_PROFILE, library=_LIBRARY)
+        try:  # an exception (or a signal) here must not leave the temporary file
+            self._typestore = get_typestore(Stores.ROS2_HUMBLE)
+            self._writer = Writer(self._out, chunk_size=_CHUNK_SIZE,  # type: ignore[arg-type]
+                                  compression=CompressionType.ZSTD)
+            self._writer.start(profile=schema.MCAP_PROFILE, library=_LIBRARY)
+        except BaseException:
+            self.discard()
+            raise
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._sequence: dict[str, int] = {}

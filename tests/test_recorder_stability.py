@@ -144,3 +144,23 @@ def test_a_long_recording_notes_its_estimated_size(
     note = capsys.readouterr().err
     # 33 bytes per joint sample (paper16's shipped realistic recording): 16 joints at 1 kHz
     assert "about 1.9 GB" in note and "0.53 MB per second" in note, note
+
+
+def test_sigterm_leaves_no_file(tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "long.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "recorder.cli", "--duration", "600",
+                             "--out", str(out), "--quiet"], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not any(tmp_path.iterdir()) and time.monotonic() < deadline:  # the temporary file
+        time.sleep(0.2)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "terminated" in err
+    assert list(tmp_path.iterdir()) == []
