@@ -36,6 +36,7 @@ from legid.options import (
     AnalysisOptions,
     MethodName,
 )
+from legid.outputs import exit_cleanly_on_sigterm
 
 EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
 #: Option (Python name) -> its flag, for messages.
@@ -44,13 +45,15 @@ FLAGS: dict[str, str] = {
     "topics": "--topic", "topics_file": "--topics-file", "holdout": "--holdout",
     "window_s": "--window", "friction": "--friction", "velocity": "--velocity",
     "min_speed": "--min-speed", "encoder_resolution": "--encoder-resolution",
-    "imu_bias_std": "--imu-bias-std", "rotation": "--no-rotation", "use_imu": "--no-imu",
+    "imu_bias_std": "--imu-bias-std", "filter_cutoff_hz": "--cutoff",
+    "rotation": "--no-rotation", "use_imu": "--no-imu",
     "params": "--params", "identify_swing": "--identify-swing",
     "contact_method": "--contact-method", "contact_cutoff_hz": "--contact-cutoff",
     "json": "--json", "rrd": "--rrd", "report": "--report", "stream": "--stream",
     "block_samples": "--block-samples", "force": "--force", "log": "LOG",
     "prior_urdf": "--prior-urdf", "urdf_out": "--urdf-out",
     "jobs": "--jobs", "scheduler": "--scheduler",
+    "rrd_full_rate": "--rrd-full-rate", "mesh_paths": "--mesh-path",
 }
 _OPTION = re.compile(r"`([a-z_]+)(?:='([^']*)')?`")
 
@@ -120,6 +123,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how the log's velocities (joints, gyro) relate in time to positions: "
                         "auto (the log's metadata, else instantaneous), instantaneous, or "
                         "backward_difference (half a sample late, as PyBullet and many drives)")
+    p.add_argument("--cutoff", metavar="[KEY=]HZ,...", default=None,
+                   help="filter cutoff(s) by hand instead of the bandwidth rule: HZ for every "
+                        "joint, or KEY=HZ pairs with KEY joints, imu or a joint's name (sets "
+                        "its limb's filter); also [filter] cutoff_hz in --topics-file")
     p.add_argument("--min-speed", type=_number, default=DEFAULT_MIN_SPEED, metavar="RAD_S",
                    help="leave out samples where a joint of the limb is slower than this "
                         f"(Coulomb friction is undefined at rest; default {DEFAULT_MIN_SPEED})")
@@ -152,6 +159,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the diagnostics for the Rerun viewer (default with --json: "
                         "beside it, OUT.rrd; open with `rerun OUT.rrd`)")
     p.add_argument("--no-rrd", action="store_true", help="do not write the .rrd")
+    p.add_argument("--rrd-full-rate", action="store_true",
+                   help="log every sample in the .rrd (default: long series decimated for "
+                        "display, ~0.3 MB per second of log)")
+    p.add_argument("--mesh-path", action="append", default=[], metavar="DIR",
+                   help="folder the .rrd may read the robot's meshes from (repeatable); a URDF "
+                        "from the log gets no meshes without it, an --urdf file its own package's")
     p.add_argument("--report", metavar="DIR",
                    help="write a static report (Markdown + PNG figures; needs matplotlib, the "
                         "'report' extra) into DIR")
@@ -225,6 +238,23 @@ def _imu_bias_std(text: str | None) -> tuple[float, float] | None:
     return gyro, accel
 
 
+def _cutoffs(text: str | None) -> dict[str, float] | None:
+    """``--cutoff``: ``HZ`` (every joint) or ``KEY=HZ,...``."""
+    if text is None:
+        return None
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        key, sep, value = item.rpartition("=")
+        key = key.strip() if sep else "joints"
+        try:
+            out[key or "joints"] = float(value)
+        except ValueError:
+            raise UsageError(f"--cutoff {text!r}: expected HZ or KEY=HZ pairs (KEY joints, imu "
+                             "or a joint's name), e.g. --cutoff 4 or --cutoff joints=4,imu=2"
+                             ) from None
+    return out
+
+
 def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
     """Turn parsed arguments into validated :class:`AnalysisOptions`."""
     methods = _methods(args.methods, bool(args.params),
@@ -247,6 +277,7 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
         velocity=args.velocity,
         encoder_resolution=args.encoder_resolution,
         imu_bias_std=_imu_bias_std(args.imu_bias_std),
+        filter_cutoff_hz=_cutoffs(args.cutoff),
         stream=args.stream,
         block_samples=args.block_samples,
         prior_urdf=args.prior_urdf,
@@ -269,6 +300,7 @@ def request_from_args(args: argparse.Namespace) -> OutputRequest:
         params=args.params, identify_swing=args.identify_swing,
         contact_method=args.contact_method, contact_cutoff_hz=args.contact_cutoff,
         force=args.force, in_process=args.debug, urdf_out=args.urdf_out,
+        rrd_full_rate=args.rrd_full_rate, mesh_paths=tuple(args.mesh_path),
     )
 
 
@@ -290,6 +322,7 @@ def _library_warnings(caught: Sequence[warnings.WarningMessage]) -> tuple[str, .
 def run(argv: Sequence[str] | None = None) -> int:
     """Run ``legid-analyze`` and return its exit code."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
+    exit_cleanly_on_sigterm()  # SIGTERM removes temporaries, like Ctrl-C
     try:
         args = build_parser().parse_args(argv)
         options = options_from_args(args)
@@ -321,6 +354,10 @@ def run(argv: Sequence[str] | None = None) -> int:
             from legid.pooled_output import format_sources
 
             print("\n" + format_sources(result.pooled))
+        if result.validation and not args.quiet:
+            from legid.validation import format_validation
+
+            print("\n" + "\n".join(format_validation(result.validation)))
         return EXIT_OK
     except UsageError as err:
         if debug:

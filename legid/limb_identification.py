@@ -26,7 +26,7 @@ from legid.limb_dynamics import LimbDynamics, RowCache, chunks
 from legid.methods import METHODS, Form, SolveContext, forms, solve_all
 from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
 from legid.regressors import DEFAULT_WINDOW_S, BaseMotion, window_boundaries
-from legid.sample_selection import usable_samples
+from legid.sample_selection import SelectionLevel, usable_samples
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -84,11 +84,12 @@ class LimbIdentifier:
         deferred: only accumulate (a log of several pooled, ``legid.pooled``): the held-out
             rows go into :attr:`holdout` instead of being predicted, and :meth:`finish` hands
             over the results solved from every log's accumulators.
+        level: how strictly its samples are selected (``legid.sample_selection``).
     """
 
     def __init__(self, setup: Setup, dynamics: LimbDynamics, *,
                  warnings: tuple[str, ...] = (), cache: RowCache | None = None,
-                 deferred: bool = False) -> None:
+                 deferred: bool = False, level: SelectionLevel = "margin") -> None:
         self.setup, self.dynamics = setup, dynamics
         self.limb = dynamics.limb
         self.warnings: list[str] = list(warnings)
@@ -116,6 +117,10 @@ class LimbIdentifier:
         self._error_sq: dict[str, FloatArray] = {}
         self._n_holdout = 0
         self.deferred = deferred
+        self.level: SelectionLevel = level
+        self._tau_sq_all = np.zeros(n)
+        self._error_sq_all: dict[str, FloatArray] = {}
+        self._n_holdout_all = 0
         self.holdout = LimbAccumulator(n, p) if deferred else None
 
     # ------------------------------------------------------------------ feeding
@@ -129,7 +134,7 @@ class LimbIdentifier:
                 f"block core starts at sample {g0}, expected a multiple of {CHUNK_SAMPLES}"
             )
         moving = usable_samples(block.signals, self.dynamics.columns, limb=self.limb.name,
-                                options=setup.options, rate_hz=setup.rate_hz)
+                                options=setup.options, rate_hz=setup.rate_hz, level=self.level)
         self._moving += int(moving[block.core].sum())
         ident_end = min(g1, setup.n_identification)
         if g0 < ident_end:
@@ -194,7 +199,8 @@ class LimbIdentifier:
         out = np.zeros((*W_kept.shape, 2 * W_kept.shape[1]))
         out[pick] = np.sqrt(stride) * error_rows(
             self.dynamics.regressor, self.dynamics.base, q, dq, ddq, motion, W_kept[pick],
-            self.variance, encoder.gain, velocity_terms=ERROR_VELOCITY_TERMS,
+            self.variance, encoder.gain[list(self.dynamics.columns)],
+            velocity_terms=ERROR_VELOCITY_TERMS,
         )
         return out
 
@@ -244,13 +250,24 @@ class LimbIdentifier:
         nominal = self.variants[0]
         for rows in chunks(g0 - block.offset, g1 - block.offset):
             keep = moving[rows]
-            if self.cache is not None:
+            every = self.holdout is None  # every held-out sample too (not for pooled logs)
+            W_all = None
+            if self.cache is not None or every:
                 W_all = self._rows(block, rows, nominal)
+            if self.cache is not None:
+                assert W_all is not None
                 self.cache.put(block.global_slice(rows), W_all)
+            if every and W_all is not None and self.results is not None:
+                self._n_holdout_all += rows.stop - rows.start
+                self._tau_sq_all += np.sum(tau[rows] ** 2, axis=0)
+                for name, result in self.results.items():
+                    error = tau[rows] - predict(W_all, result.fitted_parameters)
+                    self._error_sq_all[name] = (self._error_sq_all.get(name, 0.0)
+                                                + np.sum(error**2, axis=0))
             if not keep.any():
                 continue
             idx = np.arange(rows.start, rows.stop)[keep]
-            W_b = W_all[keep] if self.cache is not None else self._rows(block, idx, nominal)
+            W_b = W_all[keep] if W_all is not None else self._rows(block, idx, nominal)
             self._n_holdout += idx.size
             self._tau_sq += np.sum(tau[idx] ** 2, axis=0)
             if self.holdout is not None:
@@ -295,7 +312,12 @@ class LimbIdentifier:
                 "every block of the log in order"
             )
         torque_rms, holdout = self._holdout_rms()
-        outcomes = {m: MethodOutcome(self.results[m], holdout.get(m))
+        torque_rms_all, holdout_all = None, {}
+        if self._n_holdout_all:
+            torque_rms_all = np.sqrt(self._tau_sq_all / self._n_holdout_all)
+            holdout_all = {m: np.sqrt(e / self._n_holdout_all)
+                           for m, e in self._error_sq_all.items()}
+        outcomes = {m: MethodOutcome(self.results[m], holdout.get(m), holdout_all.get(m))
                     for m in METHOD_NAMES if m in self.results}
         true_values = None
         if setup.log.truth is not None:
@@ -304,7 +326,7 @@ class LimbIdentifier:
         return LimbAnalysis(
             self.dynamics, true_values, torque_rms, outcomes,
             moving_fraction=self._moving / max(1, setup.n_samples),
-            warnings=tuple(self.warnings),
+            warnings=tuple(self.warnings), torque_rms_all=torque_rms_all,
         )
 
     def _holdout_rms(self) -> tuple[FloatArray | None, dict[str, FloatArray]]:

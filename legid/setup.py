@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,9 +26,15 @@ from legid.errors import IdentificationError, ModelError, OptionError, Recording
 from legid.model import Limb, RobotModel
 from legid.options import AnalysisOptions
 from legid.recording import Recording
+from legid.sample_selection import SelectionLevel, describe_relaxation, relaxed_level
 from legid.sampling import GyroValues, StrideSample, rotation_spread
+from legid.schema import META_IMU_BIAS_STD
 from legid.signals import ConditionedSignals, condition
 from legid.text_input import read_text_file
+
+if TYPE_CHECKING:
+    from legid.analysis import Setup
+    from legid.survey import Survey
 
 #: Spread (RMS about the mean) of the filtered gyro [rad/s] above which the body counts as
 #: rotating, so that parameters excited only by body rotation are sought. Gyro noise of a MEMS IMU
@@ -77,6 +84,76 @@ def condition_explained(recording: Recording, **kwargs: Any) -> ConditionedSigna
         if not recording.warnings:
             raise
         raise SignalError(f"{err} (the reader: {'; '.join(recording.warnings)})") from err
+
+
+def filter_cutoffs(options: AnalysisOptions) -> dict[str, float]:
+    """The cutoffs [Hz] given by hand: the ``[filter]`` table's ``cutoff_hz`` of
+    ``options.topics_file`` (a number: every joint; a table: key -> Hz), then
+    ``options.filter_cutoff_hz``.
+
+    Raises:
+        OptionError: the table is not a number or a table of numbers > 0 (option
+            ``topics_file``).
+    """
+    out: dict[str, float] = {}
+    if options.topics_file is not None:
+        import tomllib
+
+        path = options.topics_file
+        try:
+            data = tomllib.loads(read_text_file(path, option="topics_file",
+                                                what="a TOML file of topic names"))
+        except tomllib.TOMLDecodeError as err:
+            raise OptionError(f"{path} is not valid TOML: {err}", option="topics_file",
+                              value=str(path)) from err
+        table = data.get("filter", {})
+        value = table.get("cutoff_hz") if isinstance(table, dict) else None
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            value = {"joints": value}
+        if value is not None and not (isinstance(value, dict) and all(
+                isinstance(v, int | float) and not isinstance(v, bool)
+                and math.isfinite(v) and v > 0 for v in value.values())):
+            raise OptionError(f"{path}: [filter] cutoff_hz must be a frequency > 0 [Hz] or a "
+                              "table of them (joints, imu, a joint's name)",
+                              option="topics_file", value=str(path))
+        out.update({str(k): float(v) for k, v in (value or {}).items()})
+    out.update(options.filter_cutoff_hz or {})
+    return out
+
+
+def imu_bias_std(recording: Recording, options: AnalysisOptions
+                 ) -> tuple[tuple[float, float] | None, list[str]]:
+    """The IMU's residual bias σ (gyro [rad/s], accelerometer [m/s²]) the standard errors take:
+    ``options.imu_bias_std``, else the log's metadata (``schema.META_IMU_BIAS_STD``, what the
+    recorder's sensor profile drew); and the warnings (a log with an IMU that says nothing)."""
+    if options.imu_bias_std is not None or not options.use_imu or recording.imu is None:
+        return options.imu_bias_std, []
+    text = recording.metadata.get(META_IMU_BIAS_STD)
+    if text is not None:
+        try:
+            value = json.loads(text)
+            gyro, accel = (float(v) for v in value)
+            if gyro >= 0 and accel >= 0 and np.isfinite([gyro, accel]).all():
+                return (gyro, accel), []
+        except (ValueError, TypeError):
+            pass
+        return None, [f"the log's {META_IMU_BIAS_STD!r} metadata is {text!r}, not two finite "
+                      "values ≥ 0 [rad/s, m/s²]; the standard errors leave out the IMU's bias: "
+                      "give `imu_bias_std`"]
+    return None, ["the log does not say how large its IMU's residual biases are: the standard "
+                  "errors leave them out (they understate on real sensors); give "
+                  "`imu_bias_std` (gyro [rad/s], accelerometer [m/s²], 1σ per axis)"]
+
+
+def limb_joints(recording: Recording, options: AnalysisOptions) -> list[tuple[str, ...]] | None:
+    """Each limb's joints by the robot model (the groups that share a filter,
+    ``legid.signals.choice``), or None when the log cannot be modelled (the analysis then says
+    why when it builds the model)."""
+    try:
+        model = robot_model(recording, options)
+    except (ModelError, OptionError, RecordingError):
+        return None
+    return [tuple(limb.joints) for limb in model.limbs]
 
 
 def robot_model(recording: Recording, options: AnalysisOptions) -> RobotModel:
@@ -220,7 +297,9 @@ def encoder_noise(recording: Recording, signals: ConditionedSignals, options: An
     if not np.any(step > 0):
         return None
     source = velocity_source(position, joints.velocity, signals.rate_hz, backward)
-    gain = derivative_noise_gain(signals.settings, signals.rate_hz, source)
+    gains = {f: derivative_noise_gain(f, signals.rate_hz, source)
+             for f in {signals.joint_filter(c) for c in range(len(signals.joint_names))}}
+    gain = np.stack([gains[signals.joint_filter(c)] for c in range(len(signals.joint_names))])
     by_name = dict(zip(joints.names, step**2 / 12.0, strict=True))
     return EncoderNoise(np.array([by_name[j] for j in signals.joint_names]), gain)
 
@@ -231,6 +310,22 @@ def rotates(sample: StrideSample[GyroValues], options: AnalysisOptions, n_identi
     if not options.use_imu or not options.rotation or not has_imu:
         return False
     return rotation_spread(sample, n_identification) > ROTATION_EXCITATION_RAD_S
+
+
+def selection_levels(survey: Survey, setup: Setup
+                     ) -> dict[str, tuple[SelectionLevel, str | None]]:
+    """Limb -> how strictly its samples are chosen (``legid.sample_selection.relaxed_level``)
+    and, when relaxed, the warning that says so."""
+    out: dict[str, tuple[SelectionLevel, str | None]] = {}
+    margin_s = setup.settings.support_s()
+    for limb in setup.limbs:
+        kept = survey.kept(limb.name, setup.n_identification)
+        level = relaxed_level(kept, setup.n_identification)
+        note = None if level == "margin" else describe_relaxation(
+            kept, setup.n_identification, level, min_speed=setup.options.min_speed,
+            margin_s=margin_s)
+        out[limb.name] = (level, note)
+    return out
 
 
 def ablated_motion(sample: StrideSample[GyroValues], options: AnalysisOptions,
@@ -246,8 +341,9 @@ def ablated_motion(sample: StrideSample[GyroValues], options: AnalysisOptions,
 
 
 def check_excitation(limb: Limb, n_moving: int, n_identification: int,
-                     options: AnalysisOptions) -> list[str]:
-    """Refuse a limb with too few moving identification samples; warn when they are few.
+                     options: AnalysisOptions, *, relaxed: bool = False) -> list[str]:
+    """Refuse a limb with too few moving identification samples; warn when they are few
+    (not when the selection was relaxed: that has its own warning).
 
     Returns:
         The warnings.
@@ -261,7 +357,7 @@ def check_excitation(limb: Limb, n_moving: int, n_identification: int,
             "excite the limb; record a richer motion or lower the minimum speed (`min_speed`)"
         )
     kept = n_moving / n_identification
-    if kept < LOW_MOVING_SHARE:
+    if kept < LOW_MOVING_SHARE and not relaxed:
         return [f"only {100 * kept:.0f}% of the identification samples have every joint moving "
                 f"(|q̇| ≥ {options.min_speed} rad/s)"]
     return []
@@ -272,12 +368,16 @@ __all__ = [
     "ablated_motion",
     "check_excitation",
     "encoder_noise",
+    "filter_cutoffs",
     "identification_samples",
+    "imu_bias_std",
+    "limb_joints",
     "prior_parameters",
     "prior_urdf_text",
     "read_log",
     "robot_model",
     "rotates",
     "selected_limbs",
+    "selection_levels",
     "topic_map",
 ]

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from legid import __version__
 from legid.analysis import Analysis, LimbAnalysis, Setup
@@ -136,22 +137,30 @@ def _unidentifiable(limb: LimbAnalysis) -> str:
 
 def _holdout_lines(limb: LimbAnalysis, methods: list[MethodName], width: int | None
                    ) -> list[str]:
-    rms = limb.torque_rms
-    shown = [m for m in methods if limb.methods[m].holdout_rms is not None]
-    if rms is None or not shown:
-        return []
-    keys = [Column("joint", list(limb.limb.joints), right=False),
-            Column("torque RMS", [significant(float(r)) for r in rms])]
-    groups = []
-    for m in shown:
-        hold = limb.methods[m].holdout_rms
-        assert hold is not None
-        groups.append(Column(m, [
-            f"{significant(float(h), 2)} ({percent(100.0 * h / r if r > 0 else math.nan)})"
-            for h, r in zip(hold, rms, strict=True)]))
-    return [_wrap("  held-out torque RMS error [N·m] (% of the joint's torque RMS):", width,
-                  "    "),
-            *render(keys, groups, width=width)]
+    out = []
+    for every, title in ((False, "held-out torque RMS error [N·m] (% of the joint's torque "
+                          "RMS), moving samples:"),
+                         (True, "the same over every held-out sample:")):
+        rms = limb.torque_rms_all if every else limb.torque_rms
+
+        def hold_of(m: MethodName, every: bool = every) -> NDArray[np.float64] | None:
+            outcome = limb.methods[m]
+            return outcome.holdout_rms_all if every else outcome.holdout_rms
+
+        shown = [m for m in methods if hold_of(m) is not None]
+        if rms is None or not shown:
+            continue
+        keys = [Column("joint", list(limb.limb.joints), right=False),
+                Column("torque RMS", [significant(float(r)) for r in rms])]
+        groups = []
+        for m in shown:
+            hold = hold_of(m)
+            assert hold is not None
+            groups.append(Column(m, [
+                f"{significant(float(h), 2)} ({percent(100.0 * h / r if r > 0 else math.nan)})"
+                for h, r in zip(hold, rms, strict=True)]))
+        out += [_wrap(f"  {title}", width, "    "), *render(keys, groups, width=width)]
+    return out
 
 
 def format_contacts(contact_forces: Mapping[str, FootForces]) -> str:
