@@ -120,3 +120,16 @@ def test_stand_pose_option_fixes_joints() -> None:
         parse_stand_pose("XYZ=1", names)
     with pytest.raises(UsageError, match="duty"):
         TrotParameters(duty=0.4).validate()
+
+
+def test_gait_options_override_the_derived_gait() -> None:
+    """None fields scale with the leg by dynamic similarity (equal Froude number v²/(gL) and
+    period·√(g/L)); a given value is kept as is."""
+    from recorder.gait import derive_gait
+
+    short, long = derive_gait(TrotParameters(), 0.4), derive_gait(TrotParameters(), 1.6)
+    assert long.period_s == pytest.approx(2.0 * short.period_s)
+    assert (long.speed_m_s or 0.0) ** 2 / 1.6 == pytest.approx((short.speed_m_s or 0.0) ** 2 / 0.4)
+    assert long.step_height_m == pytest.approx(4.0 * (short.step_height_m or 0.0))
+    fixed = derive_gait(TrotParameters(period_s=0.5, speed_m_s=0.0, step_height_m=0.02), 1.6)
+    assert (fixed.period_s, fixed.speed_m_s, fixed.step_height_m) == (0.5, 0.0, 0.02)
