@@ -10,6 +10,7 @@ real-time factor is simulated seconds per wall-clock second (targets: at least 2
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from collections.abc import Callable
@@ -19,12 +20,19 @@ from recorder.scenarios import ScenarioConfig, record, simulate
 
 
 def _best(fn: Callable[[], object], repeats: int) -> float:
-    best = float("inf")
+    return _best_wall_cpu(fn, repeats)[0]
+
+
+def _best_wall_cpu(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """Best wall-clock and best CPU time [s] of ``repeats`` runs (CPU time: what the process
+    used, which a loaded shared machine does not inflate as much as the wall clock)."""
+    wall, cpu = float("inf"), float("inf")
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - start)
-    return best
+        wall = min(wall, time.perf_counter() - start)
+        cpu = min(cpu, time.process_time() - start_cpu)
+    return wall, cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,10 +51,12 @@ def main(argv: list[str] | None = None) -> int:
     duration = 4.0 if args.quick else 16.0
     repeats = 2 if args.quick else 3
     rows = []
+    cpu: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for scenario in ("hang", "shake", "trot"):
             config = ScenarioConfig(scenario=scenario, duration_s=duration)
-            sim_time = _best(lambda c=config: simulate(c), repeats)
+            sim_time, sim_cpu = _best_wall_cpu(lambda c=config: simulate(c), repeats)
+            cpu[scenario] = sim_cpu
             out = Path(tmp) / f"{scenario}.mcap"
             rec_time = _best(lambda c=config, o=out: record(c, o, force=True), repeats)
             size_mb = out.stat().st_size / 1e6
@@ -61,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {scenario} | {sim_time:.2f} | {duration / sim_time:.0f}x | {rec_time:.2f} | "
               f"{duration / rec_time:.0f}x | {size_mb:.1f} |")
     hang, shake = rows[0], rows[1]
+    print("\nReal-time factor on CPU time (simulate): " + ", ".join(
+        f"{name} {duration / value:.1f}x" for name, value in cpu.items()) + f"; load average "
+        f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores during the run.")
     print(f"\ntrot / hang simulate time: {rows[2][1] / hang[1]:.2f} (ground contacts and the "
           "whole-body controller at every step).")
     print(f"\nshake / hang simulate time: {shake[1] / hang[1]:.2f} (the moving constraint and "

@@ -15,6 +15,7 @@ against 5 % of the weight share m·g / 4.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import sysconfig
@@ -75,9 +76,10 @@ def _mass(urdf: Path | None) -> float:
 
 
 def _timed(config: ScenarioConfig, out: Path) -> tuple[float, object]:
-    start = time.perf_counter()
+    """Real-time factor on CPU time (simulated / CPU seconds of this process) and the result."""
+    start = time.process_time()
     result = record(config, out, force=True)
-    return config.duration_s / (time.perf_counter() - start), result
+    return config.duration_s / (time.process_time() - start), result
 
 
 def _analyze(*args: str) -> subprocess.CompletedProcess[str]:
