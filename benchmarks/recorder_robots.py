@@ -15,7 +15,6 @@ against 5 % of the weight share m·g / 4.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import sysconfig
