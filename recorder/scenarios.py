@@ -361,6 +361,13 @@ def _run_trot(
             if progress is not None and (k % 500 == 0 or k == n - 1):
                 progress(k + 1, n)
         states = sim.base_states(base_rows)
+    touched = np.flatnonzero(np.abs(contacts.base_force).sum(axis=1) > 0.0)
+    if touched.size:
+        raise SimulationError(
+            f"the robot's body touched the ground at t = {touched[0] * dt:.2f} s (a contact on "
+            "no limb, which no /contacts topic carries); try a slower --trot-speed or a "
+            "higher --stand-height"
+        )
     drive = controller.describe()
     drive["contacts"] = ("ground wrench on every link of each limb, summed per limb, in the world "
                          "frame, torque about the foot link origin; sample k is the contact "
