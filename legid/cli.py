@@ -25,6 +25,7 @@ from legid.friction import FRICTION_TERMS, TERM_MEANING, FrictionModel
 from legid.options import (
     CHUNK_SAMPLES,
     DEFAULT_BLOCK_SAMPLES,
+    DEFAULT_METHODS,
     DEFAULT_MIN_SPEED,
     FILTER_NAMES,
     METHOD_NAMES,
@@ -47,18 +48,23 @@ FLAGS: dict[str, str] = {
     "contact_method": "--contact-method", "contact_cutoff_hz": "--contact-cutoff",
     "json": "--json", "rrd": "--rrd", "report": "--report", "stream": "--stream",
     "block_samples": "--block-samples", "force": "--force", "log": "LOG",
+    "prior_urdf": "--prior-urdf", "urdf_out": "--urdf-out",
+    "jobs": "--jobs", "scheduler": "--scheduler",
 }
 _OPTION = re.compile(r"`([a-z_]+)(?:='([^']*)')?`")
 
 
-def in_flags(message: str) -> str:
+def in_flags(message: str, flags: dict[str, str] | None = None) -> str:
     """A library message with its option names (`` `min_speed` ``, `` `stream='off'` ``) given
-    as this command's flags (``--min-speed``, ``--stream off``)."""
+    as this command's flags (``--min-speed``, ``--stream off``; ``flags``: another command's
+    table)."""
+    table = FLAGS if flags is None else flags
+
     def flag(match: re.Match[str]) -> str:
         name, value = match.group(1), match.group(2)
-        if name not in FLAGS:
+        if name not in table:
             return match.group(0)
-        return FLAGS[name] if value is None else f"{FLAGS[name]} {value}"
+        return table[name] if value is None else f"{table[name]} {value}"
 
     return _OPTION.sub(flag, message)
 
@@ -80,15 +86,24 @@ def build_parser() -> argparse.ArgumentParser:
             "methods), validate them on a held-out part, and report."
         ),
     )
-    p.add_argument("log", help="MCAP file, rosbag2 folder or ROS 1 bag")
+    p.add_argument("log", nargs="+",
+                   help="MCAP file, rosbag2 folder or ROS 1 bag; several (files, folders of "
+                        "logs, glob patterns) of one robot are identified together")
     p.add_argument("--limb", action="append", dest="limbs", metavar="NAME",
                    help="analyze only this limb (repeatable; default: every limb)")
     p.add_argument("--methods", default=None,
                    help=f"comma-separated subset of {','.join(METHOD_NAMES)}, or 'all' or "
-                        "'none' (default: all; 'none' with --params)")
+                        f"'none' (default: {','.join(DEFAULT_METHODS)}, and consistent with "
+                        "--urdf-out or --prior-urdf; 'none' with --params)")
     p.add_argument("--filter", choices=FILTER_NAMES, default="savgol",
                    help="differentiation filter (default: savgol)")
     p.add_argument("--urdf", help="robot description to use instead of the one in the log")
+    p.add_argument("--prior-urdf", metavar="FILE",
+                   help="CAD model the consistent method regularizes towards (default: the "
+                        "robot description analyzed, --urdf or the log's)")
+    p.add_argument("--urdf-out", metavar="OUT.urdf",
+                   help="write the robot description with the consistent method's identified "
+                        "inertials and joint friction of the analyzed limbs")
     p.add_argument("--topic", action="append", default=[], metavar="KEY=TOPIC",
                    help="remap a topic, e.g. --topic imu=/body/imu (repeatable)")
     p.add_argument("--topics-file", help="TOML file of topic remappings")
@@ -147,6 +162,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--block-samples", type=int, default=DEFAULT_BLOCK_SAMPLES, metavar="N",
                    help=f"samples per block when streaming (a multiple of {CHUNK_SAMPLES}; "
                         f"default {DEFAULT_BLOCK_SAMPLES})")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="with several logs: worker processes (default: the cores; 1: serial)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="with several logs: run on this Dask scheduler (tcp://host:8786), or "
+                        "'local' to start a LocalCluster of --jobs workers; the logs must be "
+                        "readable where the workers run (docs/fleet.md)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -164,9 +185,12 @@ def _number(text: str) -> float:
     return value
 
 
-def _methods(text: str | None, has_params: bool) -> tuple[MethodName, ...]:
+def _methods(text: str | None, has_params: bool, wants_consistent: bool = False
+             ) -> tuple[MethodName, ...]:
     if text is None:
-        return () if has_params else METHOD_NAMES
+        if wants_consistent:
+            return (*DEFAULT_METHODS, "consistent")
+        return () if has_params else DEFAULT_METHODS
     if text in ("all", "none"):
         return METHOD_NAMES if text == "all" else ()
     names = tuple(m.strip() for m in text.split(",") if m.strip())
@@ -199,7 +223,8 @@ def _imu_bias_std(text: str | None) -> tuple[float, float] | None:
 
 def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
     """Turn parsed arguments into validated :class:`AnalysisOptions`."""
-    methods = _methods(args.methods, bool(args.params))
+    methods = _methods(args.methods, bool(args.params),
+                       wants_consistent=bool(args.urdf_out or args.prior_urdf))
     if not methods and not args.params:
         raise UsageError("--methods none needs --params FILE.json (there is nothing else to do)")
     options = AnalysisOptions(
@@ -220,6 +245,7 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
         imu_bias_std=_imu_bias_std(args.imu_bias_std),
         stream=args.stream,
         block_samples=args.block_samples,
+        prior_urdf=args.prior_urdf,
     )
     options.validate()
     return options
@@ -238,7 +264,7 @@ def request_from_args(args: argparse.Namespace) -> OutputRequest:
         json=args.json_out, rrd=rrd, rrd_implied=implied, report=args.report,
         params=args.params, identify_swing=args.identify_swing,
         contact_method=args.contact_method, contact_cutoff_hz=args.contact_cutoff,
-        force=args.force, in_process=args.debug,
+        force=args.force, in_process=args.debug, urdf_out=args.urdf_out,
     )
 
 
@@ -256,12 +282,24 @@ def run(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         options = options_from_args(args)
         request = request_from_args(args)
+        from legid.log_paths import expand_logs
         from legid.terminal import format_summary
 
-        result = analyze_log(args.log, options, request)
+        logs = expand_logs(args.log)
+        if len(logs) == 1:
+            result = analyze_log(logs[0], options, request)
+        else:
+            from legid.command import analyze_logs_command
+
+            result = analyze_logs_command(logs, options, request, jobs=args.jobs,
+                                          scheduler=args.scheduler)
         if not args.quiet:
             print(format_summary(result.analysis, color=sys.stdout.isatty(),
                                  contact_forces=result.contact_forces))
+            if result.pooled is not None:
+                from legid.pooled_output import format_sources
+
+                print("\n" + format_sources(result.pooled))
             lines = [*result.written, *(in_flags(n) for n in result.notes)]
             if lines:
                 print("\n" + "\n".join(lines))

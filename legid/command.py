@@ -15,13 +15,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from legid.errors import OptionError
-from legid.options import METHOD_NAMES, AnalysisOptions, MethodName
+from legid.options import DEFAULT_METHODS, METHOD_NAMES, AnalysisOptions, MethodName
 from legid.outputs import check_target, probe_writable
 
 if TYPE_CHECKING:
     from legid.analysis import Analysis, LimbAnalysis
     from legid.contact_forces import FootForces
     from legid.diagnostics import BackgroundRrdWriter
+    from legid.pooled import PooledAnalysis
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,8 @@ class OutputRequest:
         contact_cutoff_hz: low-pass cutoff of the contact forces [Hz] (None: the default).
         force: replace existing outputs.
         in_process: write the ``.rrd`` in this process (no forked writer).
+        urdf_out: where to write the robot's URDF with the ``consistent`` estimates' inertials
+            and joint friction, or None.
     """
 
     json: str | None = None
@@ -53,6 +56,7 @@ class OutputRequest:
     contact_cutoff_hz: float | None = None
     force: bool = False
     in_process: bool = False
+    urdf_out: str | None = None
 
 
 @dataclass
@@ -70,6 +74,7 @@ class CommandResult:
     contact_forces: dict[str, FootForces] | None
     written: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    pooled: PooledAnalysis | None = None
 
 
 def analyze_log(
@@ -92,6 +97,9 @@ def analyze_log(
         raise OptionError(f"{log}: no such file or folder: give the path of a log",
                           option="log", value=str(log))
     _check_request(request)
+    if request.urdf_out and "consistent" not in options.methods:
+        raise OptionError("`urdf_out` writes the consistent method's estimates: add consistent "
+                          "to `methods`", option="urdf_out", value=request.urdf_out)
     notes: list[str] = []
     options, request = _settle_streaming(log, options, request, notes)
     _check_outputs(request)
@@ -132,6 +140,54 @@ def analyze_log(
     return result
 
 
+def analyze_logs_command(
+    logs: list[str], options: AnalysisOptions, request: OutputRequest, *,
+    jobs: int | None = None, scheduler: str | None = None,
+) -> CommandResult:
+    """Identify every limb from the rows of several logs of one robot together
+    (``legid.pooled``), their passes mapped over ``jobs`` processes or a Dask ``scheduler``
+    (``legid.parallel``); write the JSON. The every-sample outputs of one log (``rrd``,
+    ``report``, ``params``, ``identify_swing``) are refused; the ``.rrd`` implied by ``json``
+    is skipped with a note.
+
+    Raises:
+        OptionError, OutputError: the request cannot work (checked before any work).
+        LegidError: a log, the model or the identification fails, or the logs are not of one
+            robot.
+    """
+    from legid.parallel import runner
+    from legid.pooled import analyze_logs
+
+    options.validate()
+    _check_request(request)
+    wants = [name for name, given in (("rrd", request.rrd and not request.rrd_implied),
+                                      ("report", request.report), ("params", request.params),
+                                      ("identify_swing", request.identify_swing)) if given]
+    if wants:
+        listed = ", ".join(f"`{w}`" for w in wants)
+        raise OptionError(f"{listed} work(s) on one log, and {len(logs)} logs are pooled: drop "
+                          f"{listed} or analyze one log", option=wants[0], value=True)
+    notes = []
+    if request.rrd:
+        notes.append("diagnostics: not written (several logs are pooled; the .rrd shows one "
+                     "log)")
+    request = dataclasses.replace(request, rrd=None)
+    _check_outputs(request)
+    work = runner(jobs, scheduler, tasks=len(logs))
+    try:
+        pooled = analyze_logs(logs, options, runner=work)
+    finally:
+        work.close()
+    result = CommandResult(pooled.analysis, None, notes=notes, pooled=pooled)
+    if request.json:
+        from legid.json_output import write_json
+        from legid.pooled_output import pooled_document
+
+        write_json(pooled_document(pooled), request.json, force=request.force)
+        result.written.append(f"results: {request.json}")
+    return result
+
+
 def _check_request(request: OutputRequest) -> None:
     if request.contact_method not in METHOD_NAMES:
         raise OptionError(f"unknown `contact_method` {request.contact_method!r}: expected one "
@@ -152,7 +208,8 @@ def _check_request(request: OutputRequest) -> None:
 def _check_outputs(request: OutputRequest) -> None:
     """Refuse unusable output paths before any work (exists, folder, symlink, not writable)."""
     targets: list[tuple[str | None, str]] = [
-        (request.json, "file"), (request.rrd, "file"), (request.report, "folder")]
+        (request.json, "file"), (request.rrd, "file"), (request.report, "folder"),
+        (request.urdf_out, "file")]
     paths = [os.path.abspath(p) for p, _ in targets if p]
     if len(set(paths)) != len(paths):
         raise OptionError("two outputs have the same path: give each its own",
@@ -239,7 +296,7 @@ def _identify_swing(log: str | os.PathLike[str], options: AnalysisOptions,
     if forces is None:
         raise OptionError("`identify_swing` needs `params` to find the swing phases",
                           option="identify_swing", value=True)
-    swing = dataclasses.replace(options, methods=options.methods or METHOD_NAMES,
+    swing = dataclasses.replace(options, methods=options.methods or DEFAULT_METHODS,
                                 sample_windows=swing_windows(forces))
     return analyze(log, swing)
 
@@ -253,6 +310,12 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
         write_json(to_document(analysis, contact_forces=forces), request.json,
                    force=request.force)
         result.written.append(f"results: {request.json}")
+    if request.urdf_out:
+        from legid.urdf_writer import write_analysis_urdf
+
+        written = write_analysis_urdf(analysis, request.urdf_out, force=request.force)
+        result.written.append(f"identified URDF: {request.urdf_out}")
+        result.notes.extend(f"identified URDF: {w}" for w in written.warnings)
     rrd_here = bool(request.rrd and in_process)
     if rrd_here or request.report:
         from legid.predictions import predict_torques
@@ -271,4 +334,4 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
             result.written.append(f"report: {page}")
 
 
-__all__ = ["CommandResult", "OutputRequest", "analyze_log"]
+__all__ = ["CommandResult", "OutputRequest", "analyze_log", "analyze_logs_command"]
