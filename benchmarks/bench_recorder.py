@@ -42,11 +42,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--robots", action="store_true",
                         help="one row per robot (hang, shake, trot, contact forces) instead")
     parser.add_argument("--robot", action="append", help="with --robots: only this robot")
+    parser.add_argument("--trot-only", action="store_true",
+                        help="with --robots: only the trot and its contact sum")
     args = parser.parse_args(argv)
     if args.robots:
         from benchmarks.recorder_robots import run
 
-        print(run(args.robot, args.quick))
+        print(run(args.robot, args.quick, args.trot_only))
         return 0
     duration = 4.0 if args.quick else 16.0
     repeats = 2 if args.quick else 3

@@ -53,6 +53,10 @@ ROBOTS: dict[str, Path | None] = {
 }
 
 
+class _SkipAttached(Exception):
+    """Internal: skip hang and shake."""
+
+
 @dataclass
 class RobotRow:
     """One robot's figures (None: not measured)."""
@@ -86,16 +90,23 @@ def _analyze(*args: str) -> subprocess.CompletedProcess[str]:
                           capture_output=True, text=True, check=False)
 
 
-def measure(name: str, urdf: Path | None, *, short_s: float, trot_s: float, tmp: Path) -> RobotRow:
-    """Every figure of one robot."""
+def measure(
+    name: str, urdf: Path | None, *, short_s: float, trot_s: float, tmp: Path,
+    trot_only: bool = False,
+) -> RobotRow:
+    """Every figure of one robot (``trot_only``: the trot and its contact sum)."""
     row = RobotRow(name)
     weight = _mass(urdf) * GRAVITY
     hang, shake, trot = tmp / "hang.mcap", tmp / "shake.mcap", tmp / "trot.mcap"
     try:
+        if trot_only:
+            raise _SkipAttached
         row.hang_rtf, _ = _timed(ScenarioConfig(scenario="hang", profile="realistic",
                                                 duration_s=trot_s, urdf=urdf), hang)
         row.shake_rtf, _ = _timed(ScenarioConfig(scenario="shake", duration_s=short_s,
                                                  urdf=urdf), shake)
+    except _SkipAttached:
+        pass
     except LegidError as err:
         row.note = f"hang/shake: {str(err)[:90]}"
         return row
@@ -109,6 +120,8 @@ def measure(name: str, urdf: Path | None, *, short_s: float, trot_s: float, tmp:
     contacts = result.contacts  # type: ignore[attr-defined]
     total = sum(w.force[:, 2] for w in contacts.values())
     row.contact_sum_error = float(np.mean(total) / weight - 1.0)
+    if trot_only:
+        return row
     hang_json, trot_json = tmp / "hang.json", tmp / "trot.json"
     first = _analyze(str(hang), "--json", str(hang_json), "--force")
     second = _analyze(str(trot), "--params", str(hang_json), "--json", str(trot_json), "--force")
@@ -150,7 +163,7 @@ def table(rows: list[RobotRow], short_s: float, trot_s: float) -> str:
     return "\n".join(lines)
 
 
-def run(names: list[str] | None, quick: bool) -> str:
+def run(names: list[str] | None, quick: bool, trot_only: bool = False) -> str:
     """Measure the robots ``names`` (all when None) and return the Markdown section."""
     short_s, trot_s = (2.0, 4.0) if quick else (4.0, 20.0)
     rows = []
@@ -160,7 +173,8 @@ def run(names: list[str] | None, quick: bool) -> str:
         if urdf is not None and not urdf.is_file():
             continue
         with tempfile.TemporaryDirectory() as tmp:
-            row = measure(name, urdf, short_s=short_s, trot_s=trot_s, tmp=Path(tmp))
+            row = measure(name, urdf, short_s=short_s, trot_s=trot_s, tmp=Path(tmp),
+                          trot_only=trot_only)
         print(row, file=sys.stderr, flush=True)
         rows.append(row)
     return table(rows, short_s, trot_s)

@@ -1,6 +1,7 @@
 """Whole-body trot controller on joint torques, for any quadruped with 3 or 4 joints per leg.
 
-One control step (every simulation step), on pinocchio's free-flyer model of the URDF:
+One control step (every second simulation step, 500 Hz at 1 kHz, as a robot's whole-body
+controller runs; the friction feed-forward every step), on pinocchio's free-flyer model:
 
 1. **Gait** (``recorder.gait``): diagonal pairs, each leg in stance for ``duty`` of the cycle;
    a stance leg's load weight rises and falls smoothly around touchdown and lift-off.
@@ -42,6 +43,7 @@ BODY_SPEED_HZ = 1.0  # [Hz] forward position/speed PD bandwidth
 ATTITUDE_HZ = 2.5  # [Hz] roll/pitch/yaw PD bandwidth
 SWING_HZ = 8.0  # [Hz] swing foot PD bandwidth
 POSTURE_HZ = 4.0  # [Hz] null-space joint PD of redundant legs
+CONTROL_DIVIDER = 2  # the law runs every 2nd step (500 Hz at 1 kHz), held in between
 FRICTION_SHARE = 0.7  # foot forces stay inside this share of the friction coefficient
 _REGULARIZATION = 1e-6  # relative regularization of the force distribution
 
@@ -106,6 +108,8 @@ class TrotController:
         self._cols = [np.array([self._sim_col[int(v)] for v in leg.v_index]) for leg in self.legs]
         self._setup_gains()
         self._start: FloatArray | None = None
+        self._held: FloatArray | None = None
+        self._step = 0
         self._liftoff = np.zeros((4, 3))
         self._was_swing = np.zeros(4, dtype=bool)
         self._prev_target = np.zeros((4, 3))
@@ -145,7 +149,9 @@ class TrotController:
         velocity: FloatArray,
         omega: FloatArray,
     ) -> FloatArray:
-        """Motor torques (J,) [N·m] at time t [s].
+        """Motor torques (J,) [N·m] at time t [s]: the whole-body law, updated every
+        ``CONTROL_DIVIDER`` steps and held in between, plus the friction feed-forward of every
+        step.
 
         Args:
             q, dq: (J,) joint positions [rad] and velocities [rad/s].
@@ -153,6 +159,19 @@ class TrotController:
             velocity, omega: (3,) its origin's linear [m/s] and angular [rad/s] velocity in the
                 world.
         """
+        fv, fc, fo = self.friction
+        friction = fv * dq + fc * np.sign(dq) + fo
+        self._step += 1
+        if self._held is not None and (self._step - 1) % CONTROL_DIVIDER:
+            return self._held + friction
+        self._held = self._control(t, q, dq, position, world_from_base, velocity, omega)
+        return self._held + friction
+
+    def _control(
+        self, t: float, q: FloatArray, dq: FloatArray, position: FloatArray,
+        world_from_base: FloatArray, velocity: FloatArray, omega: FloatArray,
+    ) -> FloatArray:
+        """The whole-body law without the friction feed-forward (see :meth:`torque`)."""
         free, data = self.free, self.data
         qp = self.joints.config(q, position, world_from_base)
         vp = np.zeros(free.nv)
@@ -218,8 +237,6 @@ class TrotController:
                 null = self._eye4 - jl.T @ np.linalg.solve(jl @ jl.T, jl)
                 tau[cols] += null.T @ (self.posture_kp[cols] * (self.q_stand[cols] - q[cols])
                                        - self.posture_kd[cols] * dq[cols])
-        fv, fc, fo = self.friction
-        tau += fv * dq + fc * np.sign(dq) + fo
         return tau
 
     def _begin(self, com: FloatArray, world_from_base: FloatArray) -> FloatArray:
