@@ -53,10 +53,6 @@ ROBOTS: dict[str, Path | None] = {
 }
 
 
-class _SkipAttached(Exception):
-    """Internal: skip hang and shake."""
-
-
 @dataclass
 class RobotRow:
     """One robot's figures (None: not measured)."""
@@ -98,18 +94,15 @@ def measure(
     row = RobotRow(name)
     weight = _mass(urdf) * GRAVITY
     hang, shake, trot = tmp / "hang.mcap", tmp / "shake.mcap", tmp / "trot.mcap"
-    try:
-        if trot_only:
-            raise _SkipAttached
-        row.hang_rtf, _ = _timed(ScenarioConfig(scenario="hang", profile="realistic",
-                                                duration_s=trot_s, urdf=urdf), hang)
-        row.shake_rtf, _ = _timed(ScenarioConfig(scenario="shake", duration_s=short_s,
-                                                 urdf=urdf), shake)
-    except _SkipAttached:
-        pass
-    except LegidError as err:
-        row.note = f"hang/shake: {str(err)[:90]}"
-        return row
+    if not trot_only:
+        try:
+            row.hang_rtf, _ = _timed(ScenarioConfig(scenario="hang", profile="realistic",
+                                                    duration_s=trot_s, urdf=urdf), hang)
+            row.shake_rtf, _ = _timed(ScenarioConfig(scenario="shake", duration_s=short_s,
+                                                     urdf=urdf), shake)
+        except LegidError as err:
+            row.note = f"hang/shake: {str(err)[:90]}"
+            return row
     try:
         row.trot_rtf, result = _timed(ScenarioConfig(scenario="trot", profile="realistic",
                                                      duration_s=trot_s, urdf=urdf), trot)
