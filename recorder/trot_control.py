@@ -224,7 +224,7 @@ class TrotController:
                 landing = (hip + 0.5 * p.stance_s * vcom[:2]
                            + p.raibert_gain * (vcom[:2] - v_cmd[:2]))
                 target = self._swing_target(self._liftoff[i], landing, s, amplitude)
-                v_target = (target - self._prev_target[i]) / self.dt
+                v_target = (target - self._prev_target[i]) / (self.dt * CONTROL_DIVIDER)
                 self._prev_target[i] = target
                 v_foot = jacs[i] @ vp
                 cmd = self.lam[i] @ (w_sw * w_sw * (target - points[i])
