@@ -70,7 +70,8 @@ class Setup:
         limbs: the limbs to analyze, in order.
         joint_names: the column order of the conditioned joint arrays.
         rate_hz: sample rate [Hz].
-        settings: the filter of the joint signals (q, q̇, q̈, τ).
+        settings: the filter of the torques (and of every joint's q without
+            ``joint_settings``).
         imu_settings: the filter of the IMU signals, or None without IMU.
         imu_frame_id: the IMU's frame, or None without IMU.
         velocity_convention: how the log's velocities relate in time to positions.
@@ -82,8 +83,11 @@ class Setup:
             than gyro noise and bias).
         encoder: the encoders' error model (``direct`` corrects for it), or None.
         block_samples: samples per block when the log is streamed, None for a whole log.
+        joint_settings: each joint's q filter, in ``joint_names`` order (empty: ``settings``).
         prior: standard parameters (name -> value) the ``consistent`` method regularizes
             towards: the ``prior_urdf``'s, or the model's; None when ``consistent`` is not run.
+        ablated: what of the body's measured motion an ablation leaves out of the model while
+            the body moves (e.g. "the body's rotation (`rotation`)"), or None.
     """
 
     log: LogFacts
@@ -103,7 +107,9 @@ class Setup:
     body_rotates: bool
     encoder: EncoderNoise | None
     block_samples: int | None
+    joint_settings: tuple[FilterSettings, ...] = ()
     prior: Mapping[str, float] | None = None
+    ablated: str | None = None
 
     @property
     def source(self) -> str:
@@ -144,12 +150,15 @@ class MethodOutcome:
 
     Attributes:
         result: estimates, standard errors, condition numbers, residuals (identification part).
-        holdout_rms: (n,) RMS of measured − predicted torque on the held-out part [N·m], or None
-            when there is no held-out part.
+        holdout_rms: (n,) RMS of measured − predicted torque on the held-out part's moving
+            samples [N·m], or None when there is no held-out part.
+        holdout_rms_all: (n,) the same over every held-out sample [N·m] (the literature's
+            validation RMS), or None.
     """
 
     result: MethodResult
     holdout_rms: FloatArray | None
+    holdout_rms_all: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -160,14 +169,16 @@ class LimbAnalysis:
         dynamics: the limb's equations with its base parameters (found from the data's own
             regressor); ``dynamics.predict`` evaluates them on any signals.
         true_values: (n_b,) true base parameters when the log carries the truth, else None.
-        torque_rms: (n,) RMS of the measured torque on the held-out part [N·m] (scale of
-            ``holdout_rms``), or None.
+        torque_rms: (n,) RMS of the measured torque on the held-out part's moving samples
+            [N·m] (scale of ``holdout_rms``), or None.
         methods: method name -> outcome.
         moving_fraction: share of the log's samples where every joint of the limb moves (the
             samples identification and validation use; see ``legid.sample_selection``).
         warnings: what the limb's analysis noticed.
         predictions: with ``keep_predictions``: method name (and :data:`TRUTH` when known) ->
             (N, n) torque [N·m] predicted on every sample of the log; else None.
+        torque_rms_all: (n,) RMS of the measured torque on every held-out sample [N·m] (scale of
+            ``holdout_rms_all``), or None.
     """
 
     dynamics: LimbDynamics
@@ -177,6 +188,7 @@ class LimbAnalysis:
     moving_fraction: float = 1.0
     warnings: tuple[str, ...] = ()
     predictions: Mapping[str, FloatArray] | None = None
+    torque_rms_all: FloatArray | None = None
 
     @property
     def limb(self) -> Limb:
