@@ -2,7 +2,7 @@
 knows, and contact forces estimated on the trot from a realistic hang identification.
 
 For each robot (skipped when its URDF is not installed): real-time factor of each scenario
-(simulated seconds per wall-clock second, ``record`` including the MCAP file), whether the trot
+(simulated seconds per CPU second of this process, ``record`` including the MCAP file), whether the trot
 fell (and when), the contact-sum error of the trot (mean of Σ_feet F_z over the log against
 m·g, m from pinocchio; a trot's mean vertical ground force is the weight up to m·Δv_z / T), and
 the issue's target: ``legid-analyze hang.mcap --json hang.json`` then
@@ -133,13 +133,19 @@ def _cell(value: float | None, fmt: str) -> str:
     return "–" if value is None else format(value, fmt)
 
 
+def _factor(value: float | None) -> str:
+    return "–" if value is None else f"{value:.2f}x"
+
+
 def table(rows: list[RobotRow], short_s: float, trot_s: float) -> str:
     """The Markdown section."""
     lines = [
         "### Recorder per robot (`python -m benchmarks.bench_recorder --robots`)\n",
         f"hang {trot_s:g} s (realistic), shake {short_s:g} s (ideal), trot {trot_s:g} s "
-        "(realistic), 1 kHz, `record` (simulation + MCAP); real-time factor = simulated / wall "
-        "time. Contact sum: mean Σ F_z over the trot vs m·g. Force error: worst foot's vertical "
+        "(realistic), 1 kHz, `record` (simulation + MCAP); real-time factor = simulated time / "
+        "CPU time of the process (on a loaded shared machine the wall clock is several times "
+        f"longer; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at the end). "
+        "Contact sum: mean Σ F_z over the trot vs m·g. Force error: worst foot's vertical "
         "RMS from `legid-analyze trot.mcap --params hang.json`, as a share of m·g / 4 "
         "(target ≤ 5 %).\n",
         "| robot | hang | shake | trot | trot outcome | contact sum | force error | note |",
@@ -149,9 +155,9 @@ def table(rows: list[RobotRow], short_s: float, trot_s: float) -> str:
         contact = None if r.contact_sum_error is None else 100 * r.contact_sum_error
         force = None if r.force_error_share is None else 100 * r.force_error_share
         lines.append(
-            f"| {r.name} | {_cell(r.hang_rtf, '.1f')}x | {_cell(r.shake_rtf, '.1f')}x | "
-            f"{_cell(r.trot_rtf, '.2f')}x | {r.trot_outcome} | {_cell(contact, '+.2f')} % | "
-            f"{_cell(force, '.1f')} % | {r.note} |"
+            f"| {r.name} | {_factor(r.hang_rtf)} | {_factor(r.shake_rtf)} | "
+            f"{_factor(r.trot_rtf)} | {r.trot_outcome} | {_cell(contact, '+.3f')} % | "
+            f"{_cell(force, '.2f')} % | {r.note} |"
         )
     return "\n".join(lines)
 
