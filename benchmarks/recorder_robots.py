@@ -2,8 +2,8 @@
 knows, and contact forces estimated on the trot from a realistic hang identification.
 
 For each robot (skipped when its URDF is not installed): real-time factor of each scenario
-(simulated seconds per CPU second of this process, ``record`` including the MCAP file), whether the trot
-fell (and when), the contact-sum error of the trot (mean of Σ_feet F_z over the log against
+(simulated seconds per CPU second of this process, ``record`` including the MCAP file),
+whether the trot fell (and when), the contact-sum error of the trot (mean of Σ_feet F_z over the log against
 m·g, m from pinocchio; a trot's mean vertical ground force is the weight up to m·Δv_z / T), and
 the issue's target: ``legid-analyze hang.mcap --json hang.json`` then
 ``legid-analyze trot.mcap --params hang.json --json trot.json``, each foot's vertical RMS error
@@ -15,6 +15,7 @@ against 5 % of the weight share m·g / 4.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import sysconfig
