@@ -4,8 +4,8 @@ knows, and contact forces estimated on the trot from a realistic hang identifica
 For each robot (skipped when its URDF is not installed): real-time factor of each scenario
 (simulated seconds per CPU second of this process, ``record`` including the MCAP file),
 whether the trot fell (and when), the contact-sum error of the trot (mean of Σ_feet F_z over
-the log against m·g, m from pinocchio; a trot's mean vertical ground force is the weight up to m·Δv_z / T), and
-the issue's target: ``legid-analyze hang.mcap --json hang.json`` then
+the log against m·g, m from pinocchio; a trot's mean vertical ground force is the weight up to
+m·Δv_z / T), and the issue's target: ``legid-analyze hang.mcap --json hang.json`` then
 ``legid-analyze trot.mcap --params hang.json --json trot.json``, each foot's vertical RMS error
 against 5 % of the weight share m·g / 4.
 
@@ -158,7 +158,7 @@ def table(rows: list[RobotRow], short_s: float, trot_s: float) -> str:
         lines.append(
             f"| {r.name} | {_factor(r.hang_rtf)} | {_factor(r.shake_rtf)} | "
             f"{_factor(r.trot_rtf)} | {r.trot_outcome} | {_cell(contact, '+.3f')} % | "
-            f"{_cell(force, ".2f")} % | {r.note} |"
+            f"{_cell(force, '.2f')} % | {r.note} |"
         )
     return "\n".join(lines)
 
