@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pybullet_data
 
+from legid import io
 from legid.errors import LegidError
 from legid.model import RobotModel
 from recorder.scenarios import ScenarioConfig, record
@@ -111,7 +112,8 @@ def measure(
         row.trot_outcome = str(err)[:110]
         return row
     row.trot_outcome = "completed"
-    contacts = result.contacts  # type: ignore[attr-defined]
+    del result  # record() returns a summary; the contact truth is read back from the log
+    contacts = io.read_recording(trot).contacts
     total = sum(w.force[:, 2] for w in contacts.values())
     row.contact_sum_error = float(np.mean(total) / weight - 1.0)
     if trot_only:
