@@ -2,10 +2,10 @@
 knows, and contact forces estimated on the trot from a realistic hang identification.
 
 For each robot (skipped when its URDF is not installed): real-time factor of each scenario
-(simulated seconds per wall-clock second, ``record`` including the MCAP file), whether the trot
-fell (and when), the contact-sum error of the trot (mean of Σ_feet F_z over the log against
-m·g, m from pinocchio; a trot's mean vertical ground force is the weight up to m·Δv_z / T), and
-the issue's target: ``legid-analyze hang.mcap --json hang.json`` then
+(simulated seconds per CPU second of this process, ``record`` including the MCAP file),
+whether the trot fell (and when), the contact-sum error of the trot (mean of Σ_feet F_z over
+the log against m·g, m from pinocchio; a trot's mean vertical ground force is the weight up to
+m·Δv_z / T), and the issue's target: ``legid-analyze hang.mcap --json hang.json`` then
 ``legid-analyze trot.mcap --params hang.json --json trot.json``, each foot's vertical RMS error
 against 5 % of the weight share m·g / 4.
 
@@ -15,6 +15,7 @@ against 5 % of the weight share m·g / 4.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import sysconfig
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pybullet_data
 
+from legid import io
 from legid.errors import LegidError
 from legid.model import RobotModel
 from recorder.scenarios import ScenarioConfig, record
@@ -75,9 +77,10 @@ def _mass(urdf: Path | None) -> float:
 
 
 def _timed(config: ScenarioConfig, out: Path) -> tuple[float, object]:
-    start = time.perf_counter()
+    """Real-time factor on CPU time (simulated / CPU seconds of this process) and the result."""
+    start = time.process_time()
     result = record(config, out, force=True)
-    return config.duration_s / (time.perf_counter() - start), result
+    return config.duration_s / (time.process_time() - start), result
 
 
 def _analyze(*args: str) -> subprocess.CompletedProcess[str]:
@@ -85,19 +88,23 @@ def _analyze(*args: str) -> subprocess.CompletedProcess[str]:
                           capture_output=True, text=True, check=False)
 
 
-def measure(name: str, urdf: Path | None, *, short_s: float, trot_s: float, tmp: Path) -> RobotRow:
-    """Every figure of one robot."""
+def measure(
+    name: str, urdf: Path | None, *, short_s: float, trot_s: float, tmp: Path,
+    trot_only: bool = False,
+) -> RobotRow:
+    """Every figure of one robot (``trot_only``: the trot and its contact sum)."""
     row = RobotRow(name)
     weight = _mass(urdf) * GRAVITY
     hang, shake, trot = tmp / "hang.mcap", tmp / "shake.mcap", tmp / "trot.mcap"
-    try:
-        row.hang_rtf, _ = _timed(ScenarioConfig(scenario="hang", profile="realistic",
-                                                duration_s=trot_s, urdf=urdf), hang)
-        row.shake_rtf, _ = _timed(ScenarioConfig(scenario="shake", duration_s=short_s,
-                                                 urdf=urdf), shake)
-    except LegidError as err:
-        row.note = f"hang/shake: {str(err)[:90]}"
-        return row
+    if not trot_only:
+        try:
+            row.hang_rtf, _ = _timed(ScenarioConfig(scenario="hang", profile="realistic",
+                                                    duration_s=trot_s, urdf=urdf), hang)
+            row.shake_rtf, _ = _timed(ScenarioConfig(scenario="shake", duration_s=short_s,
+                                                     urdf=urdf), shake)
+        except LegidError as err:
+            row.note = f"hang/shake: {str(err)[:90]}"
+            return row
     try:
         row.trot_rtf, result = _timed(ScenarioConfig(scenario="trot", profile="realistic",
                                                      duration_s=trot_s, urdf=urdf), trot)
@@ -105,9 +112,12 @@ def measure(name: str, urdf: Path | None, *, short_s: float, trot_s: float, tmp:
         row.trot_outcome = str(err)[:110]
         return row
     row.trot_outcome = "completed"
-    contacts = result.contacts  # type: ignore[attr-defined]
+    del result  # record() returns a summary; the contact truth is read back from the log
+    contacts = io.read_recording(trot).contacts
     total = sum(w.force[:, 2] for w in contacts.values())
     row.contact_sum_error = float(np.mean(total) / weight - 1.0)
+    if trot_only:
+        return row
     hang_json, trot_json = tmp / "hang.json", tmp / "trot.json"
     first = _analyze(str(hang), "--json", str(hang_json), "--force")
     second = _analyze(str(trot), "--params", str(hang_json), "--json", str(trot_json), "--force")
@@ -126,13 +136,19 @@ def _cell(value: float | None, fmt: str) -> str:
     return "–" if value is None else format(value, fmt)
 
 
+def _factor(value: float | None) -> str:
+    return "–" if value is None else f"{value:.2f}x"
+
+
 def table(rows: list[RobotRow], short_s: float, trot_s: float) -> str:
     """The Markdown section."""
     lines = [
         "### Recorder per robot (`python -m benchmarks.bench_recorder --robots`)\n",
         f"hang {trot_s:g} s (realistic), shake {short_s:g} s (ideal), trot {trot_s:g} s "
-        "(realistic), 1 kHz, `record` (simulation + MCAP); real-time factor = simulated / wall "
-        "time. Contact sum: mean Σ F_z over the trot vs m·g. Force error: worst foot's vertical "
+        "(realistic), 1 kHz, `record` (simulation + MCAP); real-time factor = simulated time / "
+        "CPU time of the process (on a loaded shared machine the wall clock is several times "
+        f"longer; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at the end). "
+        "Contact sum: mean Σ F_z over the trot vs m·g. Force error: worst foot's vertical "
         "RMS from `legid-analyze trot.mcap --params hang.json`, as a share of m·g / 4 "
         "(target ≤ 5 %).\n",
         "| robot | hang | shake | trot | trot outcome | contact sum | force error | note |",
@@ -142,14 +158,14 @@ def table(rows: list[RobotRow], short_s: float, trot_s: float) -> str:
         contact = None if r.contact_sum_error is None else 100 * r.contact_sum_error
         force = None if r.force_error_share is None else 100 * r.force_error_share
         lines.append(
-            f"| {r.name} | {_cell(r.hang_rtf, '.1f')}x | {_cell(r.shake_rtf, '.1f')}x | "
-            f"{_cell(r.trot_rtf, '.2f')}x | {r.trot_outcome} | {_cell(contact, '+.2f')} % | "
-            f"{_cell(force, '.1f')} % | {r.note} |"
+            f"| {r.name} | {_factor(r.hang_rtf)} | {_factor(r.shake_rtf)} | "
+            f"{_factor(r.trot_rtf)} | {r.trot_outcome} | {_cell(contact, '+.3f')} % | "
+            f"{_cell(force, '.2f')} % | {r.note} |"
         )
     return "\n".join(lines)
 
 
-def run(names: list[str] | None, quick: bool) -> str:
+def run(names: list[str] | None, quick: bool, trot_only: bool = False) -> str:
     """Measure the robots ``names`` (all when None) and return the Markdown section."""
     short_s, trot_s = (2.0, 4.0) if quick else (4.0, 20.0)
     rows = []
@@ -159,7 +175,8 @@ def run(names: list[str] | None, quick: bool) -> str:
         if urdf is not None and not urdf.is_file():
             continue
         with tempfile.TemporaryDirectory() as tmp:
-            row = measure(name, urdf, short_s=short_s, trot_s=trot_s, tmp=Path(tmp))
+            row = measure(name, urdf, short_s=short_s, trot_s=trot_s, tmp=Path(tmp),
+                          trot_only=trot_only)
         print(row, file=sys.stderr, flush=True)
         rows.append(row)
     return table(rows, short_s, trot_s)

@@ -500,6 +500,13 @@ class _TrotRun:
                         contacts.record(i)  # summed over the sub-steps
                     q[i + 1], dq[i + 1] = sim.joint_state()
                     rows[i + 1] = sim.base_sample()
+                touched = np.flatnonzero(np.abs(contacts.base_force).sum(axis=1) > 0.0)
+                if touched.size:
+                    raise SimulationError(
+                        f"the robot's body touched the ground at t = {(k0 + touched[0]) * dt:.2f}"
+                        " s (a contact on no limb, which no /contacts topic carries); try a "
+                        "slower --trot-speed or a higher --stand-height"
+                    )
                 wrenches = contacts.wrenches()
                 if f.substeps > 1:
                     wrenches = {foot: (force / f.substeps, torque / f.substeps)
