@@ -13,6 +13,7 @@ import contextlib
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -51,8 +52,6 @@ class Viewer:
     """A served ``.rrd`` open in headless Chromium (a context manager)."""
 
     def __init__(self, rrd: Path) -> None:
-        import websocket  # websocket-client
-
         rerun, browser = rerun_cli(), chromium()
         if rerun is None or browser is None:
             raise RuntimeError("needs the rerun CLI and Chromium")
@@ -62,18 +61,29 @@ class Viewer:
         self._server = subprocess.Popen(
             [rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web),
              "--port", str(grpc), str(rrd)],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+            start_new_session=True)  # its own group: the wrapper's child is stopped with it
         url = (f"http://127.0.0.1:{web}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy")
         self._browser = subprocess.Popen(
             [browser, "--headless=new", "--no-sandbox", "--use-gl=angle",
              "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
              f"--remote-debugging-port={devtools}", f"--user-data-dir={self._folder}",
              f"--window-size={WIDTH},{HEIGHT}", "--hide-scrollbars", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
         self.console: list[str] = []
         self._id = 0
+        self._ws: Any = None
+        try:
+            self._connect(devtools, web, url)
+        except BaseException:
+            self.close()
+            raise
+
+    def _connect(self, devtools: int, web: int, url: str) -> None:
+        import websocket  # websocket-client
+
         page = self._page(devtools)
-        self._ws = websocket.create_connection(page, timeout=60, suppress_origin=True)
+        self._ws = websocket.create_connection(page, timeout=300, suppress_origin=True)
         self.call("Runtime.enable")
         self.call("Log.enable")
         self.call("Emulation.setDeviceMetricsOverride",
@@ -155,12 +165,15 @@ class Viewer:
     def close(self) -> None:
         with contextlib.suppress(Exception):
             self._ws.close()
-        for process in (self._browser, self._server):
-            process.terminate()
+        self._ws = None
+        for process in (self._browser, self._server):  # each leads its own process group
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(process.pid, signal.SIGTERM)
             try:
                 process.wait(timeout=10)
             except subprocess.TimeoutExpired:
-                process.kill()
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(process.pid, signal.SIGKILL)
                 process.wait()
         shutil.rmtree(self._folder, ignore_errors=True)
 

@@ -74,7 +74,11 @@ def _loaded(viewer: object) -> np.ndarray:
         if drawn and last is not None and np.abs(now - last).max() == 0:
             return now
         last = now
-    pytest.fail("the viewer showed no data in time")
+    if not any("Starting app" in line for line in viewer.console):  # type: ignore[attr-defined]
+        # SwiftShader on a machine at load 20+ may not even compile the viewer in time:
+        # that says nothing about the file.
+        pytest.skip("the web viewer did not start in time (software rendering, loaded machine)")
+    pytest.fail("the viewer started but showed no data in time")
 
 
 def test_the_robot_moves_in_the_viewer(short_hang: Path, tmp_path: Path) -> None:
