@@ -15,6 +15,7 @@ from legid import AnalysisOptions, analyze
 from legid.cli import run
 from legid.diagnostics import BackgroundRrdWriter, can_write_in_background, paths, write_rrd
 from legid.diagnostics.background import DiagnosticsError
+from legid.diagnostics.decimation import display_rows
 from legid.errors import UsageError
 
 pytestmark = pytest.mark.skipif(not can_write_in_background(), reason="needs fork (Linux)")
@@ -53,10 +54,12 @@ def test_background_file_has_the_in_process_content(log: Path, tmp_path: Path, k
         b, paths.SUMMARY, "TextDocument:text")
     assert f"| samples | {analysis.n_samples} at" in str(
         column(a, paths.SUMMARY, "TextDocument:text")[0])
-    # The torques are the analysis's own: the measured column is the filtered torque.
-    col = analysis.inputs.signals.joint_names.index("RH_KFE")
+    # The torques are the analysis's own: the measured column is the filtered torque (every
+    # k-th sample: the file is decimated for display).
+    sig = analysis.inputs.signals
+    col = sig.joint_names.index("RH_KFE")
     np.testing.assert_array_equal(scalars(a, paths.torques("RH", "RH_KFE"))[:, 0],
-                                  analysis.inputs.signals.tau[:, col])
+                                  sig.tau[display_rows(sig.t_s, full_rate=False), col])
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
 
 
@@ -71,10 +74,13 @@ def test_abort_leaves_no_file(log: Path, tmp_path: Path) -> None:
 def test_an_analysis_error_aborts_the_writer(tmp_path: Path, log: Path) -> None:
     target = tmp_path / "out.rrd"
     writer = BackgroundRrdWriter(target)
-    bad = AnalysisOptions(limbs=("LF",), methods=("direct",), min_speed=1e6)  # nothing moves
-    with pytest.raises(Exception, match="faster than"):
+    def fail(limb: object) -> None:  # an error after the writer started (identification)
+        raise RuntimeError("the identification failed")
+
+    with pytest.raises(RuntimeError, match="identification failed"):
         try:
-            analyze(log, bad, on_conditioned=writer.start)
+            analyze(log, AnalysisOptions(limbs=("LF",), methods=("direct",)),
+                    on_conditioned=writer.start, on_limb=fail)
         finally:
             writer.abort()
     assert os.listdir(tmp_path) == []

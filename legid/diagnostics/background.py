@@ -289,7 +289,9 @@ _PR_SET_PDEATHSIG = 1
 
 def _die_with_parent(parent_pid: int) -> None:
     """Have the kernel send SIGTERM to this process when its parent dies (Linux), and exit now
-    if the parent already died (the fork and the request race)."""
+    if the parent already died (the fork and the request race). The kernel tracks the parent
+    *thread* that forked: :meth:`BackgroundRrdWriter.start` must run on a thread that outlives
+    the writer (``legid-analyze`` forks from its main thread)."""
     with contextlib.suppress(OSError, AttributeError):
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
