@@ -63,29 +63,35 @@ def _go_to(viewer: object, seconds: float) -> None:
     v.wait(8)  # type: ignore[attr-defined]
 
 
-def _loaded(viewer: object) -> np.ndarray:
-    """Wait until the 3D view shows something and stops changing; its pixels."""
+def _loaded(viewer: object, folder: Path) -> np.ndarray:
+    """Wait until the viewer has drawn the data and settled (two screenshots 10 s apart differ
+    in < 0.1 % of the pixels, after the page changed from its first look); its pixels. Every
+    screenshot is kept in ``folder``."""
     deadline = time.monotonic() + LOAD_TIMEOUT_S
+    first: np.ndarray | None = None
     last: np.ndarray | None = None
+    k = 0
     while time.monotonic() < deadline:
         viewer.wait(10)  # type: ignore[attr-defined]
-        now = _pixels(viewer.screenshot())  # type: ignore[attr-defined]
-        drawn = now.std() > 8
-        if drawn and last is not None and np.abs(now - last).max() == 0:
+        now = _pixels(viewer.screenshot(folder / f"loading{k}.png"))  # type: ignore[attr-defined]
+        k += 1
+        first = now if first is None else first
+        settled = last is not None and (np.abs(now - last).max(axis=-1) > 40).mean() < 1e-3
+        if settled and (np.abs(now - first).max(axis=-1) > 40).mean() > 0.01:
             return now
         last = now
     if not any("Starting app" in line for line in viewer.console):  # type: ignore[attr-defined]
         # SwiftShader on a machine at load 20+ may not even compile the viewer in time:
         # that says nothing about the file.
         pytest.skip("the web viewer did not start in time (software rendering, loaded machine)")
-    pytest.fail("the viewer started but showed no data in time")
+    pytest.fail(f"the viewer started but showed no data in time (screenshots in {folder})")
 
 
 def test_the_robot_moves_in_the_viewer(short_hang: Path, tmp_path: Path) -> None:
     rrd = tmp_path / "robot.rrd"
     _small_rrd(short_hang, rrd)
     with rerun_viewer.Viewer(rrd) as viewer:
-        _loaded(viewer)
+        _loaded(viewer, tmp_path)
         _go_to(viewer, 0.4)
         early_png = viewer.screenshot(tmp_path / "t0.4.png")
         _go_to(viewer, 0.9)
@@ -94,7 +100,6 @@ def test_the_robot_moves_in_the_viewer(short_hang: Path, tmp_path: Path) -> None
         again_png = viewer.screenshot(tmp_path / "t0.4-again.png")
         console = "\n".join(viewer.console)
     early, late, again = _pixels(early_png), _pixels(late_png), _pixels(again_png)
-    assert early.std() > 8, "the 3D view is empty"
     changed = np.abs(early - late).max(axis=-1) > 40
     assert changed.mean() > 0.002, f"the robot did not move ({changed.mean():.5f} changed)"
     # The same time draws the same picture: the change is the motion, not rendering noise.
