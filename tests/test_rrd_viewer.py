@@ -28,9 +28,9 @@ pytestmark = [
 ]
 
 #: The time field of the time panel, in page pixels at the viewer's 1600×1000 window.
-TIME_FIELD = (360, 765)
+TIME_FIELD = (366, 864)
 #: The 3D view's area (left, top, right, bottom) with the side panels hidden.
-VIEW_BOX = (20, 60, 1580, 740)
+VIEW_BOX = (20, 60, 1580, 840)
 #: Software rendering takes 30–45 s to show the data on an idle machine.
 LOAD_TIMEOUT_S = 420
 
@@ -58,7 +58,7 @@ def _go_to(viewer: object, seconds: float) -> None:
     v = viewer
     v.click(*TIME_FIELD)  # type: ignore[attr-defined]
     v.key("a", "KeyA", 65, modifiers=2)  # type: ignore[attr-defined]  # Ctrl+A
-    v.call("Input.insertText", {"text": f"{seconds}"})  # type: ignore[attr-defined]
+    v.call("Input.insertText", {"text": f"{seconds}s"})  # type: ignore[attr-defined]
     v.key("Enter", "Enter", 13)  # type: ignore[attr-defined]
     v.wait(8)  # type: ignore[attr-defined]
 

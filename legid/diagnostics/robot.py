@@ -76,7 +76,7 @@ def camera(recording: Recording, frame: str, reach_m: float) -> RobotView:
     centre = (np.asarray(pose.translation, dtype=np.float64)[0]
               if pose is not None and len(pose.translation) else np.zeros(3))
     target = centre + np.array([0.0, 0.0, -0.3 * reach_m])
-    eye = target + reach_m * np.array([2.2, 2.6, 1.4])
+    eye = target + reach_m * np.array([1.3, 1.6, 0.9])
     return RobotView(frame, (float(target[0]), float(target[1]), float(target[2])),
                      (float(eye[0]), float(eye[1]), float(eye[2])))
 
