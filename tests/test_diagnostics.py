@@ -178,7 +178,7 @@ def test_robot_is_animated_with_the_recorded_joints(
                            dtype=np.float64).reshape(-1, 4)
         urdf_joint = tree.get_joint_by_name(joint)
         assert urdf_joint is not None
-        assert child == [[urdf_joint.child_link]]  # static: one row for the whole log
+        assert child and all(c == [urdf_joint.child_link] for c in child)  # every row
         assert quats.shape[0] > 10
         # Joint motion changes the joint's rotation: the quaternions are not all the rest pose.
         assert np.ptp(quats, axis=0).max() > 1e-3

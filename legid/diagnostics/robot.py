@@ -281,9 +281,8 @@ def revolute_quaternions(
 def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Recording,
                     full_rate: bool) -> list[str]:
     """Every joint's parent_from_child transform on its own entity: fixed joints and joints
-    without data once, statically, at rest; the others' frames and translation statically and
-    their rotation (revolute) or whole transform (prismatic) per decimated sample. Returns the
-    movable joints without data."""
+    without data once, statically, at rest; the others' whole transform per decimated sample.
+    Returns the movable joints without data."""
     joints = recording.joints
     rows = display_rows(joints.t_ns, full_rate=full_rate, scale=1e-9)
     t_s = (joints.t_ns[rows] - joints.t_ns[0]) * 1e-9
@@ -301,11 +300,13 @@ def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Reco
             columns = joint.compute_transform_columns(values.tolist(), clamp=False)
             rec.send_columns(entity, indexes=index, columns=columns)
             continue
-        rec.log(entity, rr.Transform3D(translation=joint.origin_xyz,
-                                       parent_frame=joint.parent_link,
-                                       child_frame=joint.child_link), static=True)
+        # Whole transforms per sample: a static translation or frame pair beside temporal
+        # rotations leaves the joint at rest in the viewer (seen in the web viewer 0.41).
+        n = values.shape[0]
         rec.send_columns(entity, indexes=index, columns=rr.Transform3D.columns(
-            quaternion=revolute_quaternions(joint.origin_rpy, joint.axis, values)))
+            translation=np.tile(np.asarray(joint.origin_xyz, dtype=np.float64), (n, 1)),
+            quaternion=revolute_quaternions(joint.origin_rpy, joint.axis, values),
+            parent_frame=[joint.parent_link] * n, child_frame=[joint.child_link] * n))
     return missing
 
 
