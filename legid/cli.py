@@ -164,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-rrd", action="store_true", help="do not write the .rrd")
     p.add_argument("--rrd-full-rate", action="store_true",
                    help="log every sample in the .rrd (default: long series decimated for "
-                        "display, ~0.3 MB per second of log)")
+                        "display, ~0.5 MB per second of log)")
     p.add_argument("--mesh-path", action="append", default=[], metavar="DIR",
                    help="folder the .rrd may read the robot's meshes from (repeatable); a URDF "
                         "from the log gets no meshes without it, an --urdf file its own package's")
