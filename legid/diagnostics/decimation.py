@@ -4,8 +4,8 @@ sample, actual values, no averaging); ``full_rate`` keeps every sample.
 
 At 1 kHz this makes the file ~8× smaller (0.48 MB instead of 3.8 MB per second of a 16-joint
 realistic log, ``benchmarks/bench_rrd.py``); what is lost is detail finer than 10 ms, such as
-single-sample spikes between kept samples. The analysis itself (estimates, held-out errors) always uses
-every sample.
+single-sample spikes between kept samples. The analysis itself (estimates, held-out errors)
+always uses every sample.
 """
 
 from __future__ import annotations
