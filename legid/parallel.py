@@ -81,7 +81,7 @@ class DaskRunner:
             if address == "local":
                 self._cluster = LocalCluster(  # type: ignore[no-untyped-call]
                     n_workers=jobs, threads_per_worker=1, processes=True,
-                    dashboard_address=None)
+                    dashboard_address=":0")  # any free port: clusters may share a host
                 self._client = Client(self._cluster)  # type: ignore[no-untyped-call]
             else:
                 self._client = Client(address, timeout=30)  # type: ignore[no-untyped-call]
