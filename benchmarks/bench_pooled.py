@@ -75,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_pooled")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--folder", type=Path, default=None)
+    parser.add_argument("--parts", default="pooled,runners,fleet",
+                        help="comma-separated subset of pooled,runners,fleet")
     parser.add_argument("--no-bias", action="store_true",
                         help="also run the fleet without the IMU biases")
     args = parser.parse_args(argv)
@@ -89,10 +91,13 @@ def main(argv: list[str] | None = None) -> int:
               "\n")
         print(f"### Pooled against single logs: two {long_s:g} s realistic hang logs, limb LF, "
               "`--imu-bias-std 0.00087,0.0098`\n")
-        single = [_medians(legid.analyze(log, options).limbs) for log in logs]
+        parts = set(args.parts.split(","))
+        single = ([_medians(legid.analyze(log, options).limbs) for log in logs]
+                  if "pooled" in parts else [])
         times: dict[str, float] = {}
         runs: dict[str, PooledAnalysis] = {}
-        for label in ("serial", "--jobs 2", "--scheduler local (2 workers)"):
+        labels = ("serial", "--jobs 2", "--scheduler local (2 workers)")
+        for label in labels if "runners" in parts else labels[:1] if single else ():
             start = time.perf_counter()
             work: Runner
             if label == "serial":
@@ -106,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
             finally:
                 work.close()
             times[label] = time.perf_counter() - start
-        pooled = _medians(runs["serial"].analysis.limbs)
+        pooled = _medians(runs["serial"].analysis.limbs) if single else {}
         print("| method | median σ: log 1 | log 2 | pooled | pooled / best single | "
               "median \\|error\\|: log 1 | log 2 | pooled |")
         print("|---|---|---|---|---|---|---|---|")
@@ -115,12 +120,15 @@ def main(argv: list[str] | None = None) -> int:
             s2, e2 = single[1][method]
             print(f"| {method} | {s1:.4g} | {s2:.4g} | {sigma:.4g} | "
                   f"{sigma / min(s1, s2):.2f} | {e1:.4g} | {e2:.4g} | {error:.4g} |")
-        print("\n### Serial, processes, Dask (the same pooled analysis)\n")
-        print("| runner | wall time [s] | largest relative difference from serial |")
-        print("|---|---|---|")
-        for label in times:
+        if "runners" in parts:
+            print("\n### Serial, processes, Dask (the same pooled analysis)\n")
+            print("| runner | wall time [s] | largest relative difference from serial |")
+            print("|---|---|---|")
+        for label in times if "runners" in parts else ():
             diff = 0.0 if label == "serial" else _difference(runs["serial"], runs[label])
             print(f"| {label} | {times[label]:.1f} | {diff:.1e} |")
+        if "fleet" not in parts:
+            return 0
         fleet = folder / "fleet"
         for robot, base, worn in (("healthy", 100, False), ("worn", 200, True)):
             for day in (1, 2, 3):

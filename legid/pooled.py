@@ -168,13 +168,21 @@ def _pool_limb(identifiers: list[LimbIdentifier], setup: Setup) -> LimbAnalysis:
     """Solve one limb from every log's accumulators; hand the results to each log's
     identifier; the pooled limb analysis (held-out sums over all logs)."""
     first = identifiers[0]
-    variants = [
-        Variant(variant.shift, {
-            form: LimbAccumulator.pooled([ident.variants[v].accumulators[form]
-                                          for ident in identifiers])
-            for form in variant.accumulators})
-        for v, variant in enumerate(first.variants)
-    ]
+    forms = tuple(first.variants[0].accumulators)
+
+    def pooled_variant(variant: Variant, parts: list[Variant]) -> Variant:
+        return Variant(variant.shift, {form: LimbAccumulator.pooled(
+            [part.accumulators[form] for part in parts]) for form in forms})
+
+    # The residual IMU bias of each log is its own (a calibration per session): each shifted
+    # run shifts one log's motion, the others' stay nominal, so the covariance sums the
+    # logs' independent contributions.
+    nominal = [ident.variants[0] for ident in identifiers]
+    variants = [pooled_variant(nominal[0], nominal)]
+    for k, ident in enumerate(identifiers):
+        for shifted in ident.variants[1:]:
+            variants.append(pooled_variant(shifted, [shifted if i == k else part
+                                                     for i, part in enumerate(nominal)]))
     results = solve_variants(variants, setup.options.methods, first.dynamics.base,
                              errors_in_variables=any(i.variance is not None for i in identifiers),
                              prior=first.prior)
