@@ -171,8 +171,11 @@ def _pool_limb(identifiers: list[LimbIdentifier], setup: Setup) -> LimbAnalysis:
     forms = tuple(first.variants[0].accumulators)
 
     def pooled_variant(variant: Variant, parts: list[Variant]) -> Variant:
+        # shifted runs are solved plain (``solve_variants``): no error Grams from the
+        # nominal rows of the other logs either
         return Variant(variant.shift, {form: LimbAccumulator.pooled(
-            [part.accumulators[form] for part in parts]) for form in forms})
+            [part.accumulators[form] for part in parts], errors=variant.shift is None)
+            for form in forms})
 
     # The residual IMU bias of each log is its own (a calibration per session): each shifted
     # run shifts one log's motion, the others' stay nominal, so the covariance sums the

@@ -191,7 +191,7 @@ class LimbAccumulator:
         self._block_rows *= 2
 
     @classmethod
-    def pooled(cls, parts: list[LimbAccumulator]) -> LimbAccumulator:
+    def pooled(cls, parts: list[LimbAccumulator], *, errors: bool = True) -> LimbAccumulator:
         """One accumulator of the rows of ``parts`` (e.g. one per log) taken in order.
 
         Each part's batches are merged pairwise up to the longest batch length of the parts,
@@ -199,6 +199,7 @@ class LimbAccumulator:
         batch of one log at a time, with the batch length each log would have alone (pooling
         logs of one length keeps it), and the factors over all rows are those of the stacked
         rows. Adaptive parts keep at most :data:`POOLED_MAX_BLOCKS` batches (then doubled).
+        ``errors=False`` leaves the parts' error Grams out (an exact-regressor accumulator).
         """
         if not parts:
             raise IdentificationError("no accumulator to pool; give at least one")
@@ -221,9 +222,10 @@ class LimbAccumulator:
             while copy._block_rows < size:
                 copy._double_blocks()
             out._blocks.extend(copy.batch_factors())
-            out._error_blocks.extend(copy.batch_error_grams())
+            grams = copy.batch_error_grams()
+            out._error_blocks.extend(grams if errors else np.zeros_like(grams))
             out._n_samples += copy.n_samples
-            out._has_errors = out._has_errors or copy._has_errors
+            out._has_errors = errors and (out._has_errors or copy._has_errors)
         out._block_rows = size
         while auto and len(out._blocks) > POOLED_MAX_BLOCKS:
             out._double_blocks()
