@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from legid.diagnostics import BackgroundRrdWriter
     from legid.parameter_files import LimbParameters
     from legid.pooled import PooledAnalysis
+    from legid.validation import Validation
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,8 @@ class OutputRequest:
         in_process: write the ``.rrd`` in this process (no forked writer).
         urdf_out: where to write the robot's URDF with the ``consistent`` estimates' inertials
             and joint friction, or None.
+        rrd_full_rate: log every sample in the ``.rrd`` (default: decimated for display).
+        mesh_paths: folders the ``.rrd`` may read the robot's meshes from.
     """
 
     json: str | None = None
@@ -58,6 +61,8 @@ class OutputRequest:
     force: bool = False
     in_process: bool = False
     urdf_out: str | None = None
+    rrd_full_rate: bool = False
+    mesh_paths: tuple[str, ...] = ()
 
 
 @dataclass
@@ -69,10 +74,13 @@ class CommandResult:
         contact_forces: foot -> estimated contact forces, or None.
         written: one line per output written (``"results: out.json"``).
         notes: what was skipped and why.
+        validation: with ``params``: limb -> method -> the parameters' torque prediction on
+            this log (``legid.validation``), else None.
     """
 
     analysis: Analysis
     contact_forces: dict[str, FootForces] | None
+    validation: dict[str, dict[MethodName, Validation]] | None = None
     written: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     pooled: PooledAnalysis | None = None
@@ -148,11 +156,16 @@ def analyze_log(
         if on_writing is not None:
             on_writing()
         if writer is not None:
-            writer.submit(analysis, forces)  # the child writes while this process goes on
-        result = CommandResult(analysis, forces, notes=notes)
+            # The .rrd first: a run stopped while the child writes leaves no output at all
+            # (not a JSON without its .rrd).
+            writer.finish(analysis, forces)
+        validation = None
+        if request.params:
+            from legid.validation import validate
+
+            validation = validate(analysis, request.params)
+        result = CommandResult(analysis, forces, notes=notes, validation=validation)
         _write_outputs(result, request, in_process=writer is None)
-        if writer is not None:
-            writer.wait()
     finally:
         if writer is not None:
             writer.abort()
@@ -281,7 +294,8 @@ def _background_writer(request: OutputRequest) -> BackgroundRrdWriter | None:
 
     if not can_write_in_background():
         return None
-    return BackgroundRrdWriter(request.rrd, force=request.force)
+    return BackgroundRrdWriter(request.rrd, force=request.force,
+                               mesh_paths=request.mesh_paths, full_rate=request.rrd_full_rate)
 
 
 def _contact_forces(analysis: Analysis, request: OutputRequest,
@@ -296,6 +310,9 @@ def _contact_forces(analysis: Analysis, request: OutputRequest,
         if analysis.setup.log.contacts:
             notes.append("contact forces: not estimated (the log was analyzed block by block; "
                          "`stream='off'` estimates them)")
+        return None
+    if not (analysis.setup.log.has_imu or analysis.setup.log.contacts):
+        # A fixed base (no IMU, no contact wrenches: an arm, a leg on a bench): no contacts.
         return None
     if parameters is None and not (analysis.setup.log.contacts
                                    and request.contact_method in analysis.options.methods):
@@ -326,8 +343,8 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
 
     analysis, forces = result.analysis, result.contact_forces
     if request.json:
-        write_json(to_document(analysis, contact_forces=forces), request.json,
-                   force=request.force)
+        write_json(to_document(analysis, contact_forces=forces, validation=result.validation),
+                   request.json, force=request.force)
         result.written.append(f"results: {request.json}")
     if request.urdf_out:
         from legid.urdf_writer import write_analysis_urdf
@@ -344,7 +361,8 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
             from legid.diagnostics import write_rrd
 
             write_rrd(analysis, request.rrd, force=request.force, predictions=predictions,
-                      contact_forces=forces)
+                      contact_forces=forces, mesh_paths=request.mesh_paths,
+                      full_rate=request.rrd_full_rate)
         if request.report:
             from legid.report import write_report
 

@@ -9,10 +9,13 @@ log and hand the result back (``legid.parallel``).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any, Protocol
+
+import numpy as np
 
 from legid.analysis import Conditioned, LogFacts, Setup
 from legid.blocks import Block
@@ -20,18 +23,22 @@ from legid.limb_dynamics import LimbDynamics, MotionPolicy
 from legid.limb_identification import LimbIdentifier, row_cache
 from legid.options import AnalysisOptions
 from legid.regressors import LimbRegressor
-from legid.sampling import StructureValues
+from legid.sample_selection import SelectionLevel
+from legid.sampling import StructureValues, rotation_spread
 from legid.schema import VelocityConvention
 from legid.setup import (
+    ROTATION_EXCITATION_RAD_S,
     ablated_motion,
     check_excitation,
     encoder_noise,
     identification_samples,
+    imu_bias_std,
     prior_parameters,
     prior_urdf_text,
     robot_model,
     rotates,
     selected_limbs,
+    selection_levels,
 )
 from legid.streaming import StreamedBlocks, streams
 from legid.survey import Survey
@@ -77,6 +84,8 @@ class SurveyedLog:
         survey: pass 1's counts, boundaries and samples.
         warnings: the model's and the survey's warnings.
         source: the log's blocks (None once pickled: pass 2 then reads the log again).
+        levels: limb -> how strictly its samples are chosen and, when relaxed, the warning
+            (``legid.sample_selection``; absent: the strictest, ``"margin"``).
     """
 
     setup: Setup
@@ -84,6 +93,7 @@ class SurveyedLog:
     survey: Survey
     warnings: tuple[str, ...]
     source: BlockSource | None = field(default=None, repr=False)
+    levels: dict[str, tuple[SelectionLevel, str | None]] = field(default_factory=dict)
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -111,6 +121,8 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
     prior_text = prior_urdf_text(options)  # a bad `prior_urdf` fails before the log is read
     source = open_source(path, options)
     first = source.first
+    bias, bias_warnings = imu_bias_std(first.recording, options)
+    options = dataclasses.replace(options, imu_bias_std=bias)
     model = robot_model(first.recording, options)
     prior = prior_parameters(model, options, prior_text)
     limbs = selected_limbs(model, options) if options.methods else ()  # unknown names fail
@@ -126,6 +138,15 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
     survey = Survey(equations, options, source.rate_hz, source.block_samples)
     for block, reader_warnings in source.survey_blocks():
         survey.add(block, reader_warnings)
+    still_warnings: list[str] = []
+    if options.still_body and options.use_imu and signals.specific_force is not None:
+        motion, still_warnings = still_motion(survey, options)
+        equations = {name: LimbDynamics(e.regressor, motion, signals.joint_names)
+                     for name, e in equations.items()}
+        rest = Survey(equations, options, source.rate_hz, source.block_samples)
+        for block, reader_warnings in source.survey_blocks():
+            rest.add(block, reader_warnings)
+        survey = rest
     n = survey.n_samples
     n_identification = identification_samples(n, options, str(path))
     if source.whole is not None:
@@ -139,25 +160,50 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
         imu_settings=signals.imu_settings, imu_frame_id=signals.imu_frame_id,
         velocity_convention=source.velocity_convention, motion=motion, n_samples=n,
         n_identification=n_identification, duration_s=duration_s,
-        body_rotates=rotates(survey.rotation, options, n_identification,
-                             signals.omega is not None),
+        body_rotates=motion.from_imu and rotates(
+            survey.rotation, options, n_identification, signals.omega is not None),
         encoder=encoder_noise(first.recording, signals, options,
                               backward=source.velocity_convention == "backward_difference"),
         block_samples=None if source.whole is not None else source.block_samples,
         prior=prior,
         ablated=ablated_motion(survey.rotation, options, n_identification,
                                signals.omega is not None),
+        joint_settings=signals.joint_settings,
     )
-    warnings = tuple(dict.fromkeys([*model.warnings, *survey.warnings]))
-    return SurveyedLog(setup, equations, survey, warnings, source)
+    levels = selection_levels(survey, setup)
+    warnings = tuple(dict.fromkeys([*model.warnings, *survey.warnings, *bias_warnings,
+                                    *still_warnings]))
+    if any(level != "margin" for level, _ in levels.values()):
+        # The structure sample of a relaxed limb follows its samples: survey them again.
+        survey = Survey(equations, options, source.rate_hz, source.block_samples,
+                        {name: level for name, (level, _) in levels.items()})
+        for block, _ in source.survey_blocks():
+            survey.add(block)
+    return SurveyedLog(setup, equations, survey, warnings, source, levels)
+
+
+def still_motion(survey: Survey, options: AnalysisOptions) -> tuple[MotionPolicy, list[str]]:
+    """A still body (``still_body``): ω = ω̇ = 0, and the specific force the whole log's mean
+    (the gravity direction once, without the per-sample IMU noise); with what it found."""
+    mean = survey.force_sum / max(1, survey.force_n)
+    norm = float(np.linalg.norm(mean))
+    tilt = float(np.degrees(np.arccos(np.clip(mean[2] / norm, -1.0, 1.0)))) if norm else 0.0
+    notes = [f"`still_body`: the body is taken as still, gravity from the whole log's mean "
+             f"specific force ({norm:.4g} m/s², {tilt:.2f}° from the IMU's z axis)"]
+    spread = rotation_spread(survey.rotation, survey.n_samples)
+    if spread > ROTATION_EXCITATION_RAD_S:
+        notes.append(f"`still_body` was asked, but the gyro spreads by {spread:.3g} rad/s: the "
+                     "body rotates, and the model leaves its motion out")
+    return MotionPolicy(from_imu=False, up_in_imu=np.asarray(mean, np.float64)), notes
 
 
 def excitation_warnings(log: SurveyedLog, limb: str) -> list[str]:
     """The limb's excitation warnings (refuses a limb without enough moving samples)."""
     equations = log.equations[limb]
-    return check_excitation(
+    level, note = log.levels.get(limb, ("margin", None))
+    return [*([] if note is None else [note]), *check_excitation(
         equations.limb, log.survey.moving_identification(limb, log.setup.n_identification),
-        log.setup.n_identification, log.setup.options)
+        log.setup.n_identification, log.setup.options, relaxed=level != "margin")]
 
 
 def identifiers(log: SurveyedLog, *, keep_rows: bool) -> list[LimbIdentifier]:
@@ -169,7 +215,8 @@ def identifiers(log: SurveyedLog, *, keep_rows: bool) -> list[LimbIdentifier]:
         assert values is not None  # check_excitation refused a limb without moving samples
         dynamics = equations.find_base(values, body_rotates=log.setup.body_rotates)
         out.append(LimbIdentifier(log.setup, dynamics, warnings=tuple(warnings),
-                                  cache=row_cache(log.setup, dynamics) if keep_rows else None))
+                                  cache=row_cache(log.setup, dynamics) if keep_rows else None,
+                                  level=log.levels.get(name, ("margin", None))[0]))
     return out
 
 

@@ -74,7 +74,8 @@ def rows_task(log: SurveyedLog, bases: dict[str, BaseParameters]) -> list[LimbId
     """Pass 2 of one log: its rows in deferred identifiers with the pooled base parameters."""
     identifiers = [
         LimbIdentifier(log.setup, log.equations[name].with_base(base),
-                       warnings=_excitation(log, name), deferred=True)
+                       warnings=_excitation(log, name), deferred=True,
+                       level=log.levels.get(name, ("margin", None))[0])
         for name, base in bases.items()
     ]
     if identifiers:

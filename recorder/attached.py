@@ -60,7 +60,8 @@ class AttachedRun:
         try:
             self.names = self._helper.joint_names
             self.lower, self.upper = self._helper.lower, self._helper.upper
-            self._drive = _make_drive(config, self.names, self._helper, rng, friction)
+            self._drive = _make_drive(config, self.names, self._helper, rng, friction,
+                                      urdf_text)
         except BaseException:
             self._helper.close()
             raise
@@ -200,14 +201,76 @@ class _TrajectoryDrive:
         return out
 
 
-_Drive = _TorqueDrive | _TrajectoryDrive
+class _FileDrive:
+    """A ``legid-excite`` file tracked by computed torque: feed-forward fixed-base inverse
+    dynamics + friction, and ``M(q_d) (w² e + 2ζw ė)`` (the error dynamics decouple; the
+    diagonal PD of :class:`_TrajectoryDrive` made paper16's straight hanging legs oscillate at
+    the effort limit within 5 steps), the motor torque clipped to the URDF's effort limits."""
+
+    def __init__(self, trajectory: exc.SampledTrajectory, helper: Simulation,
+                 friction: JointFriction, effort: FloatArray) -> None:
+        self._trajectory = trajectory
+        self._helper = helper  # kept open for the feed-forward and the mass matrix
+        self._friction = friction
+        self._effort = effort
+        self._w = 2.0 * np.pi * CONTROL_BANDWIDTH_HZ
+
+    def initial_state(self) -> tuple[FloatArray, FloatArray]:
+        q0, dq0, _ = self._trajectory.state(0.0)
+        return q0, dq0
+
+    def torque(self, k: int, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        qd, dqd, ddqd = self._trajectory.state(t)
+        f, w = self._friction, self._w
+        ff = (self._helper.inverse_dynamics(qd, dqd, ddqd) + f.fv * dqd + f.fc * np.sign(dqd)
+              + f.fo)
+        pd = self._helper.mass_matrix(qd) @ (w * w * (qd - q)
+                                             + 2.0 * CONTROL_DAMPING * w * (dqd - v))
+        return np.asarray(np.clip(ff + pd, -self._effort, self._effort))
+
+    def peak_speed(self) -> FloatArray:
+        """(J,) max |q̇_d| of the file [rad/s]."""
+        return np.asarray(np.max(np.abs(self._trajectory.dq), axis=0))
+
+    def describe(self) -> dict[str, Any]:
+        out = self._trajectory.describe()
+        out["controller"] = {
+            "law": "tau = clip(ID_fixed_base(qd, dqd, ddqd) + friction(dqd) "
+            "+ M(qd) (w^2 (qd - q) + 2 zeta w (dqd - dq)), -effort, effort)",
+            "bandwidth_hz": CONTROL_BANDWIDTH_HZ, "damping": CONTROL_DAMPING,
+            "effort_limit": self._effort.tolist(),
+        }
+        return out
+
+
+def _file_drive(config: ScenarioConfig, names: tuple[str, ...], helper: Simulation,
+                friction: JointFriction, urdf_text: str) -> _FileDrive:
+    from legid.model import RobotModel
+
+    if config.excitation_file is None:
+        raise UsageError("excitation 'file' needs a trajectory file (--excitation FILE)")
+    trajectory = exc.SampledTrajectory.from_file(str(config.excitation_file), names)
+    if config.duration_s > trajectory.duration_s + 0.5 / config.joint_rate_hz:
+        raise UsageError(
+            f"{config.excitation_file} lasts {trajectory.duration_s:g} s, shorter than the "
+            f"{config.duration_s:g} s asked; give --duration {trajectory.duration_s:g} or less"
+        )
+    pm = RobotModel.from_urdf(urdf_text).pinocchio_model
+    effort = np.array([float(pm.effortLimit[pm.joints[pm.getJointId(j)].idx_v]) for j in names])
+    return _FileDrive(trajectory, helper, friction,
+                      np.where((effort > 0) & (effort < 1e10), effort, np.inf))
+
+
+_Drive = _TorqueDrive | _TrajectoryDrive | _FileDrive
 
 
 def _make_drive(
     config: ScenarioConfig, names: tuple[str, ...], helper: Simulation, rng: np.random.Generator,
-    friction: JointFriction,
+    friction: JointFriction, urdf_text: str = "",
 ) -> _Drive:
     kind = config.excitation
+    if kind == "file":
+        return _file_drive(config, names, helper, friction, urdf_text)
     if kind == "auto":
         kind = "table2" if config.urdf is None else "fourier"
     if kind == "fourier":

@@ -54,7 +54,7 @@ Vec3 = tuple[float, float, float]
 
 PAPER16_URDF = Path(__file__).resolve().parent / "robots" / "paper16.urdf"
 SCENARIOS = ("hang", "shake", "trot")
-EXCITATIONS = ("auto", "table2", "sinusoids", "multisine", "fourier")
+EXCITATIONS = ("auto", "table2", "sinusoids", "multisine", "fourier", "file")
 COULOMB_MODELS = ("auto", "stiction", "explicit")
 GROUND_CLEARANCE_M = 0.001  # [m] the trot starts with the feet this high above the ground
 FALLEN_HEIGHT_FRACTION = 0.6  # a trot whose base sinks below this share of its height fell
@@ -107,8 +107,11 @@ class ScenarioConfig:
         joint_rate_hz: joint sampling rate = simulation rate [Hz].
         imu_rate_hz: IMU rate [Hz]; must divide ``joint_rate_hz``.
         excitation: ``auto`` (Table II for paper16, Fourier trajectories otherwise),
-            ``table2``, ``sinusoids`` (with ``sinusoids``), ``multisine``, ``fourier``.
+            ``table2``, ``sinusoids`` (with ``sinusoids``), ``multisine``, ``fourier``, or
+            ``file`` (with ``excitation_file``).
         sinusoids: ``"KEY=a,omega,b;..."`` for ``excitation="sinusoids"``.
+        excitation_file: a ``legid-excite`` trajectory (CSV or MCAP) played by computed-torque
+            tracking within the URDF's effort limits, for ``excitation="file"``.
         urdf: robot description file; None for the embedded paper16.
         fv, fc, fo: friction on every joint [N·m·s/rad, N·m, N·m]; ``fv``/``fc`` None: 1 for
             paper16, scaled to the robot's size otherwise (``recorder.joint_friction``).
@@ -133,6 +136,7 @@ class ScenarioConfig:
     imu_rate_hz: float = 1000.0
     excitation: str = "auto"
     sinusoids: str | None = None
+    excitation_file: Path | None = None
     urdf: Path | None = None
     fv: float | None = None
     fc: float | None = None
@@ -515,6 +519,9 @@ def _check(config: ScenarioConfig) -> None:
         raise UsageError(f"unknown scenario {config.scenario!r}; expected one of {SCENARIOS}")
     if config.excitation not in EXCITATIONS:
         raise UsageError(f"unknown excitation {config.excitation!r}; expected one of {EXCITATIONS}")
+    if config.excitation == "file" and config.scenario == "trot":
+        raise UsageError("a trajectory file plays on the attached body only; use --scenario hang "
+                         "or shake with --excitation FILE")
     sensors.profile(config.profile)
     _check_numbers(config)
     if not config.duration_s > 0 or not config.joint_rate_hz > 0 or not config.imu_rate_hz > 0:
@@ -610,6 +617,10 @@ def _metadata(
         # (joints and gyro) is the backward difference of its position; the accelerations the
         # dynamics produce at sample k are the forward differences (v[k+1] − v[k]) / dt.
         schema.META_VELOCITY_CONVENTION: schema.VELOCITY_BACKWARD_DIFFERENCE,
+        # The IMU's constant residual biases (1σ per axis: gyro [rad/s], accelerometer [m/s²])
+        # that the sensor profile draws: the analyzer puts them in the standard errors.
+        schema.META_IMU_BIAS_STD: json.dumps([sensors.profile(config.profile).gyro_bias,
+                                              sensors.profile(config.profile).accel_bias]),
     }
 
 

@@ -1,0 +1,60 @@
+"""The IMU's residual bias σ travels in the log (issue 14 item 5): the recorder writes its
+sensor profile's, legid uses it when ``imu_bias_std`` is not given, and a log with an IMU that
+does not say gets a warning."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from legid import AnalysisOptions, analyze
+from legid.io import read_recording
+from legid.schema import META_IMU_BIAS_STD
+from recorder.mcap_writer import write_mcap
+from recorder.sensors import PROFILES
+
+
+def test_the_recorder_writes_its_profile_bias(short_hang: Path, realistic_hang: Path) -> None:
+    assert json.loads(read_recording(short_hang).metadata[META_IMU_BIAS_STD]) == [0.0, 0.0]
+    realistic = PROFILES["realistic"]
+    assert json.loads(read_recording(realistic_hang).metadata[META_IMU_BIAS_STD]) == [
+        realistic.gyro_bias, realistic.accel_bias]
+
+
+@pytest.mark.parametrize("value", [None, "[1, -2]", "not json"])
+def test_a_log_that_does_not_say_warns(short_hang: Path, tmp_path: Path,
+                                       value: str | None) -> None:
+    recording = read_recording(short_hang)
+    metadata = {k: v for k, v in recording.metadata.items() if k != META_IMU_BIAS_STD}
+    if value is not None:
+        metadata[META_IMU_BIAS_STD] = value
+    path = tmp_path / "no_bias.mcap"
+    write_mcap(path, joints=recording.joints, imu=recording.imu, urdf=recording.urdf or "",
+               metadata=metadata)
+    options = AnalysisOptions(limbs=("LF",), methods=("direct",))
+    analysis = analyze(path, options)
+    assert analysis.options.imu_bias_std is None
+    assert any("`imu_bias_std`" in w and "IMU" in w for w in analysis.warnings)
+    given = analyze(path, AnalysisOptions(limbs=("LF",), methods=("direct",),
+                                          imu_bias_std=(1e-3, 1e-2)))
+    assert not any("`imu_bias_std`" in w for w in given.warnings)
+    without_imu = analyze(path, AnalysisOptions(limbs=("LF",), methods=("direct",),
+                                                use_imu=False))
+    assert not any("`imu_bias_std`" in w for w in without_imu.warnings)
+
+
+def test_a_still_body_takes_gravity_once_from_the_whole_log() -> None:
+    """``still_body`` on a welded body (the shipped ideal 4 s hang): the mean specific force is
+    gravity, and every base parameter is within the accuracy target's tolerance of the truth."""
+    shipped = Path(__file__).resolve().parents[1] / "recordings" / "paper16_hang.mcap"
+    analysis = analyze(shipped, AnalysisOptions(limbs=("LF",), methods=("direct",),
+                                                still_body=True))
+    assert any(w.startswith("`still_body`") for w in analysis.warnings)
+    assert not analysis.setup.body_rotates
+    limb = analysis.limbs["LF"]
+    assert limb.true_values is not None
+    error = np.abs(limb.methods["direct"].result.estimates - limb.true_values)
+    assert np.all(error <= np.maximum(0.01 * np.abs(limb.true_values), 1e-3))
