@@ -160,7 +160,13 @@ def analyze_log(
             # (not a JSON without its .rrd).
             writer.finish(analysis, forces)
         validation = None
-        if request.params:
+        if request.params and analysis.setup.log.contacts:
+            # A walking log's joint torques carry the ground's forces, which the limb model
+            # does not predict: its "validation" error would be the contact forces.
+            notes.append("validation: not computed (the log's feet touch the ground, so its "
+                         "joint torques carry the ground's forces); validate on a log without "
+                         "contacts (a hang, an arm)")
+        elif request.params:
             from legid.validation import validate
 
             validation = validate(analysis, request.params)
