@@ -318,9 +318,13 @@ def selection_levels(survey: Survey, setup: Setup
     and, when relaxed, the warning that says so."""
     out: dict[str, tuple[SelectionLevel, str | None]] = {}
     margin_s = setup.settings.support_s()
+    windows = setup.options.sample_windows or {}
     for limb in setup.limbs:
         kept = survey.kept(limb.name, setup.n_identification)
-        level = relaxed_level(kept, setup.n_identification)
+        # Samples chosen by time windows (the swing phases, the user's) are not relaxed: a
+        # window's edges are where the excluded motion (the stance's contact) begins.
+        level = ("margin" if limb.name in windows
+                 else relaxed_level(kept, setup.n_identification))
         note = None if level == "margin" else describe_relaxation(
             kept, setup.n_identification, level, min_speed=setup.options.min_speed,
             margin_s=margin_s)

@@ -222,8 +222,9 @@ def test_realistic_cad_prior(realistic: Analysis) -> None:
 def test_imu_bias_term_enters_consistent_errors(realistic: Analysis, cad_urdf: Path) -> None:
     """With `imu_bias_std` the consistent estimate's covariance grows by the effect of every
     bias shift (refitted at the same weight), its estimates stay."""
-    plain = legid.analyze(REALISTIC, AnalysisOptions(
-        limbs=("LF",), methods=("direct", "consistent"), prior_urdf=str(cad_urdf)))
+    plain = legid.analyze(REALISTIC, AnalysisOptions(  # (0, 0): not the log's metadata σ
+        limbs=("LF",), methods=("direct", "consistent"), prior_urdf=str(cad_urdf),
+        imu_bias_std=(0.0, 0.0)))
     with_bias = realistic.limbs["LF"].methods["consistent"].result
     without = plain.limbs["LF"].methods["consistent"].result
     np.testing.assert_allclose(with_bias.estimates, without.estimates, rtol=0, atol=0)
