@@ -131,7 +131,7 @@ def with_fallback_warning(result: MethodResult, fallbacks: int) -> MethodResult:
     if not fallbacks:
         return result
     message = (
-        f"{result.method}: {fallbacks} corrected solve(s) of the {result.n_batches} jackknife "
+        f"{result.method}: {fallbacks} corrected solve(s) in its {result.n_batches} jackknife "
         "replicates fell back to plain least squares (a corrected Gram not positive definite); "
         "the standard errors mix the corrected and the plain estimator"
     )
