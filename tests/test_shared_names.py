@@ -100,9 +100,10 @@ def test_analysis_and_diagnostics_match_the_distinct_names(
     write_rrd(shared, out)
     chunks: dict[str, list[pa.RecordBatch]] = read_chunks(out)
     for joint in ("LF_HAA", "RH_AFE"):
-        # The joint's transform moves the link that bears its name.
-        assert column(chunks, paths.joint_transform(joint), "Transform3D:child_frame") == [
-            [joint]]
+        # The joint's transform (logged whole at every displayed sample) moves the link that
+        # bears its name, and only that link.
+        frames = column(chunks, paths.joint_transform(joint), "Transform3D:child_frame")
+        assert frames and all(f == [joint] for f in frames)
 
 
 def test_unitree_b2w_with_a_shared_name_is_recorded_and_analyzed(tmp_path: Path) -> None:
