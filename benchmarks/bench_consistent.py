@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
-import re
 import sys
 import tempfile
 import time
@@ -276,67 +275,12 @@ def realistic_section(folder: Path, seeds: list[int]) -> str:
 
 # --------------------------------------------------------------------- 3. Panda
 #: Craig (modified) DH of the Panda, (a_{i-1}, d_i, α_{i-1}) per joint [m, m, rad].
-PANDA_DH = ((0.0, 0.333, 0.0), (0.0, 0.0, -np.pi / 2), (0.0, 0.316, np.pi / 2),
-            (0.0825, 0.0, np.pi / 2), (-0.0825, 0.384, -np.pi / 2), (0.0, 0.0, np.pi / 2),
-            (0.088, 0.0, np.pi / 2))
-#: c1z does not enter the dynamics ("*" in Table VIII); any value will do.
-PANDA_C1Z = -0.1
-
-
-def gaz_feasible() -> dict[str, float]:
-    """p̂ of Tables VIII–IX of Gaz et al.'s supplementary material (name -> value)."""
-    key = re.compile(r"^(m[1-7]|c[1-7][xyz]|I[1-7](xx|xy|xz|yy|yz|zz))$")
-    values: dict[str, float] = {}
-    text = (PANDA / "supplementary.txt").read_text(encoding="utf-8")
-    for line in text[text.index("TABLE VIII"):].splitlines():
-        parts = line.split()
-        if len(parts) >= 5 and key.match(parts[0]) and parts[0] not in values:
-            values[parts[0]] = PANDA_C1Z if parts[3] == "*" else float(parts[3])
-    if len(values) != 7 * 10:
-        raise SystemExit(f"expected 70 feasible parameters in supplementary.txt, found "
-                         f"{len(values)}")
-    return values
-
-
-def panda_urdf() -> str:
-    p = gaz_feasible()
-    out = ['<?xml version="1.0"?>', '<robot name="panda_gaz2019">',
-           '  <link name="panda_link0"/>']
-    for i, (a, d, alpha) in enumerate(PANDA_DH, start=1):
-        xyz = (float(a), float(-np.sin(alpha) * d), float(np.cos(alpha) * d))
-        out.append(f'  <joint name="panda_joint{i}" type="revolute">'
-                   f'<parent link="panda_link{i - 1}"/><child link="panda_link{i}"/>'
-                   f'<origin xyz="{xyz[0]!r} {xyz[1]!r} {xyz[2]!r}" rpy="{float(alpha)!r} 0 0"/>'
-                   '<axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="87" velocity="3"/>'
-                   '</joint>')
-        out.append(
-            f'  <link name="panda_link{i}"><inertial>'
-            f'<origin xyz="{p[f"c{i}x"]} {p[f"c{i}y"]} {p[f"c{i}z"]}" rpy="0 0 0"/>'
-            f'<mass value="{p[f"m{i}"]}"/>'
-            f'<inertia ixx="{p[f"I{i}xx"]}" ixy="{p[f"I{i}xy"]}" ixz="{p[f"I{i}xz"]}" '
-            f'iyy="{p[f"I{i}yy"]}" iyz="{p[f"I{i}yz"]}" izz="{p[f"I{i}zz"]}"/>'
-            '</inertial></link>')
-    out.append("</robot>")
-    return "\n".join(out) + "\n"
-
-
 def panda_log(folder: Path) -> Path:
-    from legid.recording import JointSamples
-    from recorder.mcap_writer import write_mcap
+    """The Gaz et al. Panda run as a log-contract MCAP (``examples/panda_gaz2019.py``)."""
+    from benchmarks.bench_real_data import panda_example
 
-    def column(name: str, n: int) -> FloatArray:
-        values = np.loadtxt(PANDA / f"exciting_traj_{name}.txt")
-        return np.asarray(values.reshape(-1, n), dtype=np.float64)
-
-    t_s = np.loadtxt(PANDA / "exciting_traj_time.txt")
-    names = tuple(f"panda_joint{i}" for i in range(1, 8))
-    joints = JointSamples(
-        t_ns=np.round(t_s * 1e9).astype(np.int64), names=names,
-        position=column("positions", 7), velocity=column("velocity", 7),
-        effort=column("torques", 7),
-    )
     path = folder / "panda_gaz2019.mcap"
-    write_mcap(path, joints=joints, imu=None, urdf=panda_urdf(), metadata={})
+    panda_example().write_log(path, data=PANDA, force=True)
     return path
 
 

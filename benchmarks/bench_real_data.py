@@ -53,7 +53,8 @@ GAZ_FIRST_MOMENTS = (
 METHOD = "direct"
 
 
-def _example() -> ModuleType:
+def panda_example() -> ModuleType:
+    """``examples/panda_gaz2019.py`` as a module (the examples folder is not a package)."""
     spec = importlib.util.spec_from_file_location("panda_gaz2019",
                                                   ROOT / "examples" / "panda_gaz2019.py")
     assert spec is not None and spec.loader is not None
@@ -74,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     if not DATA.exists():
         print("\n".join([*out, "skipped: ../shared/external/panda-gaz2019 is absent"]))
         return 0
-    example = _example()
+    example = panda_example()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         whole, ident, valid = folder / "panda.mcap", folder / "ident.mcap", folder / "valid.mcap"
