@@ -27,6 +27,7 @@ from legid.errors import ModelError
 from legid.excitation.fourier import FourierSeries, RestingFourier, random_start
 from legid.excitation.limits import EFFORT_SHARE, JointLimits
 from legid.excitation.prediction import log_det_and_condition
+from legid.excitation.reversals import ReversalPlan, reversal_start
 from legid.regressors import BaseMotion, LimbRegressor
 
 FloatArray = NDArray[np.float64]
@@ -37,6 +38,8 @@ BodyMotion = Callable[[FloatArray], BaseMotion]
 Progress = Callable[[str], None]
 
 _FD_STEP = 1e-6
+_FEASIBLE = 1e-6  # relative excess accepted as feasible (SLSQP's own tolerance)
+_SPEED_TOLERANCE = 0.05  # relative shortfall of the reversal pattern's speed floor accepted
 _NEAR_FEASIBLE = 0.02  # relative excess of an iterate kept as a candidate (shrunk afterwards)
 _RESTARTS = 2  # SLSQP runs from a start's best iterate after a failed line search
 _START_REACH = 0.35  # a start swings over this share of each joint's usable half-range
@@ -79,22 +82,34 @@ class LimbProblem:
         body: BodyMotion,
         *,
         criterion: Criterion = "d-optimal",
+        reversals: ReversalPlan | None = None,
         samples: int = 120,
-        constraint_samples: int = 400,
+        constraint_samples: int = 200,
     ) -> None:
         self.regressor, self.base, self.limits, self.fourier = regressor, base, limits, fourier
         self.criterion = criterion
+        self.reversals = reversals
         period = 1.0 / fourier.frequency_hz
-        self.t = np.linspace(0.0, period, samples, endpoint=False)
+        self.t = criterion_times(period, samples, reversals)
         self.body = body(self.t)
         self._P, self._V, self._A = fourier.linear_maps(self.t)
         # ∂(q_j, q̇_j, q̈_j)(t_k)/∂x as (3n, M, size), s = kind·n + j as in the partials.
         self._J = np.concatenate([np.transpose(m, (1, 0, 2)) for m in (self._P, self._V, self._A)])
         tc = np.linspace(0.0, period, constraint_samples, endpoint=False)
+        self._tc = tc
         self._linear = _linear_rows(fourier, tc, limits)
+        self.directions = np.ones(fourier.n_joints)
+        self._speed = (reversals.speed_rows(fourier, tc, self.directions)
+                       if reversals is not None else None)
         standard = regressor.model.standard_parameters()
         self.delta = np.array([standard.get(name, 0.0) for name in regressor.parameter_names])
         self._cache: dict[bytes, tuple[float, FloatArray, FloatArray, FloatArray]] = {}
+
+    def set_directions(self, directions: FloatArray) -> None:
+        """Each joint's direction (±1) in the first half of a period (with ``reversals``)."""
+        self.directions = np.asarray(directions, dtype=np.float64)
+        if self.reversals is not None:
+            self._speed = self.reversals.speed_rows(self.fourier, self._tc, self.directions)
 
     # --------------------------------------------------------------- evaluation
     def rows(self, x: FloatArray) -> FloatArray:
@@ -178,21 +193,69 @@ class LimbProblem:
     def gradient(self, x: FloatArray) -> FloatArray:
         return self._evaluate(x)[1]
 
-    def constraints(self) -> list[dict[str, object]]:
-        """SLSQP inequality constraints (g(x) ≥ 0, scaled by the limits)."""
+    def linear_constraints(self, *, speed: bool = True) -> list[dict[str, object]]:
+        """The linear constraints: limits on q, q̇, q̈ and (``speed``) the reversal pattern."""
         out: list[dict[str, object]] = []
-        G, h = self._linear
-        if G.shape[0]:
-            out.append({"type": "ineq", "fun": lambda x: G @ x + h, "jac": lambda x: G})
+        pairs = [self._linear] + ([self._speed] if speed and self._speed is not None else [])
+        for G, h in pairs:
+            if G.shape[0]:
+                out.append({"type": "ineq", "fun": lambda x, G=G, h=h: G @ x + h,
+                            "jac": lambda x, G=G: G})
+        return out
+
+    def constraints(self, *, speed: bool = True) -> list[dict[str, object]]:
+        """SLSQP inequality constraints (g(x) ≥ 0, scaled by the limits)."""
+        out = self.linear_constraints(speed=speed)
         if np.isfinite(self.limits.effort).any():
             out.append({"type": "ineq", "fun": lambda x: self._evaluate(x)[2],
                         "jac": lambda x: self._evaluate(x)[3]})
         return out
 
-    def excess(self, x: FloatArray) -> float:
-        """Largest relative constraint violation on the grids (≤ 0: feasible)."""
-        values = [c["fun"](x) for c in self.constraints()]  # type: ignore[operator]
+    def excess(self, x: FloatArray, *, speed: bool = True) -> float:
+        """Largest relative constraint violation on the grids (≤ 0: feasible); ``speed``:
+        the reversal pattern's speed floor included."""
+        values = [c["fun"](x) for c in self.linear_constraints(speed=speed)]  # type: ignore[operator]
+        finite = np.isfinite(self.limits.effort)
+        if finite.any():
+            tau = (self.rows(x) @ self.delta)[:, finite] / self.limits.effort[finite]
+            values.append(1.0 - np.abs(tau))
         return float(-min((float(np.min(v)) for v in values if np.size(v)), default=0.0))
+
+    def project(self, x: FloatArray, *, slack: float = 0.05) -> FloatArray:
+        """The point nearest ``x`` (L1 distance of the scaled coefficients) that meets the
+        linear constraints with ``slack`` to spare (a linear program, HiGHS): a feasible start
+        for the reversal pattern. Returns ``x`` when there is none."""
+        rows = [c["jac"](x) for c in self.linear_constraints()]  # type: ignore[operator]
+        offsets = [c["fun"](x) - c["jac"](x) @ x  # type: ignore[operator]
+                   for c in self.linear_constraints()]
+        G, h = np.vstack(rows), np.concatenate(offsets)
+        n = x.size
+        scale = np.maximum(np.abs(x), 1e-2)
+        # variables (x, u): minimise Σ u/scale with u ≥ |x − x0|, G x + h ≥ slack.
+        eye = np.eye(n)
+        A_ub = np.block([[-G, np.zeros((G.shape[0], n))], [eye, -eye], [-eye, -eye]])
+        # no slack on the sign rows (h = 0): near the rest instants q̇ ~ t² is tiny.
+        b_ub = np.concatenate([h - slack * (h != 0), x, -x])
+        cost = np.concatenate([np.zeros(n), 1.0 / scale])
+        bounds = _bounds(self)
+        result = scipy.optimize.linprog(
+            cost, A_ub=A_ub, b_ub=b_ub, method="highs",
+            bounds=list(zip(bounds.lb, bounds.ub, strict=True)) + [(0.0, None)] * n)
+        return np.asarray(result.x[:n], dtype=np.float64) if result.success else x
+
+
+def criterion_times(period_s: float, samples: int, reversals: ReversalPlan | None
+                    ) -> FloatArray:
+    """``samples`` times [s] of one period, evenly spread over the samples the analysis keeps
+    (every time without ``reversals``)."""
+    if reversals is None:
+        return np.linspace(0.0, period_s, samples, endpoint=False)
+    fine = np.linspace(0.0, period_s, 20 * samples, endpoint=False)
+    kept = fine[reversals.kept(fine, period_s)]
+    if kept.size < samples:
+        raise ModelError(f"the reversal windows leave {kept.size / fine.size:.0%} of a "
+                         f"{period_s:g} s period; lower `base_frequency` (longer periods)")
+    return np.asarray(kept[np.linspace(0, kept.size - 1, samples).round().astype(np.intp)])
 
 
 def _linear_rows(fourier: RestingFourier, t: FloatArray, limits: JointLimits
@@ -249,7 +312,7 @@ def shrink_to_feasible(problem: LimbProblem, x: FloatArray, *, factor: float = 0
     limits = problem.limits
     out[~amplitude] = np.clip(out[~amplitude], limits.lower, limits.upper)
     for _ in range(steps):
-        if problem.excess(out) <= 0:
+        if problem.excess(out, speed=False) <= _FEASIBLE:
             return out, scale
         out[amplitude] *= factor
         scale *= factor
@@ -283,7 +346,12 @@ def optimize_limb(
     name = problem.regressor.limb.name
     bounds = _bounds(problem)
     for run in range(1, starts + 1):
-        x0, _ = shrink_to_feasible(problem, random_start(fourier, limits.centre, reach, rng))
+        if problem.reversals is None:
+            x0, _ = shrink_to_feasible(problem, random_start(fourier, limits.centre, reach, rng))
+        else:
+            problem.set_directions(rng.choice([-1.0, 1.0], size=fourier.n_joints))
+            x0 = reversal_start(fourier, limits.centre, reach, problem.directions, rng)
+            x0, _ = shrink_to_feasible(problem, problem.project(x0))
         start_value = problem.objective(x0)
         state: dict[str, Any] = {"iterations": 0, "last": time.monotonic(), "best": (np.inf, x0)}
 
@@ -317,7 +385,8 @@ def optimize_limb(
         for x in (np.asarray(result.x, dtype=np.float64), state["best"][1], x0):
             x, _ = shrink_to_feasible(problem, x)
             value = problem.objective(x)
-            if problem.excess(x) <= 0 and value < best_value:
+            if (problem.excess(x, speed=False) <= _FEASIBLE
+                    and problem.excess(x) <= _SPEED_TOLERANCE and value < best_value):
                 best_x, best_value = x.copy(), value
                 best_x0, best_start = x0.copy(), start_value
         if progress is not None:

@@ -26,6 +26,7 @@ from legid.excitation.design import (
 )
 from legid.excitation.fourier import FourierSeries, RestingFourier
 from legid.excitation.limits import JointLimits
+from legid.excitation.reversals import ReversalPlan
 from legid.excitation.prediction import (
     DEFAULT_HOLDOUT,
     REALISTIC_TORQUE_NOISE,
@@ -33,11 +34,16 @@ from legid.excitation.prediction import (
     predict,
 )
 from legid.model import RobotModel
+from legid.options import DEFAULT_MIN_SPEED
+from legid.sample_selection import moving_samples
 from legid.regressors import BaseMotion, LimbRegressor
 from legid.schema import STANDARD_GRAVITY
 
 FloatArray = NDArray[np.float64]
 _PREDICTION_ROWS = 2000  # rows of a sampled motion the prediction uses (evenly spread)
+#: The analysis' margin around slow samples that the predictions assume: its savgol filter's
+#: half-support on these motions (0.27 s measured, ``docs/results.md`` §8) [s].
+ANALYSIS_MARGIN_S = 0.25
 
 
 @dataclass(frozen=True)
@@ -50,6 +56,9 @@ class ExcitationSettings:
         criterion: ``d-optimal`` (log det of the information, default) or ``condition``.
         starts: random starts per limb; time_budget_s: for the whole robot [s]; seed: of the
             starts. max_acceleration: |q̈| bound [rad/s²] or None.
+        synchronized: every joint of a limb reverses at the start and the middle of every
+            period only, at least ``min_speed`` [rad/s] fast outside short windows around them
+            (:mod:`legid.excitation.reversals`); False: free series (reversing anywhere).
         rate_hz: output sample rate [Hz]. torque_noise: σ_τ of the predictions [N·m];
         holdout: share of the log the analysis holds out (the rest identifies).
     """
@@ -62,6 +71,8 @@ class ExcitationSettings:
     time_budget_s: float = 75.0
     seed: int = 1
     max_acceleration: float | None = None
+    synchronized: bool = True
+    min_speed: float = ReversalPlan.min_speed
     rate_hz: float = 1000.0
     torque_noise: float = REALISTIC_TORQUE_NOISE
     holdout: float = DEFAULT_HOLDOUT
@@ -80,6 +91,7 @@ class ExcitationSettings:
             ("rate", self.rate_hz > 0 and self.rate_hz * self.duration_s >= 2,
              "a rate > 0 Hz giving at least 2 samples"),
             ("torque_noise", self.torque_noise > 0, "a noise > 0 N·m"),
+            ("min_speed", self.min_speed > 0, "a speed > 0 rad/s"),
         )
         for option, ok, expected in checks:
             if not ok:
@@ -88,6 +100,11 @@ class ExcitationSettings:
                                 .get(option, option))
                 raise OptionError(f"`{option}` must be {expected}; found {value}",
                                   option=option, value=value)
+
+    @property
+    def reversals(self) -> ReversalPlan | None:
+        """The reversal pattern (None: free series)."""
+        return ReversalPlan(min_speed=self.min_speed) if self.synchronized else None
 
     @property
     def periods(self) -> int:
@@ -161,6 +178,8 @@ class Excitation:
                             "identification_samples": s.identification_samples,
                             "holdout": s.holdout,
                             "bound": "Cramér–Rao bound of torque-sensor noise only"},
+            "reversals": (s.reversals.describe() if s.reversals is not None
+                          else "free (no reversal pattern)"),
             "rest_posture": dict(self.rest),
             "limbs": {
                 name: {
@@ -226,7 +245,7 @@ def design_excitation(
                                         max_acceleration=settings.max_acceleration)
         fourier = RestingFourier(len(limb.joints), settings.harmonics, f)
         problem = LimbProblem(regressor, base, limits, fourier, body,
-                              criterion=settings.criterion)
+                              criterion=settings.criterion, reversals=settings.reversals)
         if progress is not None:
             progress(f"limb {name} ({i + 1}/{len(chosen)}): {len(limb.joints)} joints, "
                      f"{base.rank} base parameters, {fourier.size} coefficients")
@@ -238,9 +257,8 @@ def design_excitation(
         cols = [model.joint_names.index(j) for j in limb.joints]
         q[:, cols], dq[:, cols], ddq[:, cols] = series.evaluate(t)
         values = base.values(problem.delta)
-        period = np.linspace(0.0, series.period_s, 240, endpoint=False)
-        after = _predict_series(regressor, base, series, body, period, values, settings)
-        before = _predict_series(regressor, base, design.start, body, period, values, settings)
+        after = _predict_series(regressor, base, series, body, values, settings)
+        before = _predict_series(regressor, base, design.start, body, values, settings)
         out[name] = LimbExcitation(name, limb.joints, base, design, after, before)
     # Exact zeros at the ends (the series is at rest at every whole period; round-off aside).
     dq[0], ddq[0] = 0.0, 0.0
@@ -256,12 +274,16 @@ def _is_fixed(body: BodyMotion) -> bool:
 
 
 def _predict_series(regressor: LimbRegressor, base: BaseParameters, series: FourierSeries,
-                    body: BodyMotion, t: FloatArray, values: FloatArray,
+                    body: BodyMotion, values: FloatArray,
                     settings: ExcitationSettings) -> Prediction:
+    """The prediction of one period of ``series`` (sampled at the output rate, the samples
+    the analysis keeps only)."""
+    t = np.arange(max(2, round(series.period_s * settings.rate_hz))) / settings.rate_hz
     q, dq, ddq = series.evaluate(t)
-    W_b = base.reduce(regressor.inverse_dynamics(q, dq, ddq, body(t)))
-    return predict(W_b, values, identification_samples=settings.identification_samples,
-                   torque_noise=settings.torque_noise)
+    rows, share = analysis_rows(dq, settings.rate_hz, _PREDICTION_ROWS, periodic=True)
+    W_b = base.reduce(regressor.inverse_dynamics(q[rows], dq[rows], ddq[rows], body(t[rows])))
+    return predict(W_b, values, identification_samples=share * settings.identification_samples,
+                   torque_noise=settings.torque_noise, kept_share=share)
 
 
 def _checked(regressor: LimbRegressor, delta: FloatArray, limits: JointLimits,
@@ -300,17 +322,40 @@ def predict_motion(
     first 1 − holdout of the samples), with the base parameters ``bases`` when given."""
     body = body or hang(model)
     n_id = max(2, int((1.0 - settings.holdout) * trajectory.t_s.size))
-    rows = np.unique(np.linspace(0, n_id - 1, min(n_id, _PREDICTION_ROWS)).astype(np.intp))
+    rate = (trajectory.t_s.size - 1) / max(float(trajectory.t_s[-1] - trajectory.t_s[0]), 1e-12)
     out = {}
     for name in limbs:
         limb = model.limb(name)
         regressor = LimbRegressor(model, name)
         base = (bases or {}).get(name) or structural_base_parameters(regressor, moving_base=False)
-        q, dq, ddq = trajectory.columns(limb.joints)
+        q, dq, ddq = (a[:n_id] for a in trajectory.columns(limb.joints))
+        rows, share = analysis_rows(dq, rate, _PREDICTION_ROWS, periodic=False)
         W = regressor.inverse_dynamics(q[rows], dq[rows], ddq[rows], body(trajectory.t_s[rows]))
         standard = model.standard_parameters()
         delta = np.array([standard.get(p, 0.0) for p in regressor.parameter_names])
         out[name] = predict(base.reduce(W), base.values(delta),
-                            identification_samples=settings.identification_samples,
-                            torque_noise=settings.torque_noise)
+                            identification_samples=share * settings.identification_samples,
+                            torque_noise=settings.torque_noise, kept_share=share)
     return out
+
+
+def analysis_rows(dq: FloatArray, rate_hz: float, most: int, *, periodic: bool
+                  ) -> tuple[NDArray[np.intp], float]:
+    """Up to ``most`` sample indices, evenly spread over the samples of velocities ``dq``
+    (T, n) [rad/s] that ``legid-analyze`` keeps (every joint faster than its default
+    `min_speed`, :data:`ANALYSIS_MARGIN_S` away from slower samples; ``periodic``: ``dq`` is
+    one period of a periodic motion), and the share kept."""
+    margin = int(np.ceil(ANALYSIS_MARGIN_S * rate_hz))
+    if periodic:  # wrap around: the period before and after
+        T = dq.shape[0]
+        kept = moving_samples(np.vstack([dq, dq, dq]), min_speed=DEFAULT_MIN_SPEED,
+                              margin=margin)[T:2 * T]
+    else:
+        kept = moving_samples(dq, min_speed=DEFAULT_MIN_SPEED, margin=margin)
+    index = np.flatnonzero(kept)
+    share = index.size / max(1, dq.shape[0])
+    if index.size == 0:
+        return np.arange(min(2, dq.shape[0])), 0.0
+    pick = np.unique(np.linspace(0, index.size - 1, min(index.size, most)).round()
+                     .astype(np.intp))
+    return index[pick], share

@@ -36,12 +36,15 @@ class Prediction:
             ``direct`` reports it); inf when rank deficient.
         standard_errors: (n_b,) predicted standard error of every base parameter [SI].
         true_values: (n_b,) the base parameters of the model's standard parameters [SI].
+        kept_share: share of the identification samples the analysis is expected to keep
+            (every joint moving, away from slow samples); the rows and N above are those.
     """
 
     log_det: float
     condition_number: float
     standard_errors: FloatArray
     true_values: FloatArray
+    kept_share: float = 1.0
 
     def to_dict(self, base: BaseParameters) -> dict[str, Any]:
         """JSON-ready, with each base parameter's name and expression."""
@@ -52,7 +55,8 @@ class Prediction:
                 "standard_error": _finite(self.standard_errors[i]),
             })
         return {"log_det_information": _finite(self.log_det),
-                "condition_number": _finite(self.condition_number), "base_parameters": rows}
+                "condition_number": _finite(self.condition_number),
+                "kept_share": self.kept_share, "base_parameters": rows}
 
 
 def _finite(x: float) -> float | None:
@@ -74,6 +78,7 @@ def predict(
     *,
     identification_samples: float,
     torque_noise: float = REALISTIC_TORQUE_NOISE,
+    kept_share: float = 1.0,
 ) -> Prediction:
     """The prediction of rows W_b (M, n, n_b) standing for ``identification_samples`` samples.
 
@@ -82,15 +87,18 @@ def predict(
         true_values: (n_b,) base parameter values [SI] (kept for relative errors).
         identification_samples: N, the samples the analysis identifies from.
         torque_noise: σ_τ [N·m], white, every joint.
+        kept_share: recorded in the prediction (the rows are those kept already).
     """
     M = W_b.shape[0]
     A = W_b.reshape(-1, W_b.shape[-1])
     log_det_m, cond = log_det_and_condition(W_b)
     scale = identification_samples / M / torque_noise**2
     n_b = A.shape[1]
-    if not np.isfinite(log_det_m):
-        return Prediction(float("-inf"), cond, np.full(n_b, np.inf), true_values)
+    if not np.isfinite(log_det_m) or identification_samples <= 0:
+        return Prediction(float("-inf"), cond if identification_samples > 0 else float("inf"),
+                          np.full(n_b, np.inf), true_values, kept_share)
     info = scale * (A.T @ A)
     cov = np.linalg.pinv(info, hermitian=True)
     log_det = log_det_m + n_b * np.log(identification_samples / torque_noise**2)
-    return Prediction(log_det, cond, np.sqrt(np.clip(np.diag(cov), 0.0, None)), true_values)
+    return Prediction(log_det, cond, np.sqrt(np.clip(np.diag(cov), 0.0, None)), true_values,
+                      kept_share)
