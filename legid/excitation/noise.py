@@ -1,0 +1,164 @@
+"""Predicted standard errors of ``direct`` under every sensor's noise (errors in variables).
+
+The Cramér–Rao bound of the torque noise (``prediction.py``) is 5–8× below the errors observed on
+realistic logs (``docs/results.md`` §8): the encoders (q̈ and q̇ differentiated from quantised
+positions) and the IMU (white noise and residual biases in ω, ω̇ and f) enter the regressor.
+To first order the least-squares error is
+
+    δθ = A⁻¹ Σ_k W_kᵀ (ε_k − J_k ξ_k),   A = Σ_k W_kᵀ W_k,
+
+with W_k the base regressor of kept sample k, J_k = ∂(W θ)/∂ξ the torque's sensitivity to the
+filtered measurement errors ξ_k (each joint's δq̇, δq̈, the IMU's δω, δω̇, δf) and ε_k the
+torque noise. Every ξ is the analysis' filter applied to a white raw error e (encoder
+quantisation, variance step²/12; gyro and accelerometer noise, σ = density·√rate): ξ = h ⋆ e, so
+Σ_k W_kᵀ J_k ξ_k = Σ_m e_m c_m with c = (Wᵀ J) ⋆ h (the filter's autocorrelation is kept). The
+constant biases add A⁻¹ (Σ_k W_kᵀ J_k) β. The covariance is A⁻¹ (Σ σ² Σ_m c_m c_mᵀ + …) A⁻¹:
+a sandwich that the analysis' own standard errors estimate (jackknife) from the residuals.
+The filter is a Savitzky–Golay window (the analysis' choice on these motions, 0.53 s) for the
+joints and the IMU alike; the IMU's sample rate is the joints'.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+from numpy.typing import NDArray
+
+from legid.base_parameters import BaseParameters
+from legid.regressors import BaseMotion, LimbRegressor
+from legid.signals import SavgolSettings, differentiate, smooth
+
+FloatArray = NDArray[np.float64]
+
+_DEG = np.pi / 180.0
+_G = 9.80665
+_DQ_STEP = 1e-4  # [rad/s], central differences (the rows are quadratic in q̇ and ω)
+_IMPULSE = 4001
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """The sensors' errors, 1σ (defaults: the recorder's ``realistic`` profile,
+    ``docs/sensors.md``).
+
+    Attributes:
+        torque: white torque noise [N·m]; encoder_bits: absolute encoder resolution per turn
+            (0: exact); velocity_from_encoder: q̇ logged as the backward difference of the
+            quantised q. gyro_density [rad/s/√Hz], accel_density [m/s²/√Hz]: white noise;
+            gyro_bias [rad/s], accel_bias [m/s²]: residual constant biases per axis.
+        window_s: the analysis' Savitzky–Golay window [s].
+    """
+
+    torque: float = 0.05
+    encoder_bits: int = 19
+    velocity_from_encoder: bool = True
+    gyro_density: float = 0.014 * _DEG
+    accel_density: float = 175e-6 * _G
+    gyro_bias: float = 0.05 * _DEG
+    accel_bias: float = 1e-3 * _G
+    window_s: float = 0.53
+
+    @property
+    def encoder_variance(self) -> float:
+        """Variance of a quantised position's error [rad²]."""
+        if self.encoder_bits <= 0:
+            return 0.0
+        step = 2.0 * np.pi / 2.0**self.encoder_bits
+        return float(step**2 / 12.0)
+
+
+def _kernels(noise: SensorNoise, rate_hz: float) -> dict[str, FloatArray]:
+    """Impulse responses (centred) of the filtered signals to a raw error at one sample."""
+    settings = SavgolSettings(window_s=noise.window_s)
+    e = np.zeros(_IMPULSE)
+    e[_IMPULSE // 2] = 1.0
+    d = differentiate(e[:, None], rate_hz, settings)
+    smooth0 = smooth(e[:, None], rate_hz, settings)[:, 0]
+    if noise.velocity_from_encoder:
+        v = np.zeros_like(e)
+        v[1:] = np.diff(e) * rate_hz
+        h_dq = smooth(v[:, None], rate_hz, settings)[:, 0]
+    else:
+        h_dq = d.first[:, 0]
+    out = {"smooth": smooth0, "first": d.first[:, 0], "second": d.second[:, 0], "dq": h_dq}
+    support = np.flatnonzero(np.any(np.abs(np.stack(list(out.values()))) > 0, axis=0))
+    keep = slice(int(support[0]), int(support[-1]) + 1)
+    return {key: value[keep] for key, value in out.items()}
+
+
+def _sensitivities(regressor: LimbRegressor, base: BaseParameters, theta: FloatArray,
+                   q: FloatArray, dq: FloatArray, ddq: FloatArray, motion: BaseMotion
+                   ) -> dict[str, FloatArray]:
+    """(N, n) ∂τ/∂ξ of every error channel ξ (``dq3``, ``ddq0``, ``w1``, ``dw2``, ``f0`` …)."""
+    def tau(q_: FloatArray, dq_: FloatArray, ddq_: FloatArray, m: BaseMotion) -> FloatArray:
+        return np.asarray(base.reduce(regressor.inverse_dynamics(q_, dq_, ddq_, m)) @ theta)
+
+    out: dict[str, FloatArray] = {}
+    t0 = tau(q, dq, ddq, motion)
+    for j in range(q.shape[1]):
+        unit = np.zeros(q.shape[1])
+        unit[j] = 1.0
+        out[f"ddq{j}"] = tau(q, dq, ddq + unit, motion) - t0
+        out[f"dq{j}"] = (tau(q, dq + _DQ_STEP * unit, ddq, motion)
+                         - tau(q, dq - _DQ_STEP * unit, ddq, motion)) / (2.0 * _DQ_STEP)
+    fields = ("angular_velocity", "angular_acceleration", "specific_force")
+    for label, k in (("w", 0), ("dw", 1), ("f", 2)):
+        for a in range(3):
+            arrays = [np.array(getattr(motion, name), dtype=np.float64) for name in fields]
+            lo = [x.copy() for x in arrays]
+            arrays[k][:, a] += _DQ_STEP
+            lo[k][:, a] -= _DQ_STEP
+            out[f"{label}{a}"] = (tau(q, dq, ddq, BaseMotion(*arrays))
+                                  - tau(q, dq, ddq, BaseMotion(*lo))) / (2.0 * _DQ_STEP)
+    return out
+
+
+def sensor_covariance(
+    regressor: LimbRegressor,
+    base: BaseParameters,
+    theta: FloatArray,
+    q: FloatArray,
+    dq: FloatArray,
+    ddq: FloatArray,
+    motion: BaseMotion,
+    kept: NDArray[np.bool_],
+    rate_hz: float,
+    noise: SensorNoise | None = None,
+) -> FloatArray:
+    """(n_b, n_b) predicted covariance of ``direct``'s base parameters from the exact motion
+    (q, q̇, q̈ (N, n) [rad, rad/s, rad/s²] and ``motion`` on a regular grid of ``rate_hz``),
+    identified from the samples ``kept`` (N,), with true base parameters ``theta`` (n_b,)."""
+    noise = noise or SensorNoise()
+    W = base.reduce(regressor.inverse_dynamics(q, dq, ddq, motion))  # (N, n, n_b)
+    W = W * kept[:, None, None]
+    A = np.einsum("knb,knc->bc", W, W)
+    J = _sensitivities(regressor, base, theta, q, dq, ddq, motion)
+    u = {key: np.einsum("knb,kn->kb", W, value) for key, value in J.items()}  # (N, n_b)
+    h = _kernels(noise, rate_hz)
+
+    def spread(terms: list[tuple[FloatArray, FloatArray]]) -> FloatArray:
+        """Σ_m c_m c_mᵀ of c = Σ u ⋆ h (one raw white error entering several channels)."""
+        c = sum(scipy.signal.fftconvolve(ui, hi[::-1, None], mode="full", axes=0)
+                for ui, hi in terms)
+        return np.asarray(np.einsum("mb,mc->bc", c, c))
+
+    n_b = A.shape[0]
+    S = np.zeros((n_b, n_b))
+    for j in range(q.shape[1]):
+        S += noise.torque**2 * spread([(W[:, j, :], h["smooth"])])
+        if noise.encoder_variance > 0:
+            S += noise.encoder_variance * spread([(u[f"dq{j}"], h["dq"]),
+                                                  (u[f"ddq{j}"], h["second"])])
+    rate = float(rate_hz)
+    for a in range(3):
+        gyro = noise.gyro_density**2 * rate
+        S += gyro * spread([(u[f"w{a}"], h["smooth"]), (u[f"dw{a}"], h["first"])])
+        S += noise.accel_density**2 * rate * spread([(u[f"f{a}"], h["smooth"])])
+        bias_w = u[f"w{a}"].sum(axis=0)
+        bias_f = u[f"f{a}"].sum(axis=0)
+        S += noise.gyro_bias**2 * np.outer(bias_w, bias_w)
+        S += noise.accel_bias**2 * np.outer(bias_f, bias_f)
+    A_inv = np.linalg.pinv(A, hermitian=True)
+    return np.asarray(A_inv @ S @ A_inv)
