@@ -23,7 +23,8 @@ _FLAGS = {"urdf": "--urdf", "limb": "--limb", "duration": "--duration",
           "base_frequency": "--base-frequency", "harmonics": "--harmonics",
           "criterion": "--criterion", "starts": "--starts", "time_budget": "--time-budget",
           "max_acceleration": "--max-acceleration", "rate": "--rate",
-          "torque_noise": "--torque-noise", "force": "--force"}
+          "torque_noise": "--torque-noise", "force": "--force", "min_speed": "--min-speed",
+          "synchronized": "--free-reversals"}
 _OPTION = re.compile(r"`([a-z_]+)`")
 
 
@@ -60,6 +61,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="[s] for the whole optimization (default: 75)")
     p.add_argument("--max-acceleration", type=float,
                    help="[rad/s²] bound on every joint's acceleration (default: none)")
+    p.add_argument("--min-speed", type=float, default=0.05,
+                   help="[rad/s] every joint at least this fast outside the short windows "
+                   "around the reversals all joints of a limb share (default: 0.05)")
+    p.add_argument("--free-reversals", action="store_true",
+                   help="let each joint reverse anywhere (no shared reversals, no speed floor; "
+                   "legid-analyze then keeps few samples)")
     p.add_argument("--rate", type=float, default=1000.0, help="[Hz] output rate (default: 1000)")
     p.add_argument("--torque-noise", type=float, default=0.05,
                    help="[N·m] torque-sensor noise of the predicted standard errors (default: "
@@ -95,7 +102,8 @@ def run(args: argparse.Namespace) -> list[str]:
         duration_s=args.duration, frequency_hz=args.base_frequency, harmonics=args.harmonics,
         criterion=args.criterion, starts=args.starts, time_budget_s=args.time_budget,
         seed=args.seed, max_acceleration=args.max_acceleration, rate_hz=args.rate,
-        torque_noise=args.torque_noise)
+        torque_noise=args.torque_noise, synchronized=not args.free_reversals,
+        min_speed=args.min_speed)
     settings.validate()
     urdf = args.urdf if args.urdf is not None else Path(
         str(resources.files("recorder") / "robots" / "paper16.urdf"))

@@ -27,7 +27,9 @@ import scipy.signal
 from numpy.typing import NDArray
 
 from legid.base_parameters import BaseParameters
+from legid.options import DEFAULT_MIN_SPEED
 from legid.regressors import BaseMotion, LimbRegressor
+from legid.sample_selection import moving_samples
 from legid.signals import SavgolSettings, differentiate, smooth
 
 FloatArray = NDArray[np.float64]
@@ -36,6 +38,22 @@ _DEG = np.pi / 180.0
 _G = 9.80665
 _DQ_STEP = 1e-4  # [rad/s], central differences (the rows are quadratic in q̇ and ω)
 _IMPULSE = 4001
+#: The analysis' margin around slow samples that the predictions assume: its savgol filter's
+#: half-support on these motions (0.27 s measured, ``docs/results.md`` §8) [s].
+ANALYSIS_MARGIN_S = 0.25
+
+
+def analysis_kept(dq: FloatArray, rate_hz: float, *, periodic: bool = False
+                  ) -> NDArray[np.bool_]:
+    """(T,) the samples of velocities ``dq`` (T, n) [rad/s] that ``legid-analyze`` keeps: every
+    joint faster than its default `min_speed`, :data:`ANALYSIS_MARGIN_S` away from slower
+    samples (``periodic``: ``dq`` is one period of a periodic motion)."""
+    margin = int(np.ceil(ANALYSIS_MARGIN_S * rate_hz))
+    if not periodic:
+        return moving_samples(dq, min_speed=DEFAULT_MIN_SPEED, margin=margin)
+    T = dq.shape[0]
+    return moving_samples(np.vstack([dq, dq, dq]), min_speed=DEFAULT_MIN_SPEED,
+                          margin=margin)[T:2 * T]
 
 
 @dataclass(frozen=True)
@@ -107,11 +125,15 @@ def _sensitivities(regressor: LimbRegressor, base: BaseParameters, theta: FloatA
     for label, k in (("w", 0), ("dw", 1), ("f", 2)):
         for a in range(3):
             arrays = [np.array(getattr(motion, name), dtype=np.float64) for name in fields]
-            lo = [x.copy() for x in arrays]
-            arrays[k][:, a] += _DQ_STEP
-            lo[k][:, a] -= _DQ_STEP
-            out[f"{label}{a}"] = (tau(q, dq, ddq, BaseMotion(*arrays))
-                                  - tau(q, dq, ddq, BaseMotion(*lo))) / (2.0 * _DQ_STEP)
+            if k == 0:  # quadratic in ω: central differences
+                lo = [x.copy() for x in arrays]
+                arrays[k][:, a] += _DQ_STEP
+                lo[k][:, a] -= _DQ_STEP
+                out[f"{label}{a}"] = (tau(q, dq, ddq, BaseMotion(*arrays))
+                                      - tau(q, dq, ddq, BaseMotion(*lo))) / (2.0 * _DQ_STEP)
+            else:  # linear in ω̇ and f: a unit step is exact
+                arrays[k][:, a] += 1.0
+                out[f"{label}{a}"] = tau(q, dq, ddq, BaseMotion(*arrays)) - t0
     return out
 
 
@@ -126,16 +148,31 @@ def sensor_covariance(
     kept: NDArray[np.bool_],
     rate_hz: float,
     noise: SensorNoise | None = None,
+    *,
+    stride: int = 5,
 ) -> FloatArray:
     """(n_b, n_b) predicted covariance of ``direct``'s base parameters from the exact motion
     (q, q̇, q̈ (N, n) [rad, rad/s, rad/s²] and ``motion`` on a regular grid of ``rate_hz``),
-    identified from the samples ``kept`` (N,), with true base parameters ``theta`` (n_b,)."""
+    identified from the samples ``kept`` (N,), with true base parameters ``theta`` (n_b,).
+    The products Wᵀ J (smooth in time) are computed every ``stride`` samples and interpolated."""
     noise = noise or SensorNoise()
-    W = base.reduce(regressor.inverse_dynamics(q, dq, ddq, motion))  # (N, n, n_b)
-    W = W * kept[:, None, None]
+    N = q.shape[0]
+    coarse = np.unique(np.concatenate([np.arange(0, N, stride), [N - 1]]))
+    sub = BaseMotion(motion.angular_velocity[coarse], motion.angular_acceleration[coarse],
+                     motion.specific_force[coarse])
+    Wc = base.reduce(regressor.inverse_dynamics(q[coarse], dq[coarse], ddq[coarse], sub))
+    J = _sensitivities(regressor, base, theta, q[coarse], dq[coarse], ddq[coarse], sub)
+    k = np.arange(N)
+
+    def fine(x: FloatArray) -> FloatArray:
+        """(N, ...) of values (C, ...) on the coarse samples, interpolated, zero where not kept."""
+        flat = x.reshape(coarse.size, -1)
+        out = np.stack([np.interp(k, coarse, flat[:, c]) for c in range(flat.shape[1])], axis=1)
+        return np.asarray(out.reshape(N, *x.shape[1:]) * kept.reshape(N, *([1] * (x.ndim - 1))))
+
+    W = fine(Wc)  # (N, n, n_b)
     A = np.einsum("knb,knc->bc", W, W)
-    J = _sensitivities(regressor, base, theta, q, dq, ddq, motion)
-    u = {key: np.einsum("knb,kn->kb", W, value) for key, value in J.items()}  # (N, n_b)
+    u = {key: fine(np.einsum("knb,kn->kb", Wc, value)) for key, value in J.items()}  # (N, n_b)
     h = _kernels(noise, rate_hz)
 
     def spread(terms: list[tuple[FloatArray, FloatArray]]) -> FloatArray:

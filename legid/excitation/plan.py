@@ -26,24 +26,20 @@ from legid.excitation.design import (
 )
 from legid.excitation.fourier import FourierSeries, RestingFourier
 from legid.excitation.limits import JointLimits
-from legid.excitation.reversals import ReversalPlan
+from legid.excitation.noise import SensorNoise, analysis_kept, sensor_covariance
 from legid.excitation.prediction import (
     DEFAULT_HOLDOUT,
     REALISTIC_TORQUE_NOISE,
     Prediction,
     predict,
 )
+from legid.excitation.reversals import ReversalPlan
 from legid.model import RobotModel
-from legid.options import DEFAULT_MIN_SPEED
-from legid.sample_selection import moving_samples
 from legid.regressors import BaseMotion, LimbRegressor
 from legid.schema import STANDARD_GRAVITY
 
 FloatArray = NDArray[np.float64]
 _PREDICTION_ROWS = 2000  # rows of a sampled motion the prediction uses (evenly spread)
-#: The analysis' margin around slow samples that the predictions assume: its savgol filter's
-#: half-support on these motions (0.27 s measured, ``docs/results.md`` §8) [s].
-ANALYSIS_MARGIN_S = 0.25
 
 
 @dataclass(frozen=True)
@@ -262,9 +258,14 @@ def design_excitation(
         out[name] = LimbExcitation(name, limb.joints, base, design, after, before)
     # Exact zeros at the ends (the series is at rest at every whole period; round-off aside).
     dq[0], ddq[0] = 0.0, 0.0
+    trajectory = Trajectory(t, model.joint_names, q, dq, ddq)
+    for name, limb_excitation in out.items():
+        errors = sensor_errors(model, name, limb_excitation.base, trajectory, settings, body)
+        out[name] = dataclasses.replace(limb_excitation, prediction=dataclasses.replace(
+            limb_excitation.prediction, sensor_errors=errors))
     rest_map = {j: float(rest[k]) for k, j in enumerate(model.joint_names)
                 if not any(j in out[n].joints for n in out)}
-    return Excitation(settings, Trajectory(t, model.joint_names, q, dq, ddq), out, rest_map)
+    return Excitation(settings, trajectory, out, rest_map)
 
 
 def _is_fixed(body: BodyMotion) -> bool:
@@ -317,9 +318,11 @@ def predict_motion(
     *,
     body: BodyMotion | None = None,
     bases: Mapping[str, BaseParameters] | None = None,
+    sensors: bool = True,
 ) -> dict[str, Prediction]:
     """The prediction of a sampled motion for each of ``limbs`` (its identification part: the
-    first 1 − holdout of the samples), with the base parameters ``bases`` when given."""
+    first 1 − holdout of the samples), with the base parameters ``bases`` when given;
+    ``sensors``: with the standard errors under every sensor's noise."""
     body = body or hang(model)
     n_id = max(2, int((1.0 - settings.holdout) * trajectory.t_s.size))
     rate = (trajectory.t_s.size - 1) / max(float(trajectory.t_s[-1] - trajectory.t_s[0]), 1e-12)
@@ -335,24 +338,36 @@ def predict_motion(
         delta = np.array([standard.get(p, 0.0) for p in regressor.parameter_names])
         out[name] = predict(base.reduce(W), base.values(delta),
                             identification_samples=share * settings.identification_samples,
-                            torque_noise=settings.torque_noise, kept_share=share)
+                            torque_noise=settings.torque_noise, kept_share=share,
+                            sensor_errors=(sensor_errors(model, name, base, trajectory,
+                                                         settings, body)
+                                           if sensors else None))
     return out
+
+
+def sensor_errors(model: RobotModel, limb: str, base: BaseParameters, trajectory: Trajectory,
+                  settings: ExcitationSettings, body: BodyMotion) -> FloatArray:
+    """(n_b,) predicted standard errors of ``direct`` on the identification part of
+    ``trajectory`` under the `realistic` sensors (torque noise: the settings')
+    (:func:`legid.excitation.noise.sensor_covariance`)."""
+    regressor = LimbRegressor(model, limb)
+    n_id = max(2, int((1.0 - settings.holdout) * trajectory.t_s.size))
+    rate = (trajectory.t_s.size - 1) / max(float(trajectory.t_s[-1] - trajectory.t_s[0]), 1e-12)
+    q, dq, ddq = (a[:n_id] for a in trajectory.columns(model.limb(limb).joints))
+    standard = model.standard_parameters()
+    delta = np.array([standard.get(p, 0.0) for p in regressor.parameter_names])
+    cov = sensor_covariance(regressor, base, base.values(delta), q, dq, ddq,
+                            body(trajectory.t_s[:n_id]), analysis_kept(dq, rate), rate,
+                            SensorNoise(torque=settings.torque_noise))
+    return np.sqrt(np.clip(np.diag(cov), 0.0, None))
 
 
 def analysis_rows(dq: FloatArray, rate_hz: float, most: int, *, periodic: bool
                   ) -> tuple[NDArray[np.intp], float]:
     """Up to ``most`` sample indices, evenly spread over the samples of velocities ``dq``
-    (T, n) [rad/s] that ``legid-analyze`` keeps (every joint faster than its default
-    `min_speed`, :data:`ANALYSIS_MARGIN_S` away from slower samples; ``periodic``: ``dq`` is
-    one period of a periodic motion), and the share kept."""
-    margin = int(np.ceil(ANALYSIS_MARGIN_S * rate_hz))
-    if periodic:  # wrap around: the period before and after
-        T = dq.shape[0]
-        kept = moving_samples(np.vstack([dq, dq, dq]), min_speed=DEFAULT_MIN_SPEED,
-                              margin=margin)[T:2 * T]
-    else:
-        kept = moving_samples(dq, min_speed=DEFAULT_MIN_SPEED, margin=margin)
-    index = np.flatnonzero(kept)
+    (T, n) [rad/s] that ``legid-analyze`` keeps (:func:`legid.excitation.noise.analysis_kept`),
+    and the share kept."""
+    index = np.flatnonzero(analysis_kept(dq, rate_hz, periodic=periodic))
     share = index.size / max(1, dq.shape[0])
     if index.size == 0:
         return np.arange(min(2, dq.shape[0])), 0.0

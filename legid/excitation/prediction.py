@@ -38,6 +38,8 @@ class Prediction:
         true_values: (n_b,) the base parameters of the model's standard parameters [SI].
         kept_share: share of the identification samples the analysis is expected to keep
             (every joint moving, away from slow samples); the rows and N above are those.
+        sensor_errors: (n_b,) predicted standard error of ``direct`` under every sensor's
+            noise (``legid.excitation.noise``), or None when not computed.
     """
 
     log_det: float
@@ -45,6 +47,7 @@ class Prediction:
     standard_errors: FloatArray
     true_values: FloatArray
     kept_share: float = 1.0
+    sensor_errors: FloatArray | None = None
 
     def to_dict(self, base: BaseParameters) -> dict[str, Any]:
         """JSON-ready, with each base parameter's name and expression."""
@@ -53,6 +56,8 @@ class Prediction:
             rows.append({
                 "name": name, "expression": expr, "true": float(self.true_values[i]),
                 "standard_error": _finite(self.standard_errors[i]),
+                "standard_error_all_sensors": (None if self.sensor_errors is None
+                                               else _finite(self.sensor_errors[i])),
             })
         return {"log_det_information": _finite(self.log_det),
                 "condition_number": _finite(self.condition_number),
@@ -79,6 +84,7 @@ def predict(
     identification_samples: float,
     torque_noise: float = REALISTIC_TORQUE_NOISE,
     kept_share: float = 1.0,
+    sensor_errors: FloatArray | None = None,
 ) -> Prediction:
     """The prediction of rows W_b (M, n, n_b) standing for ``identification_samples`` samples.
 
@@ -96,9 +102,9 @@ def predict(
     n_b = A.shape[1]
     if not np.isfinite(log_det_m) or identification_samples <= 0:
         return Prediction(float("-inf"), cond if identification_samples > 0 else float("inf"),
-                          np.full(n_b, np.inf), true_values, kept_share)
+                          np.full(n_b, np.inf), true_values, kept_share, sensor_errors)
     info = scale * (A.T @ A)
     cov = np.linalg.pinv(info, hermitian=True)
     log_det = log_det_m + n_b * np.log(identification_samples / torque_noise**2)
     return Prediction(log_det, cond, np.sqrt(np.clip(np.diag(cov), 0.0, None)), true_values,
-                      kept_share)
+                      kept_share, sensor_errors)

@@ -27,6 +27,11 @@ def summary(design: Excitation, before: Mapping[str, Mapping[str, Prediction]],
     return out
 
 
+def _sigma(p: Prediction) -> np.ndarray:
+    """σ under every sensor when predicted, else the torque-noise bound."""
+    return p.standard_errors if p.sensor_errors is None else p.sensor_errors
+
+
 def _fmt(x: float) -> str:
     return f"{x:.3g}" if np.isfinite(x) else "–"
 
@@ -38,9 +43,11 @@ def report_lines(design: Excitation, before: Mapping[str, Mapping[str, Predictio
     lines = [
         f"excitation: {s.criterion}, {s.harmonics} harmonics of {s.used_frequency_hz:.4g} Hz "
         f"({s.periods} periods in {s.duration_s:g} s), optimized in {seconds:.1f} s",
-        f"predicted standard errors: torque noise {s.torque_noise:g} N·m, "
-        f"{s.identification_samples:.0f} identification samples (Cramér–Rao bound, torque "
-        "noise only)",
+        f"predicted standard errors of direct on the samples legid-analyze keeps (every joint "
+        f"moving) of the first {1 - s.holdout:.0%}: σ under the realistic sensors (torque "
+        f"noise {s.torque_noise:g} N·m, 19-bit encoders, the IMU's noise and residual biases; "
+        "errors in variables through the filter), and the Cramér–Rao bound of the torque "
+        "noise alone (CRB)",
     ]
     for name, limb in design.limbs.items():
         columns: dict[str, Prediction] = {label: preds[name] for label, preds in before.items()
@@ -62,8 +69,14 @@ def report_lines(design: Excitation, before: Mapping[str, Mapping[str, Predictio
             + "".join(f"{_fmt(p.log_det):>{width + 2}}" for p in columns.values()),
             f"{'condition number':{_EXPRESSION_WIDTH + 16}}"
             + "".join(f"{_fmt(p.condition_number):>{width + 2}}" for p in columns.values()),
+            f"{'samples kept by the analysis':{_EXPRESSION_WIDTH + 16}}"
+            + "".join(f"{p.kept_share:>{width + 2}.0%}" for p in columns.values()),
+            f"{'median σ (CRB)':{_EXPRESSION_WIDTH + 16}}"
+            + "".join(f"{_fmt(float(np.median(p.standard_errors))):>{width + 2}}"
+                      for p in columns.values()),
             f"{'base parameter':{_EXPRESSION_WIDTH + 4}}{'true':>12}"
-            + "".join(f"{'σ ' + label:>{width + 2}}" for label in labels),
+            + "".join(f"{('σ ' if columns[label].sensor_errors is not None else 'CRB ') + label:>{width + 2}}"
+                      for label in labels),
         ]
         for i, (bname, expr) in enumerate(zip(limb.base.names, limb.base.expressions(),
                                               strict=True)):
@@ -71,6 +84,6 @@ def report_lines(design: Excitation, before: Mapping[str, Mapping[str, Predictio
             if len(text) > _EXPRESSION_WIDTH + 2:
                 text = text[:_EXPRESSION_WIDTH - 1] + "…"
             lines.append(f"{text:{_EXPRESSION_WIDTH + 4}}{limb.prediction.true_values[i]:>12.4g}"
-                         + "".join(f"{_fmt(p.standard_errors[i]):>{width + 2}}"
+                         + "".join(f"{_fmt(_sigma(p)[i]):>{width + 2}}"
                                    for p in columns.values()))
     return lines
