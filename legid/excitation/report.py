@@ -32,6 +32,10 @@ def _sigma(p: Prediction) -> np.ndarray:
     return p.standard_errors if p.sensor_errors is None else p.sensor_errors
 
 
+def _kind(p: Prediction) -> str:
+    return "CRB " if p.sensor_errors is None else "σ "
+
+
 def _fmt(x: float) -> str:
     return f"{x:.3g}" if np.isfinite(x) else "–"
 
@@ -75,8 +79,7 @@ def report_lines(design: Excitation, before: Mapping[str, Mapping[str, Predictio
             + "".join(f"{_fmt(float(np.median(p.standard_errors))):>{width + 2}}"
                       for p in columns.values()),
             f"{'base parameter':{_EXPRESSION_WIDTH + 4}}{'true':>12}"
-            + "".join(f"{('σ ' if columns[label].sensor_errors is not None else 'CRB ') + label:>{width + 2}}"
-                      for label in labels),
+            + "".join(f"{_kind(columns[label]) + label:>{width + 2}}" for label in labels),
         ]
         for i, (bname, expr) in enumerate(zip(limb.base.names, limb.base.expressions(),
                                               strict=True)):
