@@ -4,14 +4,12 @@ contract by ``examples/panda_gaz2019.py``, analyzed with the default options. Sk
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
 
+from benchmarks.bench_real_data import panda_example
 from legid import AnalysisOptions
 from legid.command import OutputRequest, analyze_log
 
@@ -26,19 +24,9 @@ TARGET_RELATIVE = 0.03
 pytestmark = pytest.mark.skipif(not DATA.exists(), reason="shared/external/panda-gaz2019 absent")
 
 
-def _example() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("panda_gaz2019",
-                                                  ROOT / "examples" / "panda_gaz2019.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("panda_gaz2019", module)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    example = _example()
+    example = panda_example()
     folder = tmp_path_factory.mktemp("panda")
     out = {"whole": folder / "panda.mcap", "ident": folder / "ident.mcap",
            "valid": folder / "valid.mcap"}
@@ -49,7 +37,7 @@ def logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def test_the_converter_refuses_bad_arguments(tmp_path: Path) -> None:
-    example = _example()
+    example = panda_example()
     with pytest.raises(SystemExit) as err:
         example.main(["--out", str(tmp_path / "x.mcap"), "--from", "0.8", "--to", "0.5"])
     assert err.value.code == 2
