@@ -21,6 +21,7 @@ from pathlib import Path
 
 from legid import _blas  # noqa: F401  (before numpy)
 from legid.command import OutputRequest, analyze_log
+from legid.command_errors import EXIT_OK, run_guarded
 from legid.errors import LegidError, OutputError, UsageError
 from legid.friction import FRICTION_TERMS, TERM_MEANING, FrictionModel
 from legid.options import (
@@ -38,7 +39,6 @@ from legid.options import (
 )
 from legid.outputs import exit_cleanly_on_sigterm
 
-EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
 #: Option (Python name) -> its flag, for messages.
 FLAGS: dict[str, str] = {
     "limbs": "--limb", "methods": "--methods", "filter": "--filter", "urdf": "--urdf",
@@ -327,64 +327,46 @@ def run(argv: Sequence[str] | None = None) -> int:
     """Run ``legid-analyze`` and return its exit code."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
     exit_cleanly_on_sigterm()  # SIGTERM removes temporaries, like Ctrl-C
-    try:
-        args = build_parser().parse_args(argv)
-        options = options_from_args(args)
-        request = request_from_args(args)
-        from legid.live_output import LiveOutput
-        from legid.log_paths import expand_logs
+    return run_guarded("legid-analyze", lambda: _analyze(argv, debug), debug=debug,
+                       message=_message)
 
-        logs = expand_logs(args.log)
-        pooled = len(logs) > 1
-        with LiveOutput(quiet=args.quiet, wide=args.wide, translate=in_flags,
-                        incremental=not request.identify_swing and not pooled) as out, \
-                warnings.catch_warnings(record=not debug) as caught:
-            if not debug:  # a library's warnings join ours instead of going to stderr
-                warnings.simplefilter("always")
-            if not pooled:
-                result = analyze_log(logs[0], options, request,
-                                     on_start=lambda: out.start(logs[0]), on_setup=out.setup,
-                                     on_limb=out.limb, on_writing=out.writing)
-            else:
-                from legid.command import analyze_logs_command
 
-                out.start(f"{len(logs)} logs ({logs[0]}, …)")
-                result = analyze_logs_command(logs, options, request, jobs=args.jobs,
-                                              scheduler=args.scheduler)
-            out.finish(result.analysis, result.contact_forces,
-                       [*result.written, *(in_flags(n) for n in result.notes)],
-                       extra_warnings=_library_warnings(caught or []))
-        if result.pooled is not None and not args.quiet:
-            from legid.pooled_output import format_sources
+def _analyze(argv: Sequence[str] | None, debug: bool) -> int:
+    args = build_parser().parse_args(argv)
+    options = options_from_args(args)
+    request = request_from_args(args)
+    from legid.live_output import LiveOutput
+    from legid.log_paths import expand_logs
 
-            print("\n" + format_sources(result.pooled))
-        if result.validation and not args.quiet:
-            from legid.validation import format_validation
+    logs = expand_logs(args.log)
+    pooled = len(logs) > 1
+    with LiveOutput(quiet=args.quiet, wide=args.wide, translate=in_flags,
+                    incremental=not request.identify_swing and not pooled) as out, \
+            warnings.catch_warnings(record=not debug) as caught:
+        if not debug:  # a library's warnings join ours instead of going to stderr
+            warnings.simplefilter("always")
+        if not pooled:
+            result = analyze_log(logs[0], options, request,
+                                 on_start=lambda: out.start(logs[0]), on_setup=out.setup,
+                                 on_limb=out.limb, on_writing=out.writing)
+        else:
+            from legid.command import analyze_logs_command
 
-            print("\n" + "\n".join(format_validation(result.validation)))
-        return EXIT_OK
-    except UsageError as err:
-        if debug:
-            raise
-        print(f"legid-analyze: error: {_message(err)}", file=sys.stderr)
-        return EXIT_USAGE
-    except LegidError as err:
-        if debug:
-            raise
-        print(f"legid-analyze: error: {_message(err)}", file=sys.stderr)
-        return EXIT_DATA
-    except KeyboardInterrupt:
-        print("legid-analyze: interrupted", file=sys.stderr)
-        return 130
-    except Exception as err:  # a bug, not bad input: one line, the traceback with --debug
-        if debug:
-            raise
-        print(
-            f"legid-analyze: internal error: {type(err).__name__}: {err}; rerun with --debug "
-            "and report the traceback",
-            file=sys.stderr,
-        )
-        return EXIT_DATA
+            out.start(f"{len(logs)} logs ({logs[0]}, …)")
+            result = analyze_logs_command(logs, options, request, jobs=args.jobs,
+                                          scheduler=args.scheduler)
+        out.finish(result.analysis, result.contact_forces,
+                   [*result.written, *(in_flags(n) for n in result.notes)],
+                   extra_warnings=_library_warnings(caught or []))
+    if result.pooled is not None and not args.quiet:
+        from legid.pooled_output import format_sources
+
+        print("\n" + format_sources(result.pooled))
+    if result.validation and not args.quiet:
+        from legid.validation import format_validation
+
+        print("\n" + "\n".join(format_validation(result.validation)))
+    return EXIT_OK
 
 
 def main() -> None:

@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from legid import _blas  # noqa: F401  (before numpy)
-from legid.errors import LegidError, UsageError
+from legid.command_errors import EXIT_OK, run_guarded
+from legid.errors import UsageError
 
 _FLAGS = {"urdf": "--urdf", "limb": "--limb", "duration": "--duration",
           "base_frequency": "--base-frequency", "harmonics": "--harmonics",
@@ -137,30 +138,12 @@ def _progress(message: str) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
-    try:
-        args = build_parser().parse_args(argv)
-        lines = run(args)
-    except UsageError as err:
-        if debug:
-            raise
-        print(f"legid-excite: error: {in_flags(str(err))}", file=sys.stderr)
-        return 2
-    except LegidError as err:
-        if debug:
-            raise
-        print(f"legid-excite: error: {in_flags(str(err))}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("legid-excite: interrupted", file=sys.stderr)
-        return 130
-    except Exception as err:  # a bug, not bad input: one line, the traceback with --debug
-        if debug:
-            raise
-        print(f"legid-excite: internal error: {type(err).__name__}: {err}; rerun with --debug "
-              "and report the traceback", file=sys.stderr)
-        return 1
-    print("\n".join(lines))
-    return 0
+
+    def body() -> int:
+        print("\n".join(run(build_parser().parse_args(argv))))
+        return EXIT_OK
+
+    return run_guarded("legid-excite", body, debug=debug, message=lambda e: in_flags(str(e)))
 
 
 if __name__ == "__main__":

@@ -8,7 +8,8 @@ import sys
 from collections.abc import Sequence
 
 from legid import _blas  # noqa: F401  (before numpy)
-from legid.cli import EXIT_DATA, EXIT_OK, EXIT_USAGE, FLAGS, _imu_bias_std, in_flags
+from legid.cli import FLAGS, _imu_bias_std, in_flags
+from legid.command_errors import EXIT_OK, run_guarded
 from legid.errors import LegidError, OutputError, UsageError
 from legid.options import FILTER_NAMES, METHOD_NAMES, AnalysisOptions, MethodName
 
@@ -72,58 +73,42 @@ def _methods(text: str) -> tuple[MethodName, ...]:
 def run(argv: Sequence[str] | None = None) -> int:
     """Run ``legid-fleet`` and return its exit code."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
-    try:
-        args = build_parser().parse_args(argv)
-        options = AnalysisOptions(limbs=tuple(args.limbs) if args.limbs else None,
-                                  methods=_methods(args.methods), filter=args.filter,
-                                  holdout=args.holdout,
-                                  imu_bias_std=_imu_bias_std(args.imu_bias_std))
-        options.validate()
-        from legid.fleet import analyze_fleet, fleet_logs
-        from legid.fleet_output import write_fleet
-        from legid.outputs import check_target
-        from legid.parallel import runner
+    return run_guarded("legid-fleet", lambda: _fleet(argv), debug=debug, message=_message)
 
-        if not args.threshold > 0:
-            raise UsageError(f"--threshold must be a positive number of standard errors, got "
-                             f"{args.threshold}")
-        check_target(args.out, force=args.force, kind="folder")
-        robots = fleet_logs(args.fleet)
-        work = runner(args.jobs, args.scheduler, tasks=sum(len(v) for v in robots.values()))
-        try:
-            result = analyze_fleet(args.fleet, options, threshold=args.threshold, runner=work)
-        finally:
-            work.close()
-        lines = write_fleet(result, args.out, force=args.force)
-        if not args.quiet:
-            for history in result.robots:
-                flagged = [c for c in result.changes if c.robot == history.robot]
-                print(f"{history.robot}: {len(history.logs)} logs, {len(flagged)} changes "
-                      f"above {result.threshold:g}σ")
-                for c in flagged:
-                    print(f"  {c.log} {c.limb} {c.parameter} ({c.method}): {c.previous:.4g} -> "
-                          f"{c.new:.4g} ({c.change_sigma:+.1f}σ)")
-            print("\n".join(lines))
-        return EXIT_OK
-    except UsageError as err:
-        if debug:
-            raise
-        print(f"legid-fleet: error: {_message(err)}", file=sys.stderr)
-        return EXIT_USAGE
-    except LegidError as err:
-        if debug:
-            raise
-        print(f"legid-fleet: error: {_message(err)}", file=sys.stderr)
-        return EXIT_DATA
-    except KeyboardInterrupt:
-        print("legid-fleet: interrupted", file=sys.stderr)
-        return 130
-    except Exception as err:  # a bug, not bad input: one line, the traceback with --debug
-        if debug:
-            raise
-        print(f"legid-fleet: internal error: {type(err).__name__}: {err}; rerun with --debug "
-              "and report the traceback", file=sys.stderr)
-        return EXIT_DATA
+
+def _fleet(argv: Sequence[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    options = AnalysisOptions(limbs=tuple(args.limbs) if args.limbs else None,
+                              methods=_methods(args.methods), filter=args.filter,
+                              holdout=args.holdout,
+                              imu_bias_std=_imu_bias_std(args.imu_bias_std))
+    options.validate()
+    from legid.fleet import analyze_fleet, fleet_logs
+    from legid.fleet_output import write_fleet
+    from legid.outputs import check_target
+    from legid.parallel import runner
+
+    if not args.threshold > 0:
+        raise UsageError(f"--threshold must be a positive number of standard errors, got "
+                         f"{args.threshold}")
+    check_target(args.out, force=args.force, kind="folder")
+    robots = fleet_logs(args.fleet)
+    work = runner(args.jobs, args.scheduler, tasks=sum(len(v) for v in robots.values()))
+    try:
+        result = analyze_fleet(args.fleet, options, threshold=args.threshold, runner=work)
+    finally:
+        work.close()
+    lines = write_fleet(result, args.out, force=args.force)
+    if not args.quiet:
+        for history in result.robots:
+            flagged = [c for c in result.changes if c.robot == history.robot]
+            print(f"{history.robot}: {len(history.logs)} logs, {len(flagged)} changes "
+                  f"above {result.threshold:g}σ")
+            for c in flagged:
+                print(f"  {c.log} {c.limb} {c.parameter} ({c.method}): {c.previous:.4g} -> "
+                      f"{c.new:.4g} ({c.change_sigma:+.1f}σ)")
+        print("\n".join(lines))
+    return EXIT_OK
 
 
 def _message(err: LegidError) -> str:

@@ -12,7 +12,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from legid.errors import LegidError, UsageError
+from legid.command_errors import run_guarded
+from legid.errors import UsageError
 from recorder.gait import TrotParameters
 from recorder.scenarios import (
     COULOMB_MODELS,
@@ -243,41 +244,25 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main(argv: Sequence[str] | None, debug: bool) -> int:
-    try:
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        config = _config(args)
-        out: Path = args.out
-        if out.exists() and not args.force:
-            raise UsageError(f"{out} already exists; choose another --out or pass --force")
-        _check_size(config, out)
-        result = record(config, out, force=args.force, progress=_ProgressBar(not args.quiet),
-                        warn=_warn)
-    except UsageError as err:
-        if debug:
-            raise
-        print(f"legid-record: error: {err}", file=sys.stderr)
-        return 2
-    except LegidError as err:
-        if debug:
-            raise
-        print(f"legid-record: error: {err}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("legid-record: interrupted", file=sys.stderr)
-        return 130
-    except _TerminatedError:
-        print("legid-record: terminated; no file written", file=sys.stderr)
-        return 143
-    except Exception as err:  # a bug, not bad input: one line, the traceback with --debug
-        if debug:
-            raise
-        print(f"legid-record: internal error: {type(err).__name__}: {err}; rerun with --debug "
-              "and report the traceback", file=sys.stderr)
-        return 1
-    print(f"wrote {out} ({result.samples} joint samples, {len(result.joints)} joints, "
-          f"scenario {config.scenario}, profile {config.profile}, seed {config.seed})")
-    return 0
+    def body() -> int:
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            config = _config(args)
+            out: Path = args.out
+            if out.exists() and not args.force:
+                raise UsageError(f"{out} already exists; choose another --out or pass --force")
+            _check_size(config, out)
+            result = record(config, out, force=args.force, progress=_ProgressBar(not args.quiet),
+                            warn=_warn)
+        except _TerminatedError:
+            print("legid-record: terminated; no file written", file=sys.stderr)
+            return 143
+        print(f"wrote {out} ({result.samples} joint samples, {len(result.joints)} joints, "
+              f"scenario {config.scenario}, profile {config.profile}, seed {config.seed})")
+        return 0
+
+    return run_guarded("legid-record", body, debug=debug)
 
 
 if __name__ == "__main__":

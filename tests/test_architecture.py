@@ -19,7 +19,7 @@ MAX_MODULE_LINES = 450
 #: The entry points: the only modules that may import the orchestrator.
 ENTRY_POINTS = {"legid", "legid.command"}
 #: The modules that speak to people on a command line.
-COMMAND_LINES = {"legid.cli", "legid.excite_cli", "legid.fleet_cli"}
+COMMAND_LINES = {"legid.cli", "legid.command_errors", "legid.excite_cli", "legid.fleet_cli"}
 
 
 def _modules() -> dict[str, Path]:

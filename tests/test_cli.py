@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from legid.cli import EXIT_USAGE, run
+from legid.cli import run
+from legid.command_errors import EXIT_USAGE
 
 
 @pytest.mark.parametrize(

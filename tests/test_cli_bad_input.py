@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 import legid
-from legid.cli import EXIT_DATA, EXIT_USAGE, build_parser, run
+from legid.cli import build_parser, run
+from legid.command_errors import EXIT_DATA, EXIT_USAGE
 from recorder.scenarios import ScenarioConfig
 
 BINARY = bytes(range(256)) * 4

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from rrd_reading import column, read_chunks
 
-from legid.cli import EXIT_OK, EXIT_USAGE, run
+from legid.cli import run
+from legid.command_errors import EXIT_OK, EXIT_USAGE
 from legid.diagnostics import paths
 from legid.io import read_recording
 from legid.model import RobotModel

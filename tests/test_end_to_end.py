@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from legid.cli import EXIT_DATA, run
+from legid.cli import run
+from legid.command_errors import EXIT_DATA
 
 REQUIRED_METHOD_KEYS = {
     "estimates", "std_errors", "condition_numbers", "residual_rms", "holdout_rms",
