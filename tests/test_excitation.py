@@ -243,3 +243,84 @@ def test_playback_holds_resting_legs_still(tmp_path: Path,
     effort = np.array([pm.effortLimit[pm.joints[pm.getJointId(j)].idx_v]
                        for j in result.joints.names])
     assert np.all(np.abs(result.tau[:, resting]) < 0.5 * effort[resting])
+
+
+def test_joints_of_a_limb_reverse_together_and_keep_the_speed_floor(
+        designed: tuple[RobotModel, Excitation]) -> None:
+    """Every joint's velocity (the sampled output) changes sign only in the windows around the
+    start and the middle of each period, and is at least ``min_speed`` fast outside them."""
+    _, excitation = designed
+    settings = excitation.settings
+    plan = settings.reversals
+    assert plan is not None
+    period = 1.0 / settings.used_frequency_hz
+    traj = excitation.trajectory
+    _, distance = plan.phase(traj.t_s, period)
+    for limb in excitation.limbs.values():
+        _, dq, _ = traj.columns(limb.joints)
+        outside = distance > 0.0
+        assert np.min(np.abs(dq[outside])) >= (1.0 - 0.05) * plan.min_speed
+        flips = np.flatnonzero(np.any(np.diff(np.sign(dq), axis=0) != 0, axis=1))
+        flips = flips[np.abs(dq[flips + 1]).max(axis=1) > 1e-9]  # the rest instants: q̇ = 0
+        assert np.all(distance[flips] <= 0.0)
+        # the joints share the reversals: each joint's sign in a half period is one constant
+        first = (np.mod(traj.t_s, period) < 0.5 * period) & outside
+        assert np.all(np.abs(np.sign(dq[first]).sum(axis=0)) == first.sum())
+        # and the analysis is predicted to keep most samples (every joint moving)
+        assert limb.prediction.kept_share > 0.3
+
+
+def test_free_series_keep_far_fewer_samples_for_the_analysis() -> None:
+    """Without the shared reversals the optimized series reverse anywhere: the share of the
+    samples `legid-analyze` keeps (every joint faster than 0.02 rad/s, 0.25 s away from slower
+    samples) falls below the synchronized design's."""
+    model = _model(PAPER16)
+    settings = ExcitationSettings(duration_s=10.0, starts=1, time_budget_s=20.0)
+    sync = design_excitation(model, settings, limbs=["LF"]).limbs["LF"].prediction
+    free_settings = ExcitationSettings(duration_s=10.0, starts=1, time_budget_s=20.0,
+                                       synchronized=False)
+    free = design_excitation(model, free_settings, limbs=["LF"]).limbs["LF"].prediction
+    assert sync.kept_share > 0.5
+    assert free.kept_share < 0.5 * sync.kept_share
+
+
+def test_sensor_prediction_reduces_to_the_torque_noise_bound() -> None:
+    """With the torque sensor as the only noise, the filtered sandwich equals σ²(WᵀW)⁻¹ (the
+    smoothing kernel sums to one and the rows are smooth), and it does not depend on the
+    interpolation stride."""
+    from legid.base_parameters import structural_base_parameters
+    from legid.excitation.noise import SensorNoise, sensor_covariance
+    from legid.excitation.plan import hang
+    from legid.regressors import LimbRegressor
+
+    model = _model(PAPER16)
+    t = np.arange(6000) / 1000.0
+    # every joint moving one way (no reversal: the Coulomb columns stay smooth), varied speed
+    v = np.array([0.3, -0.35, 0.4, -0.3])
+    w = np.array([2.5, 3.1, 1.7, 2.2])
+    q = v * t[:, None] + 0.04 * np.sin(w * t[:, None] + np.arange(4)) \
+        + 0.015 * np.sin(2.7 * w * t[:, None]) + np.array([-0.9, 0.9, -0.3, 0.0])
+    dq = v + 0.04 * w * np.cos(w * t[:, None] + np.arange(4)) \
+        + 0.015 * 2.7 * w * np.cos(2.7 * w * t[:, None])
+    ddq = -0.04 * w**2 * np.sin(w * t[:, None] + np.arange(4)) \
+        - 0.015 * (2.7 * w) ** 2 * np.sin(2.7 * w * t[:, None])
+    regressor = LimbRegressor(model, "LF")
+    base = structural_base_parameters(regressor, moving_base=False)
+    standard = model.standard_parameters()
+    theta = base.values(np.array([standard.get(p, 0.0) for p in regressor.parameter_names]))
+    motion = hang(model)(t)
+    kept = np.zeros(t.size, dtype=bool)
+    kept[500:-500] = True  # the filter's edges left out, as the analysis trims them
+    assert np.min(np.abs(dq)) > 0.02
+    W = base.reduce(regressor.inverse_dynamics(q, dq, ddq, motion))[kept]
+    A = np.einsum("knb,knc->bc", W, W)
+    bound = np.sqrt(np.diag(0.05**2 * np.linalg.inv(A)))
+    torque_only = SensorNoise(torque=0.05, encoder_bits=0, gyro_density=0.0, accel_density=0.0,
+                              gyro_bias=0.0, accel_bias=0.0)
+    se = [np.sqrt(np.diag(sensor_covariance(regressor, base, theta, q, dq, ddq, motion, kept,
+                                            1000.0, torque_only, stride=s))) for s in (1, 5)]
+    assert se[0] == pytest.approx(bound, rel=0.1)
+    assert se[1] == pytest.approx(se[0], rel=0.02)
+    full = np.sqrt(np.diag(sensor_covariance(regressor, base, theta, q, dq, ddq, motion, kept,
+                                             1000.0)))
+    assert np.all(full >= se[1] * (1 - 1e-9))

@@ -100,7 +100,9 @@ class ExcitationSettings:
     @property
     def reversals(self) -> ReversalPlan | None:
         """The reversal pattern (None: free series)."""
-        return ReversalPlan(min_speed=self.min_speed) if self.synchronized else None
+        if not self.synchronized:
+            return None
+        return ReversalPlan(min_speed=self.min_speed).for_period(1.0 / self.used_frequency_hz)
 
     @property
     def periods(self) -> int:

@@ -42,6 +42,13 @@ class ReversalPlan:
     reversal_window_s: float = 0.12
     margin_s: float = 0.25
 
+    def for_period(self, period_s: float) -> ReversalPlan:
+        """The plan with its windows and margin capped for a short period (at most 8 %, 2.4 %
+        and 5 % of it: the defaults' shares of the default 5 s period)."""
+        return ReversalPlan(self.min_speed, min(self.rest_window_s, 0.08 * period_s),
+                            min(self.reversal_window_s, 0.024 * period_s),
+                            min(self.margin_s, 0.05 * period_s))
+
     def phase(self, t_s: FloatArray, period_s: float) -> tuple[FloatArray, FloatArray]:
         """Per time (T,): the sign of the first-half motion (+1 first half, −1 second half) and
         the distance [s] beyond the nearest reversal window (negative: inside one)."""
