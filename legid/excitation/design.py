@@ -83,6 +83,9 @@ class LimbProblem:
         *,
         criterion: Criterion = "d-optimal",
         reversals: ReversalPlan | None = None,
+        accel_bias: float = 0.0,
+        identification_samples: float = 15000.0,
+        torque_noise: float = 0.05,
         samples: int = 120,
         constraint_samples: int = 200,
     ) -> None:
@@ -91,6 +94,10 @@ class LimbProblem:
         self.reversals = reversals
         period = 1.0 / fourier.frequency_hz
         self.t = criterion_times(period, samples, reversals)
+        # κ of the accelerometer-bias term: (N / M) σ_β² / σ_τ² (see _bias_term)
+        kept = reversals.kept_share(period) if reversals is not None else 1.0
+        self.bias_weight = (kept * identification_samples / samples
+                            * (accel_bias / torque_noise) ** 2)
         self.body = body(self.t)
         self._P, self._V, self._A = fourier.linear_maps(self.t)
         # ∂(q_j, q̇_j, q̈_j)(t_k)/∂x as (3n, M, size), s = kind·n + j as in the partials.
@@ -173,6 +180,10 @@ class LimbProblem:
             value = -float(2.0 * np.sum(np.log(s)) - s.size * np.log(M))
             G = (U / s) @ Vt  # A (AᵀA)⁻¹, so d log det = 2 tr((AᵀA)⁻¹ Aᵀ dA)
             c = -2.0 * np.einsum("kjb,skjb->sk", G.reshape(M, n, -1), Db)
+            if self.bias_weight > 0:
+                extra, c_extra = self._bias_term(x, Wb, Db, (Vt.T / s**2) @ Vt)
+                value += extra
+                c = c + c_extra
         else:
             value = float(np.log(s[0] / s[-1]))
             u1, un = U[:, 0].reshape(M, n), U[:, -1].reshape(M, n)
@@ -186,6 +197,39 @@ class LimbProblem:
         jac = np.einsum("skm,ski->kmi", dtau, self._J).reshape(-1, x.size)
         effort = np.concatenate([(1.0 - tau).ravel(), (1.0 + tau).ravel()])
         return value, grad, effort, np.vstack([-jac, jac])
+
+    def _bias_term(self, x: FloatArray, Wb: FloatArray, Db: FloatArray, A_inv: FloatArray
+                   ) -> tuple[float, FloatArray]:
+        """log det(I + κ bᵀA⁻¹b) and its partials c (3n, M) in the samples' q, q̇, q̈.
+
+        A constant accelerometer bias β (σ_β per axis) moves the estimate by A⁻¹ b β, with
+        b = Σ_k W_kᵀ J_k and J_k = ∂τ_k/∂f (n, 3) (it depends on q only: τ is linear in f and
+        f meets no velocity). The covariance σ_τ²A⁻¹ + σ_β² A⁻¹bbᵀA⁻¹ has the log det
+        log det(σ_τ²A⁻¹) + log det(I + κ bᵀA⁻¹b) (determinant lemma), κ as in __init__.
+        """
+        q = self._P @ x
+        M, n = q.shape
+        steps = [np.zeros(n)] + [_FD_STEP * np.eye(n)[j] for j in range(n)]
+        qs = np.vstack([np.tile(q + h, (3, 1)) for h in steps])  # (B·3·M, n)
+        force = np.repeat(np.eye(3), M, axis=0)
+        motion = BaseMotion(np.zeros((qs.shape[0], 3)), np.zeros((qs.shape[0], 3)),
+                            np.tile(force, (len(steps), 1)))
+        zero = np.zeros_like(qs)
+        tau = self.regressor.inverse_dynamics(qs, zero, zero, motion) @ self.delta
+        tau = tau.reshape(len(steps), 3, M, n).transpose(0, 2, 3, 1)  # (B, M, n, 3)
+        J, DJ = tau[0], (tau[1:] - tau[0]) / _FD_STEP  # (M, n, 3), (n, M, n, 3)
+        b = np.einsum("kjb,kja->ba", Wb, J)
+        G = b.T @ A_inv @ b
+        kappa = self.bias_weight
+        sign, logdet = np.linalg.slogdet(np.eye(3) + kappa * G)
+        P = np.linalg.inv(np.eye(3) / kappa + G)
+        Q = A_inv @ b @ P
+        R = Q @ b.T @ A_inv
+        dW = 2.0 * np.einsum("kja,ba->kjb", J, Q) - 2.0 * np.einsum("kjb,bc->kjc", Wb, R)
+        dJ = 2.0 * np.einsum("kjb,ba->kja", Wb, Q)
+        c = np.einsum("kjb,skjb->sk", dW, Db)
+        c[:n] += np.einsum("kja,skja->sk", dJ, DJ)
+        return float(logdet), c
 
     def objective(self, x: FloatArray) -> float:
         return self._evaluate(x)[0]

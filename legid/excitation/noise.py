@@ -29,7 +29,12 @@ from numpy.typing import NDArray
 from legid.base_parameters import BaseParameters
 from legid.options import DEFAULT_MIN_SPEED
 from legid.regressors import BaseMotion, LimbRegressor
-from legid.sample_selection import moving_samples
+from legid.sample_selection import (
+    MARGIN_FRACTION,
+    RELAX_BELOW,
+    SELECTION_LEVELS,
+    moving_samples,
+)
 from legid.signals import SavgolSettings, differentiate, smooth
 
 FloatArray = NDArray[np.float64]
@@ -46,14 +51,31 @@ ANALYSIS_MARGIN_S = 0.25
 def analysis_kept(dq: FloatArray, rate_hz: float, *, periodic: bool = False
                   ) -> NDArray[np.bool_]:
     """(T,) the samples of velocities ``dq`` (T, n) [rad/s] that ``legid-analyze`` keeps: every
-    joint faster than its default `min_speed`, :data:`ANALYSIS_MARGIN_S` away from slower
-    samples (``periodic``: ``dq`` is one period of a periodic motion)."""
-    margin = int(np.ceil(ANALYSIS_MARGIN_S * rate_hz))
-    if not periodic:
-        return moving_samples(dq, min_speed=DEFAULT_MIN_SPEED, margin=margin)
+    joint's filtered q̇ faster than its default `min_speed`, :data:`ANALYSIS_MARGIN_S` away from
+    slower samples, the margin relaxed as the analysis relaxes it when fewer than
+    :data:`legid.sample_selection.RELAX_BELOW` remain (``periodic``: ``dq`` is one period of a
+    periodic motion)."""
     T = dq.shape[0]
-    return moving_samples(np.vstack([dq, dq, dq]), min_speed=DEFAULT_MIN_SPEED,
-                          margin=margin)[T:2 * T]
+    signal = np.vstack([dq, dq, dq]) if periodic else np.asarray(dq, dtype=np.float64)
+    if signal.shape[0] > rate_hz * SensorNoise.window_s:  # the analysis' filtered q̇
+        signal = smooth(signal, rate_hz, SavgolSettings(window_s=SensorNoise.window_s))
+    kept = np.ones(T, dtype=bool)
+    for level in SELECTION_LEVELS:
+        if level == "every":
+            break
+        margin = int(np.ceil(MARGIN_FRACTION[level] * ANALYSIS_MARGIN_S * rate_hz))
+        kept = moving_samples(signal, min_speed=DEFAULT_MIN_SPEED, margin=margin)
+        kept = kept[T:2 * T] if periodic else kept
+        if kept.mean() >= RELAX_BELOW:
+            return kept
+    return np.ones(T, dtype=bool)
+
+
+def filtered(q: FloatArray, rate_hz: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """q, q̇, q̈ (T, n) of positions ``q`` as the analysis' joint filter gives them."""
+    settings = SavgolSettings(window_s=SensorNoise.window_s)
+    d = differentiate(q, rate_hz, settings)
+    return smooth(q, rate_hz, settings), d.first, d.second
 
 
 @dataclass(frozen=True)
@@ -66,7 +88,9 @@ class SensorNoise:
             (0: exact); velocity_from_encoder: q̇ logged as the backward difference of the
             quantised q. gyro_density [rad/s/√Hz], accel_density [m/s²/√Hz]: white noise;
             gyro_bias [rad/s], accel_bias [m/s²]: residual constant biases per axis.
-        window_s: the analysis' Savitzky–Golay window [s].
+        window_s: the analysis' Savitzky–Golay window of the joints [s] (0.53 s: its choice
+            on these motions); imu_window_s: of the IMU [s] (2.59 s: its choice for a welded
+            body, whose IMU signals are constant).
     """
 
     torque: float = 0.05
@@ -77,6 +101,7 @@ class SensorNoise:
     gyro_bias: float = 0.05 * _DEG
     accel_bias: float = 1e-3 * _G
     window_s: float = 0.53
+    imu_window_s: float = 2.59
 
     @property
     def encoder_variance(self) -> float:
@@ -88,22 +113,30 @@ class SensorNoise:
 
 
 def _kernels(noise: SensorNoise, rate_hz: float) -> dict[str, FloatArray]:
-    """Impulse responses (centred) of the filtered signals to a raw error at one sample."""
-    settings = SavgolSettings(window_s=noise.window_s)
-    e = np.zeros(_IMPULSE)
-    e[_IMPULSE // 2] = 1.0
-    d = differentiate(e[:, None], rate_hz, settings)
-    smooth0 = smooth(e[:, None], rate_hz, settings)[:, 0]
+    """Impulse responses (centred, trimmed to their support) of the filtered signals to a raw
+    error at one sample: joints ``smooth`` (τ), ``dq``, ``second`` (q̈); IMU ``imu_smooth``
+    (ω, f), ``imu_first`` (ω̇)."""
+    joints = SavgolSettings(window_s=noise.window_s)
+    imu = SavgolSettings(window_s=noise.imu_window_s)
+    size = max(_IMPULSE, 2 * int(rate_hz * max(noise.window_s, noise.imu_window_s)) + 1)
+    e = np.zeros(size)
+    e[size // 2] = 1.0
+    d = differentiate(e[:, None], rate_hz, joints)
+    d_imu = differentiate(e[:, None], rate_hz, imu)
     if noise.velocity_from_encoder:
         v = np.zeros_like(e)
         v[1:] = np.diff(e) * rate_hz
-        h_dq = smooth(v[:, None], rate_hz, settings)[:, 0]
+        h_dq = smooth(v[:, None], rate_hz, joints)[:, 0]
     else:
         h_dq = d.first[:, 0]
-    out = {"smooth": smooth0, "first": d.first[:, 0], "second": d.second[:, 0], "dq": h_dq}
-    support = np.flatnonzero(np.any(np.abs(np.stack(list(out.values()))) > 0, axis=0))
-    keep = slice(int(support[0]), int(support[-1]) + 1)
-    return {key: value[keep] for key, value in out.items()}
+    out = {"smooth": smooth(e[:, None], rate_hz, joints)[:, 0], "dq": h_dq,
+           "second": d.second[:, 0], "imu_smooth": smooth(e[:, None], rate_hz, imu)[:, 0],
+           "imu_first": d_imu.first[:, 0]}
+    trimmed = {}
+    for key, value in out.items():
+        support = np.flatnonzero(np.abs(value) > 0)
+        trimmed[key] = value[int(support[0]):int(support[-1]) + 1]
+    return trimmed
 
 
 def _sensitivities(regressor: LimbRegressor, base: BaseParameters, theta: FloatArray,
@@ -191,8 +224,8 @@ def sensor_covariance(
     rate = float(rate_hz)
     for a in range(3):
         gyro = noise.gyro_density**2 * rate
-        S += gyro * spread([(u[f"w{a}"], h["smooth"]), (u[f"dw{a}"], h["first"])])
-        S += noise.accel_density**2 * rate * spread([(u[f"f{a}"], h["smooth"])])
+        S += gyro * spread([(u[f"w{a}"], h["imu_smooth"]), (u[f"dw{a}"], h["imu_first"])])
+        S += noise.accel_density**2 * rate * spread([(u[f"f{a}"], h["imu_smooth"])])
         bias_w = u[f"w{a}"].sum(axis=0)
         bias_f = u[f"f{a}"].sum(axis=0)
         S += noise.gyro_bias**2 * np.outer(bias_w, bias_w)

@@ -26,7 +26,7 @@ from legid.excitation.design import (
 )
 from legid.excitation.fourier import FourierSeries, RestingFourier
 from legid.excitation.limits import JointLimits
-from legid.excitation.noise import SensorNoise, analysis_kept, sensor_covariance
+from legid.excitation.noise import SensorNoise, analysis_kept, filtered, sensor_covariance
 from legid.excitation.prediction import (
     DEFAULT_HOLDOUT,
     REALISTIC_TORQUE_NOISE,
@@ -57,6 +57,9 @@ class ExcitationSettings:
             (:mod:`legid.excitation.reversals`); False: free series (reversing anywhere).
         rate_hz: output sample rate [Hz]. torque_noise: σ_τ of the predictions [N·m];
         holdout: share of the log the analysis holds out (the rest identifies).
+        accel_bias: 1σ of the accelerometer's residual bias per axis [m/s²] that the
+            ``d-optimal`` criterion counts (its error does not average out; 0: torque noise
+            only).
     """
 
     duration_s: float = 20.0
@@ -71,6 +74,7 @@ class ExcitationSettings:
     min_speed: float = ReversalPlan.min_speed
     rate_hz: float = 1000.0
     torque_noise: float = REALISTIC_TORQUE_NOISE
+    accel_bias: float = SensorNoise.accel_bias
     holdout: float = DEFAULT_HOLDOUT
 
     def validate(self) -> None:
@@ -88,6 +92,7 @@ class ExcitationSettings:
              "a rate > 0 Hz giving at least 2 samples"),
             ("torque_noise", self.torque_noise > 0, "a noise > 0 N·m"),
             ("min_speed", self.min_speed > 0, "a speed > 0 rad/s"),
+            ("accel_bias", self.accel_bias >= 0, "a bias ≥ 0 m/s²"),
         )
         for option, ok, expected in checks:
             if not ok:
@@ -243,7 +248,10 @@ def design_excitation(
                                         max_acceleration=settings.max_acceleration)
         fourier = RestingFourier(len(limb.joints), settings.harmonics, f)
         problem = LimbProblem(regressor, base, limits, fourier, body,
-                              criterion=settings.criterion, reversals=settings.reversals)
+                              criterion=settings.criterion, reversals=settings.reversals,
+                              accel_bias=settings.accel_bias,
+                              identification_samples=settings.identification_samples,
+                              torque_noise=settings.torque_noise)
         if progress is not None:
             progress(f"limb {name} ({i + 1}/{len(chosen)}): {len(limb.joints)} joints, "
                      f"{base.rank} base parameters, {fourier.size} coefficients")
@@ -356,6 +364,8 @@ def sensor_errors(model: RobotModel, limb: str, base: BaseParameters, trajectory
     n_id = max(2, int((1.0 - settings.holdout) * trajectory.t_s.size))
     rate = (trajectory.t_s.size - 1) / max(float(trajectory.t_s[-1] - trajectory.t_s[0]), 1e-12)
     q, dq, ddq = (a[:n_id] for a in trajectory.columns(model.limb(limb).joints))
+    if n_id > 2 * rate * SensorNoise.window_s:  # as the analysis sees it (stiction chatter)
+        q, dq, ddq = filtered(q, rate)
     standard = model.standard_parameters()
     delta = np.array([standard.get(p, 0.0) for p in regressor.parameter_names])
     cov = sensor_covariance(regressor, base, base.values(delta), q, dq, ddq,
