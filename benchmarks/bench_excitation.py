@@ -105,9 +105,14 @@ def _metrics(row: Row) -> dict[str, float]:
     cond = np.median([a.methods["direct"].result.condition_numbers[0] for a in row.analyses])
     rmse = np.sqrt(np.mean(err**2, axis=0))
     ratio = np.median(rmse / row.predicted.standard_errors)  # same base parameters
+    sensors = row.predicted.sensor_errors
+    assert sensors is not None
     return {
         "cond_pred": row.predicted.condition_number, "cond": float(cond),
         "se_pred": float(np.median(row.predicted.standard_errors)),
+        "se_sensors": float(np.median(sensors)),
+        "rmse_over_sensors": float(np.median(rmse / sensors)),
+        "kept": row.predicted.kept_share,
         "rmse": float(np.median(rmse)), "se_reported": float(np.median(se)),
         "rmse_over_pred": float(ratio),
         "median": float(np.median(rel)), "p90": float(np.percentile(rel, 90)),
@@ -121,17 +126,19 @@ def _table(robot: str, rows: list[Row], seeds: int) -> str:
     lines = [
         f"### {robot}: realistic 20 s hang, {seeds} seeds, `direct`",
         "",
-        "| excitation | condition (predicted / analysis) | σ predicted | RMS error | σ reported "
-        "| RMS / predicted | rel. error median | p90 | within tolerance | held-out median / "
-        "worst | optimization |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| excitation | kept (predicted) | condition (predicted / analysis) | σ CRB | σ sensors "
+        "| RMS error | σ reported | RMS / CRB | RMS / σ sensors | rel. error median | p90 "
+        "| within tolerance | held-out median / worst | optimization |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         m = _metrics(row)
         opt = f"{row.optimization_s:.0f} s" if row.optimization_s is not None else "–"
         lines.append(
-            f"| {row.label} | {m['cond_pred']:.0f} / {m['cond']:.0f} | {m['se_pred']:.2g} | "
+            f"| {row.label} | {m['kept']:.0%} | {m['cond_pred']:.0f} / {m['cond']:.0f} | "
+            f"{m['se_pred']:.2g} | {m['se_sensors']:.2g} | "
             f"{m['rmse']:.2g} | {m['se_reported']:.2g} | {m['rmse_over_pred']:.1f} | "
+            f"{m['rmse_over_sensors']:.2f} | "
             f"{m['median']:.2%} | {m['p90']:.1%} | {m['within']:.1%} | "
             f"{m['held_median']:.2%} / {m['held_worst']:.2%} | {opt} |")
     return "\n".join(lines) + "\n"
@@ -165,21 +172,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="3 seeds")
     parser.add_argument("--seeds", type=int, default=None, help="noise seeds (default 20)")
     parser.add_argument("--unitree-seeds", type=int, default=None,
-                        help="seeds of the Unitree robot (default: --seeds)")
+                        help="seeds of the Unitree robot (default: --seeds; 0: skip it)")
+    parser.add_argument("--criteria", default="d-optimal,condition",
+                        help="designs of paper16 (comma-separated criteria; default: both)")
+    parser.add_argument("--robot", choices=("both", "paper16", "go1"), default="both",
+                        help="which robot (run the two in separate processes side by side)")
     args = parser.parse_args(argv)
     seeds = list(range(1, 1 + (args.seeds or (3 if args.quick else 20))))
-    useeds = list(range(1, 1 + (args.unitree_seeds or len(seeds))))
+    n_unitree = len(seeds) if args.unitree_seeds is None else args.unitree_seeds
+    useeds = list(range(1, 1 + n_unitree))
+    criteria = tuple(c for c in args.criteria.split(",") if c)
     start = time.perf_counter()
     sections = []
     with tempfile.TemporaryDirectory(prefix="legid-bench-excitation-") as tmp:
         folder = Path(tmp)
-        rows = robot_rows(folder, "paper16", None, "LF", seeds,
-                          {"Table II": {"excitation": "table2"},
-                           "multisine": {"excitation": "multisine"}},
-                          ("d-optimal", "condition"))
-        sections.append(_table("paper16 LF", rows, len(seeds)))
-        log(sections[-1])
-        if UNITREE.is_file():
+        if args.robot in ("both", "paper16"):
+            rows = robot_rows(folder, "paper16", None, "LF", seeds,
+                              {"Table II": {"excitation": "table2"},
+                               "multisine": {"excitation": "multisine"}},
+                              criteria)
+            sections.append(_table("paper16 LF", rows, len(seeds)))
+            log(sections[-1])
+        if UNITREE.is_file() and useeds and args.robot in ("both", "go1"):
             rows = robot_rows(folder, "go1", UNITREE.resolve(), "FL", useeds,
                               {"recorder fourier": {"excitation": "fourier"}},
                               ("d-optimal",))
@@ -187,11 +201,15 @@ def main(argv: list[str] | None = None) -> int:
             log(sections[-1])
     wall = time.perf_counter() - start
     print("# Excitation design (issue 17)\n\n"
-          f"`python -m benchmarks.bench_excitation --seeds {len(seeds)}`: {wall:.0f} s. "
-          "Condition: unscaled base regressor (predicted: exact motion's rows; analysis: "
-          "`direct`'s, median over seeds). σ predicted: Cramér–Rao bound of the torque noise "
-          "(median over base parameters); RMS error: per parameter over seeds, median over "
-          "parameters; RMS / predicted: median over parameters of their ratio. Relative error "
+          f"`python -m benchmarks.bench_excitation {' '.join(argv or sys.argv[1:])}`: "
+          f"{wall:.0f} s. "
+          "Kept: share of the identification samples the analysis is predicted to keep "
+          "(every joint moving). Condition: unscaled base regressor (predicted: exact motion's "
+          "kept rows; analysis: `direct`'s, median over seeds). σ CRB: Cramér–Rao bound of the "
+          "torque noise; σ sensors: `legid.excitation.noise` (every sensor of the realistic "
+          "profile, errors in variables through the filter); both median over base "
+          "parameters. RMS error: per parameter over seeds, median over "
+          "parameters; RMS / σ: median over parameters of their ratio. Relative error "
           "|error| / max(|true|, 1e-3), median and p90 over seeds × parameters; tolerance "
           "max(1 %·|true|, 1e-3). Held-out: RMS of the torque error on the last 25 % / the "
           "joint's torque RMS (median over joints and seeds / worst). Optimization: "

@@ -221,7 +221,7 @@ class LimbProblem:
         b = np.einsum("kjb,kja->ba", Wb, J)
         G = b.T @ A_inv @ b
         kappa = self.bias_weight
-        sign, logdet = np.linalg.slogdet(np.eye(3) + kappa * G)
+        _, logdet = np.linalg.slogdet(np.eye(3) + kappa * G)
         P = np.linalg.inv(np.eye(3) / kappa + G)
         Q = A_inv @ b @ P
         R = Q @ b.T @ A_inv
