@@ -132,10 +132,12 @@ def _kernels(noise: SensorNoise, rate_hz: float) -> dict[str, FloatArray]:
     out = {"smooth": smooth(e[:, None], rate_hz, joints)[:, 0], "dq": h_dq,
            "second": d.second[:, 0], "imu_smooth": smooth(e[:, None], rate_hz, imu)[:, 0],
            "imu_first": d_imu.first[:, 0]}
+    # Trim to the support, one slice per filter (kernels summed in one term stay aligned).
     trimmed = {}
-    for key, value in out.items():
-        support = np.flatnonzero(np.abs(value) > 0)
-        trimmed[key] = value[int(support[0]):int(support[-1]) + 1]
+    for group in (("smooth", "dq", "second"), ("imu_smooth", "imu_first")):
+        support = np.flatnonzero(np.any(np.abs(np.stack([out[k] for k in group])) > 0, axis=0))
+        keep = slice(int(support[0]), int(support[-1]) + 1)
+        trimmed.update({k: out[k][keep] for k in group})
     return trimmed
 
 
