@@ -64,11 +64,13 @@ def _design(model: RobotModel, folder: Path, name: str, criterion: str
     settings = ExcitationSettings(duration_s=DURATION_S, criterion=criterion)  # type: ignore[arg-type]
     start = time.perf_counter()
     excitation = design_excitation(model, settings)
-    seconds = time.perf_counter() - start
+    total = time.perf_counter() - start
+    seconds = sum(limb.design.seconds for limb in excitation.limbs.values())  # SLSQP alone
     path = folder / f"{name}.csv"
     path.write_text(csv_text(excitation.trajectory), encoding="utf-8")
     predictions = {limb: e.prediction for limb, e in excitation.limbs.items()}
-    log(f"  designed {name} ({criterion}) in {seconds:.0f} s")
+    log(f"  designed {name} ({criterion}): optimization {seconds:.0f} s, with the predictions "
+        f"{total:.0f} s")
     return path, seconds, predictions
 
 

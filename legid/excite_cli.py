@@ -60,8 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", type=int, default=3, help="random starts per limb (default: 3)")
     p.add_argument("--time-budget", type=float, default=75.0,
                    help="[s] for the whole optimization (default: 75)")
-    p.add_argument("--max-acceleration", type=float,
-                   help="[rad/s²] bound on every joint's acceleration (default: none)")
+    p.add_argument("--max-acceleration", type=float, default=5.0,
+                   help="[rad/s²] bound on every joint's acceleration (default: 5; the "
+                   "analysis' torque filter distorts faster motions)")
     p.add_argument("--min-speed", type=float, default=0.05,
                    help="[rad/s] every joint at least this fast outside the short windows "
                    "around the reversals all joints of a limb share (default: 0.05)")

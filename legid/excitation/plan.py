@@ -39,6 +39,11 @@ from legid.regressors import BaseMotion, LimbRegressor
 from legid.schema import STANDARD_GRAVITY
 
 FloatArray = NDArray[np.float64]
+#: |q̈| bound of the default design [rad/s²]: `legid-analyze` smooths the torques with its
+#: joint filter but computes the regressor from the filtered signals, so a fast, wide motion
+#: leaves a torque error of its own (0.5 N·m on paper16's HAA without a bound, 0.03 N·m at
+#: 3 rad/s², docs/results.md §8).
+DEFAULT_MAX_ACCELERATION = 5.0
 _PREDICTION_ROWS = 2000  # rows of a sampled motion the prediction uses (evenly spread)
 
 
@@ -51,7 +56,8 @@ class ExcitationSettings:
             whole number of periods fills the duration); harmonics: L.
         criterion: ``d-optimal`` (log det of the information, default) or ``condition``.
         starts: random starts per limb; time_budget_s: for the whole robot [s]; seed: of the
-            starts. max_acceleration: |q̈| bound [rad/s²] or None.
+            starts. max_acceleration: |q̈| bound [rad/s²] (:data:`DEFAULT_MAX_ACCELERATION`)
+            or None.
         synchronized: every joint of a limb reverses at the start and the middle of every
             period only, at least ``min_speed`` [rad/s] fast outside short windows around them
             (:mod:`legid.excitation.reversals`); False: free series (reversing anywhere).
@@ -69,7 +75,7 @@ class ExcitationSettings:
     starts: int = 3
     time_budget_s: float = 75.0
     seed: int = 1
-    max_acceleration: float | None = None
+    max_acceleration: float | None = DEFAULT_MAX_ACCELERATION
     synchronized: bool = True
     min_speed: float = ReversalPlan.min_speed
     rate_hz: float = 1000.0
