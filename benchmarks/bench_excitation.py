@@ -36,7 +36,7 @@ from legid.excitation.plan import (
 from legid.excitation.prediction import Prediction
 from legid.excitation.trajectory_file import csv_text
 from legid.model import RobotModel
-from recorder.scenarios import PAPER16_URDF, ScenarioConfig, record
+from recorder.scenarios import PAPER16_URDF, ScenarioConfig, record, simulate
 from recorder.sensors import PROFILES
 
 FloatArray = NDArray[np.float64]
@@ -76,22 +76,24 @@ def _design(model: RobotModel, folder: Path, name: str, criterion: str
 
 def _runs(folder: Path, name: str, seeds: list[int], limb: str, urdf: Path | None,
           **config: object) -> tuple[list[LimbAnalysis], Trajectory]:
-    out, exact = [], None
+    out = []
     for seed in seeds:
         path = folder / f"{name}_{seed}.mcap"
         start = time.perf_counter()
-        result = record(ScenarioConfig(scenario="hang", profile="realistic", seed=seed,
-                                       duration_s=DURATION_S, urdf=urdf, **config),  # type: ignore[arg-type]
-                        path)
-        if exact is None:
-            t = result.joints.t_ns * 1e-9
-            exact = Trajectory(t, tuple(result.joints.names), result.q, result.dq, result.ddq)
+        record(ScenarioConfig(scenario="hang", profile="realistic", seed=seed,
+                              duration_s=DURATION_S, urdf=urdf, **config),  # type: ignore[arg-type]
+               path)
         analysis = analyze(path, AnalysisOptions(limbs=(limb,), methods=("direct",),
                                                  imu_bias_std=IMU_BIAS))
         out.append(analysis.limbs[limb])
         path.unlink()
         log(f"  {name} seed {seed}: recorded and analyzed in {time.perf_counter() - start:.0f} s")
-    assert exact is not None
+    # The exact motion (simulator truth) of the ideal profile, for the predictions.
+    result = simulate(ScenarioConfig(scenario="hang", profile="ideal", seed=seeds[0],
+                                     duration_s=DURATION_S, urdf=urdf,
+                                     **config))  # type: ignore[arg-type]
+    t = result.joints.t_ns * 1e-9
+    exact = Trajectory(t, tuple(result.joints.names), result.q, result.dq, result.ddq)
     return out, exact
 
 

@@ -200,13 +200,9 @@ class LimbProblem:
 
     def _bias_term(self, x: FloatArray, Wb: FloatArray, Db: FloatArray, A_inv: FloatArray
                    ) -> tuple[float, FloatArray]:
-        """log det(I + κ bᵀA⁻¹b) and its partials c (3n, M) in the samples' q, q̇, q̈.
-
-        A constant accelerometer bias β (σ_β per axis) moves the estimate by A⁻¹ b β, with
-        b = Σ_k W_kᵀ J_k and J_k = ∂τ_k/∂f (n, 3) (it depends on q only: τ is linear in f and
-        f meets no velocity). The covariance σ_τ²A⁻¹ + σ_β² A⁻¹bbᵀA⁻¹ has the log det
-        log det(σ_τ²A⁻¹) + log det(I + κ bᵀA⁻¹b) (determinant lemma), κ as in __init__.
-        """
+        """log det(I + κ bᵀA⁻¹b) and its partials c (3n, M) in the samples' q, q̇, q̈: the
+        accelerometer bias β moves the estimate by A⁻¹bβ, b = Σ_k W_kᵀ ∂τ_k/∂f (∂τ/∂f depends
+        on q only); log det(σ_τ²A⁻¹ + σ_β²A⁻¹bbᵀA⁻¹) = log det(σ_τ²A⁻¹) + this (κ: __init__)."""
         q = self._P @ x
         M, n = q.shape
         steps = [np.zeros(n)] + [_FD_STEP * np.eye(n)[j] for j in range(n)]
