@@ -131,12 +131,13 @@ def analyze_log(
         parameters = load_parameters(request.params, method=request.contact_method)
     if on_start is not None:
         on_start()
-    writer = _background_writer(request)
+    # A streamed log's .rrd is written after the analysis, in one more pass over the log.
+    writer = _background_writer(request) if options.stream != "on" else None
     # The .rrd and the report show every method's torque prediction on every sample: the
     # analysis keeps them from the regressor rows it evaluates anyway. A background writer
     # evaluates them itself, on the other core, so then only the report needs them kept.
     options = dataclasses.replace(options, keep_predictions=bool(
-        request.report or (request.rrd and writer is None)))
+        request.report or (request.rrd and writer is None and options.stream != "on")))
     try:
         # Limbs go to the writer as they are done, unless identify_swing replaces them.
         send_limbs = writer is not None and not request.identify_swing
@@ -267,15 +268,15 @@ def _settle_streaming(log: str | os.PathLike[str], options: AnalysisOptions,
                       ) -> tuple[AnalysisOptions, OutputRequest]:
     """Options with the stream mode settled (on/off), and the outputs still to write.
 
-    A streamed analysis keeps no whole-log signals: an explicit ``rrd``, ``report``, ``params``
-    or ``identify_swing`` is refused; the ``.rrd`` implied by ``json`` is skipped, with a note.
+    A streamed analysis keeps no whole-log signals: an explicit ``report``, ``params`` or
+    ``identify_swing`` is refused. The ``.rrd`` is written after the analysis, block by block
+    (``legid.diagnostics.streamed``).
     """
     from legid.streaming import streams
 
     if not streams(log, options):
         return dataclasses.replace(options, stream="off"), request
-    wants = [name for name, given in (("rrd", request.rrd and not request.rrd_implied),
-                                      ("report", request.report), ("params", request.params),
+    wants = [name for name, given in (("report", request.report), ("params", request.params),
                                       ("identify_swing", request.identify_swing)) if given]
     if wants:
         why = "" if options.stream == "on" else " (it is long: streaming was chosen for it)"
@@ -285,10 +286,7 @@ def _settle_streaming(log: str | os.PathLike[str], options: AnalysisOptions,
             f"block{why}: drop {listed} or analyze it whole (`stream='off'`)",
             option=wants[0], value=True,
         )
-    if request.rrd is not None:
-        notes.append(f"diagnostics: not written (the log was analyzed block by block; "
-                     f"`stream='off'` writes {request.rrd})")
-    return dataclasses.replace(options, stream="on"), dataclasses.replace(request, rrd=None)
+    return dataclasses.replace(options, stream="on"), request
 
 
 def _background_writer(request: OutputRequest) -> BackgroundRrdWriter | None:
@@ -359,6 +357,12 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
         result.written.append(f"identified URDF: {request.urdf_out}")
         result.notes.extend(f"identified URDF: {w}" for w in written.warnings)
     rrd_here = bool(request.rrd and in_process)
+    if rrd_here and analysis.streamed and request.rrd is not None:  # read again, block by block
+        from legid.diagnostics import write_rrd
+
+        write_rrd(analysis, request.rrd, force=request.force, mesh_paths=request.mesh_paths,
+                  full_rate=request.rrd_full_rate)
+        rrd_here = False
     if rrd_here or request.report:
         from legid.predictions import predict_torques
 

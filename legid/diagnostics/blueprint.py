@@ -5,8 +5,8 @@
   *fits*: per joint, measured vs predicted torque of every method (left) and the residuals
   (right), the paper's Figs. 3–4; *signals*: raw (grey) and filtered q, q̇, q̈ of the limb's
   joints;
-  *parameters*: the base-parameter table, the estimates of every method beside the truth, the
-  condition numbers (log10).
+  *parameters*: the base-parameter table (with every solve's condition number), the estimates
+  of every method beside the truth.
 - **IMU & contacts**: gyro, angular acceleration, specific force, true contact forces.
 """
 
@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import rerun.blueprint as rrb
 
-from legid.analysis import TRUTH, Setup
+from legid.analysis import Setup
 from legid.diagnostics import paths
 from legid.diagnostics.robot import RobotView
 from legid.model import Limb
@@ -74,20 +74,14 @@ def _overview(limbs: Sequence[Limb], *, robot: RobotView | None) -> rrb.Containe
 
 def _limb_tab(limb: Limb, methods: Sequence[str], *, has_truth: bool) -> rrb.Container:
     name, joints = limb.name, limb.joints
-    fits = rrb.Horizontal(
-        rrb.Vertical(*[
-            rrb.TimeSeriesView(origin=paths.torques(name, j), name=f"{j} torque [N·m]",
-                               plot_legend=_LEGEND if k == 0 else _NO_LEGEND)
-            for k, j in enumerate(joints)
-        ]),
-        rrb.Vertical(*[
-            rrb.TimeSeriesView(origin=paths.residuals(name, j),
-                               name=f"{j} residual [N·m] (measured − predicted)",
-                               plot_legend=_NO_LEGEND)
-            for j in joints
-        ]),
-        name="fits",
-    )
+    views: list[rrb.Container | rrb.View] = []
+    for k, j in enumerate(joints):  # row k: joint k's torque, then its residual
+        views.append(rrb.TimeSeriesView(origin=paths.torques(name, j), name=f"{j} torque [N·m]",
+                                        plot_legend=_LEGEND if k == 0 else _NO_LEGEND))
+        views.append(rrb.TimeSeriesView(origin=paths.residuals(name, j),
+                                        name=f"{j} residual [N·m] (measured − predicted)",
+                                        plot_legend=_NO_LEGEND))
+    fits = rrb.Grid(*views, grid_columns=2, name="fits")
     units = {"q": "[rad]", "dq": "[rad/s]", "ddq": "[rad/s²]"}
     signals = rrb.Vertical(*[
         rrb.TimeSeriesView(origin=paths.joint_signals(name, qty),
@@ -95,15 +89,12 @@ def _limb_tab(limb: Limb, methods: Sequence[str], *, has_truth: bool) -> rrb.Con
                            plot_legend=_LEGEND if qty == "q" else _NO_LEGEND)
         for qty in paths.QUANTITIES
     ], name="signals")
-    charts = [rrb.BarChartView(origin=paths.parameters(name, TRUTH), name="truth")] \
-        if has_truth else []
-    charts += [rrb.BarChartView(origin=paths.parameters(name, m), name=f"{m} estimates")
-               for m in methods]
-    charts += [rrb.BarChartView(origin=paths.conditioning(name, m), name=f"{m} log10 cond")
-               for m in methods]
+    shown = ("truth, " if has_truth else "") + ", ".join(methods)
+    charts = rrb.BarChartView(origin=paths.limb_parameters(name),
+                              name=f"base parameters [SI]: {shown} side by side")
     parameters = rrb.Vertical(  # the table gets the full width: every column visible
         rrb.TextDocumentView(origin=paths.parameter_table(name), name="base parameters"),
-        rrb.Grid(*charts, grid_columns=4),
+        charts,
         row_shares=[3, 2],
         name="parameters",
     )

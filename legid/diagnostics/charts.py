@@ -34,22 +34,19 @@ def side_by_side(n: int, k: int, count: int) -> tuple[NDArray[np.float64], float
 
 
 def log_limb_parameters(rec: rr.RecordingStream, name: str, limb: LimbAnalysis) -> None:
-    """One limb's truth and estimates per method, condition numbers (log10), held-out RMS
-    (bar charts) and its Markdown parameter table."""
-    if limb.true_values is not None:
-        rec.log(paths.parameters(name, TRUTH),
-                rr.BarChart(_bars(limb.true_values), color=rgb(series_color(TRUTH))),
+    """One limb's truth and estimates per method side by side (one bar chart view), held-out
+    RMS (bar charts) and its Markdown parameter table, followed by every solve's condition
+    number (a line of text: a chart per method cost 4 kB of schema each for a few numbers)."""
+    values = ([(TRUTH, limb.true_values)] if limb.true_values is not None else []) + [
+        (method, outcome.result.estimates) for method, outcome in limb.methods.items()]
+    for k, (series, v) in enumerate(values):
+        x, width = side_by_side(len(v), k, len(values))
+        rec.log(paths.parameters(name, series),
+                rr.BarChart(_bars(v), color=rgb(series_color(series)), abscissa=x,
+                            widths=np.full(x.shape, width)),
                 static=True)
     holdout = [m for m, o in limb.methods.items() if o.holdout_rms is not None]
     for method, outcome in limb.methods.items():
-        result = outcome.result
-        rec.log(paths.parameters(name, method),
-                rr.BarChart(_bars(result.estimates), color=rgb(series_color(method))),
-                static=True)
-        rec.log(paths.conditioning(name, method),
-                rr.BarChart(np.log10(np.asarray(result.condition_numbers, dtype=np.float64)),
-                            color=rgb(series_color(method))),
-                static=True)
         if outcome.holdout_rms is not None:
             x, width = side_by_side(len(outcome.holdout_rms), holdout.index(method),
                                     len(holdout))
@@ -57,9 +54,19 @@ def log_limb_parameters(rec: rr.RecordingStream, name: str, limb: LimbAnalysis) 
                     rr.BarChart(_bars(outcome.holdout_rms), color=rgb(series_color(method)),
                                 abscissa=x, widths=np.full(x.shape, width)),
                     static=True)
+    text = parameter_table(limb) + "\n\n" + condition_line(limb)
     rec.log(paths.parameter_table(name),
-            rr.TextDocument(parameter_table(limb), media_type=rr.MediaType.MARKDOWN),
-            static=True)
+            rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+def condition_line(limb: LimbAnalysis) -> str:
+    """Markdown: the condition number of every solve of every method (E-B: base link first)."""
+    parts = []
+    for method, outcome in limb.methods.items():
+        numbers = ", ".join(f"{c:.3g}" for c in outcome.result.condition_numbers)
+        parts.append(f"{method} {numbers}")
+    return "Condition numbers of the solves (E-B: one per step, base link first): " + \
+        "; ".join(parts) + "."
 
 
 def log_summary(rec: rr.RecordingStream, analysis: Analysis, extra_warnings: Sequence[str]) -> None:

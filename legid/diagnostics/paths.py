@@ -64,6 +64,11 @@ def residuals(limb: str, joint: str) -> str:
     return f"residuals/{limb}/{joint}"
 
 
+def limb_parameters(limb: str) -> str:
+    """Parent of a limb's parameter bar charts (a bar chart view's origin)."""
+    return f"parameters/{limb}"
+
+
 def parameters(limb: str, series: str) -> str:
     """``parameters/<limb>/<method|truth>``: base-parameter values (bar chart, SI)."""
     return f"parameters/{limb}/{series}"
@@ -72,11 +77,6 @@ def parameters(limb: str, series: str) -> str:
 def parameter_table(limb: str) -> str:
     """``parameters/<limb>/table``: the base-parameter table (Markdown)."""
     return f"parameters/{limb}/table"
-
-
-def conditioning(limb: str, method: str) -> str:
-    """``conditioning/<limb>/<method>``: log10 of every solve's condition number (bar chart)."""
-    return f"conditioning/{limb}/{method}"
 
 
 def holdout_rms(limb: str, method: str) -> str:

@@ -1,14 +1,15 @@
 """The robot in the ``.rrd``: URDF geometry, a kinematic skeleton, and the recorded motion.
 
-Rerun's URDF loader (``rerun.urdf.UrdfTree``) logs the links' visuals and collisions under
-``robot/<robot name>/...`` and the joints' rest transforms as named frames. We animate every
-joint the log measured with ``parent_from_child`` transforms from the raw joint positions: the
-frame names and (for revolute joints) the translation once as static data, the rotation
-``q(origin rpy) ⊗ q(axis, angle)`` computed in numpy as one ``send_columns`` per joint (prismatic
-joints use the loader's own transforms), and the body with the log's
-world_from_base poses when it has them. Missing meshes (``package://`` paths, e.g. Unitree's) are
-removed before loading, and a skeleton of line segments (parent link origin -> joint origin)
-keeps the motion visible when a URDF has no usable geometry.
+Rerun's URDF loader (``rerun.urdf.UrdfTree``) logs the links' visuals under
+``robot/<robot name>/...`` (collisions are dropped: the view draws the visuals). We animate
+every joint the log measured with whole ``parent_from_child`` transforms (translation, rotation
+``q(origin rpy) ⊗ q(axis, angle)``, parent and child frame) per kept sample, one
+``send_columns`` per joint and span (prismatic joints use the loader's own transforms), and the
+body with the log's world_from_base poses when it has them. Missing meshes (``package://``
+paths, e.g. Unitree's) are removed before loading, and a skeleton of line segments (parent
+link origin -> joint origin) keeps the motion visible for links without geometry.
+:func:`load_robot` logs what does not move once; :func:`animate_robot` the motion of a whole
+log or of one block of a streamed one.
 """
 
 from __future__ import annotations
@@ -26,15 +27,12 @@ import rerun as rr
 import rerun.urdf as rru
 
 from legid.diagnostics import paths
-from legid.diagnostics.decimation import DISPLAY_RATE_HZ, display_rows
+from legid.diagnostics.decimation import ANIMATION_RATE_HZ, Display
 from legid.diagnostics.style import SKELETON_COLOR, rgb
 from legid.mesh_paths import resolve_mesh, search_paths_from_environment
 from legid.recording import Recording
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
-#: The animation is decimated to at most this rate [Hz] (unless ``full_rate``): the viewer
-#: draws at display rate.
-ANIMATION_RATE_HZ = DISPLAY_RATE_HZ
 SKELETON_RADIUS_M = 0.008
 
 
@@ -102,8 +100,9 @@ def sanitize_urdf(
     """URDF text that Rerun's loader accepts and that reads no file the user did not allow:
     every mesh is resolved by :func:`legid.mesh_paths.resolve_mesh` (allowed roots, mesh types,
     regular files only) and copied into ``copy_to`` (its ``filename`` then names the copy);
-    a visual or collision whose mesh does not resolve is dropped, textures are dropped, and
-    only the first ``<material>`` of a visual is kept.
+    a visual whose mesh does not resolve is dropped, textures are dropped, only the first
+    ``<material>`` of a visual is kept, and collisions are dropped (the 3D view draws the
+    visuals; a collision mesh would be a second copy of its bytes).
 
     Args:
         text: URDF XML.
@@ -118,7 +117,9 @@ def sanitize_urdf(
     copied: dict[Path, str] = {}
     budget = [MAX_MESHES_BYTES]
     for link in root.iter("link"):
-        for kind in ("visual", "collision"):
+        for element in list(link.findall("collision")):
+            link.remove(element)  # the viewer draws the visuals: collisions only cost bytes
+        for kind in ("visual",):
             for element in list(link.findall(kind)):
                 mesh = element.find("geometry/mesh")
                 if mesh is not None:
@@ -184,27 +185,44 @@ def read_mesh(path: Path, *, max_bytes: int) -> bytes | None:
         os.close(fd)
 
 
-def log_robot(
+@dataclass(frozen=True)
+class RobotScene:
+    """The robot as logged: its kinematic tree, the view's frame and camera, and the joints
+    the animation moves.
+
+    Attributes:
+        tree: Rerun's URDF tree (joints, links).
+        view: the 3D view's frame and camera.
+        root: the root link.
+        animated: the movable joints the log has positions of.
+    """
+
+    tree: rru.UrdfTree
+    view: RobotView
+    root: str
+    animated: tuple[str, ...]
+
+
+def load_robot(
     rec: rr.RecordingStream,
     recording: Recording,
     urdf_path: str | None,
     mesh_paths: Sequence[str | Path] = (),
-    full_rate: bool = False,
-) -> tuple[RobotView | None, list[str]]:
-    """Log the robot, its skeleton and its recorded motion.
+) -> tuple[RobotScene | None, list[str]]:
+    """Log the robot's geometry, a skeleton where links have none, and every joint that does
+    not move (fixed, or without data) at rest.
 
     Args:
         rec: the stream.
-        recording: the log (URDF text, raw joint positions, body poses).
+        recording: the log (its first block for a streamed log: URDF text, joint names, the
+            body's first pose for the camera).
         urdf_path: the ``--urdf`` file when given (its package resolves meshes), else the
             log's own description is used (its meshes only from ``mesh_paths``).
         mesh_paths: folders the user allowed meshes to be read from (then ROS's
             ``ROS_PACKAGE_PATH`` and ``AMENT_PREFIX_PATH``).
-        full_rate: animate with every sample (default: at most :data:`ANIMATION_RATE_HZ`).
     Returns:
-        (the 3D view's frame and camera, or None without a usable URDF; warnings).
+        (the scene, or None without a usable URDF; warnings).
     """
-    warnings: list[str] = []
     text = Path(urdf_path).read_text() if urdf_path else recording.urdf
     if text is None:
         return None, ["no robot description: the 3D view is empty"]
@@ -224,19 +242,65 @@ def log_robot(
             rec.send_chunks(tree.stream(include_joint_transforms=False))
         except RuntimeError as err:  # Rerun's URDF parser: unsupported tags, bad geometry
             return None, [f"Rerun cannot load the URDF ({err}): the 3D view is empty"]
+    drawn = {link.get("name") for link in ET.fromstring(clean).iter("link")
+             if link.find("visual") is not None}
     root = tree.root_link().name
     frame = robot_frame(recording, root)
     rec.log(paths.ROBOT, rr.CoordinateFrame(frame), static=True)
-    _log_skeleton(rec, tree)
-    missing = _animate_joints(rec, tree, recording, full_rate)
-    if missing:
-        warnings.append(f"joints without data stay at rest in the 3D view: {', '.join(missing)}")
-    _animate_body(rec, recording, frame, root, full_rate)
-    return camera(recording, frame, robot_reach(tree)), warnings
-
-
-def _log_skeleton(rec: rr.RecordingStream, tree: rru.UrdfTree) -> None:
+    _log_skeleton(rec, tree, drawn)
+    animated, missing = [], []
     for joint in tree.joints():
+        if joint.joint_type in _MOVABLE and joint.name in recording.joints.names:
+            animated.append(joint.name)
+            continue
+        if joint.joint_type in _MOVABLE:
+            missing.append(joint.name)
+        rec.log(paths.joint_transform(joint.name), joint.compute_transform(0.0, clamp=False),
+                static=True)
+    warnings = ([f"joints without data stay at rest in the 3D view: {', '.join(missing)}"]
+                if missing else [])
+    scene = RobotScene(tree, camera(recording, frame, robot_reach(tree)), root, tuple(animated))
+    return scene, warnings
+
+
+Window = tuple[int | None, int | None]
+
+
+def animate_robot(rec: rr.RecordingStream, scene: RobotScene, recording: Recording,
+                  display: Display, window: Window = (None, None)) -> None:
+    """The recorded motion of the messages stamped in ``window`` ([start, stop) [ns], None:
+    unbounded): every animated joint's whole transform and the body's pose, at the samples
+    ``display`` keeps at :data:`ANIMATION_RATE_HZ`."""
+    _animate_joints(rec, scene, recording, display, window)
+    _animate_body(rec, scene, recording, display, window)
+
+
+def _seconds(display: Display, t_ns: np.ndarray) -> np.ndarray:
+    return np.asarray((np.asarray(t_ns) - display.t0_ns) * 1e-9, dtype=np.float64)
+
+
+def log_robot(
+    rec: rr.RecordingStream,
+    recording: Recording,
+    urdf_path: str | None,
+    mesh_paths: Sequence[str | Path] = (),
+    full_rate: bool = False,
+) -> tuple[RobotView | None, list[str]]:
+    """:func:`load_robot` then :func:`animate_robot` over the whole ``recording``; returns the
+    3D view's frame and camera (None without a usable URDF) and the warnings."""
+    scene, warnings = load_robot(rec, recording, urdf_path, mesh_paths)
+    if scene is None:
+        return None, warnings
+    animate_robot(rec, scene, recording, Display(int(recording.joints.t_ns[0]), full_rate))
+    return scene.view, warnings
+
+
+def _log_skeleton(rec: rr.RecordingStream, tree: rru.UrdfTree, drawn: set[str | None]) -> None:
+    """A segment (parent link origin -> joint origin) for every joint whose child link has no
+    visual: the motion stays visible without meshes, and costs nothing where they exist."""
+    for joint in tree.joints():
+        if joint.child_link in drawn:
+            continue
         rec.log(
             paths.skeleton(joint.name),
             rr.LineStrips3D([[(0.0, 0.0, 0.0), tuple(joint.origin_xyz)]],
@@ -278,24 +342,20 @@ def revolute_quaternions(
     return _quaternion_product(_rpy_quaternion(origin_rpy), about_axis)
 
 
-def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Recording,
-                    full_rate: bool) -> list[str]:
-    """Every joint's parent_from_child transform on its own entity: fixed joints and joints
-    without data once, statically, at rest; the others' whole transform per decimated sample.
-    Returns the movable joints without data."""
+def _animate_joints(rec: rr.RecordingStream, scene: RobotScene, recording: Recording,
+                    display: Display, window: Window) -> None:
+    """Every animated joint's parent_from_child transform on its own entity, whole per kept
+    sample."""
     joints = recording.joints
-    rows = display_rows(joints.t_ns, full_rate=full_rate, scale=1e-9)
-    t_s = (joints.t_ns[rows] - joints.t_ns[0]) * 1e-9
-    index = [rr.TimeColumn("time", duration=t_s)]
-    missing = []
-    for joint in tree.joints():
-        entity = paths.joint_transform(joint.name)
-        if joint.joint_type not in _MOVABLE or joint.name not in joints.names:
-            if joint.joint_type in _MOVABLE:
-                missing.append(joint.name)
-            rec.log(entity, joint.compute_transform(0.0, clamp=False), static=True)
+    rows = display.rows(joints.t_ns, window=window, rate_hz=ANIMATION_RATE_HZ)
+    if rows.shape[0] == 0:
+        return
+    index = [rr.TimeColumn("time", duration=_seconds(display, joints.t_ns[rows]))]
+    for joint in scene.tree.joints():
+        if joint.name not in scene.animated:
             continue
-        values = joints.position[rows, joints.names.index(joint.name)]
+        entity = paths.joint_transform(joint.name)
+        values = np.asarray(joints.position)[rows, joints.names.index(joint.name)]
         if joint.joint_type == "prismatic":
             columns = joint.compute_transform_columns(values.tolist(), clamp=False)
             rec.send_columns(entity, indexes=index, columns=columns)
@@ -307,24 +367,25 @@ def _animate_joints(rec: rr.RecordingStream, tree: rru.UrdfTree, recording: Reco
             translation=np.tile(np.asarray(joint.origin_xyz, dtype=np.float64), (n, 1)),
             quaternion=revolute_quaternions(joint.origin_rpy, joint.axis, values),
             parent_frame=[joint.parent_link] * n, child_frame=[joint.child_link] * n))
-    return missing
 
 
-def _animate_body(rec: rr.RecordingStream, recording: Recording, frame: str, root: str,
-                  full_rate: bool) -> None:
+def _animate_body(rec: rr.RecordingStream, scene: RobotScene, recording: Recording,
+                  display: Display, window: Window) -> None:
     pose = recording.base_pose
-    if pose is None or frame == root:
+    frame = scene.view.frame
+    if pose is None or frame == scene.root:
         return
-    rows = display_rows(pose.t_ns, full_rate=full_rate, scale=1e-9)
-    t_s = (pose.t_ns[rows] - recording.joints.t_ns[0]) * 1e-9
-    n = t_s.shape[0]
+    rows = display.rows(pose.t_ns, window=window, rate_hz=ANIMATION_RATE_HZ)
+    n = rows.shape[0]
+    if n == 0:
+        return
     rec.send_columns(
         paths.base_pose(),
-        indexes=[rr.TimeColumn("time", duration=t_s)],
+        indexes=[rr.TimeColumn("time", duration=_seconds(display, pose.t_ns[rows]))],
         columns=rr.Transform3D.columns(
             translation=np.asarray(pose.translation, dtype=np.float64)[rows],
             quaternion=np.asarray(pose.rotation_xyzw, dtype=np.float64)[rows],
             parent_frame=[frame] * n,
-            child_frame=[root] * n,
+            child_frame=[scene.root] * n,
         ),
     )

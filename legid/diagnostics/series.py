@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -20,7 +21,7 @@ import rerun as rr
 from numpy.typing import NDArray
 
 from legid.diagnostics import paths
-from legid.diagnostics.decimation import display_rows
+from legid.diagnostics.decimation import DISPLAY_RATE_HZ, Display
 from legid.diagnostics.style import (
     AXIS_COLORS,
     JOINT_COLORS,
@@ -40,6 +41,48 @@ if TYPE_CHECKING:
     from legid.contact_forces import FootForces
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+@dataclass(frozen=True)
+class Span:
+    """What one call logs: the whole log, or one block of a streamed log.
+
+    Attributes:
+        recording: the raw messages (of the block and its margins).
+        signals: their conditioned signals.
+        core: the rows of ``signals`` this span owns (consecutive spans tile the log).
+        window: [start, stop) stamps [ns] of the raw messages this span owns (None: unbounded).
+        display: the thinning rule (:mod:`legid.diagnostics.decimation`).
+    """
+
+    recording: Recording
+    signals: ConditionedSignals
+    core: slice
+    window: tuple[int | None, int | None]
+    display: Display
+
+    @classmethod
+    def whole(cls, recording: Recording, signals: ConditionedSignals,
+              full_rate: bool = False) -> Span:
+        """The whole log."""
+        return cls(recording, signals, slice(0, signals.t_s.shape[0]), (None, None),
+                   Display(int(recording.joints.t_ns[0]), full_rate))
+
+    def signal_rows(self) -> IntArray:
+        """The rows of ``signals`` to log (inside the core, thinned)."""
+        rows = self.display.rows(self.signals.t_ns)
+        inside: IntArray = rows[(rows >= self.core.start) & (rows < self.core.stop)]
+        return inside
+
+    def raw_rows(self, t_ns: NDArray[np.int64], rate_hz: float = DISPLAY_RATE_HZ) -> IntArray:
+        """The messages stamped ``t_ns`` to log (inside the window, thinned)."""
+        return self.display.rows(t_ns, window=self.window, rate_hz=rate_hz)
+
+    def seconds(self, t_ns: NDArray[np.int64]) -> FloatArray:
+        """Stamps [ns] as the ``time`` timeline (seconds since the log's first joint stamp)."""
+        return np.asarray((np.asarray(t_ns) - self.display.t0_ns) * 1e-9, dtype=np.float64)
+
 
 def _send(
     rec: rr.RecordingStream,
@@ -48,21 +91,23 @@ def _send(
     values: FloatArray,
     names: str | Sequence[str],
     colors: str | Sequence[str],
-    full_rate: bool,
+    style: bool,
     widths: Sequence[float] | None = None,
 ) -> None:
-    """One entity of 1 or k series: static style, then the (N,) or (N, k) column (decimated
-    for display unless ``full_rate``, :mod:`legid.diagnostics.decimation`)."""
-    names_ = [names] if isinstance(names, str) else list(names)
-    colors_ = [colors] if isinstance(colors, str) else list(colors)
-    rec.log(entity, rr.SeriesLines(names=names_, colors=[rgb(c) for c in colors_],
-                                   widths=list(widths) if widths is not None else None),
-            static=True)
-    rows = display_rows(t_s, full_rate=full_rate)
+    """One entity of 1 or k series: its static style (when ``style``: once per file), then
+    the (K,) or (K, k) column of the samples already chosen."""
+    if t_s.shape[0] == 0:
+        return
+    if style:
+        names_ = [names] if isinstance(names, str) else list(names)
+        colors_ = [colors] if isinstance(colors, str) else list(colors)
+        rec.log(entity, rr.SeriesLines(names=names_, colors=[rgb(c) for c in colors_],
+                                       widths=list(widths) if widths is not None else None),
+                static=True)
     rec.send_columns(
         entity,
-        indexes=[rr.TimeColumn("time", duration=np.asarray(t_s)[rows])],
-        columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)[rows]),
+        indexes=[rr.TimeColumn("time", duration=np.asarray(t_s))],
+        columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)),
     )
 
 
@@ -74,109 +119,111 @@ def _finite_difference(t_s: FloatArray, x: FloatArray) -> FloatArray:
 
 def log_joint_signals(
     rec: rr.RecordingStream,
-    recording: Recording,
-    sig: ConditionedSignals,
+    span: Span,
     limbs: Mapping[str, Sequence[str]],
-    full_rate: bool = False,
+    style: bool = True,
 ) -> None:
     """Raw (faded grey) and filtered q [rad], q̇ [rad/s], q̈ [rad/s²] of the joints of every
     limb (limb name -> its joint names)."""
-    raw = recording.joints
-    t_raw = (raw.t_ns - raw.t_ns[0]) * 1e-9
+    raw, sig = span.recording.joints, span.signals
+    t_raw = span.seconds(raw.t_ns)
     q_raw = np.asarray(raw.position, dtype=np.float64)
     dq_raw = (np.asarray(raw.velocity, dtype=np.float64) if raw.velocity is not None
               else _finite_difference(t_raw, q_raw))
     ddq_raw = _finite_difference(t_raw, dq_raw)
     raw_of = {"q": q_raw, "dq": dq_raw, "ddq": ddq_raw}
     filtered_of = {"q": sig.q, "dq": sig.dq, "ddq": sig.ddq}
+    keep_raw, keep = span.raw_rows(raw.t_ns), span.signal_rows()
     for limb_name, limb_joints in limbs.items():
         joints = list(limb_joints)
-        i_raw = [raw.names.index(j) for j in joints]
-        i_sig = [sig.joint_names.index(j) for j in joints]
+        i_raw = np.array([raw.names.index(j) for j in joints], dtype=np.intp)
+        i_sig = np.array([sig.joint_names.index(j) for j in joints], dtype=np.intp)
         for quantity in paths.QUANTITIES:
-            _send(rec, paths.joint_signal(limb_name, quantity, "raw"), t_raw,
-                  raw_of[quantity][:, i_raw], [f"{j} raw" for j in joints],
-                  [RAW_COLOR] * len(joints), full_rate, [RAW_WIDTH] * len(joints))
-            _send(rec, paths.joint_signal(limb_name, quantity, "filtered"), sig.t_s,
-                  filtered_of[quantity][:, i_sig], joints, JOINT_COLORS[: len(joints)],
-                  full_rate, [LINE_WIDTH] * len(joints))
+            _send(rec, paths.joint_signal(limb_name, quantity, "raw"), t_raw[keep_raw],
+                  raw_of[quantity][np.ix_(keep_raw, i_raw)], [f"{j} raw" for j in joints],
+                  [RAW_COLOR] * len(joints), style, [RAW_WIDTH] * len(joints))
+            _send(rec, paths.joint_signal(limb_name, quantity, "filtered"), sig.t_s[keep],
+                  filtered_of[quantity][np.ix_(keep, i_sig)], joints,
+                  JOINT_COLORS[: len(joints)], style, [LINE_WIDTH] * len(joints))
 
 
 def log_torques(rec: rr.RecordingStream, predictions: Mapping[str, LimbPredictions],
-                full_rate: bool = False) -> None:
+                rows: IntArray | None = None, style: bool = True) -> None:
     """Per joint: measured and predicted torques in one entity, residuals in another [N·m]
-    (one entity of several series shares its time column: half the file of one per series)."""
+    (one entity of several series shares its time column: half the file of one per series),
+    at the samples ``rows`` of the predictions (None: every one)."""
     for limb_name, pred in predictions.items():
+        keep = slice(None) if rows is None else rows
         series = list(pred.predicted)
         colors = [series_color(s) for s in series]
-        stacked = np.stack([pred.predicted[s] for s in series], axis=-1)  # (N, n, S)
+        stacked = np.stack([pred.predicted[s][keep] for s in series], axis=-1)  # (K, n, S)
+        t_s = pred.t_s[keep]
         for k, joint in enumerate(pred.joints):
-            measured = pred.measured[:, k]
-            _send(rec, paths.torques(limb_name, joint), pred.t_s,
+            measured = pred.measured[keep, k]
+            _send(rec, paths.torques(limb_name, joint), t_s,
                   np.column_stack([measured, stacked[:, k]]), ["measured", *series],
-                  [MEASURED_COLOR, *colors], full_rate,
+                  [MEASURED_COLOR, *colors], style,
                   [MEASURED_WIDTH] + [LINE_WIDTH] * len(series))
-            _send(rec, paths.residuals(limb_name, joint), pred.t_s,
-                  measured[:, None] - stacked[:, k], series, colors, full_rate,
+            _send(rec, paths.residuals(limb_name, joint), t_s,
+                  measured[:, None] - stacked[:, k], series, colors, style,
                   [LINE_WIDTH] * len(series))
 
 
-def log_imu(rec: rr.RecordingStream, recording: Recording, sig: ConditionedSignals,
-            full_rate: bool = False) -> None:
+def log_imu(rec: rr.RecordingStream, span: Span, style: bool = True) -> None:
     """Raw (light tints) and filtered gyro [rad/s] and specific force [m/s²], filtered ω̇
     [rad/s²]."""
-    imu = recording.imu
+    imu, sig = span.recording.imu, span.signals
     if imu is None:
         return
-    t0 = recording.joints.t_ns[0]
-    t_raw = (imu.t_ns - t0) * 1e-9
+    keep_raw, keep = span.raw_rows(imu.t_ns), span.signal_rows()
+    t_raw = span.seconds(imu.t_ns)[keep_raw]
     axes = ("x", "y", "z")
     raw_axes = [f"{a} raw" for a in axes]
-    _send(rec, paths.imu("angular_velocity", "raw"), t_raw, imu.angular_velocity, raw_axes,
-          RAW_AXIS_COLORS, full_rate)
-    _send(rec, paths.imu("specific_force", "raw"), t_raw, imu.linear_acceleration, raw_axes,
-          RAW_AXIS_COLORS, full_rate)
+    _send(rec, paths.imu("angular_velocity", "raw"), t_raw,
+          np.asarray(imu.angular_velocity)[keep_raw], raw_axes, RAW_AXIS_COLORS, style)
+    _send(rec, paths.imu("specific_force", "raw"), t_raw,
+          np.asarray(imu.linear_acceleration)[keep_raw], raw_axes, RAW_AXIS_COLORS, style)
     filtered = {"angular_velocity": sig.omega, "angular_acceleration": sig.omega_dot,
                 "specific_force": sig.specific_force}
     for signal, values in filtered.items():
         if values is not None:
-            _send(rec, paths.imu(signal, "filtered"), sig.t_s, values, axes, AXIS_COLORS,
-                  full_rate)
+            _send(rec, paths.imu(signal, "filtered"), sig.t_s[keep], values[keep], axes,
+                  AXIS_COLORS, style)
 
 
-def log_true_contacts(rec: rr.RecordingStream, recording: Recording,
-                      full_rate: bool = False) -> None:
+def log_true_contacts(rec: rr.RecordingStream, span: Span, style: bool = True) -> None:
     """The simulator's true contact force of every foot that has one [N]."""
-    t0 = recording.joints.t_ns[0]
-    for foot, wrench in recording.contacts.items():
-        _send(rec, paths.contact(foot, "true"), (wrench.t_ns - t0) * 1e-9, wrench.force,
-              ("fx", "fy", "fz"), AXIS_COLORS, full_rate)
+    for foot, wrench in span.recording.contacts.items():
+        keep = span.raw_rows(wrench.t_ns)
+        _send(rec, paths.contact(foot, "true"), span.seconds(wrench.t_ns)[keep],
+              np.asarray(wrench.force)[keep], ("fx", "fy", "fz"), AXIS_COLORS, style)
 
 
 def log_estimated_contacts(rec: rr.RecordingStream, estimated: Mapping[str, FootForces],
-                           full_rate: bool = False) -> None:
+                           display: Display) -> None:
     """The contact forces estimated from the identified dynamics, with the truth low-passed the
     same way (Fig. 5) [N]."""
     for foot, forces in estimated.items():
-        _send(rec, paths.contact(foot, "estimated"), forces.t_s, forces.estimated,
-              ("fx", "fy", "fz"), AXIS_COLORS, full_rate)
+        t_ns = display.t0_ns + np.round(np.asarray(forces.t_s) * 1e9).astype(np.int64)
+        keep = display.rows(t_ns)
+        _send(rec, paths.contact(foot, "estimated"), forces.t_s[keep], forces.estimated[keep],
+              ("fx", "fy", "fz"), AXIS_COLORS, True)
         if forces.truth is not None:
-            _send(rec, paths.contact(foot, "true_lowpass"), forces.t_s, forces.truth,
+            _send(rec, paths.contact(foot, "true_lowpass"), forces.t_s[keep],
+                  forces.truth[keep],
                   ("fx truth (low-pass)", "fy truth (low-pass)", "fz truth (low-pass)"),
-                  RAW_AXIS_COLORS, full_rate)
+                  RAW_AXIS_COLORS, True)
 
 
-def log_holdout_marker(rec: rr.RecordingStream, sig: ConditionedSignals, n_id: int) -> None:
-    """A text event where the held-out part starts (the first ``n_id`` samples are the
-    identification part)."""
-    rec.send_columns(
-        paths.EVENTS,
-        indexes=[rr.TimeColumn("time", duration=sig.t_s[[0]])],
-        columns=rr.TextLog.columns(text=["identification part starts"], level=["INFO"]),
-    )
-    if n_id < sig.t_s.shape[0]:
-        rec.send_columns(
-            paths.EVENTS,
-            indexes=[rr.TimeColumn("time", duration=sig.t_s[[n_id]])],
-            columns=rr.TextLog.columns(text=["held-out part starts"], level=["INFO"]),
-        )
+def log_holdout_marker(rec: rr.RecordingStream, start_s: float | None,
+                       holdout_s: float | None) -> None:
+    """Text events where the identification part starts (the log's first conditioned sample,
+    at ``start_s``) and where the held-out part starts (``holdout_s``; None: not in this span
+    or no held-out part) [s]."""
+    for t, text in ((start_s, "identification part starts"), (holdout_s, "held-out part starts")):
+        if t is not None:
+            rec.send_columns(
+                paths.EVENTS,
+                indexes=[rr.TimeColumn("time", duration=np.array([t], dtype=np.float64))],
+                columns=rr.TextLog.columns(text=[text], level=["INFO"]),
+            )

@@ -21,9 +21,11 @@ import rerun as rr
 from legid.analysis import Analysis, Conditioned, LimbAnalysis, Setup
 from legid.diagnostics.blueprint import default_blueprint
 from legid.diagnostics.charts import log_limb_parameters, log_summary
+from legid.diagnostics.decimation import Display
 from legid.diagnostics.paths import check_rrd_target, default_rrd_path
-from legid.diagnostics.robot import RobotView, log_robot
+from legid.diagnostics.robot import RobotScene, animate_robot, load_robot
 from legid.diagnostics.series import (
+    Span,
     log_estimated_contacts,
     log_holdout_marker,
     log_imu,
@@ -33,6 +35,7 @@ from legid.diagnostics.series import (
 )
 from legid.outputs import AtomicFile
 from legid.predictions import LimbPredictions, predict_limb
+from legid.recording import Recording
 
 if TYPE_CHECKING:
     from legid.contact_forces import FootForces
@@ -66,24 +69,46 @@ class RrdSession:
         self.full_rate = full_rate
         self.rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
         self.rec.save(self.temp)
-        self._view: RobotView | None = None
+        self._scene: RobotScene | None = None
+        self._span: Span | None = None
         self._robot_warnings: list[str] = []
         self._limbs_logged: set[str] = set()
 
-    def log_inputs(self, setup: Setup, inputs: Conditioned) -> None:
-        """The robot and its recorded motion, raw and filtered joint signals of the limbs to be
-        analyzed, IMU signals, true contact forces, the hold-out marker, the blueprint."""
+    def log_robot(self, setup: Setup, recording: Recording) -> None:
+        """The recording's name, the robot (what does not move) and the blueprint; the
+        motion comes with each span (:meth:`log_span`). ``recording``: the whole log, or the
+        first block of a streamed one."""
         rec = self.rec
         rec.send_recording_name(Path(setup.source).name)
-        self._view, self._robot_warnings = log_robot(rec, inputs.recording, setup.options.urdf,
-                                                      self.mesh_paths, self.full_rate)
-        log_holdout_marker(rec, inputs.signals, setup.n_identification)
-        log_joint_signals(rec, inputs.recording, inputs.signals,
-                          {limb.name: limb.joints for limb in setup.limbs}, self.full_rate)
-        log_imu(rec, inputs.recording, inputs.signals, self.full_rate)
-        log_true_contacts(rec, inputs.recording, self.full_rate)
-        rec.send_blueprint(default_blueprint(setup, robot=self._view))
-        rec.flush()  # encode and write the bulk now, not after the results
+        self._scene, self._robot_warnings = load_robot(rec, recording, setup.options.urdf,
+                                                       self.mesh_paths)
+        rec.send_blueprint(default_blueprint(
+            setup, robot=self._scene.view if self._scene is not None else None))
+
+    def log_span(self, setup: Setup, span: Span, *, first: bool) -> None:
+        """The robot's motion, raw and filtered joint signals of the limbs to be analyzed, IMU
+        signals and true contact forces of one span (``first``: the log's first, which also
+        logs the series' styles)."""
+        rec = self.rec
+        if self._scene is not None:
+            animate_robot(rec, self._scene, span.recording, span.display, span.window)
+        log_joint_signals(rec, span, {limb.name: limb.joints for limb in setup.limbs},
+                          style=first)
+        log_imu(rec, span, style=first)
+        log_true_contacts(rec, span, style=first)
+
+    def log_inputs(self, setup: Setup, inputs: Conditioned) -> None:
+        """The robot and its recorded motion, raw and filtered joint signals of the limbs to be
+        analyzed, IMU signals, true contact forces, the hold-out marker, the blueprint (a whole
+        log)."""
+        self._span = Span.whole(inputs.recording, inputs.signals, self.full_rate)
+        self.log_robot(setup, inputs.recording)
+        sig = inputs.signals
+        n_id = setup.n_identification
+        log_holdout_marker(self.rec, float(sig.t_s[0]),
+                           float(sig.t_s[n_id]) if n_id < sig.t_s.shape[0] else None)
+        self.log_span(setup, self._span, first=True)
+        self.rec.flush()  # encode and write the bulk now, not after the results
 
     def log_limb(
         self,
@@ -95,8 +120,9 @@ class RrdSession:
         """One limb's measured vs predicted torques and residuals, parameters and condition
         numbers (``predictions`` from :func:`legid.predictions.predict_limb` when None)."""
         name = limb.limb.name
+        span = self._span or Span.whole(inputs.recording, inputs.signals, self.full_rate)
         log_torques(self.rec, {name: predictions or predict_limb(setup, inputs, limb)},
-                    self.full_rate)
+                    rows=span.signal_rows())
         log_limb_parameters(self.rec, name, limb)
         self._limbs_logged.add(name)
 
@@ -107,15 +133,19 @@ class RrdSession:
         contact_forces: Mapping[str, FootForces],
     ) -> None:
         """Every limb not yet logged with :meth:`log_limb`, the estimated contact forces and the
-        Markdown summary."""
-        rec = self.rec
+        Markdown summary (a whole log)."""
         inputs = analysis.whole("the .rrd")
         for name, limb in analysis.limbs.items():
             if name not in self._limbs_logged:
                 self.log_limb(limb, analysis.setup, inputs,
                               predictions[name] if predictions else None)
-        log_estimated_contacts(rec, contact_forces, self.full_rate)
-        log_summary(rec, analysis, self._robot_warnings)
+        log_estimated_contacts(self.rec, contact_forces,
+                               Display(int(inputs.recording.joints.t_ns[0]), self.full_rate))
+        self.log_summary(analysis)
+
+    def log_summary(self, analysis: Analysis) -> None:
+        """The Markdown summary (with the robot's warnings)."""
+        log_summary(self.rec, analysis, self._robot_warnings)
 
     def commit(self) -> None:
         """Flush, close and move the file to its target: without ``force`` by a link that
@@ -148,7 +178,9 @@ def write_rrd(
     """Write the analysis as a Rerun recording, opened with ``rerun PATH``.
 
     Args:
-        analysis: what :func:`legid.analyze` returned (a whole log).
+        analysis: what :func:`legid.analyze` returned. A log analyzed block by block
+            (``stream``) is read again block by block (:mod:`legid.diagnostics.streamed`):
+            memory does not grow with the log, and the content is the whole log's.
         path: the ``.rrd`` to create (through a temporary file in the same folder and a rename).
         force: replace an existing file.
         predictions: torques from :func:`legid.predictions.predict_torques`, to share them with
@@ -159,9 +191,14 @@ def write_rrd(
             own package (a URDF from the log gets meshes from these only).
         full_rate: every sample of the long series (default: decimated for display).
     Raises:
-        UsageError: ``path`` exists and ``force`` is False, or the folder is not writable; the
-            log was analyzed block by block.
+        UsageError: ``path`` exists and ``force`` is False, or the folder is not writable.
     """
+    if analysis.streamed:
+        from legid.diagnostics.streamed import write_streamed
+
+        write_streamed(analysis, RrdSession(path, force=force, mesh_paths=mesh_paths,
+                                            full_rate=full_rate))
+        return
     inputs = analysis.whole("the .rrd")
     session = RrdSession(path, force=force, mesh_paths=mesh_paths, full_rate=full_rate)
     try:
