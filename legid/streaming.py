@@ -17,7 +17,8 @@ core is conditioned exactly as in the whole log. With the same filter settings t
 agree with the whole-log analysis's to round-off (``tests/test_streaming.py``). What differs:
 the filter settings and the encoder step are chosen on the first block (give
 ``filter_settings``/``encoder_resolution`` to fix them), every-sample predictions are not kept
-(so no ``.rrd``, no contact forces), and a joint clock that needs resampling is refused.
+(no contact forces; the ``.rrd`` reads the log again, ``legid.diagnostics.streamed``), and a
+joint clock that needs resampling is refused.
 """
 
 from __future__ import annotations

@@ -55,11 +55,13 @@ def test_background_file_has_the_in_process_content(log: Path, tmp_path: Path, k
     assert f"| samples | {analysis.n_samples} at" in str(
         column(a, paths.SUMMARY, "TextDocument:text")[0])
     # The torques are the analysis's own: the measured column is the filtered torque (every
-    # k-th sample: the file is decimated for display).
+    # 10 ms bin's first sample: the file is decimated for display).
     sig = analysis.inputs.signals
     col = sig.joint_names.index("RH_KFE")
+    kept = display_rows(sig.t_ns, t0_ns=int(analysis.inputs.recording.joints.t_ns[0]),
+                        full_rate=False)
     np.testing.assert_array_equal(scalars(a, paths.torques("RH", "RH_KFE"))[:, 0],
-                                  sig.tau[display_rows(sig.t_s, full_rate=False), col])
+                                  sig.tau[kept, col])
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
 
 

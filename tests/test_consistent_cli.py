@@ -122,9 +122,10 @@ def test_rrd_and_report_show_consistent_like_the_others(tmp_path: Path) -> None:
                 str(doc), "--rrd", str(rrd), "--report", str(report), "--quiet"]) == EXIT_OK
     estimates = json.loads(doc.read_text())["limbs"]["LF"]["methods"]["consistent"]["estimates"]
     chunks = read_chunks(rrd)
-    for entity in (paths.parameters("LF", "consistent"), paths.holdout_rms("LF", "consistent"),
-                   paths.conditioning("LF", "consistent")):
+    for entity in (paths.parameters("LF", "consistent"), paths.holdout_rms("LF", "consistent")):
         assert entity.lstrip("/") in chunks, entity
+    table = column(chunks, paths.parameter_table("LF"), "TextDocument:text")[0]
+    assert "consistent" in str(table).split("Condition numbers")[1]  # its solves' conditioning
     bars = column(chunks, paths.parameters("LF", "consistent").lstrip("/"), "BarChart:values")
     np.testing.assert_array_equal(np.asarray(bars[0][0]["buffer"], dtype=np.float64), estimates)
     assert "consistent" in (report / "report.md").read_text()

@@ -66,8 +66,7 @@ def test_every_limb_and_joint_has_its_entities(
         for qty in paths.QUANTITIES:
             expected |= {paths.joint_signal(name, qty, v) for v in paths.VARIANTS}
         for method in limb.methods:
-            expected |= {paths.parameters(name, method), paths.conditioning(name, method),
-                         paths.holdout_rms(name, method)}
+            expected |= {paths.parameters(name, method), paths.holdout_rms(name, method)}
         expected |= {paths.parameters(name, TRUTH), paths.parameter_table(name)}
     expected |= {paths.imu(s, "filtered") for s in
                  ("angular_velocity", "angular_acceleration", "specific_force")}
@@ -126,23 +125,31 @@ def test_values_are_the_analysis_arrays(
 def test_default_rrd_is_decimated_for_display(
     analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]], tmp_path: Path
 ) -> None:
-    """By default every long series keeps every k-th sample (k = rate / DISPLAY_RATE_HZ), the
-    actual values at those samples, and the file is several times smaller."""
+    """By default every long series keeps the first sample of every 1/DISPLAY_RATE_HZ bin of
+    time since the log's first joint stamp (every 10th at 1 kHz), the actual values at those
+    samples, and the file is several times smaller."""
     out = tmp_path / "light.rrd"
     write_rrd(analysis, out)
     light = read_chunks(out)
-    sig = analysis.inputs.signals
-    step = int((sig.t_s.shape[0] - 1) / (sig.t_s[-1] - sig.t_s[0]) // DISPLAY_RATE_HZ)
-    assert step >= 5  # a 1 kHz log
+    sig, raw = analysis.inputs.signals, analysis.inputs.recording.joints
+    t0 = int(raw.t_ns[0])
+
+    def first_of_bins(t_ns: np.ndarray) -> np.ndarray:
+        bins = [(int(t) - t0) // round(1e9 / DISPLAY_RATE_HZ) for t in t_ns]
+        return np.array([i for i in range(len(bins)) if i == 0 or bins[i] != bins[i - 1]])
+
+    kept = first_of_bins(sig.t_ns)
+    assert 0.09 < kept.shape[0] / sig.t_s.shape[0] < 0.11  # a 1 kHz log: every 10th
     name, limb = next(iter(analysis.limbs.items()))
     for entity in (paths.torques(name, limb.limb.joints[0]),
                    paths.joint_signal(name, "dq", "filtered"),
                    paths.imu("angular_velocity", "filtered")):
-        np.testing.assert_array_equal(_scalars(light, entity), _scalars(chunks, entity)[::step])
-        np.testing.assert_allclose(_times_s(light, entity), _times_s(chunks, entity)[::step],
+        np.testing.assert_array_equal(_scalars(light, entity), _scalars(chunks, entity)[kept])
+        np.testing.assert_allclose(_times_s(light, entity), _times_s(chunks, entity)[kept],
                                    rtol=0, atol=TIME_TOL_S)
-    raw = paths.joint_signal(name, "q", "raw")
-    assert _scalars(light, raw).shape[0] == len(range(0, _scalars(chunks, raw).shape[0], step))
+    raw_q = paths.joint_signal(name, "q", "raw")
+    np.testing.assert_array_equal(_scalars(light, raw_q),
+                                  _scalars(chunks, raw_q)[first_of_bins(raw.t_ns)])
     full = tmp_path / "full.rrd"
     write_rrd(analysis, full, full_rate=True)
     assert out.stat().st_size < 0.5 * full.stat().st_size

@@ -99,7 +99,7 @@ def test_whole_log_consumers_refuse_a_streamed_analysis(log: Path) -> None:
         predict_torques(streamed)
 
 
-def test_the_cli_streams_and_skips_the_implied_rrd(
+def test_the_cli_streams_and_writes_the_implied_rrd(
     log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "out.json"
@@ -108,11 +108,11 @@ def test_the_cli_streams_and_skips_the_implied_rrd(
     assert rc == 0
     document = json.loads(out.read_text())
     assert document["signals"]["streamed_blocks_of"] == 4096
-    assert not (tmp_path / "out.rrd").exists()
-    assert "diagnostics: not written" in capsys.readouterr().out
+    assert (tmp_path / "out.rrd").stat().st_size > 0  # block by block, tests/test_rrd_streamed.py
+    assert "diagnostics: " + str(tmp_path / "out.rrd") in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("flag", [["--rrd", "x.rrd"], ["--report", "rep"]])
+@pytest.mark.parametrize("flag", [["--report", "rep"]])
 def test_the_cli_refuses_whole_log_outputs_when_streaming(
     log: Path, tmp_path: Path, flag: list[str], capsys: pytest.CaptureFixture[str]
 ) -> None:
