@@ -120,12 +120,11 @@ def test_rrd_and_report_show_consistent_like_the_others(tmp_path: Path) -> None:
     doc, rrd, report = tmp_path / "out.json", tmp_path / "out.rrd", tmp_path / "report"
     assert run([str(IDEAL), "--limb", "LF", "--methods", "direct,consistent", "--json",
                 str(doc), "--rrd", str(rrd), "--report", str(report), "--quiet"]) == EXIT_OK
-    estimates = json.loads(doc.read_text())["limbs"]["LF"]["methods"]["consistent"]["estimates"]
+    holdout = json.loads(doc.read_text())["limbs"]["LF"]["methods"]["consistent"]["holdout_rms"]
     chunks = read_chunks(rrd)
-    for entity in (paths.parameters("LF", "consistent"), paths.holdout_rms("LF", "consistent")):
-        assert entity.lstrip("/") in chunks, entity
-    table = column(chunks, paths.parameter_table("LF"), "TextDocument:text")[0]
-    assert "consistent" in str(table).split("Condition numbers")[1]  # its solves' conditioning
-    bars = column(chunks, paths.parameters("LF", "consistent").lstrip("/"), "BarChart:values")
-    np.testing.assert_array_equal(np.asarray(bars[0][0]["buffer"], dtype=np.float64), estimates)
+    table = str(column(chunks, paths.parameter_table("LF"), "TextDocument:text")[0])
+    assert "consistent" in table.split("Condition numbers")[1]  # its solves' conditioning
+    bars = column(chunks, paths.holdout_rms("consistent").lstrip("/"), "BarChart:values")
+    np.testing.assert_allclose(np.asarray(bars[0][0]["buffer"], dtype=np.float64), holdout,
+                               rtol=1e-12)
     assert "consistent" in (report / "report.md").read_text()

@@ -25,7 +25,6 @@ from legid.diagnostics import default_rrd_path, paths, write_rrd
 from legid.diagnostics.decimation import DISPLAY_RATE_HZ
 from legid.diagnostics.robot import sanitize_urdf
 from legid.errors import UsageError
-from legid.predictions import TRUTH
 from legid.recording import WrenchSamples
 
 EXTERNAL = Path(__file__).resolve().parents[2] / "shared" / "external"
@@ -64,10 +63,10 @@ def test_every_limb_and_joint_has_its_entities(
             expected |= {paths.torques(name, joint), paths.residuals(name, joint),
                          paths.joint_transform(joint)}
         for qty in paths.QUANTITIES:
-            expected |= {paths.joint_signal(name, qty, v) for v in paths.VARIANTS}
+            expected.add(paths.joint_signals(name, qty))  # raw and filtered: one clock
         for method in limb.methods:
-            expected |= {paths.parameters(name, method), paths.holdout_rms(name, method)}
-        expected |= {paths.parameters(name, TRUTH), paths.parameter_table(name)}
+            expected |= {paths.holdout_rms(method)}
+        expected |= {paths.parameter_table(name)}
     expected |= {paths.imu(s, "filtered") for s in
                  ("angular_velocity", "angular_acceleration", "specific_force")}
     missing = sorted(expected - set(chunks))
@@ -77,16 +76,15 @@ def test_every_limb_and_joint_has_its_entities(
 def test_series_have_as_many_samples_as_the_analysis(
     analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
 ) -> None:
-    n, n_raw = analysis.inputs.signals.t_s.shape[0], analysis.inputs.recording.joints.t_ns.shape[0]
+    n = analysis.inputs.signals.t_s.shape[0]
     for name, limb in analysis.limbs.items():
         n_series = len(limb.methods) + 1  # methods + truth
         for joint in limb.limb.joints:
             assert _scalars(chunks, paths.torques(name, joint)).shape == (n, 1 + n_series)
             assert _scalars(chunks, paths.residuals(name, joint)).shape == (n, n_series)
         for qty in paths.QUANTITIES:
-            shape = _scalars(chunks, paths.joint_signal(name, qty, "filtered")).shape
-            assert shape == (n, len(limb.limb.joints))
-            assert _scalars(chunks, paths.joint_signal(name, qty, "raw")).shape[0] == n_raw
+            shape = _scalars(chunks, paths.joint_signals(name, qty)).shape
+            assert shape == (n, 2 * len(limb.limb.joints))  # raw, then filtered
 
 
 def test_values_are_the_analysis_arrays(
@@ -102,20 +100,22 @@ def test_values_are_the_analysis_arrays(
     np.testing.assert_array_equal(torques[:, 0], sig.tau[:, col])
     np.testing.assert_allclose(_times_s(chunks, paths.torques(name, joint)), sig.t_s,
                                rtol=0, atol=TIME_TOL_S)
-    filtered_q = _scalars(chunks, paths.joint_signal(name, "q", "filtered"))
-    np.testing.assert_array_equal(filtered_q[:, k], sig.q[:, col])
-    raw_q = _scalars(chunks, paths.joint_signal(name, "q", "raw"))
-    np.testing.assert_array_equal(raw_q[:, k], raw.position[:, col_raw])
+    q = _scalars(chunks, paths.joint_signals(name, "q"))
+    n_joints = len(limb.limb.joints)
+    np.testing.assert_array_equal(q[:, n_joints + k], sig.q[:, col])
+    # The raw encoder reading at each conditioned stamp (the conditioned clock is the raw one,
+    # its filter edges trimmed).
+    start = int(np.flatnonzero(raw.t_ns == sig.t_ns[0])[0])
+    np.testing.assert_array_equal(q[:, k], raw.position[start:start + q.shape[0], col_raw])
     gyro = _scalars(chunks, paths.imu("angular_velocity", "filtered"))
     assert sig.omega is not None
     np.testing.assert_array_equal(gyro, sig.omega)
 
     for method, outcome in limb.methods.items():
-        bars = np.asarray(_column(chunks, paths.parameters(name, method),
+        bars = np.asarray(_column(chunks, paths.holdout_rms(method),
                                   "BarChart:values")[0][0]["buffer"], dtype=np.float64)
-        estimates = outcome.result.estimates
-        ok = np.isfinite(estimates)
-        np.testing.assert_array_equal(bars[ok], estimates[ok])
+        assert outcome.holdout_rms is not None  # the first limb's joints come first
+        np.testing.assert_array_equal(bars[: len(limb.limb.joints)], outcome.holdout_rms)
         # Residual = measured − prediction, logged as its own column.
         s = 1 + list(limb.methods).index(method)
         residual = _scalars(chunks, paths.residuals(name, joint))[:, s - 1]
@@ -142,14 +142,11 @@ def test_default_rrd_is_decimated_for_display(
     assert 0.09 < kept.shape[0] / sig.t_s.shape[0] < 0.11  # a 1 kHz log: every 10th
     name, limb = next(iter(analysis.limbs.items()))
     for entity in (paths.torques(name, limb.limb.joints[0]),
-                   paths.joint_signal(name, "dq", "filtered"),
+                   paths.joint_signals(name, "dq"),
                    paths.imu("angular_velocity", "filtered")):
         np.testing.assert_array_equal(_scalars(light, entity), _scalars(chunks, entity)[kept])
         np.testing.assert_allclose(_times_s(light, entity), _times_s(chunks, entity)[kept],
                                    rtol=0, atol=TIME_TOL_S)
-    raw_q = paths.joint_signal(name, "q", "raw")
-    np.testing.assert_array_equal(_scalars(light, raw_q),
-                                  _scalars(chunks, raw_q)[first_of_bins(raw.t_ns)])
     full = tmp_path / "full.rrd"
     write_rrd(analysis, full, full_rate=True)
     assert out.stat().st_size < 0.5 * full.stat().st_size
@@ -255,3 +252,27 @@ def test_unitree_urdfs_without_meshes_load_after_sanitizing(name: str, tmp_path:
     n_joints = len(ET.fromstring(text).findall("joint"))
     assert len(tree.joints()) == n_joints  # no joint lost with the meshes
     assert "mesh" not in clean.read_text()
+
+
+def test_a_resampled_clock_gets_raw_and_filtered_entities(analysis: Analysis,
+                                                          tmp_path: Path) -> None:
+    """When the conditioned stamps are not raw stamps (a resampled clock), the raw series keep
+    their own clock on their own entity."""
+    import rerun as rr
+
+    from legid.diagnostics.series import Span, log_joint_signals
+
+    inputs = analysis.inputs
+    shifted = dataclasses.replace(inputs.signals, t_ns=inputs.signals.t_ns + 500_000)
+    rec = rr.RecordingStream("test", send_properties=False)
+    rec.save(str(tmp_path / "r.rrd"))
+    name, limb = next(iter(analysis.limbs.items()))
+    log_joint_signals(rec, Span.whole(inputs.recording, shifted), {name: limb.limb.joints})
+    rec.flush()
+    rec.disconnect()
+    chunks = read_chunks(tmp_path / "r.rrd")
+    raw = _scalars(chunks, paths.joint_signal(name, "q", "raw"))
+    filtered = _scalars(chunks, paths.joint_signal(name, "q", "filtered"))
+    assert paths.joint_signals(name, "q") not in chunks
+    assert raw.shape[1] == filtered.shape[1] == len(limb.limb.joints)
+    assert abs(raw.shape[0] - filtered.shape[0]) < 0.02 * raw.shape[0]  # both thinned

@@ -58,14 +58,14 @@ def test_a_streamed_log_gets_the_whole_logs_rrd(
     whole, a, b = both
     assert set(a) == set(b)
     joints = whole.limbs[LIMB].limb.joints
-    exact = [paths.joint_signal(LIMB, q, v) for q in paths.QUANTITIES for v in paths.VARIANTS]
+    exact = [paths.joint_signals(LIMB, q) for q in paths.QUANTITIES]
     exact += [paths.imu(s, v) for s, v in (("angular_velocity", "raw"),
                                            ("angular_velocity", "filtered"),
                                            ("angular_acceleration", "filtered"),
                                            ("specific_force", "raw"))]
     predicted = [paths.torques(LIMB, j) for j in joints] + [paths.residuals(LIMB, j)
                                                              for j in joints]
-    dq = scalars(a, paths.joint_signal(LIMB, "dq", "filtered"))
+    dq = scalars(a, paths.joint_signals(LIMB, "dq"))[:, len(joints):]  # raw, then filtered
     for entity in exact + predicted:
         np.testing.assert_array_equal(_times(b, entity), _times(a, entity), err_msg=entity)
         x, y = scalars(a, entity), scalars(b, entity)

@@ -1,12 +1,12 @@
 """The default layout of the ``.rrd``: what matters first, one tab per limb.
 
-- **Overview**: the animated robot, the Markdown summary, every limb's held-out torque RMS.
+- **Overview**: the animated robot, the Markdown summary, every joint's held-out torque RMS.
 - **<limb>** (one tab each, with three sub-tabs):
   *fits*: per joint, measured vs predicted torque of every method (left) and the residuals
   (right), the paper's Figs. 3–4; *signals*: raw (grey) and filtered q, q̇, q̈ of the limb's
   joints;
-  *parameters*: the base-parameter table (with every solve's condition number), the estimates
-  of every method beside the truth.
+  *parameters*: the base-parameter table (truth, estimates ± σ of every method, then every
+  solve's condition number).
 - **IMU & contacts**: gyro, angular acceleration, specific force, true contact forces.
 """
 
@@ -20,7 +20,6 @@ from legid.analysis import Setup
 from legid.diagnostics import paths
 from legid.diagnostics.robot import RobotView
 from legid.model import Limb
-from legid.options import METHOD_NAMES
 
 #: Legends sit outside the curves' usual place (the top left: a fit starts at rest) and are
 #: shown once per tab column (the residual plots share the torque plots' series).
@@ -41,11 +40,9 @@ def default_blueprint(setup: Setup, *, robot: RobotView | None) -> rrb.Blueprint
     """The blueprint saved in the ``.rrd`` (the viewer opens on it). It depends only on what
     is known before identification (limbs, methods, streams), so it can be sent before the
     results."""
-    methods = [m for m in METHOD_NAMES if m in setup.options.methods]
-    has_truth = setup.log.truth is not None
     limbs = setup.limbs
     tabs: list[rrb.Container | rrb.View] = [_overview(limbs, robot=robot)]
-    tabs += [_limb_tab(limb, methods, has_truth=has_truth) for limb in limbs]
+    tabs += [_limb_tab(limb) for limb in limbs]
     tabs.append(_imu_tab(setup))
     return rrb.Blueprint(
         rrb.Tabs(*tabs, name="legid"),
@@ -58,12 +55,10 @@ def _overview(limbs: Sequence[Limb], *, robot: RobotView | None) -> rrb.Containe
     left: list[rrb.Container | rrb.View] = []
     if robot is not None:
         left.append(robot_view(robot))
-    left.append(rrb.Grid(*[
-        rrb.BarChartView(origin=f"validation/{limb.name}",
-                         name=f"{limb.name} held-out RMS [N·m]: "
-                              + ", ".join(f"{k} {j}" for k, j in enumerate(limb.joints)))
-        for limb in limbs
-    ]))
+    joints = [j for limb in limbs for j in limb.joints]
+    left.append(rrb.BarChartView(
+        origin=paths.VALIDATION,
+        name="held-out RMS [N·m]: " + ", ".join(f"{k} {j}" for k, j in enumerate(joints))))
     return rrb.Horizontal(
         rrb.Vertical(*left, row_shares=[2, 1] if robot is not None else None),
         rrb.TextDocumentView(origin=paths.SUMMARY, name="summary"),
@@ -72,7 +67,7 @@ def _overview(limbs: Sequence[Limb], *, robot: RobotView | None) -> rrb.Containe
     )
 
 
-def _limb_tab(limb: Limb, methods: Sequence[str], *, has_truth: bool) -> rrb.Container:
+def _limb_tab(limb: Limb) -> rrb.Container:
     name, joints = limb.name, limb.joints
     views: list[rrb.Container | rrb.View] = []
     for k, j in enumerate(joints):  # row k: joint k's torque, then its residual
@@ -89,15 +84,8 @@ def _limb_tab(limb: Limb, methods: Sequence[str], *, has_truth: bool) -> rrb.Con
                            plot_legend=_LEGEND if qty == "q" else _NO_LEGEND)
         for qty in paths.QUANTITIES
     ], name="signals")
-    shown = ("truth, " if has_truth else "") + ", ".join(methods)
-    charts = rrb.BarChartView(origin=paths.limb_parameters(name),
-                              name=f"base parameters [SI]: {shown} side by side")
-    parameters = rrb.Vertical(  # the table gets the full width: every column visible
-        rrb.TextDocumentView(origin=paths.parameter_table(name), name="base parameters"),
-        charts,
-        row_shares=[3, 2],
-        name="parameters",
-    )
+    parameters = rrb.TextDocumentView(origin=paths.parameter_table(name),
+                                      name="base parameters")
     return rrb.Tabs(fits, signals, parameters, name=name)
 
 

@@ -1,9 +1,8 @@
-"""Static content of the ``.rrd``: base parameters, condition numbers, held-out errors, the
-Markdown summary.
+"""Static content of the ``.rrd``: the base-parameter tables (with the condition numbers), the
+held-out errors, the Markdown summary.
 
-Bar charts hold one value per base parameter (in ``BaseParameters.names`` order), per E-B step
-or per joint. Parameters that a method could not identify (NaN) are drawn as 0 and listed in the
-Markdown table; condition numbers are drawn as log10.
+The held-out bar charts hold one value per joint, every method's bars side by side; a value a
+method could not compute (NaN) is drawn as 0.
 """
 
 from __future__ import annotations
@@ -14,7 +13,7 @@ import numpy as np
 import rerun as rr
 from numpy.typing import NDArray
 
-from legid.analysis import TRUTH, Analysis, LimbAnalysis
+from legid.analysis import Analysis, LimbAnalysis
 from legid.diagnostics import paths
 from legid.diagnostics.style import rgb
 from legid.predictions import series_color
@@ -34,29 +33,32 @@ def side_by_side(n: int, k: int, count: int) -> tuple[NDArray[np.float64], float
 
 
 def log_limb_parameters(rec: rr.RecordingStream, name: str, limb: LimbAnalysis) -> None:
-    """One limb's truth and estimates per method side by side (one bar chart view), held-out
-    RMS (bar charts) and its Markdown parameter table, followed by every solve's condition
-    number (a line of text: a chart per method cost 4 kB of schema each for a few numbers)."""
-    values = ([(TRUTH, limb.true_values)] if limb.true_values is not None else []) + [
-        (method, outcome.result.estimates) for method, outcome in limb.methods.items()]
-    for k, (series, v) in enumerate(values):
-        x, width = side_by_side(len(v), k, len(values))
-        rec.log(paths.parameters(name, series),
-                rr.BarChart(_bars(v), color=rgb(series_color(series)), abscissa=x,
-                            widths=np.full(x.shape, width)),
-                static=True)
-    holdout = [m for m, o in limb.methods.items() if o.holdout_rms is not None]
-    for method, outcome in limb.methods.items():
-        if outcome.holdout_rms is not None:
-            x, width = side_by_side(len(outcome.holdout_rms), holdout.index(method),
-                                    len(holdout))
-            rec.log(paths.holdout_rms(name, method),
-                    rr.BarChart(_bars(outcome.holdout_rms), color=rgb(series_color(method)),
-                                abscissa=x, widths=np.full(x.shape, width)),
-                    static=True)
+    """One limb's Markdown parameter table (truth, estimates ± σ), followed by every solve's
+    condition number.
+
+    The estimates are not drawn as bar charts: a chart of SI values of mixed units showed
+    nothing the table does not, and each chart cost ~8 kB of Arrow schema in the file."""
     text = parameter_table(limb) + "\n\n" + condition_line(limb)
     rec.log(paths.parameter_table(name),
             rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+def log_holdout(rec: rr.RecordingStream, analysis: Analysis) -> None:
+    """Every method's held-out torque RMS of every joint [N·m], limb after limb on one axis
+    (one bar chart per method, side by side; NaN where a limb has no such figure)."""
+    methods = list(dict.fromkeys(m for limb in analysis.limbs.values()
+                                 for m, o in limb.methods.items() if o.holdout_rms is not None))
+    for k, method in enumerate(methods):
+        values = np.concatenate([
+            np.asarray(limb.methods[method].holdout_rms, dtype=np.float64)
+            if method in limb.methods and limb.methods[method].holdout_rms is not None
+            else np.full(len(limb.limb.joints), np.nan)
+            for limb in analysis.limbs.values()])
+        x, width = side_by_side(values.shape[0], k, len(methods))
+        rec.log(paths.holdout_rms(method),
+                rr.BarChart(_bars(values), color=rgb(series_color(method)), abscissa=x,
+                            widths=np.full(x.shape, width)),
+                static=True)
 
 
 def condition_line(limb: LimbAnalysis) -> str:
@@ -70,6 +72,8 @@ def condition_line(limb: LimbAnalysis) -> str:
 
 
 def log_summary(rec: rr.RecordingStream, analysis: Analysis, extra_warnings: Sequence[str]) -> None:
-    """The run's Markdown summary (inputs, options, results, warnings)."""
+    """The run's Markdown summary (inputs, options, results, warnings) and the held-out bar
+    charts."""
+    log_holdout(rec, analysis)
     text = markdown_summary(analysis, extra_warnings=extra_warnings)
     rec.log(paths.SUMMARY, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)

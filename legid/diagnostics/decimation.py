@@ -19,9 +19,9 @@ from numpy.typing import NDArray
 
 #: Highest sample rate of a decimated series [Hz].
 DISPLAY_RATE_HZ = 100.0
-#: Highest rate of the robot's animation [Hz]: the eye does not tell 50 from 100 frames per
-#: second, and every frame is a whole transform per joint.
-ANIMATION_RATE_HZ = 50.0
+#: Highest rate of the robot's animation [Hz]: video's 25 frames per second; every frame is a
+#: whole transform per joint (at 100 Hz the animation was a third of a short log's file).
+ANIMATION_RATE_HZ = 25.0
 
 IntArray = NDArray[np.intp]
 

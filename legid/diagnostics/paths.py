@@ -41,15 +41,18 @@ EVENTS = "events"
 IMU = "imu"
 
 
-def joint_signal(limb: str, quantity: str, variant: str) -> str:
-    """``joints/<limb>/<q|dq|ddq>/<raw|filtered>``: (N, n) series, one per joint of the limb
-    (named by joint) [rad, rad/s, rad/s²]."""
-    return f"joints/{limb}/{quantity}/{variant}"
-
-
 def joint_signals(limb: str, quantity: str) -> str:
-    """Parent of the raw and filtered series of one quantity (a time-series view's origin)."""
+    """``joints/<limb>/<q|dq|ddq>``: (N, 2n) series, the raw then the filtered series of each
+    joint of the limb (``"<joint> raw"``, ``"<joint>"``) [rad, rad/s, rad/s²]; when the
+    conditioned clock is not the raw one (resampled), the parent of :func:`joint_signal`'s
+    two entities."""
     return f"joints/{limb}/{quantity}"
+
+
+def joint_signal(limb: str, quantity: str, variant: str) -> str:
+    """``joints/<limb>/<q|dq|ddq>/<raw|filtered>``: (N, n) series, one per joint of the limb,
+    logged so only for a resampled joint clock (else :func:`joint_signals`)."""
+    return f"joints/{limb}/{quantity}/{variant}"
 
 
 def torques(limb: str, joint: str) -> str:
@@ -64,24 +67,18 @@ def residuals(limb: str, joint: str) -> str:
     return f"residuals/{limb}/{joint}"
 
 
-def limb_parameters(limb: str) -> str:
-    """Parent of a limb's parameter bar charts (a bar chart view's origin)."""
-    return f"parameters/{limb}"
-
-
-def parameters(limb: str, series: str) -> str:
-    """``parameters/<limb>/<method|truth>``: base-parameter values (bar chart, SI)."""
-    return f"parameters/{limb}/{series}"
-
-
 def parameter_table(limb: str) -> str:
     """``parameters/<limb>/table``: the base-parameter table (Markdown)."""
     return f"parameters/{limb}/table"
 
 
-def holdout_rms(limb: str, method: str) -> str:
-    """``validation/<limb>/<method>``: held-out torque RMS per joint [N·m] (bar chart)."""
-    return f"validation/{limb}/{method}"
+VALIDATION = "validation"
+
+
+def holdout_rms(method: str) -> str:
+    """``validation/<method>``: held-out torque RMS of every analyzed joint, limb after limb
+    [N·m] (bar chart; the methods side by side)."""
+    return f"{VALIDATION}/{method}"
 
 
 def imu(signal: str, variant: str) -> str:

@@ -124,7 +124,12 @@ def log_joint_signals(
     style: bool = True,
 ) -> None:
     """Raw (faded grey) and filtered q [rad], q̇ [rad/s], q̈ [rad/s²] of the joints of every
-    limb (limb name -> its joint names)."""
+    limb (limb name -> its joint names).
+
+    When the conditioned samples are raw samples (no resampling: the usual case), raw and
+    filtered share one entity per quantity (``joints/<limb>/<q|dq|ddq>``, the raw series
+    first): one time column instead of two. Otherwise each has its own
+    (``.../raw``, ``.../filtered``)."""
     raw, sig = span.recording.joints, span.signals
     t_raw = span.seconds(raw.t_ns)
     q_raw = np.asarray(raw.position, dtype=np.float64)
@@ -133,18 +138,31 @@ def log_joint_signals(
     ddq_raw = _finite_difference(t_raw, dq_raw)
     raw_of = {"q": q_raw, "dq": dq_raw, "ddq": ddq_raw}
     filtered_of = {"q": sig.q, "dq": sig.dq, "ddq": sig.ddq}
-    keep_raw, keep = span.raw_rows(raw.t_ns), span.signal_rows()
+    keep = span.signal_rows()
+    at = np.searchsorted(raw.t_ns, sig.t_ns[keep])
+    shared = bool(np.all(at < raw.t_ns.shape[0])
+                  and np.array_equal(raw.t_ns[np.minimum(at, raw.t_ns.shape[0] - 1)],
+                                     sig.t_ns[keep]))
+    keep_raw = at if shared else span.raw_rows(raw.t_ns)
     for limb_name, limb_joints in limbs.items():
         joints = list(limb_joints)
+        n = len(joints)
         i_raw = np.array([raw.names.index(j) for j in joints], dtype=np.intp)
         i_sig = np.array([sig.joint_names.index(j) for j in joints], dtype=np.intp)
+        raw_style = ([f"{j} raw" for j in joints], [RAW_COLOR] * n, [RAW_WIDTH] * n)
+        style_ = (joints, list(JOINT_COLORS[:n]), [LINE_WIDTH] * n)
         for quantity in paths.QUANTITIES:
-            _send(rec, paths.joint_signal(limb_name, quantity, "raw"), t_raw[keep_raw],
-                  raw_of[quantity][np.ix_(keep_raw, i_raw)], [f"{j} raw" for j in joints],
-                  [RAW_COLOR] * len(joints), style, [RAW_WIDTH] * len(joints))
-            _send(rec, paths.joint_signal(limb_name, quantity, "filtered"), sig.t_s[keep],
-                  filtered_of[quantity][np.ix_(keep, i_sig)], joints,
-                  JOINT_COLORS[: len(joints)], style, [LINE_WIDTH] * len(joints))
+            r = raw_of[quantity][np.ix_(keep_raw, i_raw)]
+            f = filtered_of[quantity][np.ix_(keep, i_sig)]
+            if shared:
+                _send(rec, paths.joint_signals(limb_name, quantity), sig.t_s[keep],
+                      np.column_stack([r, f]), raw_style[0] + style_[0],
+                      raw_style[1] + style_[1], style, raw_style[2] + style_[2])
+                continue
+            _send(rec, paths.joint_signal(limb_name, quantity, "raw"), t_raw[keep_raw], r,
+                  raw_style[0], raw_style[1], style, raw_style[2])
+            _send(rec, paths.joint_signal(limb_name, quantity, "filtered"), sig.t_s[keep], f,
+                  style_[0], style_[1], style, style_[2])
 
 
 def log_torques(rec: rr.RecordingStream, predictions: Mapping[str, LimbPredictions],
