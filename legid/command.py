@@ -346,6 +346,15 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
     from legid.json_output import to_document, write_json
 
     analysis, forces = result.analysis, result.contact_forces
+    rrd_here = bool(request.rrd and in_process)
+    if rrd_here and analysis.streamed and request.rrd is not None:
+        # Read again block by block; first, as the forked writer's: a run stopped while the
+        # .rrd is written leaves no JSON without its .rrd.
+        from legid.diagnostics import write_rrd
+
+        write_rrd(analysis, request.rrd, force=request.force, mesh_paths=request.mesh_paths,
+                  full_rate=request.rrd_full_rate)
+        rrd_here = False
     if request.json:
         write_json(to_document(analysis, contact_forces=forces, validation=result.validation),
                    request.json, force=request.force)
@@ -356,13 +365,6 @@ def _write_outputs(result: CommandResult, request: OutputRequest, *, in_process:
         written = write_analysis_urdf(analysis, request.urdf_out, force=request.force)
         result.written.append(f"identified URDF: {request.urdf_out}")
         result.notes.extend(f"identified URDF: {w}" for w in written.warnings)
-    rrd_here = bool(request.rrd and in_process)
-    if rrd_here and analysis.streamed and request.rrd is not None:  # read again, block by block
-        from legid.diagnostics import write_rrd
-
-        write_rrd(analysis, request.rrd, force=request.force, mesh_paths=request.mesh_paths,
-                  full_rate=request.rrd_full_rate)
-        rrd_here = False
     if rrd_here or request.report:
         from legid.predictions import predict_torques
 
