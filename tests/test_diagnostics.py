@@ -275,4 +275,7 @@ def test_a_resampled_clock_gets_raw_and_filtered_entities(analysis: Analysis,
     filtered = _scalars(chunks, paths.joint_signal(name, "q", "filtered"))
     assert paths.joint_signals(name, "q") not in chunks
     assert raw.shape[1] == filtered.shape[1] == len(limb.limb.joints)
-    assert abs(raw.shape[0] - filtered.shape[0]) < 0.02 * raw.shape[0]  # both thinned
+    t_raw = inputs.recording.joints.t_ns
+    bins = (t_raw - t_raw[0]) // round(1e9 / DISPLAY_RATE_HZ)
+    assert raw.shape[0] == np.unique(bins).shape[0]  # thinned on its own clock
+    assert filtered.shape[0] < raw.shape[0]  # the filter's edges are trimmed
