@@ -106,7 +106,7 @@ def _limb_rows(document: dict[str, object]) -> list[LimbRow]:
         if direct is None:
             continue
         truth = np.array([np.nan if p["true"] is None else p["true"]
-                          for p in limb["parameters"]], dtype=np.float64)
+                          for p in limb["base_parameters"]], dtype=np.float64)
         est = np.array([np.nan if v is None else v for v in direct["estimates"]], np.float64)
         se = np.array([np.nan if v is None else v for v in direct["std_errors"]], np.float64)
         ok = np.isfinite(truth) & np.isfinite(est) & np.isfinite(se)
@@ -116,7 +116,7 @@ def _limb_rows(document: dict[str, object]) -> list[LimbRow]:
             values = [v for v in (entry.get(key) or []) if v is not None]
             return float(max(values)) if values else math.nan
 
-        rows.append(LimbRow(name, len(limb["parameters"]), covered, int(ok.sum()),
+        rows.append(LimbRow(name, len(limb["base_parameters"]), covered, int(ok.sum()),
                             worst("holdout_relative"), worst("holdout_relative_all")))
     return rows
 
