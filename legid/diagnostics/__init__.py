@@ -2,9 +2,11 @@
 
 :func:`write_rrd` logs the robot animated with the recorded motion, raw and filtered joint
 signals, measured vs predicted torques and residuals per method (Figs. 3–4), IMU signals, true
-contact forces, base-parameter estimates beside the truth, condition numbers and a Markdown
-summary, with a default blueprint. :class:`BackgroundRrdWriter` writes the same file in a
-forked process while the analysis runs. Entity paths: :mod:`legid.diagnostics.paths`; the
+contact forces, every joint's held-out error, the base-parameter tables (estimates beside the
+truth, condition numbers) and a Markdown summary, with a default blueprint, decimated for
+display (:mod:`legid.diagnostics.decimation`). :class:`BackgroundRrdWriter` writes the same
+file in a forked process while the analysis runs; a streamed log's is written block by block
+after it (:mod:`legid.diagnostics.streamed`). Entity paths: :mod:`legid.diagnostics.paths`; the
 views: :mod:`legid.diagnostics.blueprint`; see ``docs/diagnostics.md``.
 
 Importing this package does not import rerun: :mod:`legid.diagnostics.paths` and
