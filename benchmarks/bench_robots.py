@@ -234,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
         section += f"\nSkipped (URDF absent): {', '.join(absent)}.\n"
     print(section)
     if args.docs is not None:
-        write_docs(args.docs, section)
+        write_docs(args.docs, section.replace("## Robots", "### Robots", 1))  # nested
     return 0
 
 
