@@ -172,8 +172,9 @@ class LimbAnalysis:
         torque_rms: (n,) RMS of the measured torque on the held-out part's moving samples
             [N·m] (scale of ``holdout_rms``), or None.
         methods: method name -> outcome.
-        moving_fraction: share of the log's samples where every joint of the limb moves (the
-            samples identification and validation use; see ``legid.sample_selection``).
+        moving_fraction: share of the log's rows (samples × joints) identification and
+            validation use: each joint's moving samples (``legid.sample_selection``).
+        joint_moving_fraction: (n,) the same per joint (share of the log's samples), or None.
         warnings: what the limb's analysis noticed.
         predictions: with ``keep_predictions``: method name (and :data:`TRUTH` when known) ->
             (N, n) torque [N·m] predicted on every sample of the log; else None.
@@ -189,6 +190,7 @@ class LimbAnalysis:
     warnings: tuple[str, ...] = ()
     predictions: Mapping[str, FloatArray] | None = None
     torque_rms_all: FloatArray | None = None
+    joint_moving_fraction: FloatArray | None = None
 
     @property
     def limb(self) -> Limb:

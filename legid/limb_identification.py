@@ -26,7 +26,7 @@ from legid.limb_dynamics import LimbDynamics, RowCache, chunks
 from legid.methods import METHODS, Form, SolveContext, forms, solve_all
 from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
 from legid.regressors import DEFAULT_WINDOW_S, BaseMotion, window_boundaries
-from legid.sample_selection import SelectionLevel, usable_samples
+from legid.sample_selection import Levels, usable_samples
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -84,12 +84,13 @@ class LimbIdentifier:
         deferred: only accumulate (a log of several pooled, ``legid.pooled``): the held-out
             rows go into :attr:`holdout` instead of being predicted, and :meth:`finish` hands
             over the results solved from every log's accumulators.
-        level: how strictly its samples are selected (``legid.sample_selection``).
+        level: how strictly its rows are selected, one level or one per joint
+            (``legid.sample_selection``).
     """
 
     def __init__(self, setup: Setup, dynamics: LimbDynamics, *,
                  warnings: tuple[str, ...] = (), cache: RowCache | None = None,
-                 deferred: bool = False, level: SelectionLevel = "margin") -> None:
+                 deferred: bool = False, level: Levels = "margin") -> None:
         self.setup, self.dynamics = setup, dynamics
         self.limb = dynamics.limb
         self.warnings: list[str] = list(warnings)
@@ -112,12 +113,12 @@ class LimbIdentifier:
         self.cache = cache
         self.results: dict[MethodName, MethodResult] | None = None
         self._carry: int | None = None  # global start of an open acceleration-free run's rest
-        self._moving = 0
+        self._moving = np.zeros(n, dtype=np.int64)  # rows kept per joint
         self._tau_sq = np.zeros(n)
         self._error_sq: dict[str, FloatArray] = {}
-        self._n_holdout = 0
+        self._n_holdout = np.zeros(n, dtype=np.int64)  # held-out rows kept per joint
         self.deferred = deferred
-        self.level: SelectionLevel = level
+        self.level: Levels = level
         self._tau_sq_all = np.zeros(n)
         self._error_sq_all: dict[str, FloatArray] = {}
         self._n_holdout_all = 0
@@ -135,7 +136,7 @@ class LimbIdentifier:
             )
         moving = usable_samples(block.signals, self.dynamics.columns, limb=self.limb.name,
                                 options=setup.options, rate_hz=setup.rate_hz, level=self.level)
-        self._moving += int(moving[block.core].sum())
+        self._moving += moving[block.core].sum(axis=0)
         ident_end = min(g1, setup.n_identification)
         if g0 < ident_end:
             self._add_inverse_dynamics(block, moving, g0, ident_end)
@@ -159,10 +160,12 @@ class LimbIdentifier:
             return
         tau = block.signals.tau[:, self.dynamics.columns]
         for rows in chunks(g0 - block.offset, g1 - block.offset):
-            keep = moving[rows]
+            joint_keep = moving[rows]  # (K, n) rows per joint
+            keep = joint_keep.any(axis=1)  # samples with a row of some joint
             if not keep.any() and self.cache is None:
                 continue
             idx = np.arange(rows.start, rows.stop)[keep]
+            mask = joint_keep[keep]
             for variant in self.variants:
                 acc = variant.accumulators["inverse_dynamics"]
                 if variant.shift is None:
@@ -177,9 +180,9 @@ class LimbIdentifier:
                     errors = None
                     if self.variance is not None:
                         errors = self._error_rows(block, idx, W_b)
-                    acc.add(W_b, tau[idx], errors)
+                    acc.add(W_b, tau[idx], errors, mask=mask)
                 elif idx.size:
-                    acc.add(self._rows(block, idx, variant), tau[idx])
+                    acc.add(self._rows(block, idx, variant), tau[idx], mask=mask)
 
     def _error_rows(self, block: Block, idx: IntArray, W_kept: FloatArray) -> FloatArray:
         """Error rows (see ``legid.encoder_noise.error_rows``) of the kept samples ``idx`` of one
@@ -205,13 +208,14 @@ class LimbIdentifier:
         return out
 
     def _add_acceleration_free(self, block: Block, moving: BoolArray) -> None:
-        """Acceleration-free rows of the runs of moving identification samples that start in
-        the block's core, and of the run carried from the block before."""
+        """Acceleration-free rows of the runs of identification samples where some joint is
+        moving that start in the block's core, and of the run carried from the block before;
+        joint s's rows where its window's samples all have joint s moving (``moving`` (L, n))."""
         if "acceleration_free" not in self.variants[0].accumulators:
             return
         setup = self.setup
         local_ident_end = setup.n_identification - block.offset
-        mask = moving.copy()
+        mask = np.asarray(moving.any(axis=1))
         mask[max(0, local_ident_end):] = False
         window_s = setup.options.window_s or DEFAULT_WINDOW_S
         carried, self._carry = self._carry, None
@@ -224,23 +228,29 @@ class LimbIdentifier:
         except IdentificationError as err:
             raise IdentificationError(f"limb {self.limb.name}: {err}") from err
         for span in spans:
-            self._integrate(block, span)
+            self._integrate(block, span, moving[span])
 
-    def _integrate(self, block: Block, span: slice) -> None:
+    def _integrate(self, block: Block, span: slice, moving: BoolArray) -> None:
         setup = self.setup
         regressor = self.dynamics.regressor
         rows_of = (regressor.iter_discrete_momentum if setup.backward_velocity
                    else regressor.iter_acceleration_free)
         q, dq, _, tau = self.dynamics.joint_signals(block.signals, span)
         t_s = block.signals.t_s[span]
+        window_s = setup.options.window_s or DEFAULT_WINDOW_S
+        valid = window_rows(moving, window_boundaries(t_s, window_s))
         motion = self.dynamics.motion.motion(block.signals, span)
         for variant in self.variants:
             acc = variant.accumulators["acceleration_free"]
-            for _, K_rows, Y_rows in rows_of(
-                t_s, q, dq, tau, variant.shifted(motion),
-                window_s=setup.options.window_s or DEFAULT_WINDOW_S, chunk=CHUNK_SAMPLES,
+            for rows, K_rows, Y_rows in rows_of(
+                t_s, q, dq, tau, variant.shifted(motion), window_s=window_s,
+                chunk=CHUNK_SAMPLES,
             ):
-                acc.add(self.dynamics.base.reduce(K_rows), Y_rows)
+                mask = valid[rows]
+                some = mask.any(axis=1)
+                if some.any():
+                    acc.add(self.dynamics.base.reduce(K_rows[some]), Y_rows[some],
+                            mask=mask[some])
 
     def _add_holdout(self, block: Block, moving: BoolArray, g0: int, g1: int) -> None:
         """Sum the held-out squared torques and each method's squared prediction errors (their
@@ -249,7 +259,8 @@ class LimbIdentifier:
         tau = block.signals.tau[:, self.dynamics.columns]
         nominal = self.variants[0]
         for rows in chunks(g0 - block.offset, g1 - block.offset):
-            keep = moving[rows]
+            joint_keep = moving[rows]
+            keep = joint_keep.any(axis=1)
             every = self.holdout is None  # every held-out sample too (not for pooled logs)
             W_all = None
             if self.cache is not None or every:
@@ -267,15 +278,16 @@ class LimbIdentifier:
             if not keep.any():
                 continue
             idx = np.arange(rows.start, rows.stop)[keep]
+            mask = joint_keep[keep]
             W_b = W_all[keep] if W_all is not None else self._rows(block, idx, nominal)
-            self._n_holdout += idx.size
-            self._tau_sq += np.sum(tau[idx] ** 2, axis=0)
+            self._n_holdout += mask.sum(axis=0)
+            self._tau_sq += np.sum(np.where(mask, tau[idx], 0.0) ** 2, axis=0)
             if self.holdout is not None:
-                self.holdout.add(W_b, tau[idx])
+                self.holdout.add(W_b, tau[idx], mask=mask)
                 continue
             assert self.results is not None
             for name, result in self.results.items():
-                error = tau[idx] - predict(W_b, result.fitted_parameters)
+                error = np.where(mask, tau[idx] - predict(W_b, result.fitted_parameters), 0.0)
                 self._error_sq[name] = self._error_sq.get(name, 0.0) + np.sum(error**2, axis=0)
 
     # ------------------------------------------------------------------ solving
@@ -293,13 +305,13 @@ class LimbIdentifier:
         self._error_sq = {name: np.sum((factors @ np.append(r.fitted_parameters, -1.0)) ** 2,
                                        axis=1) for name, r in results.items()}
 
-    def holdout_sums(self) -> tuple[int, FloatArray, dict[str, FloatArray]]:
-        """Held-out samples, Σ τ² and each method's Σ (τ − τ̂)² per joint (after :meth:`finish`
+    def holdout_sums(self) -> tuple[IntArray, FloatArray, dict[str, FloatArray]]:
+        """Held-out rows, Σ τ² and each method's Σ (τ − τ̂)² per joint (after :meth:`finish`
         when deferred)."""
         return self._n_holdout, self._tau_sq, self._error_sq
 
-    def with_holdout_sums(self, n: int, tau_sq: FloatArray, error_sq: dict[str, FloatArray]
-                          ) -> None:
+    def with_holdout_sums(self, n: IntArray, tau_sq: FloatArray,
+                          error_sq: dict[str, FloatArray]) -> None:
         """Replace the held-out sums (several logs' together)."""
         self._n_holdout, self._tau_sq, self._error_sq = n, tau_sq, error_sq
 
@@ -325,15 +337,18 @@ class LimbIdentifier:
             true_values = self.dynamics.base.values(regressor.true_parameters(setup.log.truth))
         return LimbAnalysis(
             self.dynamics, true_values, torque_rms, outcomes,
-            moving_fraction=self._moving / max(1, setup.n_samples),
+            moving_fraction=float(np.mean(self._moving)) / max(1, setup.n_samples),
+            joint_moving_fraction=self._moving / max(1, setup.n_samples),
             warnings=tuple(self.warnings), torque_rms_all=torque_rms_all,
         )
 
     def _holdout_rms(self) -> tuple[FloatArray | None, dict[str, FloatArray]]:
         if self.setup.n_identification >= self.setup.n_samples:
             return None, {}
-        if self._n_holdout == 0:
-            self.warnings.append("no held-out sample has every joint moving: no validation")
+        if not self._n_holdout.all():
+            still = [j for j, k in zip(self.limb.joints, self._n_holdout, strict=True) if k == 0]
+            self.warnings.append(f"no held-out sample has {', '.join(still)} moving: no "
+                                 "validation")
             return None, {}
         torque_rms = np.sqrt(self._tau_sq / self._n_holdout)
         errors = {m: np.sqrt(e / self._n_holdout) for m, e in self._error_sq.items()}
@@ -356,6 +371,18 @@ class LimbIdentifier:
                     "needs; record a longer or richer log"
                 )
         return torque_rms, errors
+
+
+def window_rows(moving: BoolArray, bounds: IntArray) -> BoolArray:
+    """(M − 1, n) which acceleration-free rows of a span each joint may use: row r (the window's
+    integral up to sample r + 1) of joint s when joint s moves (``moving`` (M, n)) at every
+    sample from its window's start (``bounds``, as ``legid.regressors.window_boundaries``)."""
+    M = moving.shape[0]
+    r = np.arange(M - 1)
+    start = np.asarray(bounds)[np.searchsorted(bounds, r, side="right") - 1]
+    still = np.concatenate([np.zeros((1, moving.shape[1]), np.int64),
+                            np.cumsum(~moving, axis=0)])
+    return np.asarray((still[r + 2] - still[start]) == 0)
 
 
 def limb_prior(setup: Setup, dynamics: LimbDynamics) -> FloatArray:
@@ -409,4 +436,5 @@ def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | Non
     return dataclasses.replace(analysis, predictions=predicted)
 
 
-__all__ = ["LimbIdentifier", "Variant", "row_cache", "solve_variants", "with_predictions"]
+__all__ = ["LimbIdentifier", "Variant", "row_cache", "solve_variants", "window_rows",
+           "with_predictions"]

@@ -84,7 +84,8 @@ class SurveyedLog:
         survey: pass 1's counts, boundaries and samples.
         warnings: the model's and the survey's warnings.
         source: the log's blocks (None once pickled: pass 2 then reads the log again).
-        levels: limb -> how strictly its samples are chosen and, when relaxed, the warning
+        levels: limb -> how strictly each joint's rows are chosen (one level per joint) and,
+            when some are relaxed, the warning
             (``legid.sample_selection``; absent: the strictest, ``"margin"``).
     """
 
@@ -93,7 +94,8 @@ class SurveyedLog:
     survey: Survey
     warnings: tuple[str, ...]
     source: BlockSource | None = field(default=None, repr=False)
-    levels: dict[str, tuple[SelectionLevel, str | None]] = field(default_factory=dict)
+    levels: dict[str, tuple[tuple[SelectionLevel, ...], str | None]] = field(
+        default_factory=dict)
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -173,7 +175,7 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
     levels = selection_levels(survey, setup)
     warnings = tuple(dict.fromkeys([*model.warnings, *survey.warnings, *bias_warnings,
                                     *still_warnings]))
-    if any(level != "margin" for level, _ in levels.values()):
+    if any(note is not None for _, note in levels.values()):
         # The structure sample of a relaxed limb follows its samples: survey them again.
         survey = Survey(equations, options, source.rate_hz, source.block_samples,
                         {name: level for name, (level, _) in levels.items()})
@@ -200,10 +202,10 @@ def still_motion(survey: Survey, options: AnalysisOptions) -> tuple[MotionPolicy
 def excitation_warnings(log: SurveyedLog, limb: str) -> list[str]:
     """The limb's excitation warnings (refuses a limb without enough moving samples)."""
     equations = log.equations[limb]
-    level, note = log.levels.get(limb, ("margin", None))
+    _, note = log.levels.get(limb, ("margin", None))
     return [*([] if note is None else [note]), *check_excitation(
         equations.limb, log.survey.moving_identification(limb, log.setup.n_identification),
-        log.setup.n_identification, log.setup.options, relaxed=level != "margin")]
+        log.setup.n_identification, log.setup.options, relaxed=note is not None)]
 
 
 def identifiers(log: SurveyedLog, *, keep_rows: bool) -> list[LimbIdentifier]:

@@ -196,8 +196,8 @@ def _pool_limb(identifiers: list[LimbIdentifier], setup: Setup) -> LimbAnalysis:
     pooled.setup = setup
     pooled.results = results
     pooled.warnings = list(dict.fromkeys(w for i in identifiers for w in i.warnings))
-    pooled._moving = sum(i._moving for i in identifiers)
-    n, tau_sq = 0, np.zeros(len(first.limb.joints))
+    pooled._moving = np.sum([i._moving for i in identifiers], axis=0)
+    n, tau_sq = np.zeros(len(first.limb.joints), np.int64), np.zeros(len(first.limb.joints))
     error_sq: dict[str, FloatArray] = {}
     for ident in identifiers:
         n_i, tau_i, err_i = ident.holdout_sums()

@@ -26,7 +26,7 @@ from legid.errors import IdentificationError, ModelError, OptionError, Recording
 from legid.model import Limb, RobotModel
 from legid.options import AnalysisOptions
 from legid.recording import Recording
-from legid.sample_selection import SelectionLevel, describe_relaxation, relaxed_level
+from legid.sample_selection import Counts, SelectionLevel, describe_relaxation, relaxed_levels
 from legid.sampling import GyroValues, StrideSample, rotation_spread
 from legid.schema import META_IMU_BIAS_STD
 from legid.signals import ConditionedSignals, condition
@@ -313,22 +313,24 @@ def rotates(sample: StrideSample[GyroValues], options: AnalysisOptions, n_identi
 
 
 def selection_levels(survey: Survey, setup: Setup
-                     ) -> dict[str, tuple[SelectionLevel, str | None]]:
-    """Limb -> how strictly its samples are chosen (``legid.sample_selection.relaxed_level``)
-    and, when relaxed, the warning that says so."""
-    out: dict[str, tuple[SelectionLevel, str | None]] = {}
+                     ) -> dict[str, tuple[tuple[SelectionLevel, ...], str | None]]:
+    """Limb -> how strictly each joint's rows are chosen
+    (``legid.sample_selection.relaxed_levels``) and, when some joint's are relaxed, the warning
+    that says so."""
+    out: dict[str, tuple[tuple[SelectionLevel, ...], str | None]] = {}
     margin_s = setup.settings.support_s()
     windows = setup.options.sample_windows or {}
     for limb in setup.limbs:
         kept = survey.kept(limb.name, setup.n_identification)
         # Samples chosen by time windows (the swing phases, the user's) are not relaxed: a
         # window's edges are where the excluded motion (the stance's contact) begins.
-        level = ("margin" if limb.name in windows
-                 else relaxed_level(kept, setup.n_identification))
-        note = None if level == "margin" else describe_relaxation(
-            kept, setup.n_identification, level, min_speed=setup.options.min_speed,
-            margin_s=margin_s)
-        out[limb.name] = (level, note)
+        strict: tuple[SelectionLevel, ...] = tuple("margin" for _ in limb.joints)
+        levels = (strict if limb.name in windows
+                  else relaxed_levels(dict(kept), setup.n_identification))
+        note = None if set(levels) == {"margin"} else describe_relaxation(
+            dict(kept), setup.n_identification, levels, limb.joints,
+            min_speed=setup.options.min_speed, margin_s=margin_s)
+        out[limb.name] = (levels, note)
     return out
 
 
@@ -344,26 +346,30 @@ def ablated_motion(sample: StrideSample[GyroValues], options: AnalysisOptions,
             else "the body's rotation (`rotation`)")
 
 
-def check_excitation(limb: Limb, n_moving: int, n_identification: int,
+def check_excitation(limb: Limb, n_moving: Counts, n_identification: int,
                      options: AnalysisOptions, *, relaxed: bool = False) -> list[str]:
-    """Refuse a limb with too few moving identification samples; warn when they are few
-    (not when the selection was relaxed: that has its own warning).
+    """Refuse a limb with a joint of too few moving identification samples (``n_moving`` (n,)
+    per joint); warn when they are few (not when the selection was relaxed: that has its own
+    warning).
 
     Returns:
         The warnings.
     Raises:
-        IdentificationError: fewer than 10 moving samples per joint.
+        IdentificationError: a joint moves in fewer than 10 × n identification samples.
     """
-    if n_moving < MIN_SAMPLES_PER_JOINT * len(limb.joints):
+    counts = dict(zip(limb.joints, (int(c) for c in n_moving), strict=True))
+    least = min(counts, key=counts.__getitem__)
+    if counts[least] < MIN_SAMPLES_PER_JOINT * len(limb.joints):
         raise IdentificationError(
-            f"limb {limb.name}: only {n_moving} of {n_identification} samples have "
-            f"every joint moving faster than {options.min_speed} rad/s: the log does not "
+            f"limb {limb.name}: only {counts[least]} of {n_identification} samples have "
+            f"joint {least} moving faster than {options.min_speed} rad/s: the log does not "
             "excite the limb; record a richer motion or lower the minimum speed (`min_speed`)"
         )
-    kept = n_moving / n_identification
-    if kept < LOW_MOVING_SHARE and not relaxed:
-        return [f"only {100 * kept:.0f}% of the identification samples have every joint moving "
-                f"(|q̇| ≥ {options.min_speed} rad/s)"]
+    low = [f"{j} {100 * c / n_identification:.0f}%" for j, c in counts.items()
+           if c < LOW_MOVING_SHARE * n_identification]
+    if low and not relaxed:
+        return [f"few identification samples have the joint moving (|q̇| ≥ {options.min_speed} "
+                f"rad/s): {', '.join(low)}"]
     return []
 
 

@@ -17,7 +17,13 @@ from numpy.typing import NDArray
 from legid.blocks import Block
 from legid.limb_dynamics import LimbDynamics
 from legid.options import AnalysisOptions
-from legid.sample_selection import SELECTION_LEVELS, SelectionLevel, usable_samples
+from legid.sample_selection import (
+    SELECTION_LEVELS,
+    Levels,
+    SelectionLevel,
+    joint_levels,
+    usable_samples,
+)
 from legid.sampling import GyroValues, StrideSample, StructureValues
 
 IntArray = NDArray[np.int64]
@@ -33,29 +39,30 @@ class Survey:
         rate_hz: the analysis's sample rate [Hz].
         block_samples: the blocks of pass 2 (boundaries are kept at its multiples); None for a
             whole log.
-        levels: limb -> the sample selection its structure sample and ``moving_runs`` follow
-            (``legid.sample_selection``; default ``"margin"``, the strictest).
+        levels: limb -> the sample selection its structure sample follows, one level or one
+            per joint (``legid.sample_selection``; default ``"margin"``, the strictest).
 
     Attributes:
         n_samples: conditioned samples so far.
         boundary_ns: the stamp of every global multiple of ``block_samples``.
         first_ns, last_ns: stamps of the first and last conditioned samples.
         rotation: the sampled gyro.
-        structure: limb -> its sampled moving samples.
-        moving_runs: limb -> (start, stop) global runs of its moving samples.
+        structure: limb -> its sampled samples where some joint's row is used.
         force_sum, force_n: the sum of the specific force [m/s²] (3,) over the conditioned
             samples, and their count (the still body's gravity, ``still_body``).
-        level_runs: limb -> level -> the same runs at every selection level.
+        level_runs: limb -> level -> per joint, the (start, stop) global runs of its moving
+            samples at that selection level.
         warnings: the readers' warnings of every block, and the signal stage's of the first and
             last blocks (the edges of inner blocks are not the log's).
     """
 
     def __init__(self, dynamics: Mapping[str, LimbDynamics], options: AnalysisOptions,
                  rate_hz: float, block_samples: int | None = None,
-                 levels: Mapping[str, SelectionLevel] | None = None) -> None:
+                 levels: Mapping[str, Levels] | None = None) -> None:
         self.dynamics = dynamics
-        self.levels: dict[str, SelectionLevel] = {name: (levels or {}).get(name, "margin")
-                                                  for name in dynamics}
+        self.levels: dict[str, tuple[SelectionLevel, ...]] = {
+            name: joint_levels((levels or {}).get(name, "margin"), len(d.columns))
+            for name, d in dynamics.items()}
         self.options = options
         self.rate_hz = rate_hz
         self.block_samples = block_samples
@@ -66,9 +73,9 @@ class Survey:
         self.rotation: StrideSample[GyroValues] = StrideSample()
         self.structure: dict[str, StrideSample[StructureValues]] = {
             name: StrideSample() for name in dynamics}
-        self.level_runs: dict[str, dict[SelectionLevel, list[tuple[int, int]]]] = {
-            name: {level: [] for level in SELECTION_LEVELS} for name in dynamics}
-        self.moving_runs = {name: self.level_runs[name][self.levels[name]] for name in dynamics}
+        self.level_runs: dict[str, dict[SelectionLevel, list[list[tuple[int, int]]]]] = {
+            name: {level: [[] for _ in d.columns] for level in SELECTION_LEVELS}
+            for name, d in dynamics.items()}
         self.warnings: list[str] = []
         self.force_sum = np.zeros(3)  # Σ specific force [m/s²] over the conditioned samples
         self.force_n = 0
@@ -95,17 +102,17 @@ class Survey:
             self.force_n += t.shape[0]
         for name, dynamics in self.dynamics.items():
             for level in SELECTION_LEVELS:
-                mask = usable_samples(signals, dynamics.columns, limb=name,
-                                      options=self.options, rate_hz=self.rate_hz,
-                                      level=level)[core]
-                padded = np.concatenate(([False], mask, [False])).astype(np.int8)
-                edges = np.flatnonzero(np.diff(padded))
-                self.level_runs[name][level].extend(
-                    (int(g[0] + a), int(g[0] + b))
-                    for a, b in zip(edges[::2], edges[1::2], strict=True)
-                )
-            usable = usable_samples(signals, dynamics.columns, limb=name, options=self.options,
-                                    rate_hz=self.rate_hz, level=self.levels[name])[core]
+                masks = usable_samples(signals, dynamics.columns, limb=name,
+                                       options=self.options, rate_hz=self.rate_hz,
+                                       level=level)[core]
+                for runs, mask in zip(self.level_runs[name][level], masks.T, strict=True):
+                    padded = np.concatenate(([False], mask, [False])).astype(np.int8)
+                    edges = np.flatnonzero(np.diff(padded))
+                    runs.extend((int(g[0] + a), int(g[0] + b))
+                                for a, b in zip(edges[::2], edges[1::2], strict=True))
+            usable = np.asarray(usable_samples(
+                signals, dynamics.columns, limb=name, options=self.options,
+                rate_hz=self.rate_hz, level=self.levels[name])[core].any(axis=1))
             rows = np.flatnonzero(usable) + core.start  # local rows of the moving samples
 
             def values(kept: IntArray, dynamics: LimbDynamics = dynamics,
@@ -115,14 +122,17 @@ class Survey:
             self.structure[name].add(rows - core.start + g[0], values)
 
     def moving_identification(self, limb: str, n_identification: int,
-                              level: SelectionLevel | None = None) -> int:
-        """Moving samples of ``limb`` in the identification part (at ``level``; None: the
-        limb's own)."""
-        runs = self.level_runs[limb][level or self.levels[limb]]
-        return sum(max(0, min(b, n_identification) - a) for a, b in runs)
+                              level: Levels | None = None) -> IntArray:
+        """(n,) moving samples of each joint of ``limb`` in the identification part (at
+        ``level``, one or one per joint; None: the limb's own)."""
+        levels = joint_levels(level or self.levels[limb], len(self.dynamics[limb].columns))
+        return np.array([
+            sum(max(0, min(b, n_identification) - a)
+                for a, b in self.level_runs[limb][lv][s])
+            for s, lv in enumerate(levels)], dtype=np.int64)
 
-    def kept(self, limb: str, n_identification: int) -> dict[SelectionLevel, int]:
-        """Level -> identification samples of ``limb`` it keeps."""
+    def kept(self, limb: str, n_identification: int) -> dict[SelectionLevel, IntArray]:
+        """Level -> (n,) identification samples each joint of ``limb`` keeps at it."""
         return {level: self.moving_identification(limb, n_identification, level)
                 for level in SELECTION_LEVELS}
 

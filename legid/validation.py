@@ -26,7 +26,7 @@ from legid.limb_dynamics import LimbDynamics, MotionPolicy
 from legid.options import METHOD_NAMES, MethodName
 from legid.parameter_files import LimbParameters, load_parameters, methods_in
 from legid.regressors import LimbRegressor
-from legid.sample_selection import SELECTION_LEVELS, relaxed_level, usable_samples
+from legid.sample_selection import SELECTION_LEVELS, relaxed_levels, usable_samples
 from legid.schema import JOINT_PARAMETER_SUFFIXES
 from legid.signals import resample
 
@@ -41,9 +41,11 @@ class Validation:
         joints: the limb's joints.
         torque_rms: (n,) RMS of the measured torque over every sample [N·m].
         error_rms: (n,) RMS of measured − predicted torque over every sample [N·m].
-        error_rms_moving: (n,) the same over the samples identification would use [N·m].
+        error_rms_moving: (n,) the same over the samples identification would use for each
+            joint (its own moving samples, ``legid.sample_selection``) [N·m].
         torque_rms_moving: (n,) the measured torque's RMS over those samples [N·m].
-        n_samples: samples of the log; n_moving: of them, those identification would use.
+        n_samples: samples of the log; n_moving: of them, those identification would use for
+            some joint.
     """
 
     joints: tuple[str, ...]
@@ -125,20 +127,23 @@ def validate(analysis: Analysis, params: str | os.PathLike[str]
                                        rate_hz=signals.rate_hz, level=level)
                  for level in SELECTION_LEVELS}
         n = signals.t_s.shape[0]
-        usable = masks[relaxed_level({k: int(m.sum()) for k, m in masks.items()}, n)]
+        levels = relaxed_levels({k: m.sum(axis=0) for k, m in masks.items()}, n)
+        usable = np.stack([masks[lv][:, s] for s, lv in enumerate(levels)], axis=1)
         tau = measured[:, list(dynamics.columns)]
         out[name] = {}
         for method in methods:
             standard = files[method][name].standard_vector(regressor.parameter_names)
             error = tau - dynamics.predict_standard(signals, standard)
-            moving = max(1, int(usable.sum()))
+            moving = np.maximum(1, usable.sum(axis=0))
             out[name][method] = Validation(
                 joints=tuple(limbs[name].joints),
                 torque_rms=np.sqrt(np.mean(tau**2, axis=0)),
                 error_rms=np.sqrt(np.mean(error**2, axis=0)),
-                error_rms_moving=np.sqrt(np.sum(error[usable] ** 2, axis=0) / moving),
-                torque_rms_moving=np.sqrt(np.sum(tau[usable] ** 2, axis=0) / moving),
-                n_samples=n, n_moving=int(usable.sum()),
+                error_rms_moving=np.sqrt(np.sum(np.where(usable, error, 0.0) ** 2, axis=0)
+                                         / moving),
+                torque_rms_moving=np.sqrt(np.sum(np.where(usable, tau, 0.0) ** 2, axis=0)
+                                          / moving),
+                n_samples=n, n_moving=int(usable.any(axis=1).sum()),
             )
     return out
 

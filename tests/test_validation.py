@@ -35,13 +35,18 @@ def test_levels_drop_the_margin_then_the_speed(short_hang: Path) -> None:
                                    rate_hz=signals.rate_hz, level=level)
              for level in ("margin", "moving", "every")}
     assert masks["every"].all()
-    slow = (np.abs(signals.dq[:, columns]) < options.min_speed).any(axis=1)
+    slow = np.abs(signals.dq[:, columns]) < options.min_speed  # per joint
     np.testing.assert_array_equal(masks["moving"], ~slow)
     assert not (masks["margin"] & ~masks["moving"]).any()  # a subset
     margin = int(np.ceil(signals.settings.support_s() * signals.rate_hz))
     np.testing.assert_array_equal(
         masks["margin"], moving_samples(signals.dq[:, columns], min_speed=options.min_speed,
                                         margin=margin))
+    # Per joint levels: each column follows its own.
+    mixed = usable_samples(signals, columns, limb="LF", options=options,
+                           rate_hz=signals.rate_hz, level=("margin", "moving", "every", "margin"))
+    for s, level in enumerate(("margin", "moving", "every", "margin")):
+        np.testing.assert_array_equal(mixed[:, s], masks[level][:, s])
 
 
 def test_holdout_over_every_sample_equals_the_every_sample_prediction(short_hang: Path

@@ -16,6 +16,12 @@ which :mod:`legid.identification.uncertainty` computes an autocorrelation-robust
 at 16 rows and doubles (merging neighbouring batches) whenever more than 40 batches exist, so the
 memory is bounded by ``41 · n · (n_b + 1)²`` floats whatever the log length.
 
+Per-joint rows: :meth:`LimbAccumulator.add` optionally takes a row mask (N, n) — joint s's
+equation of a sample enters ``R_s`` only where the mask is True (``legid.sample_selection``
+chooses the rows per joint). A masked-out row is added as a zero row, which leaves ``R_s`` exactly
+as if it had been filtered out, so the batches stay batches of *samples* (the same for every
+joint, chunking-invariant) and each joint counts its own rows (:attr:`LimbAccumulator.joint_rows`).
+
 Errors in variables: :meth:`LimbAccumulator.add` optionally takes *error rows* E with
 ``E[ΔW_k ΔW_kᵀ] = E_k E_kᵀ`` for the (random, zero-mean) error ΔW_k of each regressor row (e.g. the
 encoder's quantisation propagated through the differentiation filter). Their Gram matrices
@@ -87,6 +93,7 @@ class LimbAccumulator:
         self._current = np.zeros((n_joints, k, k))
         self._current_rows = 0
         self._n_samples = 0
+        self._joint_rows = np.zeros(n_joints, dtype=np.int64)
         self._error_blocks: list[FloatArray] = []
         self._current_error = np.zeros((n_joints, n_params, n_params))
         self._has_errors = False
@@ -97,11 +104,17 @@ class LimbAccumulator:
         return self._n_samples
 
     @property
+    def joint_rows(self) -> NDArray[np.int64]:
+        """(n,) rows added per joint (the samples whose row mask was True for it)."""
+        return self._joint_rows.copy()
+
+    @property
     def block_rows(self) -> int:
         """Current batch length [samples]."""
         return self._block_rows
 
-    def add(self, W_b: FloatArray, Y: FloatArray, errors: FloatArray | None = None) -> None:
+    def add(self, W_b: FloatArray, Y: FloatArray, errors: FloatArray | None = None,
+            mask: NDArray[np.bool_] | None = None) -> None:
         """Add a chunk of samples.
 
         Args:
@@ -109,6 +122,9 @@ class LimbAccumulator:
             Y: (N, n) targets (torques [N·m] or their integrals [N·m·s]).
             errors: (N, n, n_b, m) error rows: ``E[ΔW[k, s] ΔW[k, s]ᵀ] = E[k, s] E[k, s]ᵀ``
                 for the zero-mean error of every regressor row (None: exact regressor).
+            mask: (N, n) which rows to use, joint s's at sample k where ``mask[k, s]`` (None:
+                every row). Masked-out rows (their values may be NaN) add nothing but still
+                count as samples of the batches.
         """
         W = np.asarray(W_b, dtype=np.float64)
         y = np.asarray(Y, dtype=np.float64)
@@ -118,6 +134,17 @@ class LimbAccumulator:
                 f"expected W_b of shape (N, {n}, {p}) and Y of shape (N, {n}), got "
                 f"{W.shape} and {y.shape}; pass sample-major chunks of one limb"
             )
+        keep = None
+        if mask is not None:
+            keep = np.asarray(mask, dtype=bool)
+            if keep.shape != y.shape:
+                raise IdentificationError(
+                    f"expected a row mask of shape {y.shape} (one per sample and joint), got "
+                    f"{keep.shape}; pass the (N, n) selection of legid.sample_selection"
+                )
+            if not keep.all():
+                W = np.where(keep[:, :, None], W, 0.0)
+                y = np.where(keep, y, 0.0)
         if not (np.all(np.isfinite(W)) and np.all(np.isfinite(y))):
             raise IdentificationError(
                 "regressor rows or targets contain NaN or inf; trim or mask the samples "
@@ -134,6 +161,8 @@ class LimbAccumulator:
                     f"expected finite error rows of shape ({N}, {n}, {p}, m), got {E.shape}; "
                     "pass one error row per regressor row"
                 )
+            if keep is not None and not keep.all():
+                E = np.where(keep[:, :, None, None], E, 0.0)
             self._has_errors = True
 
         def gram(lo: int, hi: int) -> FloatArray:
@@ -173,6 +202,7 @@ class LimbAccumulator:
             self._current_error = gram(start, N)
             self._current_rows = N - start
         self._n_samples += N
+        self._joint_rows += N if keep is None else keep.sum(axis=0)
 
     def _double_blocks(self) -> None:
         """Merge neighbouring batches pairwise; the batch length doubles."""
@@ -225,6 +255,7 @@ class LimbAccumulator:
             grams = copy.batch_error_grams()
             out._error_blocks.extend(grams if errors else np.zeros_like(grams))
             out._n_samples += copy.n_samples
+            out._joint_rows += copy._joint_rows
             out._has_errors = errors and (out._has_errors or copy._has_errors)
         out._block_rows = size
         while auto and len(out._blocks) > POOLED_MAX_BLOCKS:

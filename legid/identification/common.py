@@ -104,7 +104,7 @@ def finish(
         cov[lost, :] = np.nan
         cov[:, lost] = np.nan
     estimates = np.where(identifiable, fitted, np.nan)
-    residual_rms = np.sqrt(joint_rss(factors, fitted) / acc.n_samples)
+    residual_rms = np.sqrt(joint_rss(factors, fitted) / np.maximum(acc.joint_rows, 1))
     return MethodResult(
         method=method,
         names=names,

@@ -266,7 +266,7 @@ def solve_consistent(
     rows = weighted_rows(acc, method=method, errors_in_variables=errors_in_variables)
     warnings += list(rows.warnings)
     program = ConvexProgram(layout, theta0, *reduced_system(rows.A, rows.b, K))
-    n_rows = acc.n_samples * acc.n_joints
+    n_rows = int(acc.joint_rows.sum())
     theta_ref = program.solve(WEIGHT_RANGE[0] * max(n_rows, 1))
     if weight is None:
         choice, theta = choose_weight(program, K, reference.std_errors, n_rows, theta_ref)
@@ -315,7 +315,8 @@ def solve_consistent(
         std_errors=np.sqrt(np.clip(np.diag(covariance), 0.0, None)),
         covariance=covariance,
         condition_numbers=reference.condition_numbers,
-        residual_rms=np.sqrt(joint_rss(acc.triangular_factors(), x) / acc.n_samples),
+        residual_rms=np.sqrt(joint_rss(acc.triangular_factors(), x)
+                             / np.maximum(acc.joint_rows, 1)),
         n_samples=acc.n_samples,
         identifiable=np.ones(len(labels), dtype=bool),
         warnings=tuple(warnings),

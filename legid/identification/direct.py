@@ -2,8 +2,9 @@
 
 All joints' rows are solved together. The joints' residual variances differ (a hip carries
 larger torques and errors than a foot joint), so the rows are weighted by ``1/σ_s``: a first,
-unweighted solve gives ``σ_s² = rss_s / (N − n_b/n)`` per joint, and the weighted solve with these
-fixed weights gives the estimates (two-step feasible weighted least squares). The reported
+unweighted solve gives ``σ_s² = rss_s / (N_s − n_b/n)`` per joint (``N_s`` its own rows, see
+``legid.sample_selection``), and the weighted solve with these fixed weights gives the
+estimates (two-step feasible weighted least squares). The reported
 condition number is that of the unweighted, unscaled ``W_b`` (the paper's 72); the solved one is
 that of the weighted, column-scaled matrix.
 
@@ -45,10 +46,12 @@ def stacked_system(factors: FloatArray, weights: FloatArray) -> tuple[FloatArray
     return weighted[:, :, :p].reshape(-1, p), weighted[:, :, p].reshape(-1)
 
 
-def joint_weights(factors: FloatArray, x: FloatArray, n_samples: int) -> FloatArray:
-    """(n,) ``1/σ_s`` from the residuals of ``x``; equal weights when the data are exact."""
+def joint_weights(factors: FloatArray, x: FloatArray,
+                  n_rows: int | NDArray[np.int64]) -> FloatArray:
+    """(n,) ``1/σ_s`` from the residuals of ``x`` and each joint's rows ``n_rows`` (one count
+    for every joint, or (n,)); equal weights when the data are exact."""
     n, k = factors.shape[0], factors.shape[-1]
-    dof = max(n_samples - (k - 1) / n, 1.0)
+    dof = np.maximum(np.asarray(n_rows, dtype=np.float64) - (k - 1) / n, 1.0)
     sigma = np.sqrt(joint_rss(factors, x) / dof)
     floor = 1e-12 * float(np.max(sigma)) if np.max(sigma) > 0 else 0.0
     if floor == 0.0:
@@ -124,7 +127,7 @@ def weighted_rows(
                 "parameter, or encoder errors beyond the excitation along some direction); "
                 "errors in variables not corrected, estimates biased towards zero"
             )
-    weights = joint_weights(factors, first, acc.n_samples)
+    weights = joint_weights(factors, first, acc.joint_rows)
     if grams is None:
         A, b = stacked_system(factors, weights)
     else:

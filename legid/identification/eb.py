@@ -207,7 +207,7 @@ def solve_eb(
         solved_conditions[s - 1] = sol.condition_scaled
         warnings += weak_warnings(labels, unknown, sol.weak_directions, f"{method} step {s}")
 
-        dof = max(acc.n_samples - sol.rank, 1)
+        dof = max(int(acc.joint_rows[s - 1]) - sol.rank, 1)
         # Parameters not yet solved are zero in x and absent from joint s's rows.
         sigma2 = float(joint_rss(factors[s - 1 : s], x)[0]) / dof
         gain = sol.pinv @ factors[s - 1][:, known]

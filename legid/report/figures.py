@@ -53,7 +53,8 @@ def _legend_below(fig: Figure, axes: Any, ncol: int | None = None) -> None:
 
 def used_samples(analysis: Analysis, inputs: Conditioned, limb: LimbAnalysis
                  ) -> NDArray[np.bool_]:
-    """(N,) the samples the limb's methods used (every joint moving: the reversals left out)."""
+    """(N, n) the rows the limb's methods used, per joint (that joint moving: its reversals
+    left out)."""
     return usable_samples(inputs.signals, limb.dynamics.columns, limb=limb.limb.name,
                           options=analysis.options, rate_hz=analysis.setup.rate_hz)
 
@@ -88,13 +89,14 @@ def torque_figure(figure_cls: type[Figure], pred: LimbPredictions, used: NDArray
                      label="truth")
         fit.set_ylabel(f"{joint}\nτ [N·m]", fontsize=8)
         residuals = {m: pred.residual(m)[:, k] for m in methods}
-        chosen = [r[used] for r in residuals.values() if used.any()]
+        used_k = used[:, k] if used.ndim == 2 else used
+        chosen = [r[used_k] for r in residuals.values() if used_k.any()]
         lo, hi = (np.percentile(np.concatenate(chosen), RESIDUAL_PERCENTILES) if chosen
                   else (-1.0, 1.0))
         pad = 0.15 * (hi - lo) + 1e-12
         for c, (method, residual) in enumerate(residuals.items(), start=1):
             ax = axes[k, c]
-            shown = np.where(used, residual, np.nan)[rows]  # the reversals left out: gaps
+            shown = np.where(used_k, residual, np.nan)[rows]  # the reversals left out: gaps
             ax.plot(t, shown, color=series_color(method), lw=0.7, label=method)
             ax.set_ylim(lo - pad, hi + pad)
             ax.yaxis.set_major_formatter(_short)  # no offset text over the title
