@@ -4,10 +4,14 @@ For each log (recorded here when a robot is named: a realistic hang, or a given 
 ``analyze`` with the defaults and, per limb and method: the share of the identification samples
 kept per joint, the condition number, the 3σ coverage of the truth (|error| ≤ 3 reported
 standard errors), the median and p90 relative error |error| / max(|true|, 1e-3), and the
-held-out torque error per joint (moving samples / every sample, % of the joint's torque RMS).
+held-out torque error per joint (moving samples / every sample, % of the joint's torque RMS),
+beside the same error of the log's true parameters (the floor the filtered torque sensor's
+noise sets: no identification does better).
 ``--cross`` repeats the analysis with other values of
 ``legid.sample_selection.CROSS_MARGIN_FRACTION`` (the margin row s leaves around the other
-joints' velocity reversals), side by side in one run.
+joints' velocity reversals), ``--accfree all`` with the acceleration-free rows on the samples
+where every joint moves (``legid.limb_identification.ACCELERATION_FREE_PER_JOINT`` off), side
+by side in one run.
 
     python -m benchmarks.bench_perjoint --robot go2w --robot go1 --seed 1 --cross 0 0.25 0.5
     python -m benchmarks.bench_perjoint --log rec.mcap --limb LF --methods direct
@@ -16,6 +20,8 @@ joints' velocity reversals), side by side in one run.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import itertools
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -23,8 +29,12 @@ from typing import Any
 import numpy as np
 import pybullet_data
 
+import legid.limb_identification as identification
 import legid.sample_selection as selection
 from legid import AnalysisOptions, analyze
+from legid.analysis import TRUTH
+from legid.log_survey import survey_log
+from legid.sample_selection import usable_samples
 from recorder.scenarios import ScenarioConfig, record
 
 _UNITREE = Path(__file__).resolve().parents[1] / ".." / "shared" / "external" / "unitree-urdfs"
@@ -39,15 +49,46 @@ ROBOTS: dict[str, Path | None] = {
 }
 
 
+def _truth_floor(path: Path, options: AnalysisOptions, analysis: Any, name: str
+                 ) -> tuple[Any, Any] | None:
+    """(n,) held-out RMS error of the true parameters / torque RMS on each joint's moving
+    samples (the selection the analysis used), and (n,) direct's recomputed on the same rows
+    (a check that the rows are the analysis's), or None without truth."""
+    limb = analysis.limbs[name]
+    if limb.predictions is None or TRUTH not in limb.predictions:
+        return None
+    entry = survey_log(str(path), options).levels.get(name)
+    levels = entry[0] if entry is not None else "margin"
+    signals = analysis.whole("bench").signals
+    mask = usable_samples(signals, limb.dynamics.columns, limb=name, options=analysis.options,
+                          rate_hz=analysis.setup.rate_hz, level=levels)
+    mask[: analysis.n_identification] = False
+    tau = signals.tau[:, list(limb.dynamics.columns)]
+    rms = np.sqrt(np.sum(np.where(mask, tau, 0.0) ** 2, axis=0) / mask.sum(axis=0))
+
+    def relative(pred: Any) -> Any:
+        e = np.where(mask, tau - pred, 0.0)
+        return np.sqrt(np.sum(e**2, axis=0) / mask.sum(axis=0)) / rms
+
+    first = next(iter(limb.methods))
+    return relative(limb.predictions[TRUTH]), relative(limb.predictions[first])
+
+
 def limb_rows(path: Path, options: AnalysisOptions) -> list[dict[str, Any]]:
     """One row per limb and method of the analysis of ``path``."""
-    analysis = analyze(path, options)
+    analysis = analyze(path, dataclasses.replace(options, keep_predictions=True))
     out = []
     for name, limb in analysis.limbs.items():
+        floor = _truth_floor(path, options, analysis, name)
+        if floor is not None:
+            first = limb.methods[next(iter(limb.methods))]
+            if first.holdout_rms is not None and limb.torque_rms is not None:
+                np.testing.assert_allclose(floor[1], first.holdout_rms / limb.torque_rms,
+                                           rtol=1e-6)
         shares = getattr(limb, "joint_moving_fraction", None)
         if shares is None:
             shares = np.full(len(limb.limb.joints), limb.moving_fraction)
-        share = np.asarray(shares) * analysis.n_samples / max(1, analysis.n_identification)
+        share = np.asarray(shares)  # of the log's samples
         for method, outcome in limb.methods.items():
             result = outcome.result
             row: dict[str, Any] = {"limb": name, "method": method,
@@ -62,6 +103,8 @@ def limb_rows(path: Path, options: AnalysisOptions) -> list[dict[str, Any]]:
                                              float(np.percentile(rel, 90)))
             if outcome.holdout_rms is not None and limb.torque_rms is not None:
                 row["holdout"] = (outcome.holdout_rms / limb.torque_rms).tolist()
+            if floor is not None:
+                row["floor"] = floor[0].tolist()
             if outcome.holdout_rms_all is not None and limb.torque_rms_all is not None:
                 row["holdout_all"] = (outcome.holdout_rms_all / limb.torque_rms_all).tolist()
             out.append(row)
@@ -72,17 +115,26 @@ def _pct(x: float | None) -> str:
     return "–" if x is None else f"{100 * x:.1f}%"
 
 
+def _worst(row: dict[str, Any]) -> str:
+    if "holdout" not in row:
+        return "–"
+    j = int(np.argmax(row["holdout"]))
+    floor = f" ({_pct(row['floor'][j])})" if "floor" in row else ""
+    return f"{_pct(row['holdout'][j])}{floor}"
+
+
 def markdown(label: str, cross: float, rows: list[dict[str, Any]]) -> list[str]:
     lines = [f"\n{label}, CROSS_MARGIN_FRACTION = {cross:g}\n",
-             "| limb | method | kept per joint | condition | coverage | median | p90 | "
-             "held-out moving, worst joint | every sample, worst |",
+             "| limb | method | kept per joint (share of the log) | condition | coverage | "
+             "median | p90 | "
+             "held-out moving, worst joint (truth's there) | every sample, worst |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         kept = ", ".join(f"{100 * k:.0f}" for k in r["kept"])
         lines.append(
             f"| {r['limb']} | {r['method']} | {kept} % | {r['condition']:.3g} | "
             f"{_pct(r.get('coverage'))} | {_pct(r.get('median'))} | {_pct(r.get('p90'))} | "
-            f"{_pct(max(r['holdout'])) if 'holdout' in r else '–'} | "
+            f"{_worst(r)} | "
             f"{_pct(max(r['holdout_all'])) if 'holdout_all' in r else '–'} |")
     return lines
 
@@ -93,7 +145,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--log", action="append", default=[], type=Path)
     parser.add_argument("--seed", type=int, action="append", default=[])
     parser.add_argument("--duration", type=float, default=20.0)
-    parser.add_argument("--cross", type=float, nargs="+", default=[getattr(selection, "CROSS_MARGIN_FRACTION", 0.0)])
+    parser.add_argument("--cross", type=float, nargs="+",
+                        default=[getattr(selection, "CROSS_MARGIN_FRACTION", 0.0)])
+    parser.add_argument("--accfree", nargs="+", default=["per-joint"],
+                        choices=["per-joint", "all"])
     parser.add_argument("--limb", action="append", default=None)
     parser.add_argument("--methods", default="direct,eb")
     args = parser.parse_args(argv)
@@ -107,12 +162,14 @@ def main(argv: list[str] | None = None) -> int:
                 urdf = ROBOTS[robot]
                 record(ScenarioConfig(scenario="hang", profile="realistic",
                                       duration_s=args.duration, seed=seed,
-                                      urdf=None if urdf is None else str(urdf)), path)
+                                      urdf=urdf), path)
                 logs.append((f"{robot}, realistic {args.duration:g} s hang, seed {seed}", path))
         for label, path in logs:
-            for cross in args.cross:
+            for cross, accfree in itertools.product(args.cross, args.accfree):
                 selection.CROSS_MARGIN_FRACTION = cross  # type: ignore[misc]
-                print("\n".join(markdown(label, cross, limb_rows(path, options))), flush=True)
+                identification.ACCELERATION_FREE_PER_JOINT = accfree == "per-joint"
+                print("\n".join(markdown(f"{label}, acceleration-free rows {accfree}", cross,
+                                          limb_rows(path, options))), flush=True)
     return 0
 
 

@@ -34,6 +34,9 @@ BoolArray = NDArray[np.bool_]
 
 #: Held-out torque RMS error above this fraction of the joint's torque RMS gets a warning.
 POOR_HOLDOUT_FRACTION = 0.1
+#: Whether the acceleration-free rows follow each joint's own moving samples (joint s's rows
+#: where joint s moves over the whole window) or the samples where every joint moves.
+ACCELERATION_FREE_PER_JOINT = True
 #: Shortest run of moving samples the acceleration-free form integrates over [s].
 MIN_SEGMENT_S = 0.05
 #: Largest store (bytes, per limb) of the base-regressor rows that the identification and the
@@ -215,6 +218,8 @@ class LimbIdentifier:
             return
         setup = self.setup
         local_ident_end = setup.n_identification - block.offset
+        if not ACCELERATION_FREE_PER_JOINT:
+            moving = np.repeat(moving.all(axis=1, keepdims=True), moving.shape[1], axis=1)
         mask = np.asarray(moving.any(axis=1))
         mask[max(0, local_ident_end):] = False
         window_s = setup.options.window_s or DEFAULT_WINDOW_S

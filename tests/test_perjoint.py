@@ -137,7 +137,7 @@ def test_a_second_robot_realistic_hang_is_covered_per_limb(recorded: Any) -> Non
     """A1 (pybullet_data), realistic 10 s hang: per limb, direct's 3σ intervals hold the log's
     true base parameters for ≥ 95 % of them, and every joint keeps its own moving samples."""
     path: Path = recorded(ScenarioConfig(scenario="hang", profile="realistic", duration_s=10.0,
-                                         seed=2, urdf=str(robot_file(A1))))
+                                         seed=2, urdf=robot_file(A1)))
     analysis = analyze(path, AnalysisOptions(methods=("direct",)))
     assert len(analysis.limbs) == 4
     for name, limb in analysis.limbs.items():
