@@ -101,6 +101,11 @@ def format_limb(limb: LimbAnalysis, *, width: int | None = None, wide: bool = Fa
         lines += [f"    {m:15} " + ", ".join(f"{c:.4g}" for c in
                                             limb.methods[m].result.condition_numbers)
                   for m in methods]
+    if limb.joint_moving_fraction is not None:
+        shares = ", ".join(f"{j} {100 * s:.0f}%" for j, s in
+                           zip(limb.limb.joints, limb.joint_moving_fraction, strict=True))
+        lines.append(_wrap(f"  samples used per joint (its own moving samples): {shares}",
+                           fit, "    "))
     lines += [_wrap(line, fit, "      ") for line in _standard_lines(limb)]
     lines += _holdout_lines(limb, methods, fit)
     return "\n".join(lines)
