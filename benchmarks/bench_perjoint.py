@@ -34,7 +34,7 @@ import legid.sample_selection as selection
 from legid import AnalysisOptions, analyze
 from legid.analysis import TRUTH
 from legid.log_survey import survey_log
-from legid.sample_selection import Levels, usable_samples
+from legid.sample_selection import usable_samples
 from recorder.scenarios import ScenarioConfig, record
 
 _UNITREE = Path(__file__).resolve().parents[1] / ".." / "shared" / "external" / "unitree-urdfs"
@@ -58,10 +58,12 @@ def _truth_floor(path: Path, options: AnalysisOptions, analysis: Any, name: str
     if limb.predictions is None or TRUTH not in limb.predictions:
         return None
     entry = survey_log(str(path), options).levels.get(name)
-    levels: Levels = entry[0] if entry is not None else "margin"
+    levels: Any = entry[0] if entry is not None else "margin"
     signals = analysis.whole("bench").signals
     mask = usable_samples(signals, limb.dynamics.columns, limb=name, options=analysis.options,
                           rate_hz=analysis.setup.rate_hz, level=levels)
+    if mask.ndim == 1:  # before the per-joint selection: one mask for every joint
+        mask = np.repeat(mask[:, None], len(limb.dynamics.columns), axis=1)
     mask[: analysis.n_identification] = False
     tau = signals.tau[:, list(limb.dynamics.columns)]
     rms = np.sqrt(np.sum(np.where(mask, tau, 0.0) ** 2, axis=0) / mask.sum(axis=0))

@@ -36,7 +36,7 @@ BoolArray = NDArray[np.bool_]
 POOR_HOLDOUT_FRACTION = 0.1
 #: Whether the acceleration-free rows follow each joint's own moving samples (joint s's rows
 #: where joint s moves over the whole window) or the samples where every joint moves.
-ACCELERATION_FREE_PER_JOINT = True
+ACCELERATION_FREE_PER_JOINT = False
 #: Shortest run of moving samples the acceleration-free form integrates over [s].
 MIN_SEGMENT_S = 0.05
 #: Largest store (bytes, per limb) of the base-regressor rows that the identification and the
