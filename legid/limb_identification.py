@@ -26,7 +26,7 @@ from legid.limb_dynamics import LimbDynamics, RowCache, chunks
 from legid.methods import METHODS, Form, SolveContext, forms, solve_all
 from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
 from legid.regressors import DEFAULT_WINDOW_S, BaseMotion, window_boundaries
-from legid.sample_selection import Levels, usable_samples
+from legid.sample_selection import Levels, SelectionLevel, usable_samples, window_rows
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -35,7 +35,9 @@ BoolArray = NDArray[np.bool_]
 #: Held-out torque RMS error above this fraction of the joint's torque RMS gets a warning.
 POOR_HOLDOUT_FRACTION = 0.1
 #: Whether the acceleration-free rows follow each joint's own moving samples (joint s's rows
-#: where joint s moves over the whole window) or the samples where every joint moves.
+#: where joint s moves over the whole window) or the samples where every joint's row is
+#: selected, at the limb's own level (``every_level``). Measured (``docs/methods.md``): per-joint
+#: windows lose the form's exactness on ideal logs; off.
 ACCELERATION_FREE_PER_JOINT = False
 #: Shortest run of moving samples the acceleration-free form integrates over [s].
 MIN_SEGMENT_S = 0.05
@@ -89,11 +91,14 @@ class LimbIdentifier:
             over the results solved from every log's accumulators.
         level: how strictly its rows are selected, one level or one per joint
             (``legid.sample_selection``).
+        every_level: the level of the acceleration-free rows (the samples where every joint's
+            row is selected at it).
     """
 
     def __init__(self, setup: Setup, dynamics: LimbDynamics, *,
                  warnings: tuple[str, ...] = (), cache: RowCache | None = None,
-                 deferred: bool = False, level: Levels = "margin") -> None:
+                 deferred: bool = False, level: Levels = "margin",
+                 every_level: SelectionLevel = "margin") -> None:
         self.setup, self.dynamics = setup, dynamics
         self.limb = dynamics.limb
         self.warnings: list[str] = list(warnings)
@@ -122,6 +127,7 @@ class LimbIdentifier:
         self._n_holdout = np.zeros(n, dtype=np.int64)  # held-out rows kept per joint
         self.deferred = deferred
         self.level: Levels = level
+        self.every_level: SelectionLevel = every_level
         self._tau_sq_all = np.zeros(n)
         self._error_sq_all: dict[str, FloatArray] = {}
         self._n_holdout_all = 0
@@ -219,7 +225,11 @@ class LimbIdentifier:
         setup = self.setup
         local_ident_end = setup.n_identification - block.offset
         if not ACCELERATION_FREE_PER_JOINT:
-            moving = np.repeat(moving.all(axis=1, keepdims=True), moving.shape[1], axis=1)
+            every = np.asarray(usable_samples(
+                block.signals, self.dynamics.columns, limb=self.limb.name,
+                options=setup.options, rate_hz=setup.rate_hz, level=self.every_level
+            ).all(axis=1))
+            moving = np.repeat(every[:, None], moving.shape[1], axis=1)
         mask = np.asarray(moving.any(axis=1))
         mask[max(0, local_ident_end):] = False
         window_s = setup.options.window_s or DEFAULT_WINDOW_S
@@ -378,18 +388,6 @@ class LimbIdentifier:
         return torque_rms, errors
 
 
-def window_rows(moving: BoolArray, bounds: IntArray) -> BoolArray:
-    """(M − 1, n) which acceleration-free rows of a span each joint may use: row r (the window's
-    integral up to sample r + 1) of joint s when joint s moves (``moving`` (M, n)) at every
-    sample from its window's start (``bounds``, as ``legid.regressors.window_boundaries``)."""
-    M = moving.shape[0]
-    r = np.arange(M - 1)
-    start = np.asarray(bounds)[np.searchsorted(bounds, r, side="right") - 1]
-    still = np.concatenate([np.zeros((1, moving.shape[1]), np.int64),
-                            np.cumsum(~moving, axis=0)])
-    return np.asarray((still[r + 2] - still[start]) == 0)
-
-
 def limb_prior(setup: Setup, dynamics: LimbDynamics) -> FloatArray:
     """(p,) the limb's prior standard parameters (``Setup.prior``, else the model's URDF
     values), in ``dynamics.base.standard_names`` order."""
@@ -441,5 +439,4 @@ def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | Non
     return dataclasses.replace(analysis, predictions=predicted)
 
 
-__all__ = ["LimbIdentifier", "Variant", "row_cache", "solve_variants", "window_rows",
-           "with_predictions"]
+__all__ = ["LimbIdentifier", "Variant", "row_cache", "solve_variants", "with_predictions"]

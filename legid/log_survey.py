@@ -31,6 +31,7 @@ from legid.setup import (
     ablated_motion,
     check_excitation,
     encoder_noise,
+    every_joint_levels,
     identification_samples,
     imu_bias_std,
     prior_parameters,
@@ -87,6 +88,8 @@ class SurveyedLog:
         levels: limb -> how strictly each joint's rows are chosen (one level per joint) and,
             when some are relaxed, the warning
             (``legid.sample_selection``; absent: the strictest, ``"margin"``).
+        every_levels: limb -> the level of its acceleration-free rows (samples where every
+            joint's row is used; ``legid.setup.every_joint_levels``).
     """
 
     setup: Setup
@@ -96,6 +99,7 @@ class SurveyedLog:
     source: BlockSource | None = field(default=None, repr=False)
     levels: dict[str, tuple[tuple[SelectionLevel, ...], str | None]] = field(
         default_factory=dict)
+    every_levels: dict[str, SelectionLevel] = field(default_factory=dict)
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -173,6 +177,7 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
         joint_settings=signals.joint_settings,
     )
     levels = selection_levels(survey, setup)
+    every_levels = every_joint_levels(survey, setup)
     warnings = tuple(dict.fromkeys([*model.warnings, *survey.warnings, *bias_warnings,
                                     *still_warnings]))
     if any(note is not None for _, note in levels.values()):
@@ -181,7 +186,7 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
                         {name: level for name, (level, _) in levels.items()})
         for block, _ in source.survey_blocks():
             survey.add(block)
-    return SurveyedLog(setup, equations, survey, warnings, source, levels)
+    return SurveyedLog(setup, equations, survey, warnings, source, levels, every_levels)
 
 
 def still_motion(survey: Survey, options: AnalysisOptions) -> tuple[MotionPolicy, list[str]]:
@@ -218,7 +223,8 @@ def identifiers(log: SurveyedLog, *, keep_rows: bool) -> list[LimbIdentifier]:
         dynamics = equations.find_base(values, body_rotates=log.setup.body_rotates)
         out.append(LimbIdentifier(log.setup, dynamics, warnings=tuple(warnings),
                                   cache=row_cache(log.setup, dynamics) if keep_rows else None,
-                                  level=log.levels.get(name, ("margin", None))[0]))
+                                  level=log.levels.get(name, ("margin", None))[0],
+                                  every_level=log.every_levels.get(name, "margin")))
     return out
 
 

@@ -75,7 +75,8 @@ def rows_task(log: SurveyedLog, bases: dict[str, BaseParameters]) -> list[LimbId
     identifiers = [
         LimbIdentifier(log.setup, log.equations[name].with_base(base),
                        warnings=_excitation(log, name), deferred=True,
-                       level=log.levels.get(name, ("margin", None))[0])
+                       level=log.levels.get(name, ("margin", None))[0],
+                       every_level=log.every_levels.get(name, "margin"))
         for name, base in bases.items()
     ]
     if identifiers:

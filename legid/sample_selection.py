@@ -67,6 +67,7 @@ __all__ = [
     "relaxed_levels",
     "segments",
     "usable_samples",
+    "window_rows",
     "windows_of",
 ]
 
@@ -156,6 +157,18 @@ def windows_of(
         if stop - start >= min_s:
             out.append((start, stop))
     return tuple(out)
+
+
+def window_rows(moving: BoolArray, bounds: NDArray[np.intp]) -> BoolArray:
+    """(M − 1, n) which acceleration-free rows of a span each joint may use: row r (the window's
+    integral up to sample r + 1) of joint s when joint s moves (``moving`` (M, n)) at every
+    sample from its window's start (``bounds``, as ``legid.regressors.window_boundaries``)."""
+    M = moving.shape[0]
+    r = np.arange(M - 1)
+    start = np.asarray(bounds)[np.searchsorted(bounds, r, side="right") - 1]
+    still = np.concatenate([np.zeros((1, moving.shape[1]), np.int64),
+                            np.cumsum(~moving, axis=0)])
+    return np.asarray((still[r + 2] - still[start]) == 0)
 
 
 def joint_levels(level: Levels, n_joints: int) -> tuple[SelectionLevel, ...]:

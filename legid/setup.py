@@ -26,7 +26,13 @@ from legid.errors import IdentificationError, ModelError, OptionError, Recording
 from legid.model import Limb, RobotModel
 from legid.options import AnalysisOptions
 from legid.recording import Recording
-from legid.sample_selection import Counts, SelectionLevel, describe_relaxation, relaxed_levels
+from legid.sample_selection import (
+    Counts,
+    SelectionLevel,
+    describe_relaxation,
+    relaxed_level,
+    relaxed_levels,
+)
 from legid.sampling import GyroValues, StrideSample, rotation_spread
 from legid.schema import META_IMU_BIAS_STD
 from legid.signals import ConditionedSignals, condition
@@ -334,6 +340,16 @@ def selection_levels(survey: Survey, setup: Setup
     return out
 
 
+def every_joint_levels(survey: Survey, setup: Setup) -> dict[str, SelectionLevel]:
+    """Limb -> the level of the samples where every joint's row is used (the
+    acceleration-free rows): the strictest that keeps :data:`RELAX_BELOW` of the identification
+    samples (``legid.sample_selection.relaxed_level``; ``"margin"`` with time windows)."""
+    windows = setup.options.sample_windows or {}
+    return {limb.name: "margin" if limb.name in windows else relaxed_level(
+        survey.kept_every(limb.name, setup.n_identification), setup.n_identification)
+        for limb in setup.limbs}
+
+
 def ablated_motion(sample: StrideSample[GyroValues], options: AnalysisOptions,
                    n_identification: int, has_imu: bool) -> str | None:
     """What of the body's measured rotation an ablation (`use_imu=False`, `rotation=False`)
@@ -378,6 +394,7 @@ __all__ = [
     "ablated_motion",
     "check_excitation",
     "encoder_noise",
+    "every_joint_levels",
     "filter_cutoffs",
     "identification_samples",
     "imu_bias_std",

@@ -52,6 +52,8 @@ class Survey:
             samples, and their count (the still body's gravity, ``still_body``).
         level_runs: limb -> level -> per joint, the (start, stop) global runs of its moving
             samples at that selection level.
+        every_runs: limb -> level -> the runs where every joint's row is selected at that
+            level (the acceleration-free rows, ``legid.limb_identification``).
         warnings: the readers' warnings of every block, and the signal stage's of the first and
             last blocks (the edges of inner blocks are not the log's).
     """
@@ -76,6 +78,8 @@ class Survey:
         self.level_runs: dict[str, dict[SelectionLevel, list[list[tuple[int, int]]]]] = {
             name: {level: [[] for _ in d.columns] for level in SELECTION_LEVELS}
             for name, d in dynamics.items()}
+        self.every_runs: dict[str, dict[SelectionLevel, list[tuple[int, int]]]] = {
+            name: {level: [] for level in SELECTION_LEVELS} for name in dynamics}
         self.warnings: list[str] = []
         self.force_sum = np.zeros(3)  # Σ specific force [m/s²] over the conditioned samples
         self.force_n = 0
@@ -105,7 +109,9 @@ class Survey:
                 masks = usable_samples(signals, dynamics.columns, limb=name,
                                        options=self.options, rate_hz=self.rate_hz,
                                        level=level)[core]
-                for runs, mask in zip(self.level_runs[name][level], masks.T, strict=True):
+                every = masks.all(axis=1)
+                for runs, mask in [*zip(self.level_runs[name][level], masks.T, strict=True),
+                                   (self.every_runs[name][level], every)]:
                     padded = np.concatenate(([False], mask, [False])).astype(np.int8)
                     edges = np.flatnonzero(np.diff(padded))
                     runs.extend((int(g[0] + a), int(g[0] + b))
@@ -134,6 +140,12 @@ class Survey:
     def kept(self, limb: str, n_identification: int) -> dict[SelectionLevel, IntArray]:
         """Level -> (n,) identification samples each joint of ``limb`` keeps at it."""
         return {level: self.moving_identification(limb, n_identification, level)
+                for level in SELECTION_LEVELS}
+
+    def kept_every(self, limb: str, n_identification: int) -> dict[SelectionLevel, int]:
+        """Level -> identification samples of ``limb`` where every joint's row is selected."""
+        return {level: sum(max(0, min(b, n_identification) - a)
+                           for a, b in self.every_runs[limb][level])
                 for level in SELECTION_LEVELS}
 
     def duration_s(self) -> float:

@@ -13,8 +13,7 @@ import pytest
 
 from legid import AnalysisOptions, analyze
 from legid.identification import LimbAccumulator, solve_direct, solve_eb
-from legid.limb_identification import window_rows
-from legid.sample_selection import moving_samples
+from legid.sample_selection import moving_samples, window_rows
 from recorder.scenarios import ScenarioConfig
 from tests.robot_files import A1, robot_file
 
