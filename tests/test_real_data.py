@@ -56,7 +56,10 @@ def test_defaults_analyze_the_panda_with_gaz_base_count(logs: dict[str, Path]) -
     inertial = [name for name in leading if not name.startswith("panda_joint")]
     assert len(inertial) == GAZ_BASE_INERTIAL
     assert len(leading) == GAZ_BASE_INERTIAL + 2 * 7  # fv, fc per joint
-    assert any("Give `min_speed` or `sample_windows`" in w for w in result.analysis.warnings)
+    # Each joint's equation where that joint moves: the 0.9 s window's margin around its own
+    # reversals leaves every joint more than the relaxation's 30 % of the samples.
+    assert limb.joint_moving_fraction is not None
+    assert np.all(limb.joint_moving_fraction > 0.3)
 
 
 @pytest.mark.xfail(strict=True, reason="issue 14's target missed by the defaults: 3.02 % "
