@@ -333,10 +333,10 @@ def _panda_prior_holdout(analysis: Analysis, limb: LimbAnalysis, prior: FloatArr
     dynamics = limb.dynamics
     mask = usable_samples(signals, dynamics.columns, limb=dynamics.limb.name,
                           options=analysis.options, rate_hz=analysis.setup.rate_hz)
-    mask[: analysis.n_identification] = False
+    mask[: analysis.n_identification] = False  # (N, n): each joint's own rows
     predicted = dynamics.predict_standard(signals, prior)
-    error = signals.tau[:, dynamics.columns][mask] - predicted[mask]
-    return np.asarray(np.sqrt(np.mean(error**2, axis=0)))
+    error = np.where(mask, signals.tau[:, dynamics.columns] - predicted, 0.0)
+    return np.asarray(np.sqrt(np.sum(error**2, axis=0) / np.maximum(mask.sum(axis=0), 1)))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -196,8 +196,9 @@ def _init_worker(truth: SimulationResult) -> None:
 def _identification_rows(analysis: Analysis) -> NDArray[np.intp]:
     """Indices (into the conditioned signals) of the samples the methods identified from.
 
-    Mirrors ``legid.pipeline``: every joint of the limb moving, a filter half-support away from
-    slow samples, within the first ``n_identification`` samples.
+    The samples where every joint of the limb moves, a filter half-support away from slow
+    samples, within the first ``n_identification`` samples: the subset of the pipeline's rows
+    (each joint's own moving samples, ``legid.sample_selection``) common to every joint.
     """
     sig = analysis.inputs.signals
     limb = analysis.model.limb(LIMB)
@@ -206,7 +207,7 @@ def _identification_rows(analysis: Analysis) -> NDArray[np.intp]:
     support_s = sig.settings.support_s()
     moving = moving_samples(sig.dq[:, cols], min_speed=analysis.options.min_speed,
                             margin=int(np.ceil(support_s * rate_hz)))
-    return np.nonzero(moving[: analysis.n_identification])[0]
+    return np.nonzero(moving.all(axis=1)[: analysis.n_identification])[0]
 
 
 def _exact_information(analysis: Analysis, truth: SimulationResult) -> dict[str, Any]:

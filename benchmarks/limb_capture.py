@@ -61,17 +61,17 @@ class LimbRun:
         dynamics = self.identifier.dynamics
         mask = usable_samples(signals, dynamics.columns, limb=dynamics.limb.name,
                               options=analysis.options, rate_hz=analysis.setup.rate_hz)
-        mask[: analysis.n_identification] = False
-        index = np.flatnonzero(mask)
+        mask[: analysis.n_identification] = False  # (N, n): each joint's own rows
+        index = np.flatnonzero(mask.any(axis=1))
         columns = dynamics.columns
         tau = signals.tau[index][:, columns]
         error = np.zeros(len(columns))
         for start in range(0, index.size, 4096):
             rows = index[start : start + 4096]
             W_b = dynamics.base_rows(signals, rows)
-            error += np.sum((tau[start : start + rows.size] - predict(W_b, base_values)) ** 2,
-                            axis=0)
-        return np.asarray(np.sqrt(error / max(index.size, 1)))
+            miss = tau[start : start + rows.size] - predict(W_b, base_values)
+            error += np.sum(np.where(mask[rows], miss, 0.0) ** 2, axis=0)
+        return np.asarray(np.sqrt(error / np.maximum(mask.sum(axis=0), 1)))
 
 
 @contextlib.contextmanager

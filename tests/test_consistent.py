@@ -60,12 +60,13 @@ def identification_rows(analysis: Analysis, name: str) -> LimbAccumulator:
     dynamics = limb.dynamics
     mask = usable_samples(signals, dynamics.columns, limb=name, options=analysis.options,
                           rate_hz=analysis.setup.rate_hz)
-    mask[analysis.n_identification:] = False
-    index = np.flatnonzero(mask)
+    mask[analysis.n_identification:] = False  # (N, n): each joint's own rows
+    index = np.flatnonzero(mask.any(axis=1))
     acc = LimbAccumulator(len(dynamics.columns), len(limb.base.names))
     for start in range(0, index.size, 4096):
         rows = index[start:start + 4096]
-        acc.add(dynamics.base_rows(signals, rows), signals.tau[rows][:, dynamics.columns])
+        acc.add(dynamics.base_rows(signals, rows), signals.tau[rows][:, dynamics.columns],
+                mask=mask[rows])
     return acc
 
 

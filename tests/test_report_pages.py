@@ -76,11 +76,12 @@ def test_residual_axes_come_from_the_used_samples(analysis: Analysis) -> None:
     axes = np.asarray(fig.axes).reshape(len(pred.joints), -1)
     for k in range(len(pred.joints)):
         residual = pred.residual("direct")[:, k]
+        used_k = used[:, k]  # joint k's own rows
         lo, hi = axes[k, 1].get_ylim()
-        inside = (residual[used] >= lo) & (residual[used] <= hi)
+        inside = (residual[used_k] >= lo) & (residual[used_k] <= hi)
         assert inside.mean() >= 0.99
         # the axis is not stretched to the reversal spikes when they are larger
-        if np.abs(residual[~used]).max() > 2 * np.abs(residual[used]).max():
+        if np.abs(residual[~used_k]).max() > 2 * np.abs(residual[used_k]).max():
             assert hi - lo < np.ptp(residual)
     assert not any(ax.get_legend() for ax in fig.axes)  # the legend is the figure's, outside
 
