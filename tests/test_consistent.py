@@ -240,7 +240,7 @@ def test_weight_rule(realistic: Analysis, realistic_cad: ConsistentResult) -> No
     acc = identification_rows(realistic, "LF")
     base = realistic.limbs["LF"].base
     K = base.combination
-    n_rows = acc.n_samples * acc.n_joints
+    n_rows = int(acc.joint_rows.sum())  # every joint's own rows
     assert choice.rule == "rms_shift"
     assert WEIGHT_RANGE[0] * n_rows < choice.weight < WEIGHT_RANGE[1] * n_rows
     rows = weighted_rows(acc)
