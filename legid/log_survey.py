@@ -31,6 +31,7 @@ from legid.setup import (
     ablated_motion,
     check_excitation,
     encoder_noise,
+    every_joint_levels,
     identification_samples,
     imu_bias_std,
     prior_parameters,
@@ -84,8 +85,11 @@ class SurveyedLog:
         survey: pass 1's counts, boundaries and samples.
         warnings: the model's and the survey's warnings.
         source: the log's blocks (None once pickled: pass 2 then reads the log again).
-        levels: limb -> how strictly its samples are chosen and, when relaxed, the warning
+        levels: limb -> how strictly each joint's rows are chosen (one level per joint) and,
+            when some are relaxed, the warning
             (``legid.sample_selection``; absent: the strictest, ``"margin"``).
+        every_levels: limb -> the level of its acceleration-free rows (samples where every
+            joint's row is used; ``legid.setup.every_joint_levels``).
     """
 
     setup: Setup
@@ -93,7 +97,9 @@ class SurveyedLog:
     survey: Survey
     warnings: tuple[str, ...]
     source: BlockSource | None = field(default=None, repr=False)
-    levels: dict[str, tuple[SelectionLevel, str | None]] = field(default_factory=dict)
+    levels: dict[str, tuple[tuple[SelectionLevel, ...], str | None]] = field(
+        default_factory=dict)
+    every_levels: dict[str, SelectionLevel] = field(default_factory=dict)
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -171,15 +177,16 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
         joint_settings=signals.joint_settings,
     )
     levels = selection_levels(survey, setup)
+    every_levels = every_joint_levels(survey, setup)
     warnings = tuple(dict.fromkeys([*model.warnings, *survey.warnings, *bias_warnings,
                                     *still_warnings]))
-    if any(level != "margin" for level, _ in levels.values()):
+    if any(note is not None for _, note in levels.values()):
         # The structure sample of a relaxed limb follows its samples: survey them again.
         survey = Survey(equations, options, source.rate_hz, source.block_samples,
                         {name: level for name, (level, _) in levels.items()})
         for block, _ in source.survey_blocks():
             survey.add(block)
-    return SurveyedLog(setup, equations, survey, warnings, source, levels)
+    return SurveyedLog(setup, equations, survey, warnings, source, levels, every_levels)
 
 
 def still_motion(survey: Survey, options: AnalysisOptions) -> tuple[MotionPolicy, list[str]]:
@@ -200,10 +207,10 @@ def still_motion(survey: Survey, options: AnalysisOptions) -> tuple[MotionPolicy
 def excitation_warnings(log: SurveyedLog, limb: str) -> list[str]:
     """The limb's excitation warnings (refuses a limb without enough moving samples)."""
     equations = log.equations[limb]
-    level, note = log.levels.get(limb, ("margin", None))
+    _, note = log.levels.get(limb, ("margin", None))
     return [*([] if note is None else [note]), *check_excitation(
         equations.limb, log.survey.moving_identification(limb, log.setup.n_identification),
-        log.setup.n_identification, log.setup.options, relaxed=level != "margin")]
+        log.setup.n_identification, log.setup.options, relaxed=note is not None)]
 
 
 def identifiers(log: SurveyedLog, *, keep_rows: bool) -> list[LimbIdentifier]:
@@ -216,7 +223,8 @@ def identifiers(log: SurveyedLog, *, keep_rows: bool) -> list[LimbIdentifier]:
         dynamics = equations.find_base(values, body_rotates=log.setup.body_rotates)
         out.append(LimbIdentifier(log.setup, dynamics, warnings=tuple(warnings),
                                   cache=row_cache(log.setup, dynamics) if keep_rows else None,
-                                  level=log.levels.get(name, ("margin", None))[0]))
+                                  level=log.levels.get(name, ("margin", None))[0],
+                                  every_level=log.every_levels.get(name, "margin")))
     return out
 
 
