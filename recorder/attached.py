@@ -20,7 +20,7 @@ from recorder.blocks import JointFriction, StepBlock
 from recorder.sim import Simulation
 
 if TYPE_CHECKING:
-    from recorder.scenarios import ScenarioConfig
+    from recorder.config import ScenarioConfig
 
 FloatArray = NDArray[np.float64]
 

@@ -7,7 +7,7 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["matrix_to_quat_xyzw", "quat_multiply", "quat_to_matrix"]
+__all__ = ["matrix_to_quat_xyzw", "quat_multiply", "quat_to_matrix", "rpy_to_matrix"]
 
 
 def quat_to_matrix(xyzw: FloatArray) -> FloatArray:
@@ -56,3 +56,13 @@ def matrix_to_quat_xyzw(rot: FloatArray) -> FloatArray:
     out = np.array(q, dtype=np.float64)
     out /= np.linalg.norm(out)
     return out if out[3] >= 0 else -out
+
+
+def rpy_to_matrix(rpy: FloatArray) -> FloatArray:
+    """(3, 3) rotation R_z(yaw)·R_y(pitch)·R_x(roll) of (3,) roll, pitch, yaw [rad]."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    return rz @ ry @ rx

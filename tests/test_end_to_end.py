@@ -86,6 +86,13 @@ def test_analyze_names_the_missing_topic(
     assert "/no/such/topic" in err and "/joint_states" in err
 
 
+# [s] 1 s standing and a 1.5 s ramp, then about 9 swing phases per leg (0.14 s of each is kept
+# as swing): a 4 s trot leaves 4 short ones, too few for the 36 base parameters of a moving-base
+# limb (condition number 1.5e9, median error 12.5 % though every estimate lies within 1.7
+# standard errors of the truth); 8 s gives 0.06-0.09 % on every leg (docs/contact-forces.md).
+TROT_DURATION_S = 8
+
+
 @pytest.fixture(scope="module")
 def trot_and_params(hang_log: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     folder = tmp_path_factory.mktemp("trot")
@@ -94,7 +101,7 @@ def trot_and_params(hang_log: Path, tmp_path_factory: pytest.TempPathFactory) ->
     trot = folder / "trot.mcap"
     cmd = [
         sys.executable, "-m", "recorder.cli", "--scenario", "trot", "--profile", "ideal",
-        "--duration", "4", "--seed", "1", "--out", str(trot),
+        "--duration", str(TROT_DURATION_S), "--seed", "1", "--out", str(trot),
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
@@ -128,10 +135,7 @@ def test_contact_forces_from_parameters_of_another_log(
         assert foot["rms_error_vertical"] <= 0.05 * share
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the whole-body trot controller (recorder/trot_control.py) broke the swing-phase exactness: "
-    "median error 12.5 % on its paper16 trot, 0.78 % on the former gait controller's trot "
-    "analyzed by the same code; cause not found yet (CHANGELOG, issue 15)"))
+@pytest.mark.slow
 def test_identification_from_the_swing_phases_of_a_walking_log(
     trot_and_params: tuple[Path, Path], tmp_path: Path
 ) -> None:

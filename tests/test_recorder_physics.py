@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from legid.model import RobotModel
 from legid.schema import STANDARD_GRAVITY
 from recorder.scenarios import ScenarioConfig, SimulationResult, simulate
 
@@ -78,6 +79,25 @@ def test_limb_inverse_dynamics_from_recorded_data_reproduce_recorded_torques(sce
     assert np.median(errors) < CLOSURE_TOL
     # Every joint, not only on average: a wrong limb would hide in a global median.
     assert np.all(np.median(errors, axis=0) < CLOSURE_TOL)
+
+
+def test_trot_swing_legs_close_without_contact_forces() -> None:
+    """A trotting limb whose contact truth is zero obeys its free-limb equations exactly.
+
+    Sample k's contact is the ground's wrench during step k → k + 1, so a zero wrench must mean
+    no external force on the limb: its torques close with the IMU alone, however the other feet
+    shake the body. Stance samples (ground force on the limb) must not close: the check can fail.
+    """
+    result = simulate(ScenarioConfig(scenario="trot", profile="ideal", duration_s=2.5))
+    errors = closure_error(result)
+    names = list(result.joints.names)
+    for limb in RobotModel.from_urdf(result.urdf).limbs:
+        cols = [names.index(j) for j in limb.joints]
+        loaded = np.abs(result.contacts[limb.foot].force[: errors.shape[0]]).sum(axis=1) > 0
+        swing = errors[~loaded][:, cols]
+        assert swing.shape[0] > 200, limb.name  # it walks: a few swing phases in 1.5 s
+        assert np.all(swing < CLOSURE_TOL), (limb.name, swing.max())
+        assert np.median(errors[loaded][:, cols]) > 10 * CLOSURE_TOL
 
 
 def test_closure_fails_without_the_imu_lever_arm() -> None:
