@@ -91,20 +91,23 @@ class LimbContacts:
         points = self._sim.ground_contacts()
         if not points:
             return
-        origins: dict[str, FloatArray] = {}
-        for c in points:
-            n, t1, t2 = c[7], c[11], c[13]
-            f = np.array([c[9] * n[i] + c[10] * t1[i] + c[12] * t2[i] for i in range(3)])
+        origins: dict[str, tuple[float, float, float]] = {}
+        for c in points:  # plain floats: a handful of points per step, numpy would cost more
+            (n0, n1, n2), (a0, a1, a2), (b0, b1, b2) = c[7], c[11], c[13]
+            fn, f1, f2 = c[9], c[10], c[12]
+            fx = fn * n0 + f1 * a0 + f2 * b0
+            fy = fn * n1 + f1 * a1 + f2 * b1
+            fz = fn * n2 + f1 * a2 + f2 * b2
             foot = self._owner.get(int(c[3]))
             if foot is None:
-                self.base_force[k] += f
+                self.base_force[k] += (fx, fy, fz)
                 continue
-            if foot not in origins:
-                origins[foot] = self._sim.link_pose(self._foot_link[foot])[0]
-            self.force[foot][k] += f
-            r = np.asarray(c[5]) - origins[foot]
-            self.torque[foot][k] += (r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2],
-                                     r[0] * f[1] - r[1] * f[0])
+            origin = origins.get(foot)
+            if origin is None:
+                origin = origins[foot] = self._sim.link_position(self._foot_link[foot])
+            rx, ry, rz = c[5][0] - origin[0], c[5][1] - origin[1], c[5][2] - origin[2]
+            self.force[foot][k] += (fx, fy, fz)
+            self.torque[foot][k] += (ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx)
 
     def wrenches(self) -> dict[str, tuple[FloatArray, FloatArray]]:
         """Foot -> ((N, 3) force [N], (N, 3) torque [N·m]), world frame."""

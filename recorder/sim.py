@@ -410,6 +410,11 @@ class Simulation:
         rot = np.array(pb.getMatrixFromQuaternion(state[5]), dtype=np.float64).reshape(3, 3)
         return np.array(state[4], dtype=np.float64), rot
 
+    def link_position(self, link_index: int) -> tuple[float, float, float]:
+        """World position [m] of a link's URDF frame (after the last step or reset)."""
+        x, y, z = pb.getLinkState(self._robot, link_index, physicsClientId=self._client)[4]
+        return x, y, z
+
     def ground_contacts(self) -> tuple[tuple[Any, ...], ...]:
         """PyBullet's contact points between the robot (body A) and the ground of
         :meth:`add_ground` during the last step (empty without a ground)."""

@@ -103,7 +103,9 @@ class TrotController:
         self.schedule = GaitSchedule(self.params, [f[0] * f[1] > 0 for f in feet])
         self._vi = self.joints.v_index
         self._sim_col = self.joints.column
-        self._eye4 = np.eye(4)
+        self._eye3, self._eye6 = np.eye(3), np.eye(6)
+        self._minors = np.array([[c for c in range(4) if c != k] for k in range(4)])
+        self._minor_signs = np.array([1.0, -1.0, 1.0, -1.0])
         self._gravity = np.array([0.0, 0.0, GRAVITY])
         self._cols = [np.array([self._sim_col[int(v)] for v in leg.v_index]) for leg in self.legs]
         self._setup_gains()
@@ -139,6 +141,19 @@ class TrotController:
             self.posture_kd[cols] = diag * 2.0 * w
 
     # ------------------------------------------------------------------ control
+    def due(self) -> bool:
+        """True when the next :meth:`torque` call updates the law (it needs the base state);
+        otherwise :meth:`hold` gives the same torque without it."""
+        return self._held is None or self._step % CONTROL_DIVIDER == 0
+
+    def hold(self, dq: FloatArray) -> FloatArray:
+        """Motor torques (J,) [N·m] of a step between two updates: the held law plus the
+        friction feed-forward at the joint velocities ``dq`` (J,) [rad/s]."""
+        if self._held is None:
+            raise SimulationError("the trot controller holds a torque before its first update")
+        self._step += 1
+        return self._held + self._friction(dq)
+
     def torque(
         self,
         t: float,
@@ -159,13 +174,15 @@ class TrotController:
             velocity, omega: (3,) its origin's linear [m/s] and angular [rad/s] velocity in the
                 world.
         """
-        fv, fc, fo = self.friction
-        friction = fv * dq + fc * np.sign(dq) + fo
+        if not self.due():
+            return self.hold(dq)
         self._step += 1
-        if self._held is not None and (self._step - 1) % CONTROL_DIVIDER:
-            return self._held + friction
         self._held = self._control(t, q, dq, position, world_from_base, velocity, omega)
-        return self._held + friction
+        return self._held + self._friction(dq)
+
+    def _friction(self, dq: FloatArray) -> FloatArray:
+        fv, fc, fo = self.friction
+        return fv * dq + fc * np.sign(dq) + fo
 
     def _control(
         self, t: float, q: FloatArray, dq: FloatArray, position: FloatArray,
@@ -174,13 +191,13 @@ class TrotController:
         """The whole-body law without the friction feed-forward (see :meth:`torque`)."""
         free, data = self.free, self.data
         qp = self.joints.config(q, position, world_from_base)
-        vp = np.zeros(free.nv)
+        vp = np.empty(free.nv)
         vp[:3] = world_from_base.T @ velocity
         vp[3:6] = world_from_base.T @ omega
         vp[self._vi] = dq
-        pin.forwardKinematics(free, data, qp, vp)
         pin.computeJointJacobians(free, data, qp)
         pin.updateFramePlacements(free, data)
+        points, jacs = self._contacts()
         h = pin.nonLinearEffects(free, data, qp, vp)
         com = pin.centerOfMass(free, data, qp, vp)
         vcom = np.array(data.vcom[0])
@@ -199,14 +216,7 @@ class TrotController:
         wr = 2.0 * np.pi * ATTITUDE_HZ
         e_r = pin.log3(self._r_des @ world_from_base.T)
         moment = self.inertia @ (wr * wr * e_r - 2.0 * wr * omega)
-        # feet
-        points = []
-        jacs = []
-        for leg in self.legs:
-            point, jac = stance.contact_point(free, data, leg)
-            points.append(point)
-            jacs.append(jac)
-        weights = np.array([self.schedule.load(ph, amplitude) for ph in phases])
+        weights = [self.schedule.load(ph, amplitude) for ph in phases]
         forces = self._distribute(force, moment, com, points, weights)
         tau = np.zeros(len(self.names))
         yaw = np.arctan2(world_from_base[1, 0], world_from_base[0, 0])
@@ -234,10 +244,27 @@ class TrotController:
                 tau[cols] = h[leg.v_index] - jl.T @ forces[i]
             self._was_swing[i] = swing
             if len(cols) > 3:
-                null = self._eye4 - jl.T @ np.linalg.solve(jl @ jl.T, jl)
-                tau[cols] += null.T @ (self.posture_kp[cols] * (self.q_stand[cols] - q[cols])
-                                       - self.posture_kd[cols] * dq[cols])
+                # The 1-D null space of the 3×4 leg Jacobian: I − J⁺J = n nᵀ / |n|², with n
+                # the signed 3×3 minors (the generalized cross product of J's rows).
+                n = np.linalg.det(jl[:, self._minors].transpose(1, 0, 2)) * self._minor_signs
+                pull = (self.posture_kp[cols] * (self.q_stand[cols] - q[cols])
+                        - self.posture_kd[cols] * dq[cols])
+                tau[cols] += n * (float(n @ pull) / float(n @ n))
         return tau
+
+    def _contacts(self) -> tuple[list[FloatArray], list[FloatArray]]:
+        """Every leg's (3,) contact point and (3, nv) its Jacobian (``stance.contact_point``),
+        after the kinematics of :meth:`_control`."""
+        free, data = self.free, self.data
+        points, jacs = [], []
+        for leg in self.legs:
+            placement = data.oMf[leg.frame]
+            arm = placement.rotation @ leg.sphere_center
+            arm[2] -= leg.radius
+            points.append(placement.translation + arm)
+            jac = pin.getFrameJacobian(free, data, leg.frame, pin.LOCAL_WORLD_ALIGNED)
+            jacs.append(jac[:3] - stance._skew(arm) @ jac[3:])
+        return points, jacs
 
     def _begin(self, com: FloatArray, world_from_base: FloatArray) -> FloatArray:
         """Fix the heading and the body gains at the first step; return the start point."""
@@ -265,32 +292,42 @@ class TrotController:
 
     def _distribute(
         self, force: FloatArray, moment: FloatArray, com: FloatArray,
-        points: list[FloatArray], weights: FloatArray,
+        points: list[FloatArray], weights: Sequence[float],
     ) -> list[FloatArray]:
-        """Per-foot ground forces (3,) [N] sharing the wrench among the loaded feet."""
+        """Per-foot ground forces (3,) [N] sharing the wrench among the loaded feet.
+
+        With A_k = [I; [r_k]×] (r_k the foot from the centre of mass), the forces
+        F_k = w_k A_kᵀ λ solve Σ A_k F_k = (force, moment) with the Gram matrix
+        Σ w_k A_k A_kᵀ = [[Σw I, −[Σ w r]×], [[Σ w r]×, Σ w (|r|² I − r rᵀ)]] (regularized).
+        """
         active = [i for i, w in enumerate(weights) if w > 1e-6]
         out = [np.zeros(3) for _ in points]
         if not active:
             return out
-        a = np.zeros((6, 3 * len(active)))
-        wdiag = np.zeros(3 * len(active))
-        for k, i in enumerate(active):
-            a[:3, 3 * k:3 * k + 3] = np.eye(3)
-            a[3:, 3 * k:3 * k + 3] = stance._skew(points[i] - com)
-            wdiag[3 * k:3 * k + 3] = weights[i]
-        b = np.concatenate([force, moment])
-        aw = a * wdiag[None, :]
-        gram = aw @ a.T
-        gram += _REGULARIZATION * np.trace(gram) * np.eye(6)
-        solution = wdiag * (a.T @ np.linalg.solve(gram, b))
+        r = np.array([points[i] for i in active]) - com  # (k, 3)
+        w = np.array([weights[i] for i in active])
+        wr = w @ r
+        r2 = np.einsum("ki,ki->k", r, r)
+        gram = np.zeros((6, 6))
+        gram[:3, :3] = np.sum(w) * self._eye3
+        gram[3:, :3] = stance._skew(wr)
+        gram[:3, 3:] = gram[3:, :3].T
+        gram[3:, 3:] = float(w @ r2) * self._eye3 - (r.T * w) @ r
+        gram += _REGULARIZATION * (3.0 * np.sum(w) + 2.0 * float(w @ r2)) * self._eye6
+        lam = np.linalg.solve(gram, np.concatenate([force, moment]))
+        lf, lm = lam[:3], lam[3:]
+        # F_k = w_k (λ_F − r_k × λ_M)
+        across = np.stack([r[:, 1] * lm[2] - r[:, 2] * lm[1], r[:, 2] * lm[0] - r[:, 0] * lm[2],
+                           r[:, 0] * lm[1] - r[:, 1] * lm[0]], axis=1)
+        solution = w[:, None] * (lf - across)
         mu = FRICTION_SHARE * self.params.foot_friction
         for k, i in enumerate(active):
-            f = solution[3 * k:3 * k + 3].copy()
-            f[2] = max(f[2], 0.0)
-            tangential = float(np.hypot(f[0], f[1]))
-            if tangential > mu * f[2]:
-                f[:2] *= mu * f[2] / tangential
-            out[i] = f
+            fx, fy, fz = (float(x) for x in solution[k])
+            fz = max(fz, 0.0)
+            tangential = float(np.hypot(fx, fy))
+            if tangential > mu * fz:
+                fx, fy = fx * mu * fz / tangential, fy * mu * fz / tangential
+            out[i] = np.array([fx, fy, fz])
         return out
 
     def describe(self) -> dict[str, Any]:

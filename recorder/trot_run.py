@@ -89,15 +89,19 @@ class TrotRun:
                 q[0], dq[0], rows[0] = q_prev, dq_prev, row_prev
                 for i in range(m):
                     k = k0 + i
-                    position, rotation, velocity, omega = sim.base_link_state(rows[i])
-                    if position[2] < FALLEN_HEIGHT_FRACTION * controller.height:
-                        raise SimulationError(
-                            f"the robot fell at t = {k * dt:.2f} s (base at {position[2]:.3f} "
-                            f"m, standing height {controller.height:.3f} m); try a slower "
-                            "--trot-speed, a longer --trot-period or another --stand-pose"
-                        )
-                    tau[i] = controller.torque(k * dt, q[i], dq[i], position, rotation, velocity,
-                                               omega)
+                    if not controller.due():  # the law is held: no base state needed
+                        tau[i] = controller.hold(dq[i])
+                    else:
+                        position, rotation, velocity, omega = sim.base_link_state(rows[i])
+                        if position[2] < FALLEN_HEIGHT_FRACTION * controller.height:
+                            raise SimulationError(
+                                f"the robot fell at t = {k * dt:.2f} s (base at "
+                                f"{position[2]:.3f} m, standing height {controller.height:.3f} "
+                                "m); try a slower --trot-speed, a longer --trot-period or "
+                                "another --stand-pose"
+                            )
+                        tau[i] = controller.torque(k * dt, q[i], dq[i], position, rotation,
+                                                   velocity, omega)
                     v = dq[i]
                     for s in range(f.substeps):
                         if s:
