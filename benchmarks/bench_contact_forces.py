@@ -5,7 +5,7 @@ identifies the hang log (E-B), then estimates every foot's contact force on the 
 ways side by side — full IMU decoupling, without the rotation terms (§2 simplification), and
 without the IMU (body assumed fixed and upright) — and prints a Markdown section with the RMS
 errors against the simulator's contact forces (all samples, stance, swing) and the target
-(5 % of a foot's weight share, 136.68 kg × g / 4 ≈ 335 N → ≤ 17 N).
+(5 % of a foot's weight share, 136.68 kg × 9.80665 m/s² / 4 ≈ 335 N → ≤ 17 N).
 
     .venv/bin/python benchmarks/bench_contact_forces.py [--quick]
 """
@@ -26,9 +26,10 @@ from legid.contact_forces import (
     estimate_contact_forces,
     parameters_from_analysis,
 )
+from legid.schema import STANDARD_GRAVITY
 from recorder.scenarios import ScenarioConfig, record
 
-WEIGHT_SHARE_N = 136.68 * 9.81 / 4
+WEIGHT_SHARE_N = 136.68 * STANDARD_GRAVITY / 4  # [N] the simulator's gravity
 TARGET_N = 0.05 * WEIGHT_SHARE_N
 VARIANTS = {
     "IMU decoupling (ω, ω̇, f)": {},

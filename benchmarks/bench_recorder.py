@@ -3,9 +3,10 @@ writing; with ``--robots``, one row per robot (``benchmarks/recorder_robots.py``
 
 Runs side by side in one process, best of ``repeats``: ``simulate`` (PyBullet loop, sensors,
 truth) for ``hang``, ``shake`` and ``trot``, and ``record`` (the same plus the MCAP file). The
-real-time factor is simulated seconds per wall-clock second (targets: at least 20x for ``hang``,
-2x for ``trot``). With ``--memory MINUTES...``, the peak memory of long realistic hangs, each in
-a fresh process (target: 60 minutes in under 1 GB).
+real-time factor is simulated seconds per second, on the wall clock and on the CPU time of the
+process (a loaded shared machine inflates the wall clock several times; targets: at least 20x for
+``hang``, 2x for ``trot``, issue 15 item 5). With ``--memory MINUTES...``, the peak memory of
+long realistic hangs, each in a fresh process (target: 60 minutes in under 1 GB).
 """
 
 from __future__ import annotations
@@ -103,13 +104,15 @@ def main(argv: list[str] | None = None) -> int:
     repeats = 2 if args.quick else 3
     rows = []
     cpu: dict[str, float] = {}
+    record_cpu: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for scenario in ("hang", "shake", "trot"):
             config = ScenarioConfig(scenario=scenario, duration_s=duration)
             sim_time, sim_cpu = _best_wall_cpu(lambda c=config: simulate(c), repeats)
             cpu[scenario] = sim_cpu
             out = Path(tmp) / f"{scenario}.mcap"
-            rec_time = _best(lambda c=config, o=out: record(c, o, force=True), repeats)
+            rec_time, record_cpu[scenario] = _best_wall_cpu(
+                lambda c=config, o=out: record(c, o, force=True), repeats)
             size_mb = out.stat().st_size / 1e6
             rows.append((scenario, sim_time, rec_time, size_mb))
     print("## Recorder (`benchmarks/bench_recorder.py`)\n")
@@ -122,9 +125,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {scenario} | {sim_time:.2f} | {duration / sim_time:.0f}x | {rec_time:.2f} | "
               f"{duration / rec_time:.0f}x | {size_mb:.1f} |")
     hang, shake = rows[0], rows[1]
-    print("\nReal-time factor on CPU time (simulate): " + ", ".join(
-        f"{name} {duration / value:.1f}x" for name, value in cpu.items()) + f"; load average "
-        f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores during the run.")
+
+    def factors(times: dict[str, float]) -> str:
+        return ", ".join(f"{name} {duration / value:.1f}x" for name, value in times.items())
+
+    print(f"\nReal-time factor on CPU time: simulate {factors(cpu)}; record "
+          f"{factors(record_cpu)}; load average {os.getloadavg()[0]:.1f} on "
+          f"{os.cpu_count()} cores during the run.")
+    trot_ratio = duration / record_cpu["trot"]
+    print(f"\ntrot (record, CPU time): {trot_ratio:.2f}x real time, target 2x: "
+          f"{'met' if trot_ratio >= 2.0 else 'missed'}.")
     print(f"\ntrot / hang simulate time: {rows[2][1] / hang[1]:.2f} (ground contacts and the "
           "whole-body controller at every step).")
     print(f"\nshake / hang simulate time: {shake[1] / hang[1]:.2f} (the moving constraint and "

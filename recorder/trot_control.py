@@ -23,6 +23,7 @@ the log carries only the sensors.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -104,11 +105,11 @@ class TrotController:
         self._vi = self.joints.v_index
         self._sim_col = self.joints.column
         self._eye3, self._eye6 = np.eye(3), np.eye(6)
-        self._minors = np.array([[c for c in range(4) if c != k] for k in range(4)])
-        self._minor_signs = np.array([1.0, -1.0, 1.0, -1.0])
         self._gravity = np.array([0.0, 0.0, GRAVITY])
         self._cols = [np.array([self._sim_col[int(v)] for v in leg.v_index]) for leg in self.legs]
         self._setup_gains()
+        self._posture_gains = [(self.posture_kp[c], self.posture_kd[c], self.q_stand[c])
+                               for c in self._cols]
         self._start: FloatArray | None = None
         self._held: FloatArray | None = None
         self._step = 0
@@ -244,13 +245,28 @@ class TrotController:
                 tau[cols] = h[leg.v_index] - jl.T @ forces[i]
             self._was_swing[i] = swing
             if len(cols) > 3:
-                # The 1-D null space of the 3×4 leg Jacobian: I − J⁺J = n nᵀ / |n|², with n
-                # the signed 3×3 minors (the generalized cross product of J's rows).
-                n = np.linalg.det(jl[:, self._minors].transpose(1, 0, 2)) * self._minor_signs
-                pull = (self.posture_kp[cols] * (self.q_stand[cols] - q[cols])
-                        - self.posture_kd[cols] * dq[cols])
-                tau[cols] += n * (float(n @ pull) / float(n @ n))
+                tau[cols] += self._posture(jl, self._posture_gains[i], q[cols], dq[cols])
         return tau
+
+    @staticmethod
+    def _posture(
+        jl: FloatArray, gains: tuple[FloatArray, FloatArray, FloatArray], q: FloatArray,
+        dq: FloatArray,
+    ) -> FloatArray:
+        """(4,) null-space posture torque of a 4-joint leg with (3, 4) Jacobian ``jl``.
+
+        The null space is 1-D: I − J⁺J = n nᵀ / |n|², n the signed 3×3 minors of J (the
+        generalized cross product of its rows), here in plain floats.
+        """
+        kp, kd, q_stand = gains
+        pull = (kp * (q_stand - q) - kd * dq).tolist()
+        (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = jl.tolist()
+        n = (a1 * (b2 * c3 - b3 * c2) - a2 * (b1 * c3 - b3 * c1) + a3 * (b1 * c2 - b2 * c1),
+             -(a0 * (b2 * c3 - b3 * c2) - a2 * (b0 * c3 - b3 * c0) + a3 * (b0 * c2 - b2 * c0)),
+             a0 * (b1 * c3 - b3 * c1) - a1 * (b0 * c3 - b3 * c0) + a3 * (b0 * c1 - b1 * c0),
+             -(a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)))
+        scale = sum(x * y for x, y in zip(n, pull, strict=True)) / sum(x * x for x in n)
+        return np.array([x * scale for x in n])
 
     def _contacts(self) -> tuple[list[FloatArray], list[FloatArray]]:
         """Every leg's (3,) contact point and (3, nv) its Jacobian (``stance.contact_point``),
@@ -300,31 +316,36 @@ class TrotController:
         F_k = w_k A_kᵀ λ solve Σ A_k F_k = (force, moment) with the Gram matrix
         Σ w_k A_k A_kᵀ = [[Σw I, −[Σ w r]×], [[Σ w r]×, Σ w (|r|² I − r rᵀ)]] (regularized).
         """
-        active = [i for i, w in enumerate(weights) if w > 1e-6]
         out = [np.zeros(3) for _ in points]
+        active = [i for i, w in enumerate(weights) if w > 1e-6]
         if not active:
             return out
-        r = np.array([points[i] for i in active]) - com  # (k, 3)
-        w = np.array([weights[i] for i in active])
-        wr = w @ r
-        r2 = np.einsum("ki,ki->k", r, r)
-        gram = np.zeros((6, 6))
-        gram[:3, :3] = np.sum(w) * self._eye3
-        gram[3:, :3] = stance._skew(wr)
-        gram[:3, 3:] = gram[3:, :3].T
-        gram[3:, 3:] = float(w @ r2) * self._eye3 - (r.T * w) @ r
-        gram += _REGULARIZATION * (3.0 * np.sum(w) + 2.0 * float(w @ r2)) * self._eye6
-        lam = np.linalg.solve(gram, np.concatenate([force, moment]))
-        lf, lm = lam[:3], lam[3:]
-        # F_k = w_k (λ_F − r_k × λ_M)
-        across = np.stack([r[:, 1] * lm[2] - r[:, 2] * lm[1], r[:, 2] * lm[0] - r[:, 0] * lm[2],
-                           r[:, 0] * lm[1] - r[:, 1] * lm[0]], axis=1)
-        solution = w[:, None] * (lf - across)
+        # plain floats: a 6×6 system assembled from four feet, numpy's per-call cost dominates
+        arms = [(i, weights[i], *(points[i] - com).tolist()) for i in active]
+        sw = sx = sy = sz = s2 = mxx = mxy = mxz = myy = myz = mzz = 0.0
+        for _, w, x, y, z in arms:
+            sw += w
+            sx, sy, sz = sx + w * x, sy + w * y, sz + w * z
+            s2 += w * (x * x + y * y + z * z)
+            mxx, mxy, mxz = mxx + w * x * x, mxy + w * x * y, mxz + w * x * z
+            myy, myz, mzz = myy + w * y * y, myz + w * y * z, mzz + w * z * z
+        reg = _REGULARIZATION * (3.0 * sw + 2.0 * s2)
+        gram = np.array([
+            [sw + reg, 0.0, 0.0, 0.0, sz, -sy],
+            [0.0, sw + reg, 0.0, -sz, 0.0, sx],
+            [0.0, 0.0, sw + reg, sy, -sx, 0.0],
+            [0.0, -sz, sy, s2 - mxx + reg, -mxy, -mxz],
+            [sz, 0.0, -sx, -mxy, s2 - myy + reg, -myz],
+            [-sy, sx, 0.0, -mxz, -myz, s2 - mzz + reg],
+        ])
+        lam = np.linalg.solve(gram, np.concatenate([force, moment])).tolist()
+        lfx, lfy, lfz, lmx, lmy, lmz = lam
         mu = FRICTION_SHARE * self.params.foot_friction
-        for k, i in enumerate(active):
-            fx, fy, fz = (float(x) for x in solution[k])
-            fz = max(fz, 0.0)
-            tangential = float(np.hypot(fx, fy))
+        for i, w, x, y, z in arms:  # F = w (λ_F − r × λ_M), clipped to the friction pyramid
+            fx = w * (lfx - (y * lmz - z * lmy))
+            fy = w * (lfy - (z * lmx - x * lmz))
+            fz = max(w * (lfz - (x * lmy - y * lmx)), 0.0)
+            tangential = math.hypot(fx, fy)
             if tangential > mu * fz:
                 fx, fy = fx * mu * fz / tangential, fy * mu * fz / tangential
             out[i] = np.array([fx, fy, fz])

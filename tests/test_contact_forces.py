@@ -21,6 +21,7 @@ from legid.errors import OptionError
 from legid.model import RobotModel
 from legid.parameter_files import LimbParameters, load_parameters
 from legid.regressors import LimbRegressor
+from legid.schema import STANDARD_GRAVITY
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER16 = ROOT / "recorder" / "robots" / "paper16.urdf"
@@ -28,7 +29,7 @@ PAPER16 = ROOT / "recorder" / "robots" / "paper16.urdf"
 # ~eps/h ≈ 2e-10 m/rad.
 FINITE_DIFFERENCE = 1e-8
 ROUND_OFF = 1e-9
-WEIGHT_SHARE = 136.68 * 9.81 / 4  # [N] one foot's share of paper16's weight
+WEIGHT_SHARE = 136.68 * STANDARD_GRAVITY / 4  # [N] one foot's share of paper16's weight
 # With the true parameters the estimate differs from the truth only by the differentiation
 # filter (savgol on q, τ, IMU; the truth is unfiltered) and the 1 kHz contact transients left
 # after the 10 Hz low-pass: measured 0.1–2 N RMS vertical per 0.25 s on this 3 s ideal trot. 3 %
