@@ -108,8 +108,9 @@ class TrotController:
         self._gravity = np.array([0.0, 0.0, GRAVITY])
         self._cols = [np.array([self._sim_col[int(v)] for v in leg.v_index]) for leg in self.legs]
         self._setup_gains()
-        self._posture_gains = [(self.posture_kp[c], self.posture_kd[c], self.q_stand[c])
-                               for c in self._cols]
+        # contiguous index sets as slices (views, no copies in the control loop)
+        self._col_index = [_as_slice(c) for c in self._cols]
+        self._v_index = [_as_slice(leg.v_index) for leg in self.legs]
         self._start: FloatArray | None = None
         self._held: FloatArray | None = None
         self._step = 0
@@ -223,9 +224,10 @@ class TrotController:
         yaw = np.arctan2(world_from_base[1, 0], world_from_base[0, 0])
         rot_yaw = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
         w_sw = 2.0 * np.pi * SWING_HZ
-        for i, leg in enumerate(self.legs):
-            cols = self._cols[i]
-            jl = jacs[i][:, leg.v_index]
+        pull = (self.posture_kp * (self.q_stand - q) - self.posture_kd * dq).tolist()
+        for i in range(len(self.legs)):
+            cols, vi = self._col_index[i], self._v_index[i]
+            jl = jacs[i][:, vi]
             swing, s = self.schedule.swing(phases[i], amplitude)
             if swing:
                 if not self._was_swing[i]:
@@ -240,26 +242,22 @@ class TrotController:
                 v_foot = jacs[i] @ vp
                 cmd = self.lam[i] @ (w_sw * w_sw * (target - points[i])
                                      + 2.0 * w_sw * (v_target - v_foot))
-                tau[cols] = h[leg.v_index] + jl.T @ cmd
+                tau[cols] = h[vi] + jl.T @ cmd
             else:
-                tau[cols] = h[leg.v_index] - jl.T @ forces[i]
+                tau[cols] = h[vi] - jl.T @ forces[i]
             self._was_swing[i] = swing
-            if len(cols) > 3:
-                tau[cols] += self._posture(jl, self._posture_gains[i], q[cols], dq[cols])
+            if len(self._cols[i]) > 3:
+                tau[cols] += self._posture(jl, [pull[c] for c in self._cols[i]])
         return tau
 
     @staticmethod
-    def _posture(
-        jl: FloatArray, gains: tuple[FloatArray, FloatArray, FloatArray], q: FloatArray,
-        dq: FloatArray,
-    ) -> FloatArray:
-        """(4,) null-space posture torque of a 4-joint leg with (3, 4) Jacobian ``jl``.
+    def _posture(jl: FloatArray, pull: Sequence[float]) -> FloatArray:
+        """(4,) null-space part of the posture torques ``pull`` (4,) [N·m] of a 4-joint leg
+        with (3, 4) Jacobian ``jl``.
 
         The null space is 1-D: I − J⁺J = n nᵀ / |n|², n the signed 3×3 minors of J (the
         generalized cross product of its rows), here in plain floats.
         """
-        kp, kd, q_stand = gains
-        pull = (kp * (q_stand - q) - kd * dq).tolist()
         (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = jl.tolist()
         n = (a1 * (b2 * c3 - b3 * c2) - a2 * (b1 * c3 - b3 * c1) + a3 * (b1 * c2 - b2 * c1),
              -(a0 * (b2 * c3 - b3 * c2) - a2 * (b0 * c3 - b3 * c0) + a3 * (b0 * c2 - b2 * c0)),
@@ -364,6 +362,14 @@ class TrotController:
             "q_stand": self.q_stand.tolist(),
             "pairs": {leg.name: self.schedule.offsets[i] for i, leg in enumerate(self.legs)},
         }
+
+
+def _as_slice(index: NDArray[np.intp]) -> slice | NDArray[np.intp]:
+    """A slice for consecutive indices (a view when indexing), else the indices."""
+    start = int(index[0])
+    if np.array_equal(index, np.arange(start, start + len(index))):
+        return slice(start, start + len(index))
+    return index
 
 
 __all__ = ["TrotController"]
