@@ -23,6 +23,7 @@ the log carries only the sensors.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -103,10 +104,13 @@ class TrotController:
         self.schedule = GaitSchedule(self.params, [f[0] * f[1] > 0 for f in feet])
         self._vi = self.joints.v_index
         self._sim_col = self.joints.column
-        self._eye4 = np.eye(4)
+        self._eye3, self._eye6 = np.eye(3), np.eye(6)
         self._gravity = np.array([0.0, 0.0, GRAVITY])
         self._cols = [np.array([self._sim_col[int(v)] for v in leg.v_index]) for leg in self.legs]
         self._setup_gains()
+        # contiguous index sets as slices (views, no copies in the control loop)
+        self._col_index = [_as_slice(c) for c in self._cols]
+        self._v_index = [_as_slice(leg.v_index) for leg in self.legs]
         self._start: FloatArray | None = None
         self._held: FloatArray | None = None
         self._step = 0
@@ -139,6 +143,19 @@ class TrotController:
             self.posture_kd[cols] = diag * 2.0 * w
 
     # ------------------------------------------------------------------ control
+    def due(self) -> bool:
+        """True when the next :meth:`torque` call updates the law (it needs the base state);
+        otherwise :meth:`hold` gives the same torque without it."""
+        return self._held is None or self._step % CONTROL_DIVIDER == 0
+
+    def hold(self, dq: FloatArray) -> FloatArray:
+        """Motor torques (J,) [N·m] of a step between two updates: the held law plus the
+        friction feed-forward at the joint velocities ``dq`` (J,) [rad/s]."""
+        if self._held is None:
+            raise SimulationError("the trot controller holds a torque before its first update")
+        self._step += 1
+        return self._held + self._friction(dq)
+
     def torque(
         self,
         t: float,
@@ -159,13 +176,15 @@ class TrotController:
             velocity, omega: (3,) its origin's linear [m/s] and angular [rad/s] velocity in the
                 world.
         """
-        fv, fc, fo = self.friction
-        friction = fv * dq + fc * np.sign(dq) + fo
+        if not self.due():
+            return self.hold(dq)
         self._step += 1
-        if self._held is not None and (self._step - 1) % CONTROL_DIVIDER:
-            return self._held + friction
         self._held = self._control(t, q, dq, position, world_from_base, velocity, omega)
-        return self._held + friction
+        return self._held + self._friction(dq)
+
+    def _friction(self, dq: FloatArray) -> FloatArray:
+        fv, fc, fo = self.friction
+        return fv * dq + fc * np.sign(dq) + fo
 
     def _control(
         self, t: float, q: FloatArray, dq: FloatArray, position: FloatArray,
@@ -174,13 +193,13 @@ class TrotController:
         """The whole-body law without the friction feed-forward (see :meth:`torque`)."""
         free, data = self.free, self.data
         qp = self.joints.config(q, position, world_from_base)
-        vp = np.zeros(free.nv)
+        vp = np.empty(free.nv)
         vp[:3] = world_from_base.T @ velocity
         vp[3:6] = world_from_base.T @ omega
         vp[self._vi] = dq
-        pin.forwardKinematics(free, data, qp, vp)
         pin.computeJointJacobians(free, data, qp)
         pin.updateFramePlacements(free, data)
+        points, jacs = self._contacts()
         h = pin.nonLinearEffects(free, data, qp, vp)
         com = pin.centerOfMass(free, data, qp, vp)
         vcom = np.array(data.vcom[0])
@@ -199,22 +218,16 @@ class TrotController:
         wr = 2.0 * np.pi * ATTITUDE_HZ
         e_r = pin.log3(self._r_des @ world_from_base.T)
         moment = self.inertia @ (wr * wr * e_r - 2.0 * wr * omega)
-        # feet
-        points = []
-        jacs = []
-        for leg in self.legs:
-            point, jac = stance.contact_point(free, data, leg)
-            points.append(point)
-            jacs.append(jac)
-        weights = np.array([self.schedule.load(ph, amplitude) for ph in phases])
+        weights = [self.schedule.load(ph, amplitude) for ph in phases]
         forces = self._distribute(force, moment, com, points, weights)
         tau = np.zeros(len(self.names))
         yaw = np.arctan2(world_from_base[1, 0], world_from_base[0, 0])
         rot_yaw = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
         w_sw = 2.0 * np.pi * SWING_HZ
-        for i, leg in enumerate(self.legs):
-            cols = self._cols[i]
-            jl = jacs[i][:, leg.v_index]
+        pull = (self.posture_kp * (self.q_stand - q) - self.posture_kd * dq).tolist()
+        for i in range(len(self.legs)):
+            cols, vi = self._col_index[i], self._v_index[i]
+            jl = jacs[i][:, vi]
             swing, s = self.schedule.swing(phases[i], amplitude)
             if swing:
                 if not self._was_swing[i]:
@@ -229,15 +242,43 @@ class TrotController:
                 v_foot = jacs[i] @ vp
                 cmd = self.lam[i] @ (w_sw * w_sw * (target - points[i])
                                      + 2.0 * w_sw * (v_target - v_foot))
-                tau[cols] = h[leg.v_index] + jl.T @ cmd
+                tau[cols] = h[vi] + jl.T @ cmd
             else:
-                tau[cols] = h[leg.v_index] - jl.T @ forces[i]
+                tau[cols] = h[vi] - jl.T @ forces[i]
             self._was_swing[i] = swing
-            if len(cols) > 3:
-                null = self._eye4 - jl.T @ np.linalg.solve(jl @ jl.T, jl)
-                tau[cols] += null.T @ (self.posture_kp[cols] * (self.q_stand[cols] - q[cols])
-                                       - self.posture_kd[cols] * dq[cols])
+            if len(self._cols[i]) > 3:
+                tau[cols] += self._posture(jl, [pull[c] for c in self._cols[i]])
         return tau
+
+    @staticmethod
+    def _posture(jl: FloatArray, pull: Sequence[float]) -> FloatArray:
+        """(4,) null-space part of the posture torques ``pull`` (4,) [N·m] of a 4-joint leg
+        with (3, 4) Jacobian ``jl``.
+
+        The null space is 1-D: I − J⁺J = n nᵀ / |n|², n the signed 3×3 minors of J (the
+        generalized cross product of its rows), here in plain floats.
+        """
+        (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = jl.tolist()
+        n = (a1 * (b2 * c3 - b3 * c2) - a2 * (b1 * c3 - b3 * c1) + a3 * (b1 * c2 - b2 * c1),
+             -(a0 * (b2 * c3 - b3 * c2) - a2 * (b0 * c3 - b3 * c0) + a3 * (b0 * c2 - b2 * c0)),
+             a0 * (b1 * c3 - b3 * c1) - a1 * (b0 * c3 - b3 * c0) + a3 * (b0 * c1 - b1 * c0),
+             -(a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)))
+        scale = sum(x * y for x, y in zip(n, pull, strict=True)) / sum(x * x for x in n)
+        return np.array([x * scale for x in n])
+
+    def _contacts(self) -> tuple[list[FloatArray], list[FloatArray]]:
+        """Every leg's (3,) contact point and (3, nv) its Jacobian (``stance.contact_point``),
+        after the kinematics of :meth:`_control`."""
+        free, data = self.free, self.data
+        points, jacs = [], []
+        for leg in self.legs:
+            placement = data.oMf[leg.frame]
+            arm = placement.rotation @ leg.sphere_center
+            arm[2] -= leg.radius
+            points.append(placement.translation + arm)
+            jac = pin.getFrameJacobian(free, data, leg.frame, pin.LOCAL_WORLD_ALIGNED)
+            jacs.append(jac[:3] - stance._skew(arm) @ jac[3:])
+        return points, jacs
 
     def _begin(self, com: FloatArray, world_from_base: FloatArray) -> FloatArray:
         """Fix the heading and the body gains at the first step; return the start point."""
@@ -265,32 +306,47 @@ class TrotController:
 
     def _distribute(
         self, force: FloatArray, moment: FloatArray, com: FloatArray,
-        points: list[FloatArray], weights: FloatArray,
+        points: list[FloatArray], weights: Sequence[float],
     ) -> list[FloatArray]:
-        """Per-foot ground forces (3,) [N] sharing the wrench among the loaded feet."""
-        active = [i for i, w in enumerate(weights) if w > 1e-6]
+        """Per-foot ground forces (3,) [N] sharing the wrench among the loaded feet.
+
+        With A_k = [I; [r_k]×] (r_k the foot from the centre of mass), the forces
+        F_k = w_k A_kᵀ λ solve Σ A_k F_k = (force, moment) with the Gram matrix
+        Σ w_k A_k A_kᵀ = [[Σw I, −[Σ w r]×], [[Σ w r]×, Σ w (|r|² I − r rᵀ)]] (regularized).
+        """
         out = [np.zeros(3) for _ in points]
+        active = [i for i, w in enumerate(weights) if w > 1e-6]
         if not active:
             return out
-        a = np.zeros((6, 3 * len(active)))
-        wdiag = np.zeros(3 * len(active))
-        for k, i in enumerate(active):
-            a[:3, 3 * k:3 * k + 3] = np.eye(3)
-            a[3:, 3 * k:3 * k + 3] = stance._skew(points[i] - com)
-            wdiag[3 * k:3 * k + 3] = weights[i]
-        b = np.concatenate([force, moment])
-        aw = a * wdiag[None, :]
-        gram = aw @ a.T
-        gram += _REGULARIZATION * np.trace(gram) * np.eye(6)
-        solution = wdiag * (a.T @ np.linalg.solve(gram, b))
+        # plain floats: a 6×6 system assembled from four feet, numpy's per-call cost dominates
+        arms = [(i, weights[i], *(points[i] - com).tolist()) for i in active]
+        sw = sx = sy = sz = s2 = mxx = mxy = mxz = myy = myz = mzz = 0.0
+        for _, w, x, y, z in arms:
+            sw += w
+            sx, sy, sz = sx + w * x, sy + w * y, sz + w * z
+            s2 += w * (x * x + y * y + z * z)
+            mxx, mxy, mxz = mxx + w * x * x, mxy + w * x * y, mxz + w * x * z
+            myy, myz, mzz = myy + w * y * y, myz + w * y * z, mzz + w * z * z
+        reg = _REGULARIZATION * (3.0 * sw + 2.0 * s2)
+        gram = np.array([
+            [sw + reg, 0.0, 0.0, 0.0, sz, -sy],
+            [0.0, sw + reg, 0.0, -sz, 0.0, sx],
+            [0.0, 0.0, sw + reg, sy, -sx, 0.0],
+            [0.0, -sz, sy, s2 - mxx + reg, -mxy, -mxz],
+            [sz, 0.0, -sx, -mxy, s2 - myy + reg, -myz],
+            [-sy, sx, 0.0, -mxz, -myz, s2 - mzz + reg],
+        ])
+        lam = np.linalg.solve(gram, np.concatenate([force, moment])).tolist()
+        lfx, lfy, lfz, lmx, lmy, lmz = lam
         mu = FRICTION_SHARE * self.params.foot_friction
-        for k, i in enumerate(active):
-            f = solution[3 * k:3 * k + 3].copy()
-            f[2] = max(f[2], 0.0)
-            tangential = float(np.hypot(f[0], f[1]))
-            if tangential > mu * f[2]:
-                f[:2] *= mu * f[2] / tangential
-            out[i] = f
+        for i, w, x, y, z in arms:  # F = w (λ_F − r × λ_M), clipped to the friction pyramid
+            fx = w * (lfx - (y * lmz - z * lmy))
+            fy = w * (lfy - (z * lmx - x * lmz))
+            fz = max(w * (lfz - (x * lmy - y * lmx)), 0.0)
+            tangential = math.hypot(fx, fy)
+            if tangential > mu * fz:
+                fx, fy = fx * mu * fz / tangential, fy * mu * fz / tangential
+            out[i] = np.array([fx, fy, fz])
         return out
 
     def describe(self) -> dict[str, Any]:
@@ -306,6 +362,14 @@ class TrotController:
             "q_stand": self.q_stand.tolist(),
             "pairs": {leg.name: self.schedule.offsets[i] for i, leg in enumerate(self.legs)},
         }
+
+
+def _as_slice(index: NDArray[np.intp]) -> slice | NDArray[np.intp]:
+    """A slice for consecutive indices (a view when indexing), else the indices."""
+    start = int(index[0])
+    if np.array_equal(index, np.arange(start, start + len(index))):
+        return slice(start, start + len(index))
+    return index
 
 
 __all__ = ["TrotController"]
