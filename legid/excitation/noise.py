@@ -30,6 +30,7 @@ from legid.base_parameters import BaseParameters
 from legid.options import DEFAULT_MIN_SPEED
 from legid.regressors import BaseMotion, LimbRegressor
 from legid.sample_selection import (
+    CROSS_MARGIN_FRACTION,
     MARGIN_FRACTION,
     RELAX_BELOW,
     SELECTION_LEVELS,
@@ -50,25 +51,30 @@ ANALYSIS_MARGIN_S = 0.25
 
 def analysis_kept(dq: FloatArray, rate_hz: float, *, periodic: bool = False
                   ) -> NDArray[np.bool_]:
-    """(T,) the samples of velocities ``dq`` (T, n) [rad/s] that ``legid-analyze`` keeps: every
-    joint's filtered q̇ faster than its default `min_speed`, :data:`ANALYSIS_MARGIN_S` away from
-    slower samples, the margin relaxed as the analysis relaxes it when fewer than
-    :data:`legid.sample_selection.RELAX_BELOW` remain (``periodic``: ``dq`` is one period of a
-    periodic motion)."""
-    T = dq.shape[0]
+    """(T, n) the rows of velocities ``dq`` (T, n) [rad/s] that ``legid-analyze`` keeps, per
+    joint: that joint's filtered q̇ faster than its default `min_speed`,
+    :data:`ANALYSIS_MARGIN_S` away from its slower samples and the share
+    :data:`legid.sample_selection.CROSS_MARGIN_FRACTION` of that from the other joints'
+    reversals, the margin relaxed per joint as the analysis relaxes it when fewer than
+    :data:`legid.sample_selection.RELAX_BELOW` remain (``periodic``: ``dq`` is one period)."""
+    T, n = dq.shape
     signal = np.vstack([dq, dq, dq]) if periodic else np.asarray(dq, dtype=np.float64)
     if signal.shape[0] > rate_hz * SensorNoise.window_s:  # the analysis' filtered q̇
         signal = smooth(signal, rate_hz, SavgolSettings(window_s=SensorNoise.window_s))
-    kept = np.ones(T, dtype=bool)
+    out = np.ones((T, n), dtype=bool)
+    done = np.zeros(n, dtype=bool)
     for level in SELECTION_LEVELS:
-        if level == "every":
+        if level == "every" or done.all():
             break
         margin = int(np.ceil(MARGIN_FRACTION[level] * ANALYSIS_MARGIN_S * rate_hz))
-        kept = moving_samples(signal, min_speed=DEFAULT_MIN_SPEED, margin=margin)
+        cross = int(np.ceil(CROSS_MARGIN_FRACTION * margin))
+        kept = moving_samples(signal, min_speed=DEFAULT_MIN_SPEED, margin=margin,
+                              cross_margin=cross)
         kept = kept[T:2 * T] if periodic else kept
-        if kept.mean() >= RELAX_BELOW:
-            return kept
-    return np.ones(T, dtype=bool)
+        for j in np.flatnonzero(~done):
+            if kept[:, j].mean() >= RELAX_BELOW:
+                out[:, j], done[j] = kept[:, j], True
+    return out
 
 
 def filtered(q: FloatArray, rate_hz: float) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -188,7 +194,8 @@ def sensor_covariance(
 ) -> FloatArray:
     """(n_b, n_b) predicted covariance of ``direct``'s base parameters from the exact motion
     (q, q̇, q̈ (N, n) [rad, rad/s, rad/s²] and ``motion`` on a regular grid of ``rate_hz``),
-    identified from the samples ``kept`` (N,), with true base parameters ``theta`` (n_b,).
+    identified from the rows ``kept`` (N,) or per joint (N, n), with true base parameters
+    ``theta`` (n_b,).
     The products Wᵀ J (smooth in time) are computed every ``stride`` samples and interpolated."""
     noise = noise or SensorNoise()
     N = q.shape[0]
@@ -200,14 +207,15 @@ def sensor_covariance(
     k = np.arange(N)
 
     def fine(x: FloatArray) -> FloatArray:
-        """(N, ...) of values (C, ...) on the coarse samples, interpolated, zero where not kept."""
+        """(N, ...) of values (C, ...) on the coarse samples, interpolated."""
         flat = x.reshape(coarse.size, -1)
         out = np.stack([np.interp(k, coarse, flat[:, c]) for c in range(flat.shape[1])], axis=1)
-        return np.asarray(out.reshape(N, *x.shape[1:]) * kept.reshape(N, *([1] * (x.ndim - 1))))
+        return np.asarray(out.reshape(N, *x.shape[1:]))
 
-    W = fine(Wc)  # (N, n, n_b)
+    mask = kept[:, None] if kept.ndim == 1 else kept
+    W = fine(Wc) * mask[:, :, None]  # (N, n, n_b), each joint's rows where it is kept
     A = np.einsum("knb,knc->bc", W, W)
-    u = {key: fine(np.einsum("knb,kn->kb", Wc, value)) for key, value in J.items()}  # (N, n_b)
+    u = {key: np.einsum("knb,kn->kb", W, fine(value)) for key, value in J.items()}  # (N, n_b)
     h = _kernels(noise, rate_hz)
 
     def spread(terms: list[tuple[FloatArray, FloatArray]]) -> FloatArray:

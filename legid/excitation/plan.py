@@ -297,9 +297,13 @@ def _predict_series(regressor: LimbRegressor, base: BaseParameters, series: Four
     the analysis keeps only)."""
     t = np.arange(max(2, round(series.period_s * settings.rate_hz))) / settings.rate_hz
     q, dq, ddq = series.evaluate(t)
-    rows, share = analysis_rows(dq, settings.rate_hz, _PREDICTION_ROWS, periodic=True)
+    rows, mask, share = analysis_rows(dq, settings.rate_hz, _PREDICTION_ROWS, periodic=True)
     W_b = base.reduce(regressor.inverse_dynamics(q[rows], dq[rows], ddq[rows], body(t[rows])))
-    return predict(W_b, values, identification_samples=share * settings.identification_samples,
+    W_b = W_b * mask[:, :, None]
+    any_share = rows.size and float(np.mean(analysis_kept(dq, settings.rate_hz,
+                                                          periodic=True).any(axis=1)))
+    return predict(W_b, values,
+                   identification_samples=any_share * settings.identification_samples,
                    torque_noise=settings.torque_noise, kept_share=share)
 
 
@@ -348,12 +352,14 @@ def predict_motion(
         regressor = LimbRegressor(model, name)
         base = (bases or {}).get(name) or structural_base_parameters(regressor, moving_base=False)
         q, dq, ddq = (a[:n_id] for a in trajectory.columns(limb.joints))
-        rows, share = analysis_rows(dq, rate, _PREDICTION_ROWS, periodic=False)
+        rows, mask, share = analysis_rows(dq, rate, _PREDICTION_ROWS, periodic=False)
         W = regressor.inverse_dynamics(q[rows], dq[rows], ddq[rows], body(trajectory.t_s[rows]))
+        W = W * mask[:, :, None]
+        any_share = float(np.mean(analysis_kept(dq, rate).any(axis=1)))
         standard = model.standard_parameters()
         delta = np.array([standard.get(p, 0.0) for p in regressor.parameter_names])
         out[name] = predict(base.reduce(W), base.values(delta),
-                            identification_samples=share * settings.identification_samples,
+                            identification_samples=any_share * settings.identification_samples,
                             torque_noise=settings.torque_noise, kept_share=share,
                             sensor_errors=(sensor_errors(model, name, base, trajectory,
                                                          settings, body)
@@ -381,14 +387,17 @@ def sensor_errors(model: RobotModel, limb: str, base: BaseParameters, trajectory
 
 
 def analysis_rows(dq: FloatArray, rate_hz: float, most: int, *, periodic: bool
-                  ) -> tuple[NDArray[np.intp], float]:
+                  ) -> tuple[NDArray[np.intp], NDArray[np.bool_], float]:
     """Up to ``most`` sample indices, evenly spread over the samples of velocities ``dq``
-    (T, n) [rad/s] that ``legid-analyze`` keeps (:func:`legid.excitation.noise.analysis_kept`),
-    and the share kept."""
-    index = np.flatnonzero(analysis_kept(dq, rate_hz, periodic=periodic))
-    share = index.size / max(1, dq.shape[0])
+    (T, n) [rad/s] where ``legid-analyze`` keeps some joint's row
+    (:func:`legid.excitation.noise.analysis_kept`), the per-joint mask (len, n) of those
+    samples, and the share of rows kept."""
+    kept = analysis_kept(dq, rate_hz, periodic=periodic)
+    index = np.flatnonzero(kept.any(axis=1))
+    share = float(kept.mean())
     if index.size == 0:
-        return np.arange(min(2, dq.shape[0])), 0.0
+        rows = np.arange(min(2, dq.shape[0]))
+        return rows, np.zeros((rows.size, dq.shape[1]), dtype=bool), 0.0
     pick = np.unique(np.linspace(0, index.size - 1, min(index.size, most)).round()
                      .astype(np.intp))
-    return index[pick], share
+    return index[pick], kept[index[pick]], share
