@@ -274,16 +274,18 @@ def test_joints_of_a_limb_reverse_together_and_keep_the_speed_floor(
 
 def test_free_series_keep_far_fewer_samples_for_the_analysis() -> None:
     """Without the shared reversals the optimized series reverse anywhere: the share of the
-    samples `legid-analyze` keeps (every joint faster than 0.02 rad/s, 0.25 s away from slower
-    samples, relaxed as the analysis relaxes it) falls below the synchronized design's."""
+    rows `legid-analyze` keeps (each joint's where it is faster than 0.02 rad/s, 0.25 s away
+    from its slower samples, relaxed as the analysis relaxes it) falls below the synchronized
+    design's. (With the per-joint selection the gap is smaller than with every joint moving:
+    51 % against 68 % here, 2–8 % against 65 % before.)"""
     model = _model(PAPER16)
     settings = ExcitationSettings(duration_s=10.0, starts=1, time_budget_s=20.0)
     sync = design_excitation(model, settings, limbs=["LF"]).limbs["LF"].prediction
     free_settings = ExcitationSettings(duration_s=10.0, starts=1, time_budget_s=20.0,
                                        synchronized=False)
     free = design_excitation(model, free_settings, limbs=["LF"]).limbs["LF"].prediction
-    assert sync.kept_share > 0.5
-    assert free.kept_share < 0.75 * sync.kept_share
+    assert sync.kept_share > 0.6
+    assert free.kept_share < 0.9 * sync.kept_share
 
 
 def test_sensor_prediction_reduces_to_the_torque_noise_bound() -> None:
