@@ -62,8 +62,8 @@ def test_defaults_analyze_the_panda_with_gaz_base_count(logs: dict[str, Path]) -
     assert np.all(limb.joint_moving_fraction > 0.3)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14's target missed by the defaults: 3.02 % "
-                   "(fv, fc; a quarter of the selection margin); 2.92 % with fv, fc, fo "
+@pytest.mark.xfail(strict=True, reason="issue 14's target missed by the defaults: 3.08 % "
+                   "(fv, fc; per-joint rows); 2.92 % with fv, fc, fo before them "
                    "(docs/results.md, Real data)")
 def test_validation_on_the_last_quarter(logs: dict[str, Path], tmp_path: Path) -> None:
     params = tmp_path / "ident.json"
