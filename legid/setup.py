@@ -324,9 +324,11 @@ def selection_levels(survey: Survey, setup: Setup
     (``legid.sample_selection.relaxed_levels``) and, when some joint's are relaxed, the warning
     that says so."""
     out: dict[str, tuple[tuple[SelectionLevel, ...], str | None]] = {}
-    margin_s = setup.settings.support_s()
     windows = setup.options.sample_windows or {}
     for limb in setup.limbs:
+        filters = [setup.joint_settings[setup.joint_names.index(j)] for j in limb.joints
+                   if setup.joint_settings and j in setup.joint_names] or [setup.settings]
+        margin_s = max(f.support_s() for f in filters)  # the limb's filter's half-support
         kept = survey.kept(limb.name, setup.n_identification)
         # Samples chosen by time windows (the swing phases, the user's) are not relaxed: a
         # window's edges are where the excluded motion (the stance's contact) begins.
