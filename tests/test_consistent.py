@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+import scipy.optimize
 
 import legid
 from benchmarks.bench_consistent import REALISTIC_IMU_BIAS, cad_prior, prior_urdf
@@ -18,6 +19,7 @@ from legid.identification import LimbAccumulator, solve_direct
 from legid.identification.consistent import (
     WEIGHT_RANGE,
     ConsistentResult,
+    choose_weight,
     reduced_system,
     solve_consistent,
 )
@@ -35,6 +37,7 @@ from legid.io import read_recording
 from legid.model import RobotModel
 from legid.options import AnalysisOptions
 from legid.sample_selection import usable_samples
+from legid.schema import INERTIAL_PARAMETER_SUFFIXES
 
 ROOT = Path(__file__).resolve().parents[1]
 IDEAL = ROOT / "recordings" / "paper16_hang.mcap"
@@ -233,26 +236,71 @@ def test_imu_bias_term_enters_consistent_errors(realistic: Analysis, cad_urdf: P
 
 
 def test_weight_rule(realistic: Analysis, realistic_cad: ConsistentResult) -> None:
-    """Recomputed independently: at the chosen λ the base parameters are within one standard
-    error (RMS) of the least-regularized fit, at 10 λ they are not."""
+    """Recomputed independently, with the conic solver: at the chosen λ the data term rises
+    above its least-regularized value by at most n·κ (the base parameters within one standard
+    error, RMS over their confidence ellipsoid's principal directions), at 1.1 λ by more."""
     choice = realistic_cad.weight
     acc = identification_rows(realistic, "LF")
     base = realistic.limbs["LF"].base
     K = base.combination
     n_rows = acc.n_samples * acc.n_joints
-    assert choice.rule == "rms_shift"
+    assert choice.rule == "shift_bound"
     assert WEIGHT_RANGE[0] * n_rows < choice.weight < WEIGHT_RANGE[1] * n_rows
     rows = weighted_rows(acc)
     layout = StandardLayout.from_names(base.standard_names)
     program = ConvexProgram(layout, realistic_cad.prior, *reduced_system(rows.A, rows.b, K))
-    reference = K @ program.solve(WEIGHT_RANGE[0] * n_rows)
-    sigma = solve_direct(acc, base.names).std_errors
+    direct = solve_direct(acc, base.names)
+    sigma = direct.std_errors
+    # κ from direct's own iid errors (unit-variance weighted residuals: σ² = diag (AᵀA)⁻¹).
+    iid = np.sqrt(np.diag(np.linalg.inv(rows.A.T @ rows.A)))
+    threshold = sigma.size * np.median((sigma / iid) ** 2)
+    floor = np.sum((program.R @ program.solve(WEIGHT_RANGE[0] * n_rows) - program.c) ** 2)
 
-    def shift(weight: float) -> float:
-        return float(np.sqrt(np.mean(((K @ program.solve(weight) - reference) / sigma) ** 2)))
+    def rise(weight: float) -> float:
+        return float(np.sum((program.R @ program.solve(weight) - program.c) ** 2) - floor)
 
-    assert shift(choice.weight) <= 1.0 + 1e-3
-    assert shift(10 * choice.weight) > 1.0
+    assert rise(choice.weight) <= threshold * (1 + 1e-3)
+    assert rise(1.1 * choice.weight) > threshold
+    assert choice.shift == pytest.approx(np.sqrt(rise(choice.weight) / threshold), rel=1e-3)
+
+
+def test_weight_rule_on_a_body_seen_through_its_mass() -> None:
+    """One body whose rows see only its mass (data w·(m − m_d)², standard error σ): the
+    divergence minimized over the unseen parameters is r − log r − 1 in r = m/m₀ (J⁻¹ = J₀⁻¹ +
+    μ e₄e₄ᵀ), so θ(λ) has m solving 2w(m − m_d) + λ(1/m₀ − 1/m) = 0, and the rule's λ is the one
+    whose m has w(m − m_d)² = w(m_ref − m_d)² + wσ² (n = 1, κ = wσ²)."""
+    w, m_d, sigma = 1e4, 2.0, 0.05
+    rng = np.random.default_rng(3)
+    prior = random_body(rng)
+    prior = prior / prior[0]  # m₀ = 1 kg (a scaled body is a body)
+    m0 = prior[0]
+    names = tuple(f"body.{s}" for s in INERTIAL_PARAMETER_SUFFIXES)
+    layout = StandardLayout.from_names(names)
+    R = np.zeros((10, 10))
+    R[0, 0] = np.sqrt(w)
+    c = np.zeros(10)
+    c[0] = np.sqrt(w) * m_d
+    program = ConvexProgram(layout, prior, R, c)
+    K = np.eye(10)[:1]
+    n_rows = 1000
+
+    def weight_of(m: float) -> float:
+        return 2 * w * (m_d - m) / (1 / m0 - 1 / m)
+
+    low = WEIGHT_RANGE[0] * n_rows
+    m_ref = scipy.optimize.brentq(lambda m: weight_of(m) - low, m0 + 1e-9, m_d)
+    m_star = m_d - np.sqrt((m_ref - m_d) ** 2 + sigma**2)
+    expected = weight_of(m_star)
+    theta_ref = program.solve(low)
+    assert theta_ref[0] == pytest.approx(m_ref, rel=1e-6)
+    choice, theta = choose_weight(program, K, np.array([sigma]), np.array([[w]]), n_rows,
+                                  theta_ref)
+    # Six bisections of a decade: within a factor 10^(1/64) below the exact λ.
+    assert expected / 10 ** (1 / 64) <= choice.weight <= expected * (1 + 1e-6)
+    assert choice.shift <= 1.0 and choice.shift > 0.9
+    assert theta[0] == pytest.approx(scipy.optimize.brentq(
+        lambda m: weight_of(m) - choice.weight, m0 + 1e-9, m_d), rel=1e-6)
+    assert check_body(theta).consistent
 
 
 def test_jackknife_replicate_is_the_solvers_solution(

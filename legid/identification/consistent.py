@@ -12,17 +12,23 @@ rows. The problem (``legid.identification.consistent_problem``)::
 with d the entropic (log-det) divergence of Lee, Wensing & Park (T-RO 2020) and θ₀ the prior
 (the URDF's values). Every body of every estimate is physically consistent.
 
-**The weight λ is chosen from the data**: the largest λ for which the base parameters stay, in
-RMS over the identifiable ones, within one standard error (direct's jackknife errors σ_i) of
-the least-regularized consistent fit (λ_min, which equals direct's estimate wherever that is
-itself consistent)::
+**The weight λ is chosen from the data**: the largest λ for which the base parameters stay
+within one standard error of the least-regularized consistent fit θ(λ_min) (which equals
+direct's estimate wherever that is itself consistent), RMS over the principal directions of
+their confidence ellipsoid. With the data term D(θ) = ||Rθ − c||² (χ² units of the weighted
+residuals, i.e. the iid metric of the base parameters) and n identifiable base parameters::
 
-    s(λ) = sqrt(mean_i ((x_i(λ) − x_i(λ_min)) / σ_i)²) ≤ 1.
+    D(θ(λ)) − D(θ(λ_min)) ≤ n·κ,   κ = median_i (σ_i / σ_iid,i)²,
 
-Below that weight the prior decides only what the data cannot tell (the base parameters move
-by less than their noise); above it the prior would start to override the data. λ is searched
-from λ_max = 1e4·(rows) down by decades and refined by bisection in log λ (λ in χ² units of the
-weighted residuals; "rows" = joints × samples). λ_min = 1e-6·(rows).
+σ_i direct's jackknife standard errors, σ_iid,i its iid ones (κ > 1: filtered residuals are
+correlated). It is the trust-region view of Lee, Wensing & Park: θ(λ) is the body set closest
+to the prior (in divergence) whose fit is worse than the best consistent one by at most n·κ,
+and λ the constraint's multiplier. Unlike an RMS over the base parameters one by one, the
+rule does not let the prior move one well-determined combination (one joint's torque) by many
+standard errors while others stay; and D rises monotonically with λ, so the search is a
+bisection. λ is searched from λ_max = 1e4·(rows) down by decades and refined by bisection in
+log λ, every θ(λ) a Newton solve warm-started from the previous one (λ in χ² units; "rows" =
+joints × samples). λ_min = 1e-6·(rows) is solved by the conic solver.
 
 **Standard errors**: the delete-a-batch jackknife over the accumulator's batches, as for the
 other methods (``legid.identification.uncertainty``), with λ and the weights fixed at their
@@ -72,9 +78,10 @@ FloatArray = NDArray[np.float64]
 METHOD = "consistent"
 #: Search range of λ, relative to the number of rows (joints × samples).
 WEIGHT_RANGE = (1e-6, 1e4)
-#: RMS shift of the base parameters (in standard errors) allowed by the weight rule.
+#: Shift of the base parameters the weight rule allows, in standard errors (module doc).
 MAX_SHIFT = 1.0
-_BISECTIONS = 3
+RULE = "shift_bound"
+_BISECTIONS = 6
 #: A prior body whose smallest pseudo-inertia eigenvalue is below this fraction of the largest
 #: is replaced by a nearby consistent body (see :func:`usable_prior`).
 _PRIOR_MIN_RATIO = 1e-9
@@ -184,46 +191,61 @@ def reduced_system(A: FloatArray, b: FloatArray, K: FloatArray) -> tuple[FloatAr
     return np.ascontiguousarray(factor[:p, :p]), np.ascontiguousarray(factor[:p, p])
 
 
-def choose_weight(program: ConvexProgram, K: FloatArray, sigma: FloatArray, n_rows: int,
-                  theta_ref: FloatArray) -> tuple[WeightChoice, FloatArray]:
-    """λ by the RMS-shift rule (module doc) and θ at that λ (before the Newton polish), given
-    the least-regularized fit ``theta_ref`` (at λ_min)."""
+def shift_threshold(gram: FloatArray, sigma: FloatArray) -> float:
+    """τ = n·κ (χ² units): the data-term rise of a shift of the n base parameters by one of
+    their standard errors ``sigma`` (n,), RMS over the principal directions of the data's
+    information matrix ``gram`` (n, n) (AᵀA of the weighted rows, whose inverse is the iid
+    covariance); κ = median_i (σ_i / σ_iid,i)² calibrates the iid errors to ``sigma``
+    (the residuals of filtered signals are correlated: κ > 1)."""
+    iid = np.sqrt(np.clip(np.diag(np.linalg.pinv(gram, hermitian=True)), 0.0, None))
+    ratio = (sigma / np.where(iid > 0, iid, np.inf)) ** 2
+    return float(sigma.size * np.median(ratio))
+
+
+def choose_weight(program: ConvexProgram, K: FloatArray, sigma: FloatArray, gram: FloatArray,
+                  n_rows: int, theta_ref: FloatArray) -> tuple[WeightChoice, FloatArray]:
+    """λ by the shift rule (module doc) and θ at that λ, given the least-regularized fit
+    ``theta_ref`` (at λ_min), direct's standard errors ``sigma`` (n_b,) and the information
+    matrix ``gram`` (n_b, n_b) of the weighted rows. Every θ(λ) is a Newton solve warm-started
+    from the previous one: from the prior at λ_max down by decades, then bisection in log λ
+    (the data term rises monotonically with λ)."""
     low, high = (r * max(n_rows, 1) for r in WEIGHT_RANGE)
-    usable = np.isfinite(sigma) & (sigma > 0)
-    if not usable.any():
+    usable = np.flatnonzero(np.isfinite(sigma) & (sigma > 0))
+    if not usable.size:
         return WeightChoice(low, 0.0, 0.0, ((low, 0.0),), "no_errors"), theta_ref
-    x_ref = K[usable] @ theta_ref
+    threshold = MAX_SHIFT**2 * shift_threshold(gram[np.ix_(usable, usable)], sigma[usable])
+    floor = float(np.sum((program.R @ theta_ref - program.c) ** 2))
 
     def shifts(theta: FloatArray) -> tuple[float, float]:
-        z = (K[usable] @ theta - x_ref) / sigma[usable]
-        return float(np.sqrt(np.mean(z**2))), float(np.max(np.abs(z)))
+        rise = max(float(np.sum((program.R @ theta - program.c) ** 2)) - floor, 0.0)
+        z = (K[usable] @ (theta - theta_ref)) / sigma[usable]
+        return MAX_SHIFT * float(np.sqrt(rise / threshold)), float(np.max(np.abs(z)))
 
-    path: list[tuple[float, float]] = [(low, 0.0)]
+    path: list[tuple[float, float]] = []
     best = (low, theta_ref, 0.0, 0.0)
-    failed: float | None = None
-    weight = high
+    failed: tuple[float, FloatArray] | None = None
+    weight, theta = high, program.newton(program.prior, high)
     while weight > low * 1.0001:
-        theta = program.solve(weight)
-        rms, worst = shifts(theta)
-        path.append((weight, rms))
-        if rms <= MAX_SHIFT:
-            best = (weight, theta, rms, worst)
+        shift, worst = shifts(theta)
+        path.append((weight, shift))
+        if shift <= MAX_SHIFT:
+            best = (weight, theta, shift, worst)
             break
-        failed = weight
+        failed = (weight, theta)
         weight /= 10.0
-    if failed is not None and best[0] > low:
-        ok = best[0]
-        for _ in range(_BISECTIONS):
-            middle = float(np.sqrt(ok * failed))
-            theta = program.solve(middle)
-            rms, worst = shifts(theta)
-            path.append((middle, rms))
-            if rms <= MAX_SHIFT:
-                ok, best = middle, (middle, theta, rms, worst)
-            else:
-                failed = middle
-    weight, theta, rms, worst = best
-    return WeightChoice(weight, rms, worst, tuple(path), "rms_shift"), theta
+        theta = program.newton(theta, weight)
+    for _ in range(_BISECTIONS if failed is not None and best[0] > low else 0):
+        assert failed is not None
+        middle = float(np.sqrt(best[0] * failed[0]))
+        theta = program.newton(best[1], middle)
+        shift, worst = shifts(theta)
+        path.append((middle, shift))
+        if shift <= MAX_SHIFT:
+            best = (middle, theta, shift, worst)
+        else:
+            failed = (middle, theta)
+    weight, theta, shift, worst = best
+    return WeightChoice(weight, shift, worst, tuple(path), RULE), theta
 
 
 def solve_consistent(
@@ -269,7 +291,8 @@ def solve_consistent(
     n_rows = acc.n_samples * acc.n_joints
     theta_ref = program.solve(WEIGHT_RANGE[0] * max(n_rows, 1))
     if weight is None:
-        choice, theta = choose_weight(program, K, reference.std_errors, n_rows, theta_ref)
+        choice, theta = choose_weight(program, K, reference.std_errors, rows.A.T @ rows.A,
+                                      n_rows, theta_ref)
     else:
         if not weight >= 0:
             raise IdentificationError(f"the weight must be ≥ 0, got {weight}")
@@ -277,7 +300,7 @@ def solve_consistent(
         choice = WeightChoice(float(weight), float("nan"), float("nan"), (), "fixed")
     theta = program.newton(theta, choice.weight)
     high = WEIGHT_RANGE[1] * n_rows
-    if choice.rule == "rms_shift" and choice.weight >= high * 0.999:
+    if choice.rule == RULE and choice.weight >= high * 0.999:
         warnings.append(
             f"{method}: even the largest weight ({choice.weight:.3g}) keeps the base parameters "
             "within their standard errors: the prior agrees with the data everywhere"

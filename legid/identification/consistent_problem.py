@@ -50,6 +50,7 @@ RIDGE_RTOL = 1e-9
 SOLVER_SETTINGS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 _NEWTON_ITERATIONS = 60
 _NEWTON_TOL = 1e-13
+_NEWTON_ATOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -278,31 +279,37 @@ class ConvexProgram:
         RtR, Rtc = R.T @ R, R.T @ c
         for _ in range(_NEWTON_ITERATIONS):
             g_all, H_all = self._gradient_hessian(theta, weight, RtR, Rtc)
-            # Bounded terms at 0 whose gradient pushes them below stay there (active set).
+            # Projected Newton: bounded terms at 0 whose gradient or Newton step pushes them
+            # below stay there (active set); the others that cross land on the bound.
             held = bounded[(theta[bounded] <= 0.0) & (g_all[bounded] >= 0.0)]
-            free = np.setdiff1d(np.arange(theta.size), held)
-            g, H = g_all[free], H_all[np.ix_(free, free)]
-            scale = np.sqrt(np.clip(np.diag(H), 1e-300, None))
-            step = -np.linalg.solve(H / np.outer(scale, scale), g / scale) / scale
+            for _ in range(bounded.size + 1):
+                free = np.setdiff1d(np.arange(theta.size), held)
+                g, H = g_all[free], H_all[np.ix_(free, free)]
+                scale = np.sqrt(np.clip(np.diag(H), 1e-300, None))
+                step = -np.linalg.solve(H / np.outer(scale, scale), g / scale) / scale
+                pushed = np.isin(free, bounded) & (theta[free] <= 0.0) & (step < 0.0)
+                if not pushed.any():
+                    break
+                held = np.union1d(held, free[pushed])
             decrement = float(-g @ step)
-            if decrement <= _NEWTON_TOL * max(1.0, abs(value)):
+            # The objective's round-off grows with λ (its divergence term is λ × O(1) sums).
+            tolerance = _NEWTON_TOL * max(1.0, abs(value)) + _NEWTON_ATOL * (1.0 + weight)
+            if decrement <= tolerance:
                 break
-            t = 1.0
-            crossing = np.isin(free, bounded) & (theta[free] + step < 0.0)
-            if np.any(crossing):  # stop at the bound of the first bounded term that crosses
-                t = min(1.0, float(np.min(-theta[free][crossing] / step[crossing])))
-            candidate, new = theta, value
+            t, candidate, new = 1.0, theta, value
             while t > 1e-12:
                 candidate = theta.copy()
                 candidate[free] += t * step
                 candidate[bounded] = np.maximum(candidate[bounded], 0.0)
                 new = self.objective(candidate, weight, R, c)
-                if new <= value - 1e-4 * t * decrement:
+                if new <= value + 1e-4 * float(g_all @ (candidate - theta)):
                     break
                 t *= 0.5
             else:
                 break
-            theta, value = candidate, new
+            theta, value, decrease = candidate, new, value - new
+            if decrease <= tolerance:
+                break
         return theta
 
     def _gradient_hessian(self, theta: FloatArray, weight: float, RtR: FloatArray,
@@ -312,12 +319,12 @@ class ConvexProgram:
         H = 2.0 * RtR.copy()
         J = pseudo_inertia(theta[layout.inertial])
         J_inv = np.linalg.inv(J)
-        for k, index in enumerate(layout.inertial):
-            # d/dφ_i [−log det J + tr(J₀⁻¹ J)] = tr((J₀⁻¹ − J⁻¹) E_i);
-            # d²/dφ_i dφ_j [−log det J] = tr(J⁻¹ E_i J⁻¹ E_j).
-            g[index] += weight * np.einsum("ab,iba->i", self.prior_inverse[k] - J_inv[k], BASIS)
-            P = np.einsum("ab,ibc->iac", J_inv[k], BASIS)
-            H[np.ix_(index, index)] += weight * np.einsum("iab,jba->ij", P, P)
+        index = layout.inertial
+        # d/dφ_i [−log det J + tr(J₀⁻¹ J)] = tr((J₀⁻¹ − J⁻¹) E_i);
+        # d²/dφ_i dφ_j [−log det J] = tr(J⁻¹ E_i J⁻¹ E_j); every body at once.
+        g[index] += weight * np.einsum("kab,iba->ki", self.prior_inverse - J_inv, BASIS)
+        P = np.einsum("kab,ibc->kiac", J_inv, BASIS)
+        H[index[:, :, None], index[:, None, :]] += weight * np.einsum("kiab,kjba->kij", P, P)
         f = layout.terms
         g[f] += 2.0 * self.ridge * (theta[f] - self.prior[f])
         H[f, f] += 2.0 * self.ridge

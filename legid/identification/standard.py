@@ -20,11 +20,12 @@ class WeightChoice:
 
     Attributes:
         weight: the chosen λ (χ² units of the weighted residuals).
-        shift: s(λ), RMS over identifiable base parameters of the shift from the least-
-            regularized fit, in standard errors.
-        max_shift: the largest single shift, in standard errors.
+        shift: s(λ) = sqrt((D(θ(λ)) − D(θ(λ_min))) / (n κ)): the shift of the identifiable
+            base parameters from the least-regularized fit, in standard errors, RMS over the
+            principal directions of their confidence ellipsoid (≤ 1 by the rule).
+        max_shift: the largest shift of a single base parameter, in its standard errors.
         path: (λ, s(λ)) of every weight evaluated, in evaluation order.
-        rule: ``"rms_shift"`` (``legid.identification.consistent``), ``"fixed"`` (given) or
+        rule: ``"shift_bound"`` (``legid.identification.consistent``), ``"fixed"`` (given) or
             ``"no_errors"`` (no finite standard error to measure shifts with: λ_min).
     """
 
