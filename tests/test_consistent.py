@@ -64,11 +64,16 @@ def identification_rows(analysis: Analysis, name: str) -> LimbAccumulator:
     mask = usable_samples(signals, dynamics.columns, limb=name, options=analysis.options,
                           rate_hz=analysis.setup.rate_hz)
     mask[analysis.n_identification:] = False
-    index = np.flatnonzero(mask)
+    # Per-sample (N,) or per-joint (N, n) selection: a sample enters when any joint uses it.
+    index = np.flatnonzero(mask if mask.ndim == 1 else mask.any(axis=1))
     acc = LimbAccumulator(len(dynamics.columns), len(limb.base.names))
     for start in range(0, index.size, 4096):
         rows = index[start:start + 4096]
-        acc.add(dynamics.base_rows(signals, rows), signals.tau[rows][:, dynamics.columns])
+        chunk = (dynamics.base_rows(signals, rows), signals.tau[rows][:, dynamics.columns])
+        if mask.ndim == 1:
+            acc.add(*chunk)
+        else:
+            acc.add(*chunk, mask=mask[rows])
     return acc
 
 
