@@ -63,17 +63,13 @@ def identification_rows(analysis: Analysis, name: str) -> LimbAccumulator:
     dynamics = limb.dynamics
     mask = usable_samples(signals, dynamics.columns, limb=name, options=analysis.options,
                           rate_hz=analysis.setup.rate_hz)
-    mask[analysis.n_identification:] = False
-    # Per-sample (N,) or per-joint (N, n) selection: a sample enters when any joint uses it.
-    index = np.flatnonzero(mask if mask.ndim == 1 else mask.any(axis=1))
+    mask[analysis.n_identification:] = False  # (N, n): each joint's own rows
+    index = np.flatnonzero(mask.any(axis=1))
     acc = LimbAccumulator(len(dynamics.columns), len(limb.base.names))
     for start in range(0, index.size, 4096):
         rows = index[start:start + 4096]
-        chunk = (dynamics.base_rows(signals, rows), signals.tau[rows][:, dynamics.columns])
-        if mask.ndim == 1:
-            acc.add(*chunk)
-        else:
-            acc.add(*chunk, mask=mask[rows])
+        acc.add(dynamics.base_rows(signals, rows), signals.tau[rows][:, dynamics.columns],
+                mask=mask[rows])
     return acc
 
 
@@ -248,7 +244,7 @@ def test_weight_rule(realistic: Analysis, realistic_cad: ConsistentResult) -> No
     acc = identification_rows(realistic, "LF")
     base = realistic.limbs["LF"].base
     K = base.combination
-    n_rows = acc.n_samples * acc.n_joints
+    n_rows = int(acc.joint_rows.sum())  # every joint's own rows
     assert choice.rule == "shift_bound"
     assert WEIGHT_RANGE[0] * n_rows < choice.weight < WEIGHT_RANGE[1] * n_rows
     rows = weighted_rows(acc)

@@ -28,7 +28,7 @@ rule does not let the prior move one well-determined combination (one joint's to
 standard errors while others stay; and D rises monotonically with λ, so the search is a
 bisection. λ is searched from λ_max = 1e4·(rows) down by decades and refined by bisection in
 log λ, every θ(λ) a Newton solve warm-started from the previous one (λ in χ² units; "rows" =
-joints × samples). λ_min = 1e-6·(rows) is solved by the conic solver.
+every joint's own rows). λ_min = 1e-6·(rows) is solved by the conic solver.
 
 **Standard errors**: the delete-a-batch jackknife over the accumulator's batches, as for the
 other methods (``legid.identification.uncertainty``), with λ and the weights fixed at their
@@ -288,7 +288,7 @@ def solve_consistent(
     rows = weighted_rows(acc, method=method, errors_in_variables=errors_in_variables)
     warnings += list(rows.warnings)
     program = ConvexProgram(layout, theta0, *reduced_system(rows.A, rows.b, K))
-    n_rows = acc.n_samples * acc.n_joints
+    n_rows = int(acc.joint_rows.sum())
     theta_ref = program.solve(WEIGHT_RANGE[0] * max(n_rows, 1))
     if weight is None:
         choice, theta = choose_weight(program, K, reference.std_errors, rows.A.T @ rows.A,
@@ -338,7 +338,8 @@ def solve_consistent(
         std_errors=np.sqrt(np.clip(np.diag(covariance), 0.0, None)),
         covariance=covariance,
         condition_numbers=reference.condition_numbers,
-        residual_rms=np.sqrt(joint_rss(acc.triangular_factors(), x) / acc.n_samples),
+        residual_rms=np.sqrt(joint_rss(acc.triangular_factors(), x)
+                             / np.maximum(acc.joint_rows, 1)),
         n_samples=acc.n_samples,
         identifiable=np.ones(len(labels), dtype=bool),
         warnings=tuple(warnings),
