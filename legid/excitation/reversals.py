@@ -3,13 +3,13 @@
 ``legid-analyze`` identifies from samples where the joints move faster than its `min_speed`
 (0.02 rad/s), and drops the filter's half-support (0.2–0.3 s for these motions) around every
 slower sample (``legid/sample_selection.py``, per joint). A series whose joints reverse at
-different times leaves far fewer usable samples (``docs/results.md`` §8). So every joint of
-a limb reverses at the same instants, as Table II's torques make them do: at the start of
-every period (where the series is at rest) and at its middle. Joint j moves in direction d_j ∈ {±1} in the first half of
-a period and −d_j in the second, at |q̇_j| ≥ ``min_speed`` outside a window around each reversal
-(``rest_window_s`` around the rest, where q̇ and q̈ are both zero and the speed grows as t²;
-``reversal_window_s`` around the middle). These are linear constraints in the series'
-coefficients. The criterion is computed on the samples the analysis keeps: farther than
+different times leaves far fewer usable samples (``docs/results.md`` §8). So every joint of a
+limb reverses at the same instants, as Table II's torques make them do: at the start of every
+period (where the series is at rest) and at its middle. Joint j moves in direction d_j ∈ {±1} in
+the first half of a period and −d_j in the second, at |q̇_j| ≥ ``min_speed`` outside a window
+around each reversal (``rest_window_s`` around the rest, where q̇ and q̈ are both zero and the
+speed grows as t²; ``reversal_window_s`` around the middle). These are linear constraints in the
+series' coefficients. The criterion is computed on the samples the analysis keeps: farther than
 ``margin_s`` from either window.
 """
 
