@@ -24,7 +24,8 @@ _FLAGS = {"urdf": "--urdf", "limb": "--limb", "duration": "--duration",
           "base_frequency": "--base-frequency", "harmonics": "--harmonics",
           "criterion": "--criterion", "starts": "--starts", "time_budget": "--time-budget",
           "max_acceleration": "--max-acceleration", "rate": "--rate",
-          "torque_noise": "--torque-noise", "force": "--force"}
+          "torque_noise": "--torque-noise", "force": "--force", "min_speed": "--min-speed",
+          "synchronized": "--free-reversals", "accel_bias": "--accel-bias"}
 _OPTION = re.compile(r"`([a-z_]+)`")
 
 
@@ -59,12 +60,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", type=int, default=3, help="random starts per limb (default: 3)")
     p.add_argument("--time-budget", type=float, default=75.0,
                    help="[s] for the whole optimization (default: 75)")
-    p.add_argument("--max-acceleration", type=float,
-                   help="[rad/s²] bound on every joint's acceleration (default: none)")
+    p.add_argument("--max-acceleration", type=float, default=5.0,
+                   help="[rad/s²] bound on every joint's acceleration (default: 5; the "
+                   "analysis' torque filter distorts faster motions)")
+    p.add_argument("--min-speed", type=float, default=0.05,
+                   help="[rad/s] every joint at least this fast outside the short windows "
+                   "around the reversals all joints of a limb share (default: 0.05)")
+    p.add_argument("--free-reversals", action="store_true",
+                   help="let each joint reverse anywhere (no shared reversals, no speed floor; "
+                   "legid-analyze then keeps few samples)")
     p.add_argument("--rate", type=float, default=1000.0, help="[Hz] output rate (default: 1000)")
     p.add_argument("--torque-noise", type=float, default=0.05,
                    help="[N·m] torque-sensor noise of the predicted standard errors (default: "
                    "0.05, the realistic profile)")
+    p.add_argument("--accel-bias", type=float, default=1e-3 * 9.80665,
+                   help="[m/s²] accelerometer residual bias (1σ per axis) that the d-optimal "
+                   "criterion counts (default: 0.0098, the realistic profile; 0: torque noise "
+                   "only)")
     p.add_argument("--no-reference", action="store_true",
                    help="do not simulate the recorder's excitations for comparison")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
@@ -96,7 +108,8 @@ def run(args: argparse.Namespace) -> list[str]:
         duration_s=args.duration, frequency_hz=args.base_frequency, harmonics=args.harmonics,
         criterion=args.criterion, starts=args.starts, time_budget_s=args.time_budget,
         seed=args.seed, max_acceleration=args.max_acceleration, rate_hz=args.rate,
-        torque_noise=args.torque_noise)
+        torque_noise=args.torque_noise, synchronized=not args.free_reversals,
+        min_speed=args.min_speed, accel_bias=args.accel_bias)
     settings.validate()
     urdf = args.urdf if args.urdf is not None else Path(
         str(resources.files("recorder") / "robots" / "paper16.urdf"))

@@ -26,17 +26,24 @@ from legid.excitation.design import (
 )
 from legid.excitation.fourier import FourierSeries, RestingFourier
 from legid.excitation.limits import JointLimits
+from legid.excitation.noise import SensorNoise, analysis_kept, filtered, sensor_covariance
 from legid.excitation.prediction import (
     DEFAULT_HOLDOUT,
     REALISTIC_TORQUE_NOISE,
     Prediction,
     predict,
 )
+from legid.excitation.reversals import ReversalPlan
 from legid.model import RobotModel
 from legid.regressors import BaseMotion, LimbRegressor
 from legid.schema import STANDARD_GRAVITY
 
 FloatArray = NDArray[np.float64]
+#: |q̈| bound of the default design [rad/s²]: `legid-analyze` smooths the torques with its
+#: joint filter but computes the regressor from the filtered signals, so a fast, wide motion
+#: leaves a torque error of its own (0.5 N·m on paper16's HAA without a bound, 0.03 N·m at
+#: 3 rad/s², docs/results.md §8).
+DEFAULT_MAX_ACCELERATION = 5.0
 _PREDICTION_ROWS = 2000  # rows of a sampled motion the prediction uses (evenly spread)
 
 
@@ -49,9 +56,16 @@ class ExcitationSettings:
             whole number of periods fills the duration); harmonics: L.
         criterion: ``d-optimal`` (log det of the information, default) or ``condition``.
         starts: random starts per limb; time_budget_s: for the whole robot [s]; seed: of the
-            starts. max_acceleration: |q̈| bound [rad/s²] or None.
+            starts. max_acceleration: |q̈| bound [rad/s²] (:data:`DEFAULT_MAX_ACCELERATION`)
+            or None.
+        synchronized: every joint of a limb reverses at the start and the middle of every
+            period only, at least ``min_speed`` [rad/s] fast outside short windows around them
+            (:mod:`legid.excitation.reversals`); False: free series (reversing anywhere).
         rate_hz: output sample rate [Hz]. torque_noise: σ_τ of the predictions [N·m];
         holdout: share of the log the analysis holds out (the rest identifies).
+        accel_bias: 1σ of the accelerometer's residual bias per axis [m/s²] that the
+            ``d-optimal`` criterion counts (its error does not average out; 0: torque noise
+            only).
     """
 
     duration_s: float = 20.0
@@ -61,9 +75,12 @@ class ExcitationSettings:
     starts: int = 3
     time_budget_s: float = 75.0
     seed: int = 1
-    max_acceleration: float | None = None
+    max_acceleration: float | None = DEFAULT_MAX_ACCELERATION
+    synchronized: bool = True
+    min_speed: float = ReversalPlan.min_speed
     rate_hz: float = 1000.0
     torque_noise: float = REALISTIC_TORQUE_NOISE
+    accel_bias: float = SensorNoise.accel_bias
     holdout: float = DEFAULT_HOLDOUT
 
     def validate(self) -> None:
@@ -80,6 +97,8 @@ class ExcitationSettings:
             ("rate", self.rate_hz > 0 and self.rate_hz * self.duration_s >= 2,
              "a rate > 0 Hz giving at least 2 samples"),
             ("torque_noise", self.torque_noise > 0, "a noise > 0 N·m"),
+            ("min_speed", self.min_speed > 0, "a speed > 0 rad/s"),
+            ("accel_bias", self.accel_bias >= 0, "a bias ≥ 0 m/s²"),
         )
         for option, ok, expected in checks:
             if not ok:
@@ -88,6 +107,13 @@ class ExcitationSettings:
                                 .get(option, option))
                 raise OptionError(f"`{option}` must be {expected}; found {value}",
                                   option=option, value=value)
+
+    @property
+    def reversals(self) -> ReversalPlan | None:
+        """The reversal pattern (None: free series)."""
+        if not self.synchronized:
+            return None
+        return ReversalPlan(min_speed=self.min_speed).for_period(1.0 / self.used_frequency_hz)
 
     @property
     def periods(self) -> int:
@@ -161,6 +187,8 @@ class Excitation:
                             "identification_samples": s.identification_samples,
                             "holdout": s.holdout,
                             "bound": "Cramér–Rao bound of torque-sensor noise only"},
+            "reversals": (s.reversals.describe() if s.reversals is not None
+                          else "free (no reversal pattern)"),
             "rest_posture": dict(self.rest),
             "limbs": {
                 name: {
@@ -226,7 +254,10 @@ def design_excitation(
                                         max_acceleration=settings.max_acceleration)
         fourier = RestingFourier(len(limb.joints), settings.harmonics, f)
         problem = LimbProblem(regressor, base, limits, fourier, body,
-                              criterion=settings.criterion)
+                              criterion=settings.criterion, reversals=settings.reversals,
+                              accel_bias=settings.accel_bias,
+                              identification_samples=settings.identification_samples,
+                              torque_noise=settings.torque_noise)
         if progress is not None:
             progress(f"limb {name} ({i + 1}/{len(chosen)}): {len(limb.joints)} joints, "
                      f"{base.rank} base parameters, {fourier.size} coefficients")
@@ -238,15 +269,19 @@ def design_excitation(
         cols = [model.joint_names.index(j) for j in limb.joints]
         q[:, cols], dq[:, cols], ddq[:, cols] = series.evaluate(t)
         values = base.values(problem.delta)
-        period = np.linspace(0.0, series.period_s, 240, endpoint=False)
-        after = _predict_series(regressor, base, series, body, period, values, settings)
-        before = _predict_series(regressor, base, design.start, body, period, values, settings)
+        after = _predict_series(regressor, base, series, body, values, settings)
+        before = _predict_series(regressor, base, design.start, body, values, settings)
         out[name] = LimbExcitation(name, limb.joints, base, design, after, before)
     # Exact zeros at the ends (the series is at rest at every whole period; round-off aside).
     dq[0], ddq[0] = 0.0, 0.0
+    trajectory = Trajectory(t, model.joint_names, q, dq, ddq)
+    for name, limb_excitation in out.items():
+        errors = sensor_errors(model, name, limb_excitation.base, trajectory, settings, body)
+        out[name] = dataclasses.replace(limb_excitation, prediction=dataclasses.replace(
+            limb_excitation.prediction, sensor_errors=errors))
     rest_map = {j: float(rest[k]) for k, j in enumerate(model.joint_names)
                 if not any(j in out[n].joints for n in out)}
-    return Excitation(settings, Trajectory(t, model.joint_names, q, dq, ddq), out, rest_map)
+    return Excitation(settings, trajectory, out, rest_map)
 
 
 def _is_fixed(body: BodyMotion) -> bool:
@@ -256,12 +291,20 @@ def _is_fixed(body: BodyMotion) -> bool:
 
 
 def _predict_series(regressor: LimbRegressor, base: BaseParameters, series: FourierSeries,
-                    body: BodyMotion, t: FloatArray, values: FloatArray,
+                    body: BodyMotion, values: FloatArray,
                     settings: ExcitationSettings) -> Prediction:
+    """The prediction of one period of ``series`` (sampled at the output rate, the samples
+    the analysis keeps only)."""
+    t = np.arange(max(2, round(series.period_s * settings.rate_hz))) / settings.rate_hz
     q, dq, ddq = series.evaluate(t)
-    W_b = base.reduce(regressor.inverse_dynamics(q, dq, ddq, body(t)))
-    return predict(W_b, values, identification_samples=settings.identification_samples,
-                   torque_noise=settings.torque_noise)
+    rows, mask, share = analysis_rows(dq, settings.rate_hz, _PREDICTION_ROWS, periodic=True)
+    W_b = base.reduce(regressor.inverse_dynamics(q[rows], dq[rows], ddq[rows], body(t[rows])))
+    W_b = W_b * mask[:, :, None]
+    any_share = rows.size and float(np.mean(analysis_kept(dq, settings.rate_hz,
+                                                          periodic=True).any(axis=1)))
+    return predict(W_b, values,
+                   identification_samples=any_share * settings.identification_samples,
+                   torque_noise=settings.torque_noise, kept_share=share)
 
 
 def _checked(regressor: LimbRegressor, delta: FloatArray, limits: JointLimits,
@@ -295,22 +338,66 @@ def predict_motion(
     *,
     body: BodyMotion | None = None,
     bases: Mapping[str, BaseParameters] | None = None,
+    sensors: bool = True,
 ) -> dict[str, Prediction]:
     """The prediction of a sampled motion for each of ``limbs`` (its identification part: the
-    first 1 − holdout of the samples), with the base parameters ``bases`` when given."""
+    first 1 − holdout of the samples), with the base parameters ``bases`` when given;
+    ``sensors``: with the standard errors under every sensor's noise."""
     body = body or hang(model)
     n_id = max(2, int((1.0 - settings.holdout) * trajectory.t_s.size))
-    rows = np.unique(np.linspace(0, n_id - 1, min(n_id, _PREDICTION_ROWS)).astype(np.intp))
+    rate = (trajectory.t_s.size - 1) / max(float(trajectory.t_s[-1] - trajectory.t_s[0]), 1e-12)
     out = {}
     for name in limbs:
         limb = model.limb(name)
         regressor = LimbRegressor(model, name)
         base = (bases or {}).get(name) or structural_base_parameters(regressor, moving_base=False)
-        q, dq, ddq = trajectory.columns(limb.joints)
+        q, dq, ddq = (a[:n_id] for a in trajectory.columns(limb.joints))
+        rows, mask, share = analysis_rows(dq, rate, _PREDICTION_ROWS, periodic=False)
         W = regressor.inverse_dynamics(q[rows], dq[rows], ddq[rows], body(trajectory.t_s[rows]))
+        W = W * mask[:, :, None]
+        any_share = float(np.mean(analysis_kept(dq, rate).any(axis=1)))
         standard = model.standard_parameters()
         delta = np.array([standard.get(p, 0.0) for p in regressor.parameter_names])
         out[name] = predict(base.reduce(W), base.values(delta),
-                            identification_samples=settings.identification_samples,
-                            torque_noise=settings.torque_noise)
+                            identification_samples=any_share * settings.identification_samples,
+                            torque_noise=settings.torque_noise, kept_share=share,
+                            sensor_errors=(sensor_errors(model, name, base, trajectory,
+                                                         settings, body)
+                                           if sensors else None))
     return out
+
+
+def sensor_errors(model: RobotModel, limb: str, base: BaseParameters, trajectory: Trajectory,
+                  settings: ExcitationSettings, body: BodyMotion) -> FloatArray:
+    """(n_b,) predicted standard errors of ``direct`` on the identification part of
+    ``trajectory`` under the `realistic` sensors (torque noise: the settings')
+    (:func:`legid.excitation.noise.sensor_covariance`)."""
+    regressor = LimbRegressor(model, limb)
+    n_id = max(2, int((1.0 - settings.holdout) * trajectory.t_s.size))
+    rate = (trajectory.t_s.size - 1) / max(float(trajectory.t_s[-1] - trajectory.t_s[0]), 1e-12)
+    q, dq, ddq = (a[:n_id] for a in trajectory.columns(model.limb(limb).joints))
+    if n_id > 2 * rate * SensorNoise.window_s:  # as the analysis sees it (stiction chatter)
+        q, dq, ddq = filtered(q, rate)
+    standard = model.standard_parameters()
+    delta = np.array([standard.get(p, 0.0) for p in regressor.parameter_names])
+    cov = sensor_covariance(regressor, base, base.values(delta), q, dq, ddq,
+                            body(trajectory.t_s[:n_id]), analysis_kept(dq, rate), rate,
+                            SensorNoise(torque=settings.torque_noise))
+    return np.sqrt(np.clip(np.diag(cov), 0.0, None))
+
+
+def analysis_rows(dq: FloatArray, rate_hz: float, most: int, *, periodic: bool
+                  ) -> tuple[NDArray[np.intp], NDArray[np.bool_], float]:
+    """Up to ``most`` sample indices, evenly spread over the samples of velocities ``dq``
+    (T, n) [rad/s] where ``legid-analyze`` keeps some joint's row
+    (:func:`legid.excitation.noise.analysis_kept`), the per-joint mask (len, n) of those
+    samples, and the share of rows kept."""
+    kept = analysis_kept(dq, rate_hz, periodic=periodic)
+    index = np.flatnonzero(kept.any(axis=1))
+    share = float(kept.mean())
+    if index.size == 0:
+        rows = np.arange(min(2, dq.shape[0]))
+        return rows, np.zeros((rows.size, dq.shape[1]), dtype=bool), 0.0
+    pick = np.unique(np.linspace(0, index.size - 1, min(index.size, most)).round()
+                     .astype(np.intp))
+    return index[pick], kept[index[pick]], share
