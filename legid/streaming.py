@@ -201,6 +201,13 @@ class StreamedBlocks:
 
     def survey_blocks(self) -> Iterator[tuple[Block, tuple[str, ...]]]:
         """Pass 1: consecutive blocks of ``block_samples`` samples' worth of time."""
+        for block, recording, _ in self.timed_blocks():
+            yield block, recording.warnings
+
+    def timed_blocks(self) -> Iterator[tuple[Block, Recording, tuple[int | None, int | None]]]:
+        """Consecutive blocks of ``block_samples`` samples' worth of time, each with its
+        recording and the [start, stop) stamps [ns] its core owns (None: the log's start or
+        end)."""
         assert self.block_samples is not None
         span_ns = int(self.block_samples / self.rate_hz * _NS)
         start, n_samples = self.start_ns, 0
@@ -209,7 +216,8 @@ class StreamedBlocks:
             last = stop > self.stop_ns
             block, recording, _ = self.block(start, None if last else stop, n_samples)
             n_samples += block.core.stop - block.core.start
-            yield block, recording.warnings
+            yield block, recording, (None if start <= self.start_ns else start,
+                                     None if last else stop)
             if last:
                 return
             start = stop

@@ -15,19 +15,16 @@ in memory; the file grows by about 0.4 MB per second of a 16-joint 1 kHz log.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from legid.analysis import Analysis
-from legid.blocks import Block
 from legid.diagnostics.charts import log_limb_parameters
 from legid.diagnostics.decimation import Display
 from legid.diagnostics.series import Span, log_holdout_marker, log_torques
 from legid.predictions import LimbPredictions
-from legid.recording import Recording
 from legid.signals import ConditionedSignals
 from legid.streaming import StreamedBlocks
 
@@ -50,25 +47,6 @@ def take_rows(signals: ConditionedSignals, rows: IntArray) -> ConditionedSignals
         specific_force=pick(signals.specific_force))
 
 
-def blocks(source: StreamedBlocks) -> Iterator[tuple[Block, Recording, tuple[int | None,
-                                                                          int | None]]]:
-    """Consecutive blocks of ``block_samples`` samples' worth of time, each with its recording
-    and the [start, stop) stamps its core owns (None: the log's start or end)."""
-    assert source.block_samples is not None
-    span_ns = int(source.block_samples / source.rate_hz * _NS)
-    start, n_samples = source.start_ns, 0
-    while True:
-        stop = start + span_ns
-        last = stop > source.stop_ns
-        block, recording, _ = source.block(start, None if last else stop, n_samples)
-        n_samples += block.core.stop - block.core.start
-        yield block, recording, (None if start <= source.start_ns else start,
-                                 None if last else stop)
-        if last:
-            return
-        start = stop
-
-
 def write_streamed(analysis: Analysis, session: RrdSession) -> None:
     """Write ``analysis`` (of a streamed log) through ``session``, block by block, and commit.
 
@@ -86,7 +64,7 @@ def write_streamed(analysis: Analysis, session: RrdSession) -> None:
         session.log_robot(setup, source.first.recording)
         n_id = setup.n_identification
         first = True
-        for block, recording, window in blocks(source):
+        for block, recording, window in source.timed_blocks():
             sig = block.signals
             span = Span(recording, sig, block.core, window, display)
             g0, g1 = block.global_core
@@ -113,4 +91,4 @@ def write_streamed(analysis: Analysis, session: RrdSession) -> None:
         session.discard()
 
 
-__all__ = ["blocks", "take_rows", "write_streamed"]
+__all__ = ["take_rows", "write_streamed"]

@@ -125,6 +125,15 @@ def random_start(
     decay = 1.0 / np.arange(2, L + 1)
     x[:, 1:L] = rng.normal(size=(J, L - 1)) * decay
     x[:, L:] = rng.normal(size=(J, L - 1)) * decay
+    return scaled_to_reach(fourier, x, centre, reach)
+
+
+def scaled_to_reach(fourier: RestingFourier, x: FloatArray, centre: FloatArray,
+                    reach: FloatArray) -> FloatArray:
+    """The coefficients ``x`` (J, per_joint) scaled so that each joint's excursion about
+    ``centre`` (J,) [rad] is ``reach`` (J,) [rad], measured on a fine grid of one period (the
+    offset set so that the motion is centred); flattened."""
+    x = np.array(x, dtype=np.float64)
     t = np.linspace(0.0, 1.0 / fourier.frequency_hz, 512, endpoint=False)
     q, _, _ = fourier.series(x.ravel()).evaluate(t)
     mid = 0.5 * (q.max(axis=0) + q.min(axis=0))

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from legid.excitation.fourier import RestingFourier
+from legid.excitation.fourier import RestingFourier, scaled_to_reach
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -105,11 +105,4 @@ def reversal_start(fourier: RestingFourier, centre: FloatArray, reach: FloatArra
         decay = 1.0 / np.arange(3, L + 1)
         x[:, 1:L] = perturbation * rng.normal(size=(J, L - 1)) * np.concatenate(([0.5], decay))
         x[:, L + 1:] = perturbation * rng.normal(size=(J, L - 2)) * decay
-    t = np.linspace(0.0, 1.0 / fourier.frequency_hz, 512, endpoint=False)
-    q, _, _ = fourier.series(x.ravel()).evaluate(t)
-    mid = 0.5 * (q.max(axis=0) + q.min(axis=0))
-    half = np.maximum(0.5 * (q.max(axis=0) - q.min(axis=0)), 1e-12)
-    scale = reach / half
-    x[:, 1:] *= scale[:, None]
-    x[:, 0] = centre - mid * scale
-    return np.asarray(x.ravel())
+    return scaled_to_reach(fourier, x, centre, reach)
