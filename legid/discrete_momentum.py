@@ -65,3 +65,36 @@ def rows(
             y_rows[window] = np.cumsum(torques[window], axis=0)
         yield slice(start, stop), k_rows, y_rows
 
+
+
+def specific_force_offsets(
+    regressor: LimbRegressor,
+    t: FloatArray,
+    q: FloatArray,
+    *,
+    window_s: float,
+    chunk: int,
+    trapezoid: bool,
+) -> Iterator[tuple[slice, FloatArray]]:
+    """Per unit specific-force offset along each IMU axis, the change of the acceleration-free
+    rows: of :func:`rows` (``trapezoid`` False) or of
+    :meth:`LimbRegressor.iter_acceleration_free` (True, where it enters through the potential).
+
+    Exact, since the rows are affine in the specific force: ``K(f + b) = K(f) + offsets @ b``
+    (``ImuBiasShift.specific_force_offset``). Yields (row slice, (rows, n, p, 3)) in the same
+    chunks as the rows; ∫τ does not change.
+    """
+    bounds = window_boundaries(t, window_s)
+    for w, last in window_groups(bounds, chunk):
+        start, stop = int(bounds[w]), int(bounds[last])
+        dt = np.diff(t[start:stop + 1])
+        if trapezoid:
+            G = regressor.specific_force_rows(q[start:stop + 1])
+            terms = 0.5 * dt[:, None, None, None] * (G[1:] + G[:-1])
+        else:
+            terms = dt[:, None, None, None] * regressor.specific_force_rows(q[start:stop])
+        out = np.empty_like(terms)
+        for b0, b1 in zip(bounds[w:last], bounds[w + 1:last + 1], strict=True):
+            window = slice(int(b0) - start, int(b1) - start)
+            out[window] = np.cumsum(terms[window], axis=0)
+        yield slice(start, stop), out

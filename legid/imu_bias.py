@@ -39,6 +39,16 @@ class ImuBiasShift:
     axis: int
     sigma: float
 
+    def specific_force_offset(self) -> FloatArray | None:
+        """(3,) the accelerometer offset [m/s²] (IMU axes), or None for a gyro shift. The rows
+        are affine in the specific force, so such a shift is added to the measured rows
+        (``LimbRegressor.specific_force_rows``) instead of evaluating them again."""
+        if self.sensor != "accelerometer":
+            return None
+        d = np.zeros(3)
+        d[self.axis] = self.sigma
+        return d
+
     def apply(self, motion: BaseMotion) -> BaseMotion:
         """``motion`` with this sensor's reading offset by ``sigma`` along ``axis``."""
         d = np.zeros(3)

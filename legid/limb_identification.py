@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from legid.analysis import LimbAnalysis, MethodOutcome, Setup
 from legid.base_parameters import BaseParameters
 from legid.blocks import Block, acceleration_free_segments
+from legid.discrete_momentum import specific_force_offsets
 from legid.encoder_noise import error_rows
 from legid.errors import IdentificationError
 from legid.identification import LimbAccumulator, MethodResult, predict
@@ -163,9 +164,17 @@ class LimbIdentifier:
             if not keep.any() and self.cache is None:
                 continue
             idx = np.arange(rows.start, rows.stop)[keep]
+            offsets = None  # (K, n, p, 3): the rows' change per unit specific-force offset
+            W_b = np.empty(0)  # the measured rows (variants[0], before the shifted ones)
             for variant in self.variants:
                 acc = variant.accumulators["inverse_dynamics"]
-                if variant.shift is None:
+                offset = variant.shift.specific_force_offset() if variant.shift else None
+                if offset is not None and idx.size:  # the rows are affine in it: add
+                    if offsets is None:
+                        q_kept = self.dynamics.joint_signals(block.signals, idx)[0]
+                        offsets = self.dynamics.regressor.specific_force_rows(q_kept)
+                    acc.add(W_b + self.dynamics.base.reduce(offsets @ offset), tau[idx])
+                elif variant.shift is None:
                     if self.cache is not None:
                         W_all = self._rows(block, rows, variant)
                         self.cache.put(block.global_slice(rows), W_all)
@@ -234,13 +243,31 @@ class LimbIdentifier:
         q, dq, _, tau = self.dynamics.joint_signals(block.signals, span)
         t_s = block.signals.t_s[span]
         motion = self.dynamics.motion.motion(block.signals, span)
+        window_s = setup.options.window_s or DEFAULT_WINDOW_S
+        # Accelerometer shifts are added to the measured rows (they are affine in the specific
+        # force); the others are evaluated. Every stream yields the same chunks.
+        added, evaluated = [], []
         for variant in self.variants:
-            acc = variant.accumulators["acceleration_free"]
-            for _, K_rows, Y_rows in rows_of(
-                t_s, q, dq, tau, variant.shifted(motion),
-                window_s=setup.options.window_s or DEFAULT_WINDOW_S, chunk=CHUNK_SAMPLES,
-            ):
-                acc.add(self.dynamics.base.reduce(K_rows), Y_rows)
+            d = variant.shift.specific_force_offset() if variant.shift is not None else None
+            if d is None:
+                evaluated.append(variant)
+            else:
+                added.append((variant, d))
+        streams = [rows_of(t_s, q, dq, tau, v.shifted(motion), window_s=window_s,
+                           chunk=CHUNK_SAMPLES) for v in evaluated]
+        offsets = specific_force_offsets(regressor, t_s, q, window_s=window_s,
+                                         chunk=CHUNK_SAMPLES,
+                                         trapezoid=not setup.backward_velocity)
+        reduce = self.dynamics.base.reduce
+        for parts in zip(*streams, strict=True):
+            for variant, (_, K_rows, Y_rows) in zip(evaluated, parts, strict=True):
+                variant.accumulators["acceleration_free"].add(reduce(K_rows), Y_rows)
+            if added:
+                _, K_nominal, Y_nominal = parts[0]
+                _, dK = next(offsets)
+                for variant, d in added:
+                    variant.accumulators["acceleration_free"].add(
+                        reduce(K_nominal) + reduce(dK @ d), Y_nominal)
 
     def _add_holdout(self, block: Block, moving: BoolArray, g0: int, g1: int) -> None:
         """Sum the held-out squared torques and each method's squared prediction errors (their
@@ -390,12 +417,14 @@ def solve_variants(variants: list[Variant], methods: tuple[MethodName, ...],
     reference = dict(results)
     if errors_in_variables:
         nominal = variants[0].accumulators
-        context = SolveContext(corrected=False, prior=prior, nominal=results)
+        context = SolveContext(corrected=False, prior=prior, nominal=results,
+                               point_only=True)
         for name in results:
             method = METHODS[name]
             if method.corrects_errors_in_variables:
                 reference[name] = method.solve(nominal[method.form], base, context)
-    shifted_context = SolveContext(corrected=True, prior=prior, nominal=results)
+    shifted_context = SolveContext(corrected=True, prior=prior, nominal=results,
+                                   point_only=True)
     shifted = [_solve_variant(v, methods, base, shifted_context) for v in variants[1:]]
     return add_bias_covariance(results, reference, shifted)
 

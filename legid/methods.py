@@ -40,12 +40,15 @@ class SolveContext:
             ``consistent``).
         nominal: a method's result on the measured rows, to refit at its settings instead of
             solving afresh (the IMU-bias shifted rows, ``legid.imu_bias``); None: solve.
+        point_only: only the estimate is used (the IMU-bias re-runs and their reference): no
+            jackknife.
     """
 
     corrected: bool = True
     prior: NDArray[np.float64] | None = None
     earlier: Mapping[MethodName, MethodResult] = field(default_factory=dict)
     nominal: Mapping[MethodName, MethodResult] | None = None
+    point_only: bool = False
 
 
 #: solve(accumulator, base parameters, context) -> result.
@@ -72,7 +75,8 @@ class Method:
 def _direct(name: MethodName) -> Solver:
     def solve(acc: LimbAccumulator, base: BaseParameters, context: SolveContext
               ) -> MethodResult:
-        return solve_direct(acc, base.names, method=name, errors_in_variables=context.corrected)
+        return solve_direct(acc, base.names, method=name, errors_in_variables=context.corrected,
+                            jackknife=not context.point_only)
     return solve
 
 
@@ -80,7 +84,7 @@ def _eb(name: MethodName) -> Solver:
     def solve(acc: LimbAccumulator, base: BaseParameters, context: SolveContext
               ) -> MethodResult:
         return solve_eb(acc, base.names, base.link, method=name,
-                        errors_in_variables=context.corrected)
+                        errors_in_variables=context.corrected, jackknife=not context.point_only)
     return solve
 
 

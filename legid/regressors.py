@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Iterator, Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -43,11 +44,13 @@ from legid.schema import (
     joint_parameter_name,
 )
 
+if TYPE_CHECKING:
+    from legid.uniform_force import UniformForceRows
+
 __all__ = ["DEFAULT_CHUNK", "DEFAULT_WINDOW_S", "BaseMotion", "LimbRegressor", "window_boundaries"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
 DEFAULT_CHUNK = 4096
 # Acceleration-free window [s]: measured in benchmarks/bench_regressors.py (docs/model.md):
 # ≤ 0.1 s loses accuracy, the condition number grows with the window beyond 0.5 s.
@@ -117,9 +120,10 @@ class LimbRegressor:
         }
         self._imu_rotation = model.imu_rotation_in_base
         self._imu_position = model.imu_position_in_base
+        self._uniform: UniformForceRows | None = None
 
     def __reduce__(self) -> tuple[object, tuple[RobotModel, str, FrictionModel, bool]]:
-        """Pickled as what builds it (the reduced pinocchio model is rebuilt on load)."""
+        """Pickled as what builds it (the pinocchio models are rebuilt on load)."""
         return (_rebuild_regressor, (self.model, self.limb.name, self.friction, self.rotation))
 
     @property
@@ -200,6 +204,18 @@ class LimbRegressor:
         for term, index in self._term_index.items():
             if term in columns:
                 out[:, diag, index] = columns[term]
+        return out
+
+    def specific_force_rows(self, q: ArrayLike) -> FloatArray:
+        """(N, n, p, 3): ``H(f + b) − H(f) = rows @ b`` for a specific-force offset b (IMU
+        axes) of :meth:`inverse_dynamics`, from the kinematics alone (``legid.uniform_force``)."""
+        from legid.uniform_force import UniformForceRows
+
+        q_ = self.check_samples("q", q)
+        if self._uniform is None:
+            self._uniform = UniformForceRows(self)
+        out = np.zeros((q_.shape[0], self.n_joints, self.n_parameters, 3))
+        out[:, :, self._inertial_index, :] = self._uniform.inertial_rows(q_)
         return out
 
     # ------------------------------------------------------------------ forms
@@ -430,6 +446,5 @@ class LimbRegressor:
 
     def _check_base(self, base: BaseMotion, n: int) -> None:
         if len(base) != n:
-            raise SignalError(
-                f"limb {self.limb.name}: expected {n} base-motion samples, found {len(base)}"
-            )
+            raise SignalError(f"limb {self.limb.name}: expected {n} base-motion samples, "
+                              f"found {len(base)}")

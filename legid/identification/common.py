@@ -71,11 +71,13 @@ def finish(
     warnings: list[str],
     on_rank_deficiency: RankPolicy,
     error_grams: FloatArray | None = None,
+    jackknife: bool = True,
 ) -> MethodResult:
     """Robust covariance, NaN marking of unidentifiable parameters, and the result object.
 
     ``error_grams`` (K, n, p, p): the estimator is a corrected least squares that takes the error
-    Gram of its rows as a second argument (see :func:`jackknife_covariance`).
+    Gram of its rows as a second argument (see :func:`jackknife_covariance`). ``jackknife``
+    False: only the estimate is wanted (an IMU-bias re-run), the covariance is the iid one.
     """
     lost = np.flatnonzero(~identifiable)
     if lost.size:
@@ -89,7 +91,10 @@ def finish(
     factors = acc.triangular_factors()
     batches = acc.batch_factors()
     K = batches.shape[0]
-    if K >= MIN_BATCHES:
+    if not jackknife:
+        covariance = iid_covariance.copy()
+        n_batches, batch_rows = 0, 0
+    elif K >= MIN_BATCHES:
         covariance = jackknife_covariance(batches, estimator, error_grams)
         n_batches, batch_rows = K, acc.block_rows
     else:

@@ -140,6 +140,7 @@ def solve_direct(
     rank_rtol: float = RANK_RTOL,
     on_rank_deficiency: RankPolicy = "mark",
     errors_in_variables: bool = True,
+    jackknife: bool = True,
 ) -> MethodResult:
     """All base parameters of a limb from all its joints' rows in one weighted solve.
 
@@ -152,6 +153,7 @@ def solve_direct(
             warnings; ``"raise"`` raises :class:`~legid.errors.IdentificationError` naming them.
         errors_in_variables: subtract the accumulated error Grams (corrected least squares);
             False solves plain least squares on the same rows.
+        jackknife: False when only the estimate is wanted (standard errors iid).
     """
     labels = check_names(acc, names)
     p = acc.n_params
@@ -189,5 +191,6 @@ def solve_direct(
         warnings=warnings,
         on_rank_deficiency=on_rank_deficiency,
         error_grams=grams,
+        jackknife=jackknife,
     )
     return with_fallback_warning(result, fallbacks[0])

@@ -143,6 +143,7 @@ def solve_eb(
     column_zero_rtol: float = COLUMN_ZERO_RTOL,
     on_rank_deficiency: RankPolicy = "mark",
     errors_in_variables: bool = True,
+    jackknife: bool = True,
 ) -> MethodResult:
     """Base parameters of a limb by the E-B recursion (end link to base link).
 
@@ -260,5 +261,6 @@ def solve_eb(
         warnings=warnings,
         on_rank_deficiency=on_rank_deficiency,
         error_grams=grams,
+        jackknife=jackknife,
     )
     return with_fallback_warning(result, replicate_fallbacks.count)

@@ -1,0 +1,142 @@
+"""A limb's regressor rows under a uniform specific force, from its kinematics alone.
+
+An accelerometer bias b (``legid.imu_bias``) moves the specific force the limb sees by the same
+vector at every sample, and the inverse-dynamics rows are affine in the base acceleration:
+``H(q, q̇, q̈; ω, ω̇, f + b) = H(q, q̇, q̈; ω, ω̇, f) + G(q) b``. ``G(q)`` is the static regressor
+of the limb under a uniform force field, which needs only forward kinematics: for a body i
+(mass m_i, first moment m_i c_i about its joint frame, origin p_i, rotation R_i, all in the base
+frame) below joint k (axis z_k through p_k), the torque that a uniform acceleration a needs is
+``z_k · ((p_i − p_k) × m_i a + (R_i m_i c_i) × a)`` (a revolute joint) or ``z_k · m_i a``
+(prismatic). :class:`UniformForceRows` evaluates that for every sample at once (numpy), where
+the full regressor costs one pinocchio call per sample. ``tests/test_uniform_force.py`` checks
+it against pinocchio's regressor with the shifted base acceleration.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from legid.regressors import LimbRegressor
+
+FloatArray = NDArray[np.float64]
+
+
+def _skew(u: FloatArray) -> FloatArray:
+    return np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+
+
+class UniformForceRows:
+    """``G(q)`` of one limb: d rows / d (specific force in the IMU frame).
+
+    Args:
+        regressor: the limb's regressor (its reduced pinocchio model, joint and column order).
+    Raises:
+        ValueError: a limb joint is neither revolute nor prismatic (use pinocchio instead).
+    """
+
+    def __init__(self, regressor: LimbRegressor) -> None:
+        model = regressor.reduced_model
+        self._regressor = regressor
+        data = model.createData()
+        ids = [model.getJointId(name) for name in regressor.limb.joints]
+        self._ids = ids
+        self._parent = [int(model.parents[j]) for j in ids]
+        self._placement_R = [np.array(model.jointPlacements[j].rotation) for j in ids]
+        self._placement_p = [np.array(model.jointPlacements[j].translation) for j in ids]
+        root = int(model.parents[ids[0]]) if ids else 0
+        self._root = root
+        # The root joint (the free flyer at identity) and everything above it: one placement.
+        q0 = pin.neutral(model)
+        pin.forwardKinematics(model, data, q0)
+        self._root_R = np.array(data.oMi[root].rotation)
+        self._root_p = np.array(data.oMi[root].translation)
+        self._axis: list[FloatArray] = []
+        self._revolute: list[bool] = []
+        for j in ids:
+            v = np.zeros(model.nv)
+            v[model.joints[j].idx_v] = 1.0
+            pin.forwardKinematics(model, data, q0, v)
+            motion = data.v[j]  # S in the joint's own frame (parents at rest)
+            angular, linear = np.array(motion.angular), np.array(motion.linear)
+            if model.joints[j].nv != 1:
+                raise ValueError(f"joint {model.names[j]} has {model.joints[j].nv} DoF")
+            if np.linalg.norm(angular) > 0.5 and np.linalg.norm(linear) < 1e-12:
+                self._axis.append(angular / np.linalg.norm(angular))
+                self._revolute.append(True)
+            elif np.linalg.norm(angular) < 1e-12 and np.linalg.norm(linear) > 0.5:
+                self._axis.append(linear / np.linalg.norm(linear))
+                self._revolute.append(False)
+            else:
+                raise ValueError(f"joint {model.names[j]} is neither revolute nor prismatic")
+        position = {j: k for k, j in enumerate(ids)}
+        # below[k]: the limb bodies whose joint has joint k among its ancestors (k itself too).
+        self._below: list[list[int]] = []
+        for j in ids:
+            subtree = []
+            for i, ji in enumerate(ids):
+                a = ji
+                while a != 0 and a != j:
+                    a = int(model.parents[a])
+                if a == j:
+                    subtree.append(i)
+            self._below.append(subtree)
+        self._position = position
+        self._imu_rotation = np.asarray(regressor.model.imu_rotation_in_base, dtype=np.float64)
+
+    def _kinematics(self, q: FloatArray) -> tuple[list[FloatArray], list[FloatArray]]:
+        """Per limb joint, (N, 3, 3) rotations and (N, 3) origins in the base frame."""
+        n_samples = q.shape[0]
+        R: list[FloatArray] = []
+        p: list[FloatArray] = []
+        for k, _ in enumerate(self._ids):
+            parent = self._parent[k]
+            if parent in self._position:
+                Rp, pp = R[self._position[parent]], p[self._position[parent]]
+            else:  # the root
+                Rp = np.broadcast_to(self._root_R, (n_samples, 3, 3))
+                pp = np.broadcast_to(self._root_p, (n_samples, 3))
+            R0 = Rp @ self._placement_R[k]
+            p0 = pp + Rp @ self._placement_p[k]
+            u = self._axis[k]
+            if self._revolute[k]:
+                c, s = np.cos(q[:, k]), np.sin(q[:, k])
+                K = _skew(u)
+                rot = (np.eye(3)[None] + s[:, None, None] * K[None]
+                       + (1.0 - c)[:, None, None] * (K @ K)[None])
+                R.append(R0 @ rot)
+                p.append(p0)
+            else:
+                R.append(np.array(R0))
+                p.append(p0 + np.einsum("nij,j->ni", R0, u) * q[:, k, None])
+        return R, p
+
+    def inertial_rows(self, q: FloatArray) -> FloatArray:
+        """(N, n, 10 n, 3): the limb joints' inertial rows per unit specific force along each
+        IMU axis [N·m per (m/s²)], in the column order of the limb's inertial parameters."""
+        n_samples, n = q.shape[0], len(self._ids)
+        R, p = self._kinematics(q)
+        out = np.zeros((n_samples, n, 10 * n, 3))
+        # a (base frame) for a unit specific force along IMU axis c: column c of the rotation.
+        A = self._imu_rotation  # a_base = A @ f_imu
+        for k in range(n):
+            z = np.einsum("nij,j->ni", R[k], self._axis[k])  # (N, 3) axis in the base frame
+            for i in self._below[k]:
+                col = 10 * i
+                if self._revolute[k]:
+                    # m: z·(d × a) = (z × d)·a ; mc_l: (R_i e_l)·(a × z) = [R_iᵀ (a × z)]_l
+                    zd = np.cross(z, p[i] - p[k])
+                    out[:, k, col, :] = zd @ A
+                    for c in range(3):
+                        az = np.cross(A[:, c][None, :], z)
+                        out[:, k, col + 1:col + 4, c] = np.einsum("nji,nj->ni", R[i], az)
+                else:
+                    out[:, k, col, :] = z @ A
+        return out
+
+
+__all__ = ["UniformForceRows"]
