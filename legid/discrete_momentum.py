@@ -71,30 +71,31 @@ def specific_force_offsets(
     regressor: LimbRegressor,
     t: FloatArray,
     q: FloatArray,
+    offsets: FloatArray,
     *,
     window_s: float,
     chunk: int,
     trapezoid: bool,
 ) -> Iterator[tuple[slice, FloatArray]]:
-    """Per unit specific-force offset along each IMU axis, the change of the acceleration-free
-    rows: of :func:`rows` (``trapezoid`` False) or of
-    :meth:`LimbRegressor.iter_acceleration_free` (True, where it enters through the potential).
+    """For each of the (m, 3) specific-force offsets b (IMU axes [m/s²]), the change of the
+    acceleration-free rows: of :func:`rows` (``trapezoid`` False) or of
+    :meth:`LimbRegressor.iter_acceleration_free` (True, where b enters through the potential).
 
-    Exact, since the rows are affine in the specific force: ``K(f + b) = K(f) + offsets @ b``
-    (``ImuBiasShift.specific_force_offset``). Yields (row slice, (rows, n, p, 3)) in the same
+    Exact, since the rows are affine in the specific force: ``K(f + b) = K(f) + ΔK(b)``
+    (``ImuBiasShift.specific_force_offset``). Yields (row slice, (m, rows, n, p)) in the same
     chunks as the rows; ∫τ does not change.
     """
     bounds = window_boundaries(t, window_s)
     for w, last in window_groups(bounds, chunk):
         start, stop = int(bounds[w]), int(bounds[last])
-        dt = np.diff(t[start:stop + 1])
+        dt = np.diff(t[start:stop + 1])[None, :, None, None]
         if trapezoid:
-            G = regressor.specific_force_rows(q[start:stop + 1])
-            terms = 0.5 * dt[:, None, None, None] * (G[1:] + G[:-1])
+            G = regressor.specific_force_rows(q[start:stop + 1], offsets)
+            terms = 0.5 * dt * (G[:, 1:] + G[:, :-1])
         else:
-            terms = dt[:, None, None, None] * regressor.specific_force_rows(q[start:stop])
+            terms = dt * regressor.specific_force_rows(q[start:stop], offsets)
         out = np.empty_like(terms)
         for b0, b1 in zip(bounds[w:last], bounds[w + 1:last + 1], strict=True):
             window = slice(int(b0) - start, int(b1) - start)
-            out[window] = np.cumsum(terms[window], axis=0)
+            out[:, window] = np.cumsum(terms[:, window], axis=1)
         yield slice(start, stop), out

@@ -102,6 +102,9 @@ class LimbIdentifier:
             shifts += bias_shifts(options.imu_bias_std)
         self.variants = [Variant(shift, {form: LimbAccumulator(n, p) for form in needed})
                          for shift in shifts]
+        # The accelerometer shifts: added to the measured rows (affine in the specific force).
+        self._offsets = [v for v in self.variants if v.shift is not None
+                         and v.shift.specific_force_offset() is not None]
         self.prior: FloatArray | None = None
         if "consistent" in options.methods:
             self.prior = limb_prior(setup, dynamics)
@@ -164,16 +167,17 @@ class LimbIdentifier:
             if not keep.any() and self.cache is None:
                 continue
             idx = np.arange(rows.start, rows.stop)[keep]
-            offsets = None  # (K, n, p, 3): the rows' change per unit specific-force offset
+            added = None  # (m, K, n, n_b): the rows' change for each accelerometer shift
             W_b = np.empty(0)  # the measured rows (variants[0], before the shifted ones)
             for variant in self.variants:
                 acc = variant.accumulators["inverse_dynamics"]
-                offset = variant.shift.specific_force_offset() if variant.shift else None
-                if offset is not None and idx.size:  # the rows are affine in it: add
-                    if offsets is None:
+                if variant in self._offsets and idx.size:  # the rows are affine in it: add
+                    if added is None:
                         q_kept = self.dynamics.joint_signals(block.signals, idx)[0]
-                        offsets = self.dynamics.regressor.specific_force_rows(q_kept)
-                    acc.add(W_b + self.dynamics.base.reduce(offsets @ offset), tau[idx])
+                        change = self.dynamics.regressor.specific_force_rows(
+                            q_kept, self._offset_vectors())
+                        added = self.dynamics.base.reduce(change)
+                    acc.add(W_b + added[self._offsets.index(variant)], tau[idx])
                 elif variant.shift is None:
                     if self.cache is not None:
                         W_all = self._rows(block, rows, variant)
@@ -189,6 +193,11 @@ class LimbIdentifier:
                     acc.add(W_b, tau[idx], errors)
                 elif idx.size:
                     acc.add(self._rows(block, idx, variant), tau[idx])
+
+    def _offset_vectors(self) -> FloatArray:
+        """(m, 3) the specific-force offsets of the accelerometer shifts [m/s², IMU axes]."""
+        vectors = [v.shift.specific_force_offset() for v in self._offsets if v.shift]
+        return np.array([d for d in vectors if d is not None]).reshape(-1, 3)
 
     def _error_rows(self, block: Block, idx: IntArray, W_kept: FloatArray) -> FloatArray:
         """Error rows (see ``legid.encoder_noise.error_rows``) of the kept samples ``idx`` of one
@@ -246,28 +255,21 @@ class LimbIdentifier:
         window_s = setup.options.window_s or DEFAULT_WINDOW_S
         # Accelerometer shifts are added to the measured rows (they are affine in the specific
         # force); the others are evaluated. Every stream yields the same chunks.
-        added, evaluated = [], []
-        for variant in self.variants:
-            d = variant.shift.specific_force_offset() if variant.shift is not None else None
-            if d is None:
-                evaluated.append(variant)
-            else:
-                added.append((variant, d))
+        evaluated = [v for v in self.variants if v not in self._offsets]
         streams = [rows_of(t_s, q, dq, tau, v.shifted(motion), window_s=window_s,
                            chunk=CHUNK_SAMPLES) for v in evaluated]
-        offsets = specific_force_offsets(regressor, t_s, q, window_s=window_s,
-                                         chunk=CHUNK_SAMPLES,
+        changes = specific_force_offsets(regressor, t_s, q, self._offset_vectors(),
+                                         window_s=window_s, chunk=CHUNK_SAMPLES,
                                          trapezoid=not setup.backward_velocity)
         reduce = self.dynamics.base.reduce
         for parts in zip(*streams, strict=True):
             for variant, (_, K_rows, Y_rows) in zip(evaluated, parts, strict=True):
                 variant.accumulators["acceleration_free"].add(reduce(K_rows), Y_rows)
-            if added:
+            if self._offsets:
                 _, K_nominal, Y_nominal = parts[0]
-                _, dK = next(offsets)
-                for variant, d in added:
-                    variant.accumulators["acceleration_free"].add(
-                        reduce(K_nominal) + reduce(dK @ d), Y_nominal)
+                K_b, dK = reduce(K_nominal), reduce(next(changes)[1])
+                for j, variant in enumerate(self._offsets):
+                    variant.accumulators["acceleration_free"].add(K_b + dK[j], Y_nominal)
 
     def _add_holdout(self, block: Block, moving: BoolArray, g0: int, g1: int) -> None:
         """Sum the held-out squared torques and each method's squared prediction errors (their

@@ -88,8 +88,9 @@ class UniformForceRows:
         self._position = position
         self._imu_rotation = np.asarray(regressor.model.imu_rotation_in_base, dtype=np.float64)
 
-    def _kinematics(self, q: FloatArray) -> tuple[list[FloatArray], list[FloatArray]]:
-        """Per limb joint, (N, 3, 3) rotations and (N, 3) origins in the base frame."""
+    def _kinematics(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(N, n, 3, 3) rotations, (N, n, 3) origins and (N, n, 3) axes of the limb joints'
+        frames, in the base frame."""
         n_samples = q.shape[0]
         R: list[FloatArray] = []
         p: list[FloatArray] = []
@@ -112,31 +113,35 @@ class UniformForceRows:
                 p.append(p0)
             else:
                 R.append(np.array(R0))
-                p.append(p0 + np.einsum("nij,j->ni", R0, u) * q[:, k, None])
-        return R, p
+                p.append(p0 + (R0 @ u) * q[:, k, None])
+        rotations = np.stack(R, axis=1)
+        axes = np.einsum("nkij,kj->nki", rotations, np.asarray(self._axis))
+        return rotations, np.stack(p, axis=1), axes
 
-    def inertial_rows(self, q: FloatArray) -> FloatArray:
-        """(N, n, 10 n, 3): the limb joints' inertial rows per unit specific force along each
-        IMU axis [N·m per (m/s²)], in the column order of the limb's inertial parameters."""
+    def inertial_rows(self, q: FloatArray, offsets: FloatArray) -> FloatArray:
+        """(m, N, n, 10 n): the limb joints' inertial rows [N·m] for each of the (m, 3)
+        specific-force offsets (IMU axes [m/s²]), in the column order of the limb's inertial
+        parameters (body by body, pinocchio's order: m, m·c, then the inertia, which a uniform
+        force does not load)."""
         n_samples, n = q.shape[0], len(self._ids)
-        R, p = self._kinematics(q)
-        out = np.zeros((n_samples, n, 10 * n, 3))
-        # a (base frame) for a unit specific force along IMU axis c: column c of the rotation.
-        A = self._imu_rotation  # a_base = A @ f_imu
+        R, P, Z = self._kinematics(q)
+        acc = np.asarray(offsets, dtype=np.float64) @ self._imu_rotation.T  # (m, 3) base frame
+        D = P[:, None, :, :] - P[:, :, None, :]  # (N, k, i, 3): p_i − p_k
+        # Revolute k: m_i's column z·(d × a) = (z × d)·a; m c_i's, R_iᵀ (a × z).
+        mass = np.einsum("nkil,jl->jnki", np.cross(Z[:, :, None, :], D), acc)
+        az = np.cross(acc[:, None, None, :], Z[None])  # (m, N, k, 3)
+        first = np.einsum("nilc,jnkl->jnkic", R, az)
         for k in range(n):
-            z = np.einsum("nij,j->ni", R[k], self._axis[k])  # (N, 3) axis in the base frame
-            for i in self._below[k]:
-                col = 10 * i
-                if self._revolute[k]:
-                    # m: z·(d × a) = (z × d)·a ; mc_l: (R_i e_l)·(a × z) = [R_iᵀ (a × z)]_l
-                    zd = np.cross(z, p[i] - p[k])
-                    out[:, k, col, :] = zd @ A
-                    for c in range(3):
-                        az = np.cross(A[:, c][None, :], z)
-                        out[:, k, col + 1:col + 4, c] = np.einsum("nji,nj->ni", R[i], az)
-                else:
-                    out[:, k, col, :] = z @ A
-        return out
+            if not self._revolute[k]:  # prismatic: m_i's column z·a, none for m c_i
+                mass[:, :, k, :] = (acc @ Z[:, k].T)[:, :, None]
+                first[:, :, k] = 0.0
+        below = np.zeros((n, n))
+        for k, subtree in enumerate(self._below):
+            below[k, subtree] = 1.0
+        out = np.zeros((acc.shape[0], n_samples, n, n, 10))
+        out[..., 0] = mass * below
+        out[..., 1:4] = first * below[:, :, None]
+        return out.reshape(acc.shape[0], n_samples, n, 10 * n)
 
 
 __all__ = ["UniformForceRows"]
