@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
@@ -45,6 +46,25 @@ def rows(
     window [s] and the chunk [samples]. Yields: (row slice, K, ∫τ) as
     :meth:`LimbRegressor.iter_acceleration_free`.
     """
+    for terms_slice, bounds, terms, torques in step_terms(regressor, t, q, dq, tau, base,
+                                                          window_s=window_s, chunk=chunk):
+        yield terms_slice, windowed_sums(terms, bounds), windowed_sums(torques, bounds)
+
+
+def step_terms(
+    regressor: LimbRegressor,
+    t: FloatArray,
+    q: FloatArray,
+    dq: FloatArray,
+    tau: FloatArray,
+    base: BaseMotion,
+    *,
+    window_s: float,
+    chunk: int,
+) -> Iterator[tuple[slice, NDArray[np.intp], FloatArray, FloatArray]]:
+    """The terms :func:`rows` sums, per chunk of whole windows: (slice of the samples
+    start .. stop − 1, the windows' boundaries within it (W + 1,), dt_k·H_k (L, n, p) and
+    dt_k·τ_k (L, n)). Arguments as :func:`rows`."""
     bounds = window_boundaries(t, window_s)
     for w, last in window_groups(bounds, chunk):
         start, stop = int(bounds[w]), int(bounds[last])
@@ -56,15 +76,15 @@ def rows(
             omega[:-1], np.diff(omega, axis=0) / dt[:, None], base.specific_force[k]
         )
         terms = dt[:, None, None] * regressor.inverse_dynamics(q[k], dq[k], ddq_fwd, step_base)
-        torques = dt[:, None] * tau[k]
-        k_rows = np.empty_like(terms)
-        y_rows = np.empty_like(torques)
-        for b0, b1 in zip(bounds[w:last], bounds[w + 1:last + 1], strict=True):
-            window = slice(int(b0) - start, int(b1) - start)
-            k_rows[window] = np.cumsum(terms[window], axis=0)
-            y_rows[window] = np.cumsum(torques[window], axis=0)
-        yield slice(start, stop), k_rows, y_rows
+        yield k, bounds[w:last + 1] - start, terms, dt[:, None] * tau[k]
 
+
+def windowed_sums(terms: FloatArray, bounds: NDArray[np.intp]) -> FloatArray:
+    """Running sums of ``terms`` (along axis 0) restarted at every window boundary."""
+    out = np.empty_like(terms)
+    for b0, b1 in itertools.pairwise(bounds):
+        out[int(b0):int(b1)] = np.cumsum(terms[int(b0):int(b1)], axis=0)
+    return out
 
 
 def specific_force_offsets(

@@ -10,7 +10,6 @@ held-out part's squared torques and prediction errors are summed.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,16 +17,16 @@ from numpy.typing import NDArray
 from legid.analysis import LimbAnalysis, MethodOutcome, Setup
 from legid.base_parameters import BaseParameters
 from legid.blocks import Block, acceleration_free_segments
-from legid.discrete_momentum import specific_force_offsets
 from legid.encoder_noise import error_rows
 from legid.errors import IdentificationError
 from legid.identification import LimbAccumulator, MethodResult, predict
 from legid.imu_bias import ImuBiasShift, add_bias_covariance, bias_shifts
 from legid.limb_dynamics import LimbDynamics, RowCache, chunks
-from legid.methods import METHODS, Form, SolveContext, forms, solve_all
+from legid.methods import METHODS, SolveContext, forms, solve_all
 from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
-from legid.regressors import DEFAULT_WINDOW_S, BaseMotion, window_boundaries
+from legid.regressors import DEFAULT_WINDOW_S, window_boundaries
 from legid.sample_selection import SelectionLevel, usable_samples
+from legid.variant_rows import ShiftedRows, Variant
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -50,18 +49,6 @@ ERROR_ROW_STRIDE = 16
 #: regressor evaluations per joint). The q̇ error of a 19-bit encoder through the filter
 #: (~2e-4 rad/s) moves torques ~100× less than its q̈ error (see :data:`ERROR_ROW_STRIDE`).
 ERROR_VELOCITY_TERMS = False
-
-
-@dataclass
-class Variant:
-    """Accumulators of one version of the body's motion: as measured (``shift`` None), or
-    shifted by one IMU bias; one accumulator per row form the methods need."""
-
-    shift: ImuBiasShift | None
-    accumulators: dict[Form, LimbAccumulator]
-
-    def shifted(self, motion: BaseMotion) -> BaseMotion:
-        return motion if self.shift is None else self.shift.apply(motion)
 
 
 def row_cache(setup: Setup, dynamics: LimbDynamics) -> RowCache | None:
@@ -102,9 +89,8 @@ class LimbIdentifier:
             shifts += bias_shifts(options.imu_bias_std)
         self.variants = [Variant(shift, {form: LimbAccumulator(n, p) for form in needed})
                          for shift in shifts]
-        # The accelerometer shifts: added to the measured rows (affine in the specific force).
-        self._offsets = [v for v in self.variants if v.shift is not None
-                         and v.shift.specific_force_offset() is not None]
+        self.shifted = ShiftedRows(dynamics, self.variants,
+                                   backward_velocity=setup.backward_velocity)
         self.prior: FloatArray | None = None
         if "consistent" in options.methods:
             self.prior = limb_prior(setup, dynamics)
@@ -142,8 +128,15 @@ class LimbIdentifier:
         self._moving += int(moving[block.core].sum())
         ident_end = min(g1, setup.n_identification)
         if g0 < ident_end:
+            spans = self._acceleration_free_spans(block, moving)
+            kept = moving.copy()
+            kept[:g0 - block.offset] = False
+            kept[ident_end - block.offset:] = False
+            window_s = setup.options.window_s or DEFAULT_WINDOW_S
+            self.shifted.prepare(block, kept, spans, window_s)
             self._add_inverse_dynamics(block, moving, g0, ident_end)
-            self._add_acceleration_free(block, moving)
+            for span in spans:
+                self.shifted.integrate(block, span, window_s)
         if g1 >= setup.n_identification and self.results is None and not self.deferred:
             self.results = self._solve()
         if g1 > setup.n_identification:
@@ -167,37 +160,19 @@ class LimbIdentifier:
             if not keep.any() and self.cache is None:
                 continue
             idx = np.arange(rows.start, rows.stop)[keep]
-            added = None  # (m, K, n, n_b): the rows' change for each accelerometer shift
-            W_b = np.empty(0)  # the measured rows (variants[0], before the shifted ones)
-            for variant in self.variants:
-                acc = variant.accumulators["inverse_dynamics"]
-                if variant in self._offsets and idx.size:  # the rows are affine in it: add
-                    if added is None:
-                        q_kept = self.dynamics.joint_signals(block.signals, idx)[0]
-                        change = self.dynamics.regressor.specific_force_rows(
-                            q_kept, self._offset_vectors())
-                        added = self.dynamics.base.reduce(change)
-                    acc.add(W_b + added[self._offsets.index(variant)], tau[idx])
-                elif variant.shift is None:
-                    if self.cache is not None:
-                        W_all = self._rows(block, rows, variant)
-                        self.cache.put(block.global_slice(rows), W_all)
-                        W_b = W_all[keep]
-                    else:
-                        W_b = self._rows(block, idx, variant)
-                    if idx.size == 0:
-                        continue
-                    errors = None
-                    if self.variance is not None:
-                        errors = self._error_rows(block, idx, W_b)
-                    acc.add(W_b, tau[idx], errors)
-                elif idx.size:
-                    acc.add(self._rows(block, idx, variant), tau[idx])
-
-    def _offset_vectors(self) -> FloatArray:
-        """(m, 3) the specific-force offsets of the accelerometer shifts [m/s², IMU axes]."""
-        vectors = [v.shift.specific_force_offset() for v in self._offsets if v.shift]
-        return np.array([d for d in vectors if d is not None]).reshape(-1, 3)
+            if self.cache is not None:
+                W_all = self._rows(block, rows, nominal)
+                self.cache.put(block.global_slice(rows), W_all)
+                W_b = W_all[keep]
+            else:
+                W_b = self._rows(block, idx, nominal)
+            if idx.size == 0:
+                continue
+            errors = None
+            if self.variance is not None:
+                errors = self._error_rows(block, idx, W_b)
+            nominal.accumulators["inverse_dynamics"].add(W_b, tau[idx], errors)
+            self.shifted.add_inverse_dynamics(block, idx, W_b, tau[idx])
 
     def _error_rows(self, block: Block, idx: IntArray, W_kept: FloatArray) -> FloatArray:
         """Error rows (see ``legid.encoder_noise.error_rows``) of the kept samples ``idx`` of one
@@ -222,11 +197,11 @@ class LimbIdentifier:
         )
         return out
 
-    def _add_acceleration_free(self, block: Block, moving: BoolArray) -> None:
-        """Acceleration-free rows of the runs of moving identification samples that start in
-        the block's core, and of the run carried from the block before."""
+    def _acceleration_free_spans(self, block: Block, moving: BoolArray) -> list[slice]:
+        """The local spans of the runs of moving identification samples that start in the
+        block's core, and of the run carried from the block before, to integrate."""
         if "acceleration_free" not in self.variants[0].accumulators:
-            return
+            return []
         setup = self.setup
         local_ident_end = setup.n_identification - block.offset
         mask = moving.copy()
@@ -241,35 +216,7 @@ class LimbIdentifier:
             )
         except IdentificationError as err:
             raise IdentificationError(f"limb {self.limb.name}: {err}") from err
-        for span in spans:
-            self._integrate(block, span)
-
-    def _integrate(self, block: Block, span: slice) -> None:
-        setup = self.setup
-        regressor = self.dynamics.regressor
-        rows_of = (regressor.iter_discrete_momentum if setup.backward_velocity
-                   else regressor.iter_acceleration_free)
-        q, dq, _, tau = self.dynamics.joint_signals(block.signals, span)
-        t_s = block.signals.t_s[span]
-        motion = self.dynamics.motion.motion(block.signals, span)
-        window_s = setup.options.window_s or DEFAULT_WINDOW_S
-        # Accelerometer shifts are added to the measured rows (they are affine in the specific
-        # force); the others are evaluated. Every stream yields the same chunks.
-        evaluated = [v for v in self.variants if v not in self._offsets]
-        streams = [rows_of(t_s, q, dq, tau, v.shifted(motion), window_s=window_s,
-                           chunk=CHUNK_SAMPLES) for v in evaluated]
-        changes = specific_force_offsets(regressor, t_s, q, self._offset_vectors(),
-                                         window_s=window_s, chunk=CHUNK_SAMPLES,
-                                         trapezoid=not setup.backward_velocity)
-        reduce = self.dynamics.base.reduce
-        for parts in zip(*streams, strict=True):
-            for variant, (_, K_rows, Y_rows) in zip(evaluated, parts, strict=True):
-                variant.accumulators["acceleration_free"].add(reduce(K_rows), Y_rows)
-            if self._offsets:
-                _, K_nominal, Y_nominal = parts[0]
-                K_b, dK = reduce(K_nominal), reduce(next(changes)[1])
-                for j, variant in enumerate(self._offsets):
-                    variant.accumulators["acceleration_free"].add(K_b + dK[j], Y_nominal)
+        return spans
 
     def _add_holdout(self, block: Block, moving: BoolArray, g0: int, g1: int) -> None:
         """Sum the held-out squared torques and each method's squared prediction errors (their

@@ -1,0 +1,186 @@
+"""The rows of the IMU-bias re-runs (``legid.imu_bias``), made from the measured ones.
+
+Each shift of the body's motion by one IMU bias has its own accumulators (:class:`Variant`).
+Evaluated anew, its rows cost one regressor evaluation per sample and shift in each row form.
+Two exact identities (to round-off) leave one evaluation per gyro shift and sample:
+
+- **Accelerometer.** The rows are affine in the specific force: ``H(f + b) = H(f) + G(q) b``
+  with G from the kinematics alone (``LimbRegressor.specific_force_rows``), and the
+  acceleration-free rows change by G's windowed integral
+  (``discrete_momentum.specific_force_offsets``). No evaluation.
+- **Gyro**, with backward-difference velocities (the discrete-momentum rows). The rows are
+  affine in the accelerations, and a gyro shift moves ω (and the IMU lever arm's ω×(ω×r)),
+  no acceleration input; so ``H(ω + b) − H(ω)`` at a sample is the same whatever the
+  accelerations, and the discrete-momentum term ``dt·H(q, q̇, Δq̇/dt; ω + b)`` (evaluated)
+  gives the inverse-dynamics row of the same sample as ``H_id(ω) + (T(ω + b) − T(ω)) / dt``.
+  The samples of the acceleration-free windows get their shifted inverse-dynamics rows that
+  way (:meth:`ShiftedRows.prepare` finds them; the measured rows are kept for them within
+  :data:`STORE_BYTES`, else evaluated again); the other samples are evaluated.
+
+Only the estimates of the shifted re-runs are used (not their batches), so the order their
+rows arrive in does not matter; the measured rows keep theirs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from legid.blocks import Block
+from legid.discrete_momentum import specific_force_offsets, step_terms, windowed_sums
+from legid.identification import LimbAccumulator
+from legid.imu_bias import ImuBiasShift
+from legid.limb_dynamics import LimbDynamics
+from legid.methods import Form
+from legid.options import CHUNK_SAMPLES
+from legid.regressors import BaseMotion, window_boundaries
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+#: Largest store (bytes, per limb and block) of the measured inverse-dynamics rows of the
+#: acceleration-free samples, kept for the gyro re-runs; beyond it they are evaluated again.
+STORE_BYTES = 256 * 2**20
+
+
+@dataclass
+class Variant:
+    """Accumulators of one version of the body's motion: as measured (``shift`` None), or
+    shifted by one IMU bias; one accumulator per row form the methods need."""
+
+    shift: ImuBiasShift | None
+    accumulators: dict[Form, LimbAccumulator]
+
+    def shifted(self, motion: BaseMotion) -> BaseMotion:
+        return motion if self.shift is None else self.shift.apply(motion)
+
+
+class ShiftedRows:
+    """Feeds one limb's variants (``variants[0]`` the measured motion) their rows.
+
+    Args:
+        dynamics: the limb's equations with its base parameters.
+        variants: the measured motion first, then the shifts.
+        backward_velocity: the acceleration-free rows are the discrete-momentum ones.
+    """
+
+    def __init__(self, dynamics: LimbDynamics, variants: list[Variant], *,
+                 backward_velocity: bool) -> None:
+        self.dynamics = dynamics
+        self.nominal = variants[0]
+        self.added = [v for v in variants[1:] if v.shift is not None
+                      and v.shift.specific_force_offset() is not None]
+        self.offsets = np.array([v.shift.specific_force_offset() for v in self.added
+                                 if v.shift is not None]).reshape(-1, 3)
+        self.gyro = [v for v in variants[1:] if v not in self.added]
+        self.backward_velocity = backward_velocity
+        both = {"inverse_dynamics", "acceleration_free"} <= set(self.nominal.accumulators)
+        self.share = bool(self.gyro) and backward_velocity and both
+        self._covered: BoolArray | None = None
+        self._store: FloatArray | None = None
+
+    def prepare(self, block: Block, kept: BoolArray, spans: list[slice], window_s: float
+                ) -> None:
+        """Before the block's inverse-dynamics rows: the samples (``kept`` (L,), those the
+        inverse-dynamics pass adds) whose shifted rows come from the acceleration-free ``spans``."""
+        self._covered, self._store = None, None
+        if not self.share:
+            return
+        covered = np.zeros(kept.shape[0], dtype=bool)
+        for span in spans:
+            bounds = window_boundaries(block.signals.t_s[span], window_s)
+            covered[span.start + int(bounds[0]):span.start + int(bounds[-1])] = True
+        self._covered = covered & kept
+        n, n_b = len(self.dynamics.columns), len(self.dynamics.base.names)
+        if kept.shape[0] * n * n_b * 8 <= STORE_BYTES:
+            self._store = np.empty((kept.shape[0], n, n_b))
+
+    def rows(self, block: Block, idx: IntArray, variant: Variant) -> FloatArray:
+        """(K, n, n_b) base rows of ``variant`` at the block's local samples ``idx``."""
+        motion = variant.shifted(self.dynamics.motion.motion(block.signals, idx))
+        return self.dynamics.base_rows(block.signals, idx, motion)
+
+    def add_inverse_dynamics(self, block: Block, idx: IntArray, W_b: FloatArray,
+                             tau: FloatArray) -> None:
+        """The shifted inverse-dynamics rows of the kept samples ``idx`` (``W_b`` their measured
+        rows, ``tau`` (K, n) their torques), but those :meth:`integrate` adds."""
+        if idx.size == 0:
+            return
+        if self.added:
+            q = self.dynamics.joint_signals(block.signals, idx)[0]
+            change = self.dynamics.base.reduce(
+                self.dynamics.regressor.specific_force_rows(q, self.offsets))
+            for j, variant in enumerate(self.added):
+                variant.accumulators["inverse_dynamics"].add(W_b + change[j], tau)
+        here = np.ones(idx.size, dtype=bool)
+        if self._covered is not None:
+            deferred = self._covered[idx]
+            if self._store is not None:
+                self._store[idx[deferred]] = W_b[deferred]
+            here = ~deferred
+        if here.any():
+            for variant in self.gyro:
+                variant.accumulators["inverse_dynamics"].add(
+                    self.rows(block, idx[here], variant), tau[here])
+
+    def integrate(self, block: Block, span: slice, window_s: float) -> None:
+        """Every variant's acceleration-free rows of ``span`` (local samples), and the shifted
+        inverse-dynamics rows :meth:`prepare` deferred to them."""
+        dynamics = self.dynamics
+        regressor = dynamics.regressor
+        q, dq, _, tau = dynamics.joint_signals(block.signals, span)
+        t_s = block.signals.t_s[span]
+        motion = dynamics.motion.motion(block.signals, span)
+        reduce = dynamics.base.reduce
+        changes = specific_force_offsets(regressor, t_s, q, self.offsets, window_s=window_s,
+                                         chunk=CHUNK_SAMPLES,
+                                         trapezoid=not self.backward_velocity)
+        evaluated = [self.nominal, *self.gyro]
+        if not self.share:
+            rows_of = (regressor.iter_discrete_momentum if self.backward_velocity
+                       else regressor.iter_acceleration_free)
+            streams = [rows_of(t_s, q, dq, tau, v.shifted(motion), window_s=window_s,
+                               chunk=CHUNK_SAMPLES) for v in evaluated]
+            for parts in zip(*streams, strict=True):
+                for variant, (_, K_rows, Y_rows) in zip(evaluated, parts, strict=True):
+                    variant.accumulators["acceleration_free"].add(reduce(K_rows), Y_rows)
+                self._add_offsets(changes, reduce(parts[0][1]), parts[0][2])
+            return
+        assert self._covered is not None
+        terms = [step_terms(regressor, t_s, q, dq, tau, v.shifted(motion), window_s=window_s,
+                            chunk=CHUNK_SAMPLES) for v in evaluated]
+        tau_all = block.signals.tau[:, dynamics.columns]
+        dt_all = np.diff(t_s)
+        for parts in zip(*terms, strict=True):
+            k, bounds, T0, T_tau = parts[0]
+            Y = windowed_sums(T_tau, bounds)
+            K0 = reduce(windowed_sums(T0, bounds))
+            self.nominal.accumulators["acceleration_free"].add(K0, Y)
+            self._add_offsets(changes, K0, Y)
+            local = span.start + np.arange(k.start, k.stop)
+            pick = self._covered[local]
+            deferred = local[pick]
+            W0 = (self._store[deferred] if self._store is not None
+                  else self.rows(block, deferred, self.nominal))
+            dt = dt_all[k][pick][:, None, None]
+            for variant, (_, _, T, _) in zip(self.gyro, parts[1:], strict=True):
+                variant.accumulators["acceleration_free"].add(
+                    reduce(windowed_sums(T, bounds)), Y)
+                if deferred.size:
+                    W = W0 + reduce((T[pick] - T0[pick]) / dt)
+                    variant.accumulators["inverse_dynamics"].add(W, tau_all[deferred])
+
+    def _add_offsets(self, changes: Iterator[tuple[slice, FloatArray]], K_b: FloatArray,
+                     Y: FloatArray) -> None:
+        if not self.added:
+            return
+        dK = self.dynamics.base.reduce(next(changes)[1])
+        for j, variant in enumerate(self.added):
+            variant.accumulators["acceleration_free"].add(K_b + dK[j], Y)
+
+
+__all__ = ["STORE_BYTES", "ShiftedRows", "Variant"]
