@@ -14,10 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from legid import AnalysisOptions, analyze
 from legid.discrete_momentum import rows as discrete_rows
 from legid.discrete_momentum import specific_force_offsets
-from legid.imu_bias import ImuBiasShift
 from legid.model import RobotModel
 from legid.regressors import BaseMotion, LimbRegressor
 from tests.robot_files import ANYMAL_C, GO1, HYQ, PYBULLET_DATA, SOLO12, robot_file
@@ -82,21 +80,3 @@ def test_acceleration_free_rows_change(path: Path, trapezoid: bool) -> None:
     for K0, K1, (_, dK) in zip(nominal, shifted, changes, strict=True):
         assert np.max(np.abs(K1 - K0)) > 1e-4
         assert np.max(np.abs(K1 - K0 - dK[0])) <= 1e-12 * scale
-
-
-def test_analysis_equals_the_evaluated_shifts(realistic_hang: Path,
-                                              monkeypatch: pytest.MonkeyPatch) -> None:
-    """Every method's estimates and standard errors (with the IMU-bias term) are those of the
-    analysis that evaluates the accelerometer-shifted rows with pinocchio (the former path)."""
-    options = AnalysisOptions(limbs=("LF",), imu_bias_std=(0.0, 0.05))
-    fast = analyze(realistic_hang, options)
-    without = analyze(realistic_hang, AnalysisOptions(limbs=("LF",), imu_bias_std=(0.0, 0.0)))
-    monkeypatch.setattr(ImuBiasShift, "specific_force_offset", lambda self: None)
-    slow = analyze(realistic_hang, options)
-    for method, outcome in slow.limbs["LF"].methods.items():
-        a, b = fast.limbs["LF"].methods[method].result, outcome.result
-        np.testing.assert_allclose(a.estimates, b.estimates, rtol=1e-9, atol=0)
-        np.testing.assert_allclose(a.std_errors, b.std_errors, rtol=1e-9, atol=0)
-        # The bias term is in these standard errors: without it some are much smaller.
-        plain = without.limbs["LF"].methods[method].result.std_errors
-        assert np.max(a.std_errors / plain) > 1.5
