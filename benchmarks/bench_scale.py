@@ -13,13 +13,21 @@ faster or leaner run that answers worse shows it.
 - Streamed analysis (``--stream on``), 10 and 60 minutes (issue 8): bounded memory (the
   60-minute peak against the 10-minute one) and a time linear in the duration. The hour-long
   log is analyzed whole once too, for the memory it needs without streaming.
+- The regressor floor (issue 18): a 2-minute log analyzed with the defaults (``--stream
+  auto``: whole) against the rigid-body work it cannot avoid, one pinocchio joint-torque
+  regressor of the whole robot (free flyer, every joint) per sample, single thread, timed in
+  its own child process alternating with the analyses (:func:`_floor_worker`). Targets: ≤ 4×
+  (goal 2×); the 60-minute log streamed in ≤ 100 s.
 
 Children run under an address-space limit (``RLIMIT_AS``) so that a run that would need far
 more memory fails fast with ``MemoryError`` instead of exhausting a shared machine; such a run
 is reported as failed, with the limit. Short and long runs alternate, the fastest of
 :data:`REPEATS` counts (shared machines are noisy).
 
-``--quick``: 10 s and 100 s logs, no hour.
+``--quick``: 10 s and 100 s logs, the floor on the 100 s one, no hour. ``--floor``: only the
+2-minute log and its floor. ``--hour-log PATH``: analyze that recording (seed 1, realistic
+hang, 3600 s, e.g. ``legid-record --profile realistic --duration 3600 --seed 1``) instead of
+recording the hour.
 """
 
 from __future__ import annotations
@@ -47,6 +55,11 @@ HOUR_S = 3600.0
 HOUR_LIMIT_GIB = 16.0
 #: Analyses of each short log; the fastest counts (shared machines are noisy).
 REPEATS = 3
+#: The log compared with its regressor floor [s], and the targets (issue 18).
+FLOOR_S = 120.0
+TARGET_FLOOR_RATIO = 4.0
+GOAL_FLOOR_RATIO = 2.0
+TARGET_HOUR_S = 100.0
 
 
 def _peak_rss_bytes() -> int:
@@ -83,6 +96,52 @@ def _worker(log: str, out: str, limit_gib: float, stream: str) -> int:
     peak_gb = _peak_rss_bytes() / 1e9
     print(json.dumps({"wall_s": wall, "peak_rss_gb": peak_gb, "rc": rc, "error": error}))
     return 0
+
+
+def _floor_worker(log: str) -> int:
+    """Child: time one ``pin.computeJointTorqueRegressor`` of the whole free-flyer robot per
+    joint sample of ``log`` (its q, q̇, a q̈ of the same size; reading not timed), and print
+    {"wall_s", "rc", "samples"}."""
+    import pinocchio as pin
+
+    from legid.io import read_recording
+    from legid.model import RobotModel
+
+    recording = read_recording(log)
+    assert recording.urdf is not None
+    model = RobotModel.from_urdf(recording.urdf).free_flyer_model()
+    data = model.createData()
+    joints = recording.joints
+    velocity = (joints.velocity if joints.velocity is not None
+                else np.gradient(joints.position, 1e-3, axis=0))
+    n = joints.position.shape[0]
+    q = np.tile(pin.neutral(model), (n, 1))
+    v, a = np.zeros((n, model.nv)), np.zeros((n, model.nv))
+    a[:, 2] = 9.80665
+    for k, name in enumerate(joints.names):
+        joint = model.joints[model.getJointId(name)]
+        q[:, joint.idx_q] = joints.position[:, k]
+        v[:, joint.idx_v] = velocity[:, k]
+        a[:, joint.idx_v] = np.gradient(velocity[:, k], 1e-3)
+    start = time.perf_counter()
+    for i in range(n):
+        pin.computeJointTorqueRegressor(model, data, q[i], v[i], a[i])
+    wall = time.perf_counter() - start
+    print(json.dumps({"wall_s": wall, "rc": 0, "samples": n}))
+    return 0
+
+
+def _floor_in_child(log: Path) -> dict[str, Any]:
+    cmd = [sys.executable, "-m", "benchmarks.bench_scale", "--floor-worker", str(log)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False,
+                          cwd=Path(__file__).resolve().parents[1])
+    lines = proc.stdout.strip().splitlines()
+    if proc.returncode != 0 or not lines:
+        return {"wall_s": float("nan"), "rc": proc.returncode,
+                "error": (proc.stderr.strip().splitlines() or ["(no output)"])[-1]}
+    result: dict[str, Any] = json.loads(lines[-1])
+    print(f"floor of {log.name}: {result}", file=sys.stderr, flush=True)
+    return result
 
 
 def _quality(document: dict[str, Any]) -> tuple[float, float]:
@@ -140,21 +199,33 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_scale",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
-                        help="10 s and 100 s logs (the full run: 1, 10 and 60 minutes)")
+                        help="10 s and 100 s logs (the full run: 1, 2, 10 and 60 minutes)")
+    parser.add_argument("--floor", action="store_true",
+                        help="only the 2-minute log against its regressor floor")
+    parser.add_argument("--hour-log", type=Path, default=None,
+                        help="an existing 3600 s realistic hang recording (seed 1) to analyze")
     parser.add_argument("--worker", nargs=4, metavar=("LOG", "OUT", "LIMIT_GIB", "STREAM"),
                         help=argparse.SUPPRESS)
+    parser.add_argument("--floor-worker", metavar="LOG", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
         return _worker(args.worker[0], args.worker[1], float(args.worker[2]), args.worker[3])
+    if args.floor_worker:
+        return _floor_worker(args.floor_worker)
     short, long = (10.0, 100.0) if args.quick else (60.0, 600.0)
+    floor_s = long if args.quick else FLOOR_S
     rows: list[tuple[float, float, float, str, dict[str, Any]]] = []
+    floors: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="legid-bench-scale-") as tmp_name:
         tmp = Path(tmp_name)
-        logs = {d: _record(tmp, d) for d in (short, long)}
-        # (log, mode) pairs alternate, REPEATS times each; the fastest of each counts.
-        pairs = [(short, "off"), (long, "off"), (long, "on")]
+        durations = (floor_s,) if args.floor else tuple(sorted({short, floor_s, long}))
+        logs = {d: _record(tmp, d) for d in durations}
+        # (log, mode) pairs and the floor alternate, REPEATS times each; the fastest counts.
+        pairs = ([] if args.floor else [(short, "off"), (long, "off"), (long, "on")])
+        pairs.append((floor_s, "auto"))
         runs: dict[tuple[float, str], list[dict[str, Any]]] = {p: [] for p in pairs}
         for _ in range(REPEATS):
+            floors.append(_floor_in_child(logs[floor_s][0]))
             for duration, mode in pairs:
                 log = logs[duration][0]
                 runs[(duration, mode)].append(
@@ -163,24 +234,28 @@ def main(argv: list[str] | None = None) -> int:
             log, record_s = logs[duration]
             rows.append((duration, log.stat().st_size / 1e6, record_s, mode,
                          _best(runs[(duration, mode)])))
-        if not args.quick:
-            for log, _ in logs.values():  # 0.3 GB; the hour's log is 1.9 GB
+        if not args.quick and not args.floor:
+            for log, _ in logs.values():  # 0.4 GB; the hour's log is 1.9 GB
                 log.unlink()
-            hour, record_s = _record(tmp, HOUR_S)
+            if args.hour_log is not None:
+                hour, record_s = args.hour_log, float("nan")
+            else:
+                hour, record_s = _record(tmp, HOUR_S)
             size = hour.stat().st_size / 1e6
             for mode in ("on", "off"):
                 rows.append((HOUR_S, size, record_s, mode, _analyze_in_child(
                     hour, tmp / f"{hour.stem}_{mode}.json", mode, HOUR_LIMIT_GIB)))
-    print(_report(rows, short, long, args.quick))
+    print(_report(rows, short, long, args.quick, (floor_s, _best(floors)),
+                  " --floor" if args.floor else " --quick" if args.quick else ""))
     return 0
 
 
 def _report(rows: list[tuple[float, float, float, str, dict[str, Any]]], short: float,
-            long: float, quick: bool) -> str:
+            long: float, quick: bool, floor: tuple[float, dict[str, Any]], flags: str) -> str:
     lines = [
         "## Scale: `legid-analyze` on long `realistic` hang logs (16 joints, 1 kHz)",
         "",
-        f"`python -m benchmarks.bench_scale{' --quick' if quick else ''}`; each analysis "
+        f"`python -m benchmarks.bench_scale{flags}`; each analysis "
         "(`legid-analyze LOG --json OUT --no-rrd --stream MODE`, every limb and method) in its "
         f"own process under a {MEMORY_LIMIT_GIB:g} GiB address-space limit "
         f"({HOUR_LIMIT_GIB:g} GiB for the hour); short logs: best of {REPEATS}, alternating; "
@@ -196,7 +271,7 @@ def _report(rows: list[tuple[float, float, float, str, dict[str, Any]]], short: 
         status = "ok" if r["rc"] == 0 else f"failed: {r['error']}"
         quality = (f"{r['median_z']:.2f} | {100 * r['holdout']:.1f} %" if r["rc"] == 0
                    else "- | -")
-        label = "whole" if mode == "off" else "streamed"
+        label = {"off": "whole", "on": "streamed", "auto": "default (whole)"}[mode]
         lines.append(f"| {_label(duration)} | {size:.0f} | {record_s:.0f} | {label} | "
                      f"{float(r['wall_s']):.1f} | {float(r['peak_rss_gb']):.2f} | {quality} | "
                      f"{status} |")
@@ -235,6 +310,23 @@ def _report(rows: list[tuple[float, float, float, str, dict[str, Any]]], short: 
             f"{float(b['wall_s']):.0f} s.")
     elif (HOUR_S, "off") in by and by[(HOUR_S, "off")]["rc"] != 0:
         lines.append(f"- The hour whole failed: {by[(HOUR_S, 'off')]['error']}.")
+    if ok((HOUR_S, "on")):
+        wall = float(by[(HOUR_S, "on")]["wall_s"])
+        lines.append(f"- The hour streamed: {wall:.0f} s (target ≤ {TARGET_HOUR_S:g} s: "
+                     f"{'met' if wall <= TARGET_HOUR_S else 'missed'}).")
+    floor_s, best = floor
+    if ok((floor_s, "auto")) and best["rc"] == 0:
+        analysis = float(by[(floor_s, "auto")]["wall_s"])
+        ratio = analysis / float(best["wall_s"])
+        verdict = ("met, goal met" if ratio <= GOAL_FLOOR_RATIO else
+                   "met, goal missed" if ratio <= TARGET_FLOOR_RATIO else "missed")
+        lines.append(
+            f"- Regressor floor of the {_label(floor_s)} log (one pinocchio joint-torque "
+            f"regressor of the whole robot per sample, {best['samples']} samples, single "
+            f"thread, best of {REPEATS} alternating with the analyses): "
+            f"{float(best['wall_s']):.2f} s; the analysis with the defaults {analysis:.2f} s = "
+            f"{ratio:.2f}× the floor (target ≤ {TARGET_FLOOR_RATIO:g}×, goal "
+            f"{GOAL_FLOOR_RATIO:g}×: {verdict}).")
     return "\n".join(lines)
 
 
