@@ -96,6 +96,7 @@ def specific_force_offsets(
     window_s: float,
     chunk: int,
     trapezoid: bool,
+    columns: NDArray[np.intp] | None = None,
 ) -> Iterator[tuple[slice, FloatArray]]:
     """For each of the (m, 3) specific-force offsets b (IMU axes [m/s²]), the change of the
     acceleration-free rows: of :func:`rows` (``trapezoid`` False) or of
@@ -103,17 +104,17 @@ def specific_force_offsets(
 
     Exact, since the rows are affine in the specific force: ``K(f + b) = K(f) + ΔK(b)``
     (``ImuBiasShift.specific_force_offset``). Yields (row slice, (m, rows, n, p)) in the same
-    chunks as the rows; ∫τ does not change.
+    chunks as the rows (``columns``: of these standard columns only); ∫τ does not change.
     """
     bounds = window_boundaries(t, window_s)
     for w, last in window_groups(bounds, chunk):
         start, stop = int(bounds[w]), int(bounds[last])
         dt = np.diff(t[start:stop + 1])[None, :, None, None]
         if trapezoid:
-            G = regressor.specific_force_rows(q[start:stop + 1], offsets)
+            G = regressor.specific_force_rows(q[start:stop + 1], offsets, columns)
             terms = 0.5 * dt * (G[:, 1:] + G[:, :-1])
         else:
-            terms = dt * regressor.specific_force_rows(q[start:stop], offsets)
+            terms = dt * regressor.specific_force_rows(q[start:stop], offsets, columns)
         out = np.empty_like(terms)
         for b0, b1 in zip(bounds[w:last], bounds[w + 1:last + 1], strict=True):
             window = slice(int(b0) - start, int(b1) - start)

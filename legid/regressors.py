@@ -206,17 +206,15 @@ class LimbRegressor:
                 out[:, diag, index] = columns[term]
         return out
 
-    def specific_force_rows(self, q: ArrayLike, offsets: FloatArray) -> FloatArray:
-        """(m, N, n, p): ``H(f + b) − H(f)`` of :meth:`inverse_dynamics` for each of the (m, 3)
-        specific-force offsets b (IMU axes), from the kinematics (``legid.uniform_force``)."""
+    def specific_force_rows(self, q: ArrayLike, offsets: FloatArray,
+                            columns: NDArray[np.intp] | None = None) -> FloatArray:
+        """(m, N, n, p or len(columns)): ``H(f + b) − H(f)`` of :meth:`inverse_dynamics` per
+        (m, 3) specific-force offset b (IMU axes), from the kinematics: ``legid.uniform_force``."""
         from legid.uniform_force import UniformForceRows
 
-        q_ = self.check_samples("q", q)
         if self._uniform is None:
             self._uniform = UniformForceRows(self)
-        out = np.zeros((offsets.shape[0], q_.shape[0], self.n_joints, self.n_parameters))
-        out[..., self._inertial_index] = self._uniform.inertial_rows(q_, offsets)
-        return out
+        return self._uniform.rows(self.check_samples("q", q), offsets, columns)
 
     # ------------------------------------------------------------------ forms
     def inverse_dynamics(

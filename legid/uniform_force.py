@@ -87,6 +87,11 @@ class UniformForceRows:
             self._below.append(subtree)
         self._position = position
         self._imu_rotation = np.asarray(regressor.model.imu_rotation_in_base, dtype=np.float64)
+        # Standard column -> column of the compact rows (body i's m, m·c: 4 i + 0..3), or -1;
+        # each link's 10 inertial parameters lead its block of the standard vector.
+        per_link = regressor.n_parameters // max(1, regressor.n_joints)
+        link, kind = np.divmod(np.arange(regressor.n_parameters), per_link)
+        self._source = np.where(kind < 4, 4 * link + kind, -1)
 
     def _kinematics(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(N, n, 3, 3) rotations, (N, n, 3) origins and (N, n, 3) axes of the limb joints'
@@ -119,29 +124,42 @@ class UniformForceRows:
         return rotations, np.stack(p, axis=1), axes
 
     def inertial_rows(self, q: FloatArray, offsets: FloatArray) -> FloatArray:
-        """(m, N, n, 10 n): the limb joints' inertial rows [N·m] for each of the (m, 3)
-        specific-force offsets (IMU axes [m/s²]), in the column order of the limb's inertial
-        parameters (body by body, pinocchio's order: m, m·c, then the inertia, which a uniform
-        force does not load)."""
+        """(m, N, n, 4 n): the limb joints' rows [N·m] for each of the (m, 3) specific-force
+        offsets (IMU axes [m/s²]) in the columns of each body's m and m·c (body by body,
+        pinocchio's order); a uniform force does not load the inertia columns."""
         n_samples, n = q.shape[0], len(self._ids)
         R, P, Z = self._kinematics(q)
         acc = np.asarray(offsets, dtype=np.float64) @ self._imu_rotation.T  # (m, 3) base frame
+        m = acc.shape[0]
         D = P[:, None, :, :] - P[:, :, None, :]  # (N, k, i, 3): p_i − p_k
+        out = np.empty((m, n_samples, n, n, 4))
         # Revolute k: m_i's column z·(d × a) = (z × d)·a; m c_i's, R_iᵀ (a × z).
-        mass = np.einsum("nkil,jl->jnki", np.cross(Z[:, :, None, :], D), acc)
+        out[..., 0] = np.tensordot(acc, np.cross(Z[:, :, None, :], D), axes=([1], [3]))
         az = np.cross(acc[:, None, None, :], Z[None])  # (m, N, k, 3)
-        first = np.einsum("nilc,jnkl->jnkic", R, az)
+        # (m, N, 1, k, 3) @ (1, N, i, 3, 3) -> (m, N, i, k, 3): Σ_l (a × z_k)_l R_i[l, c]
+        first = np.matmul(az[:, :, None], R[None])
+        out[..., 1:] = np.swapaxes(first, 2, 3)
         for k in range(n):
             if not self._revolute[k]:  # prismatic: m_i's column z·a, none for m c_i
-                mass[:, :, k, :] = (acc @ Z[:, k].T)[:, :, None]
-                first[:, :, k] = 0.0
+                out[:, :, k, :, 0] = (acc @ Z[:, k].T)[:, :, None]
+                out[:, :, k, :, 1:] = 0.0
         below = np.zeros((n, n))
         for k, subtree in enumerate(self._below):
             below[k, subtree] = 1.0
-        out = np.zeros((acc.shape[0], n_samples, n, n, 10))
-        out[..., 0] = mass * below
-        out[..., 1:4] = first * below[:, :, None]
-        return out.reshape(acc.shape[0], n_samples, n, 10 * n)
+        out *= below[None, None, :, :, None]
+        return out.reshape(m, n_samples, n, 4 * n)
+
+
+    def rows(self, q: FloatArray, offsets: FloatArray,
+             columns: NDArray[np.intp] | None = None) -> FloatArray:
+        """(m, N, n, p): the standard rows of :meth:`inertial_rows` (friction and inertia
+        columns zero), or (m, N, n, len(columns)) of the standard ``columns`` only."""
+        n_p = self._regressor.n_parameters
+        source = self._source if columns is None else self._source[np.asarray(columns)]
+        out = np.zeros((offsets.shape[0], q.shape[0], len(self._ids),
+                        n_p if columns is None else len(source)))
+        out[..., source >= 0] = self.inertial_rows(q, offsets)[..., source[source >= 0]]
+        return out
 
 
 __all__ = ["UniformForceRows"]

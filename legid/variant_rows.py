@@ -112,8 +112,8 @@ class ShiftedRows:
             return
         if self.added:
             q = self.dynamics.joint_signals(block.signals, idx)[0]
-            change = self.dynamics.base.reduce(
-                self.dynamics.regressor.specific_force_rows(q, self.offsets))
+            change = self.dynamics.regressor.specific_force_rows(
+                q, self.offsets, self.dynamics.base.independent)
             for j, variant in enumerate(self.added):
                 variant.accumulators["inverse_dynamics"].add(W_b + change[j], tau)
         here = np.ones(idx.size, dtype=bool)
@@ -138,7 +138,8 @@ class ShiftedRows:
         reduce = dynamics.base.reduce
         changes = specific_force_offsets(regressor, t_s, q, self.offsets, window_s=window_s,
                                          chunk=CHUNK_SAMPLES,
-                                         trapezoid=not self.backward_velocity)
+                                         trapezoid=not self.backward_velocity,
+                                         columns=dynamics.base.independent)
         evaluated = [self.nominal, *self.gyro]
         if not self.share:
             rows_of = (regressor.iter_discrete_momentum if self.backward_velocity
@@ -156,9 +157,10 @@ class ShiftedRows:
         tau_all = block.signals.tau[:, dynamics.columns]
         dt_all = np.diff(t_s)
         for parts in zip(*terms, strict=True):
-            k, bounds, T0, T_tau = parts[0]
+            k, bounds, T0_std, T_tau = parts[0]
+            T0 = reduce(T0_std)  # a choice of columns: it commutes with the sums
             Y = windowed_sums(T_tau, bounds)
-            K0 = reduce(windowed_sums(T0, bounds))
+            K0 = windowed_sums(T0, bounds)
             self.nominal.accumulators["acceleration_free"].add(K0, Y)
             self._add_offsets(changes, K0, Y)
             local = span.start + np.arange(k.start, k.stop)
@@ -167,18 +169,18 @@ class ShiftedRows:
             W0 = (self._store[deferred] if self._store is not None
                   else self.rows(block, deferred, self.nominal))
             dt = dt_all[k][pick][:, None, None]
-            for variant, (_, _, T, _) in zip(self.gyro, parts[1:], strict=True):
-                variant.accumulators["acceleration_free"].add(
-                    reduce(windowed_sums(T, bounds)), Y)
+            for variant, (_, _, T_std, _) in zip(self.gyro, parts[1:], strict=True):
+                T = reduce(T_std)
+                variant.accumulators["acceleration_free"].add(windowed_sums(T, bounds), Y)
                 if deferred.size:
-                    W = W0 + reduce((T[pick] - T0[pick]) / dt)
+                    W = W0 + (T[pick] - T0[pick]) / dt
                     variant.accumulators["inverse_dynamics"].add(W, tau_all[deferred])
 
     def _add_offsets(self, changes: Iterator[tuple[slice, FloatArray]], K_b: FloatArray,
                      Y: FloatArray) -> None:
         if not self.added:
             return
-        dK = self.dynamics.base.reduce(next(changes)[1])
+        dK = next(changes)[1]
         for j, variant in enumerate(self.added):
             variant.accumulators["acceleration_free"].add(K_b + dK[j], Y)
 
