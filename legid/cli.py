@@ -180,7 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"samples per block when streaming (a multiple of {CHUNK_SAMPLES}; "
                         f"default {DEFAULT_BLOCK_SAMPLES})")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
-                   help="with several logs: worker processes (default: the cores; 1: serial)")
+                   help="worker processes for several logs, or for the limbs of one log "
+                        "analyzed whole (default: the cores; 1: serial)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="with several logs: run on this Dask scheduler (tcp://host:8786), or "
                         "'local' to start a LocalCluster of --jobs workers; the logs must be "
@@ -348,7 +349,7 @@ def _analyze(argv: Sequence[str] | None, debug: bool) -> int:
         if not pooled:
             result = analyze_log(logs[0], options, request,
                                  on_start=lambda: out.start(logs[0]), on_setup=out.setup,
-                                 on_limb=out.limb, on_writing=out.writing)
+                                 on_limb=out.limb, on_writing=out.writing, jobs=args.jobs)
         else:
             from legid.command import analyze_logs_command
 

@@ -95,6 +95,7 @@ def analyze_log(
     on_start: Callable[[], None] | None = None,
     on_setup: Callable[[Setup], None] | None = None,
     on_writing: Callable[[], None] | None = None,
+    jobs: int | None = None,
 ) -> CommandResult:
     """Analyze ``log``, estimate its contact forces where asked or possible, write the outputs.
 
@@ -102,6 +103,7 @@ def analyze_log(
     any limb), ``on_limb`` (each limb as it is done) and
     ``on_writing`` (the analysis done, the outputs next) let a caller show progress; with
     ``identify_swing`` they concern the first analysis (the one that finds the swing phases).
+    ``jobs``: processes for the limbs of a whole log (None: the cores).
 
     Raises:
         OptionError, OutputError: the request cannot work (checked before any work).
@@ -110,6 +112,9 @@ def analyze_log(
     from legid.pipeline import analyze
 
     options.validate()
+    if jobs is not None and jobs < 1:
+        raise OptionError(f"`jobs` must be a number of processes ≥ 1, got {jobs}",
+                          option="jobs", value=jobs)
     if not Path(log).exists():
         raise OptionError(f"{log}: no such file or folder: give the path of a log",
                           option="log", value=str(log))
@@ -149,7 +154,7 @@ def analyze_log(
 
         analysis = analyze(log, options,
                            on_conditioned=writer.start if writer is not None else None,
-                           on_limb=limb_done, on_setup=on_setup)
+                           on_limb=limb_done, on_setup=on_setup, jobs=jobs)
         forces = _contact_forces(analysis, request, parameters, notes)
         if request.identify_swing:
             analysis = _identify_swing(log, options, forces)

@@ -27,6 +27,7 @@ def analyze(
     on_conditioned: Callable[[Setup, Conditioned], None] | None = None,
     on_limb: Callable[[LimbAnalysis], None] | None = None,
     on_setup: Callable[[Setup], None] | None = None,
+    jobs: int | None = 1,
 ) -> Analysis:
     """Identify the base parameters of every limb of the robot in the log at ``path``.
 
@@ -38,6 +39,8 @@ def analyze(
         on_limb: called with each limb's analysis as soon as it is done.
         on_setup: called once the setup is fixed (the log read, the samples counted), before
             any limb is identified, for a whole log and a streamed one alike (progress).
+        jobs: processes for the limbs of a whole log (``legid.limb_parallel``; None: the
+            cores, 1: this one). The results do not depend on it.
     Raises:
         RecordingError, ModelError, SignalError, IdentificationError, OptionError: with a
             one-line message saying what was expected, what was found and what to do.
@@ -55,6 +58,15 @@ def analyze(
     limb_identifiers = identifiers(log, keep_rows=options.keep_predictions and whole is not None)
     warnings = list(log.warnings)
     results: dict[str, LimbAnalysis] = {}
+    if whole is not None and limb_identifiers:
+        from legid.limb_parallel import whole_log_limbs
+        from legid.parallel import default_jobs
+
+        block = next(iter(log.blocks()))  # a whole log is one block
+        for analysis in whole_log_limbs(block, limb_identifiers, jobs=jobs or default_jobs(),
+                                        predictions=options.keep_predictions):
+            _collect(analysis, results, warnings, on_limb)
+        return Analysis(setup, results, tuple(warnings), whole)
     for block in log.blocks() if limb_identifiers else ():
         for identifier in limb_identifiers:
             identifier.feed(block)
