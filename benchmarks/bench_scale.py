@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from legid.parallel import default_jobs
 from recorder.scenarios import ScenarioConfig, record
 
 #: Address-space limit of each analysis child [GiB]: 4× the 2 GB target, below the machine's RAM.
@@ -89,12 +90,18 @@ def _worker(log: str, out: str, limit_gib: float, stream: str) -> int:
     start = time.perf_counter()
     error = None
     try:
-        rc = run([log, "--json", out, "--no-rrd", "--force", "--quiet", "--stream", stream])
+        mode, _, jobs = stream.partition(":")  # "auto:1": --stream auto --jobs 1
+        rc = run([log, "--json", out, "--no-rrd", "--force", "--quiet", "--stream", mode,
+                  *(["--jobs", jobs] if jobs else [])])
     except MemoryError:
         rc, error = 1, f"MemoryError under a {limit_gib:g} GiB address-space limit"
     wall = time.perf_counter() - start
     peak_gb = _peak_rss_bytes() / 1e9
-    print(json.dumps({"wall_s": wall, "peak_rss_gb": peak_gb, "rc": rc, "error": error}))
+    # The limbs' forked workers (--jobs): the largest one's peak (its pages shared with this
+    # process at the fork counted once more).
+    workers_gb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024 / 1e9
+    print(json.dumps({"wall_s": wall, "peak_rss_gb": peak_gb, "worker_rss_gb": workers_gb,
+                      "rc": rc, "error": error}))
     return 0
 
 
@@ -202,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="10 s and 100 s logs (the full run: 1, 2, 10 and 60 minutes)")
     parser.add_argument("--floor", action="store_true",
                         help="only the 2-minute log against its regressor floor")
+    parser.add_argument("--hour", action="store_true",
+                        help="only the hour, streamed (with --hour-log: that recording)")
     parser.add_argument("--hour-log", type=Path, default=None,
                         help="an existing 3600 s realistic hang recording (seed 1) to analyze")
     parser.add_argument("--worker", nargs=4, metavar=("LOG", "OUT", "LIMIT_GIB", "STREAM"),
@@ -218,11 +227,13 @@ def main(argv: list[str] | None = None) -> int:
     floors: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="legid-bench-scale-") as tmp_name:
         tmp = Path(tmp_name)
+        if args.hour:
+            return _hour_only(tmp, args.hour_log)
         durations = (floor_s,) if args.floor else tuple(sorted({short, floor_s, long}))
         logs = {d: _record(tmp, d) for d in durations}
         # (log, mode) pairs and the floor alternate, REPEATS times each; the fastest counts.
         pairs = ([] if args.floor else [(short, "off"), (long, "off"), (long, "on")])
-        pairs.append((floor_s, "auto"))
+        pairs += [(floor_s, "auto"), (floor_s, "auto:1")]
         runs: dict[tuple[float, str], list[dict[str, Any]]] = {p: [] for p in pairs}
         for _ in range(REPEATS):
             floors.append(_floor_in_child(logs[floor_s][0]))
@@ -250,6 +261,18 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _hour_only(tmp: Path, hour_log: Path | None) -> int:
+    """The hour streamed once (``--hour``), against its target."""
+    hour = hour_log if hour_log else _record(tmp, HOUR_S)[0]
+    r = _analyze_in_child(hour, tmp / "hour_on.json", "on", HOUR_LIMIT_GIB)
+    print(f"- The hour streamed (`python -m benchmarks.bench_scale --hour`): "
+          f"{float(r['wall_s']):.0f} s, peak {float(r['peak_rss_gb']):.2f} GB, direct median z "
+          f"{r.get('median_z', float('nan')):.2f}, worst held-out "
+          f"{100 * r.get('holdout', float('nan')):.1f} % (target ≤ {TARGET_HOUR_S:g} s: "
+          f"{'met' if r['rc'] == 0 and float(r['wall_s']) <= TARGET_HOUR_S else 'missed'}).")
+    return 0
+
+
 def _report(rows: list[tuple[float, float, float, str, dict[str, Any]]], short: float,
             long: float, quick: bool, floor: tuple[float, dict[str, Any]], flags: str) -> str:
     lines = [
@@ -271,9 +294,13 @@ def _report(rows: list[tuple[float, float, float, str, dict[str, Any]]], short: 
         status = "ok" if r["rc"] == 0 else f"failed: {r['error']}"
         quality = (f"{r['median_z']:.2f} | {100 * r['holdout']:.1f} %" if r["rc"] == 0
                    else "- | -")
-        label = {"off": "whole", "on": "streamed", "auto": "default (whole)"}[mode]
+        label = {"off": "whole", "on": "streamed", "auto": "default (whole)",
+                 "auto:1": "default, `--jobs 1`"}[mode]
+        worker = float(r.get("worker_rss_gb") or 0.0)
+        peak = f"{float(r['peak_rss_gb']):.2f}" + (f" (+{worker:.2f} per worker)"
+                                                    if worker > 0.05 else "")
         lines.append(f"| {_label(duration)} | {size:.0f} | {record_s:.0f} | {label} | "
-                     f"{float(r['wall_s']):.1f} | {float(r['peak_rss_gb']):.2f} | {quality} | "
+                     f"{float(r['wall_s']):.1f} | {peak} | {quality} | "
                      f"{status} |")
 
     def ok(*keys: tuple[float, str]) -> bool:
@@ -327,6 +354,12 @@ def _report(rows: list[tuple[float, float, float, str, dict[str, Any]]], short: 
             f"{float(best['wall_s']):.2f} s; the analysis with the defaults {analysis:.2f} s = "
             f"{ratio:.2f}× the floor (target ≤ {TARGET_FLOOR_RATIO:g}×, goal "
             f"{GOAL_FLOOR_RATIO:g}×: {verdict}).")
+        if ok((floor_s, "auto:1")):
+            serial = float(by[(floor_s, "auto:1")]["wall_s"])
+            lines.append(f"- The same with `--jobs 1` (the limbs one after the other): "
+                         f"{serial:.2f} s = {serial / float(best['wall_s']):.2f}× the floor; "
+                         f"the limbs on {default_jobs()} processes: {serial / analysis:.2f}× "
+                         "faster.")
     return "\n".join(lines)
 
 
