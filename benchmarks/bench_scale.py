@@ -297,10 +297,10 @@ def _report(rows: list[tuple[float, float, float, str, dict[str, Any]]], short: 
         label = {"off": "whole", "on": "streamed", "auto": "default (whole)",
                  "auto:1": "default, `--jobs 1`"}[mode]
         worker = float(r.get("worker_rss_gb") or 0.0)
-        peak = f"{float(r['peak_rss_gb']):.2f}" + (f" (+{worker:.2f} per worker)"
-                                                    if worker > 0.05 else "")
+        peak_text = f"{float(r['peak_rss_gb']):.2f}" + (f" (+{worker:.2f} per worker)"
+                                                         if worker > 0.05 else "")
         lines.append(f"| {_label(duration)} | {size:.0f} | {record_s:.0f} | {label} | "
-                     f"{float(r['wall_s']):.1f} | {peak} | {quality} | "
+                     f"{float(r['wall_s']):.1f} | {peak_text} | {quality} | "
                      f"{status} |")
 
     def ok(*keys: tuple[float, str]) -> bool:
