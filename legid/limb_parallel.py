@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
 
 from legid.analysis import LimbAnalysis
 from legid.blocks import Block
@@ -35,6 +35,12 @@ def _limb(index: int) -> LimbAnalysis:
     return analysis
 
 
+def _worker_signals() -> None:
+    """In a worker: Ctrl-C is the parent's (it stops the workers), SIGTERM ends it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def can_fork() -> bool:
     """Whether the limbs can go to forked workers (Linux: fork is safe there)."""
     return "fork" in multiprocessing.get_all_start_methods() and os.uname().sysname == "Linux"
@@ -52,11 +58,13 @@ def whole_log_limbs(block: Block, limb_identifiers: list[LimbIdentifier], *, job
             for index in range(len(limb_identifiers)):
                 yield _limb(index)
             return
-        context = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(workers, mp_context=context) as pool:
-            futures = [pool.submit(_limb, i) for i in range(len(limb_identifiers))]
-            for future in futures:
-                yield future.result()
+        pool = multiprocessing.get_context("fork").Pool(workers, initializer=_worker_signals)
+        try:
+            yield from pool.imap(_limb, range(len(limb_identifiers)))
+            pool.close()
+        finally:
+            pool.terminate()  # an error, Ctrl-C or SIGTERM here: the workers stop too
+            pool.join()
     finally:
         _TASK = None
 
