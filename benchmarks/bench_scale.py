@@ -87,7 +87,7 @@ def _worker(log: str, out: str, limit_gib: float, stream: str) -> int:
     import legid.streaming  # noqa: F401
     from legid.cli import run
 
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     error = None
     try:
         mode, _, jobs = stream.partition(":")  # "auto:1": --stream auto --jobs 1
@@ -96,12 +96,14 @@ def _worker(log: str, out: str, limit_gib: float, stream: str) -> int:
     except MemoryError:
         rc, error = 1, f"MemoryError under a {limit_gib:g} GiB address-space limit"
     wall = time.perf_counter() - start
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = time.process_time() - cpu + children.ru_utime + children.ru_stime  # + the workers
     peak_gb = _peak_rss_bytes() / 1e9
     # The limbs' forked workers (--jobs): the largest one's peak (its pages shared with this
     # process at the fork counted once more).
     workers_gb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024 / 1e9
-    print(json.dumps({"wall_s": wall, "peak_rss_gb": peak_gb, "worker_rss_gb": workers_gb,
-                      "rc": rc, "error": error}))
+    print(json.dumps({"wall_s": wall, "cpu_s": cpu, "peak_rss_gb": peak_gb,
+                      "worker_rss_gb": workers_gb, "rc": rc, "error": error}))
     return 0
 
 
@@ -130,11 +132,11 @@ def _floor_worker(log: str) -> int:
         q[:, joint.idx_q] = joints.position[:, k]
         v[:, joint.idx_v] = velocity[:, k]
         a[:, joint.idx_v] = np.gradient(velocity[:, k], 1e-3)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for i in range(n):
         pin.computeJointTorqueRegressor(model, data, q[i], v[i], a[i])
-    wall = time.perf_counter() - start
-    print(json.dumps({"wall_s": wall, "rc": 0, "samples": n}))
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    print(json.dumps({"wall_s": wall, "cpu_s": cpu, "rc": 0, "samples": n}))
     return 0
 
 
@@ -354,6 +356,11 @@ def _report(rows: list[tuple[float, float, float, str, dict[str, Any]]], short: 
             f"{float(best['wall_s']):.2f} s; the analysis with the defaults {analysis:.2f} s = "
             f"{ratio:.2f}× the floor (target ≤ {TARGET_FLOOR_RATIO:g}×, goal "
             f"{GOAL_FLOOR_RATIO:g}×: {verdict}).")
+        if "cpu_s" in best and "cpu_s" in by[(floor_s, "auto")]:
+            cpu = float(by[(floor_s, "auto")]["cpu_s"])
+            lines.append(f"- CPU time (every process of the analysis; on a loaded machine the "
+                         f"robust figure): {cpu:.1f} s against the floor's "
+                         f"{float(best['cpu_s']):.2f} s = {cpu / float(best['cpu_s']):.2f}×.")
         if ok((floor_s, "auto:1")):
             serial = float(by[(floor_s, "auto:1")]["wall_s"])
             lines.append(f"- The same with `--jobs 1` (the limbs one after the other): "
