@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -61,6 +62,12 @@ FLOOR_S = 120.0
 TARGET_FLOOR_RATIO = 4.0
 GOAL_FLOOR_RATIO = 2.0
 TARGET_HOUR_S = 100.0
+
+
+#: The children's environment: single-threaded BLAS, as ``legid-analyze`` sets it
+#: (``legid/_blas.py``; this module imports numpy before the CLI could).
+_CLI_ENV = {**os.environ, **{v: os.environ.get(v, "1") for v in
+                             ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}}
 
 
 def _peak_rss_bytes() -> int:
@@ -142,7 +149,7 @@ def _floor_worker(log: str) -> int:
 
 def _floor_in_child(log: Path) -> dict[str, Any]:
     cmd = [sys.executable, "-m", "benchmarks.bench_scale", "--floor-worker", str(log)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False,
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False, env=_CLI_ENV,
                           cwd=Path(__file__).resolve().parents[1])
     lines = proc.stdout.strip().splitlines()
     if proc.returncode != 0 or not lines:
@@ -171,7 +178,7 @@ def _analyze_in_child(
 ) -> dict[str, Any]:
     cmd = [sys.executable, "-m", "benchmarks.bench_scale", "--worker", str(log), str(out),
            str(limit_gib), stream]
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False,
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False, env=_CLI_ENV,
                           cwd=Path(__file__).resolve().parents[1])
     lines = proc.stdout.strip().splitlines()
     if proc.returncode != 0 or not lines:
@@ -211,6 +218,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="10 s and 100 s logs (the full run: 1, 2, 10 and 60 minutes)")
     parser.add_argument("--floor", action="store_true",
                         help="only the 2-minute log against its regressor floor")
+    parser.add_argument("--repeats", type=int, default=REPEATS,
+                        help=f"analyses of each short log, the fastest counts (default {REPEATS})")
+    parser.add_argument("--floor-log", type=Path, default=None,
+                        help="with --floor: an existing 120 s realistic hang recording (seed 1)")
     parser.add_argument("--hour", action="store_true",
                         help="only the hour, streamed (with --hour-log: that recording)")
     parser.add_argument("--hour-log", type=Path, default=None,
@@ -232,12 +243,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.hour:
             return _hour_only(tmp, args.hour_log)
         durations = (floor_s,) if args.floor else tuple(sorted({short, floor_s, long}))
-        logs = {d: _record(tmp, d) for d in durations}
+        logs = {d: ((args.floor_log, float("nan")) if args.floor and args.floor_log
+                    else _record(tmp, d)) for d in durations}
         # (log, mode) pairs and the floor alternate, REPEATS times each; the fastest counts.
         pairs = ([] if args.floor else [(short, "off"), (long, "off"), (long, "on")])
         pairs += [(floor_s, "auto"), (floor_s, "auto:1")]
         runs: dict[tuple[float, str], list[dict[str, Any]]] = {p: [] for p in pairs}
-        for _ in range(REPEATS):
+        for _ in range(args.repeats):
             floors.append(_floor_in_child(logs[floor_s][0]))
             for duration, mode in pairs:
                 log = logs[duration][0]
@@ -259,7 +271,8 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append((HOUR_S, size, record_s, mode, _analyze_in_child(
                     hour, tmp / f"{hour.stem}_{mode}.json", mode, HOUR_LIMIT_GIB)))
     print(_report(rows, short, long, args.quick, (floor_s, _best(floors)),
-                  " --floor" if args.floor else " --quick" if args.quick else ""))
+                  " --floor" if args.floor else " --quick" if args.quick else "",
+                  args.repeats))
     return 0
 
 
@@ -276,14 +289,15 @@ def _hour_only(tmp: Path, hour_log: Path | None) -> int:
 
 
 def _report(rows: list[tuple[float, float, float, str, dict[str, Any]]], short: float,
-            long: float, quick: bool, floor: tuple[float, dict[str, Any]], flags: str) -> str:
+            long: float, quick: bool, floor: tuple[float, dict[str, Any]], flags: str,
+            repeats: int = REPEATS) -> str:
     lines = [
         "## Scale: `legid-analyze` on long `realistic` hang logs (16 joints, 1 kHz)",
         "",
         f"`python -m benchmarks.bench_scale{flags}`; each analysis "
         "(`legid-analyze LOG --json OUT --no-rrd --stream MODE`, every limb and method) in its "
         f"own process under a {MEMORY_LIMIT_GIB:g} GiB address-space limit "
-        f"({HOUR_LIMIT_GIB:g} GiB for the hour); short logs: best of {REPEATS}, alternating; "
+        f"({HOUR_LIMIT_GIB:g} GiB for the hour); short logs: best of {repeats}, alternating; "
         "the hour: once per mode. Quality: direct's median |estimate − truth| / σ over all "
         "limbs, and its worst held-out torque error / torque RMS.",
         "",
@@ -352,7 +366,7 @@ def _report(rows: list[tuple[float, float, float, str, dict[str, Any]]], short: 
         lines.append(
             f"- Regressor floor of the {_label(floor_s)} log (one pinocchio joint-torque "
             f"regressor of the whole robot per sample, {best['samples']} samples, single "
-            f"thread, best of {REPEATS} alternating with the analyses): "
+            f"thread, best of {repeats} alternating with the analyses): "
             f"{float(best['wall_s']):.2f} s; the analysis with the defaults {analysis:.2f} s = "
             f"{ratio:.2f}× the floor (target ≤ {TARGET_FLOOR_RATIO:g}×, goal "
             f"{GOAL_FLOOR_RATIO:g}×: {verdict}).")
