@@ -25,7 +25,7 @@ from legid.limb_dynamics import LimbDynamics, RowCache, chunks
 from legid.methods import METHODS, SolveContext, forms, solve_all
 from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
 from legid.regressors import DEFAULT_WINDOW_S, window_boundaries
-from legid.sample_selection import SelectionLevel, usable_samples
+from legid.sample_selection import Levels, SelectionLevel, usable_samples
 from legid.variant_rows import ShiftedRows, Variant
 
 FloatArray = NDArray[np.float64]
@@ -34,6 +34,11 @@ BoolArray = NDArray[np.bool_]
 
 #: Held-out torque RMS error above this fraction of the joint's torque RMS gets a warning.
 POOR_HOLDOUT_FRACTION = 0.1
+#: Whether the acceleration-free rows follow each joint's own moving samples (joint s's rows
+#: where joint s moves over the whole window) or the samples where every joint's row is
+#: selected, at the limb's own level (``every_level``). Measured (``docs/methods.md``): per-joint
+#: windows lose the form's exactness on ideal logs; off.
+ACCELERATION_FREE_PER_JOINT = False
 #: Shortest run of moving samples the acceleration-free form integrates over [s].
 MIN_SEGMENT_S = 0.05
 #: Largest store (bytes, per limb) of the base-regressor rows that the identification and the
@@ -72,12 +77,16 @@ class LimbIdentifier:
         deferred: only accumulate (a log of several pooled, ``legid.pooled``): the held-out
             rows go into :attr:`holdout` instead of being predicted, and :meth:`finish` hands
             over the results solved from every log's accumulators.
-        level: how strictly its samples are selected (``legid.sample_selection``).
+        level: how strictly its rows are selected, one level or one per joint
+            (``legid.sample_selection``).
+        every_level: the level of the acceleration-free rows (the samples where every joint's
+            row is selected at it).
     """
 
     def __init__(self, setup: Setup, dynamics: LimbDynamics, *,
                  warnings: tuple[str, ...] = (), cache: RowCache | None = None,
-                 deferred: bool = False, level: SelectionLevel = "margin") -> None:
+                 deferred: bool = False, level: Levels = "margin",
+                 every_level: SelectionLevel = "margin") -> None:
         self.setup, self.dynamics = setup, dynamics
         self.limb = dynamics.limb
         self.warnings: list[str] = list(warnings)
@@ -102,12 +111,13 @@ class LimbIdentifier:
         self.cache = cache
         self.results: dict[MethodName, MethodResult] | None = None
         self._carry: int | None = None  # global start of an open acceleration-free run's rest
-        self._moving = 0
+        self._moving = np.zeros(n, dtype=np.int64)  # rows kept per joint
         self._tau_sq = np.zeros(n)
         self._error_sq: dict[str, FloatArray] = {}
-        self._n_holdout = 0
+        self._n_holdout = np.zeros(n, dtype=np.int64)  # held-out rows kept per joint
         self.deferred = deferred
-        self.level: SelectionLevel = level
+        self.level: Levels = level
+        self.every_level: SelectionLevel = every_level
         self._tau_sq_all = np.zeros(n)
         self._error_sq_all: dict[str, FloatArray] = {}
         self._n_holdout_all = 0
@@ -125,18 +135,18 @@ class LimbIdentifier:
             )
         moving = usable_samples(block.signals, self.dynamics.columns, limb=self.limb.name,
                                 options=setup.options, rate_hz=setup.rate_hz, level=self.level)
-        self._moving += int(moving[block.core].sum())
+        self._moving += moving[block.core].sum(axis=0)
         ident_end = min(g1, setup.n_identification)
         if g0 < ident_end:
-            spans = self._acceleration_free_spans(block, moving)
-            kept = moving.copy()
+            spans, free_moving = self._acceleration_free_spans(block, moving)
+            kept = np.asarray(moving.any(axis=1))
             kept[:g0 - block.offset] = False
             kept[ident_end - block.offset:] = False
             window_s = setup.options.window_s or DEFAULT_WINDOW_S
-            self.shifted.prepare(block, kept, spans, window_s)
+            self.shifted.prepare(block, kept, moving, spans, window_s)
             self._add_inverse_dynamics(block, moving, g0, ident_end)
             for span in spans:
-                self.shifted.integrate(block, span, window_s)
+                self.shifted.integrate(block, span, free_moving[span], window_s)
         if g1 >= setup.n_identification and self.results is None and not self.deferred:
             self.results = self._solve()
         if g1 > setup.n_identification:
@@ -156,10 +166,12 @@ class LimbIdentifier:
             return
         tau = block.signals.tau[:, self.dynamics.columns]
         for rows in chunks(g0 - block.offset, g1 - block.offset):
-            keep = moving[rows]
+            joint_keep = moving[rows]  # (K, n) rows per joint
+            keep = joint_keep.any(axis=1)  # samples with a row of some joint
             if not keep.any() and self.cache is None:
                 continue
             idx = np.arange(rows.start, rows.stop)[keep]
+            mask = joint_keep[keep]
             if self.cache is not None:
                 W_all = self._rows(block, rows, nominal)
                 self.cache.put(block.global_slice(rows), W_all)
@@ -171,8 +183,8 @@ class LimbIdentifier:
             errors = None
             if self.variance is not None:
                 errors = self._error_rows(block, idx, W_b)
-            nominal.accumulators["inverse_dynamics"].add(W_b, tau[idx], errors)
-            self.shifted.add_inverse_dynamics(block, idx, W_b, tau[idx])
+            nominal.accumulators["inverse_dynamics"].add(W_b, tau[idx], errors, mask=mask)
+            self.shifted.add_inverse_dynamics(block, idx, W_b, tau[idx], mask)
 
     def _error_rows(self, block: Block, idx: IntArray, W_kept: FloatArray) -> FloatArray:
         """Error rows (see ``legid.encoder_noise.error_rows``) of the kept samples ``idx`` of one
@@ -197,14 +209,23 @@ class LimbIdentifier:
         )
         return out
 
-    def _acceleration_free_spans(self, block: Block, moving: BoolArray) -> list[slice]:
-        """The local spans of the runs of moving identification samples that start in the
-        block's core, and of the run carried from the block before, to integrate."""
+    def _acceleration_free_spans(self, block: Block, moving: BoolArray
+                                 ) -> tuple[list[slice], BoolArray]:
+        """The local spans to integrate with the acceleration-free form: the runs of
+        identification samples where some joint is moving that start in the block's core, and
+        the run carried from the block before; and the (L, n) samples per joint its rows
+        follow (joint s's rows where its window's samples all have joint s moving)."""
         if "acceleration_free" not in self.variants[0].accumulators:
-            return []
+            return [], moving
         setup = self.setup
         local_ident_end = setup.n_identification - block.offset
-        mask = moving.copy()
+        if not ACCELERATION_FREE_PER_JOINT:
+            every = np.asarray(usable_samples(
+                block.signals, self.dynamics.columns, limb=self.limb.name,
+                options=setup.options, rate_hz=setup.rate_hz, level=self.every_level
+            ).all(axis=1))
+            moving = np.repeat(every[:, None], moving.shape[1], axis=1)
+        mask = np.asarray(moving.any(axis=1))
         mask[max(0, local_ident_end):] = False
         window_s = setup.options.window_s or DEFAULT_WINDOW_S
         carried, self._carry = self._carry, None
@@ -216,7 +237,7 @@ class LimbIdentifier:
             )
         except IdentificationError as err:
             raise IdentificationError(f"limb {self.limb.name}: {err}") from err
-        return spans
+        return spans, moving
 
     def _add_holdout(self, block: Block, moving: BoolArray, g0: int, g1: int) -> None:
         """Sum the held-out squared torques and each method's squared prediction errors (their
@@ -225,7 +246,8 @@ class LimbIdentifier:
         tau = block.signals.tau[:, self.dynamics.columns]
         nominal = self.variants[0]
         for rows in chunks(g0 - block.offset, g1 - block.offset):
-            keep = moving[rows]
+            joint_keep = moving[rows]
+            keep = joint_keep.any(axis=1)
             every = self.holdout is None  # every held-out sample too (not for pooled logs)
             W_all = None
             if self.cache is not None or every:
@@ -243,15 +265,16 @@ class LimbIdentifier:
             if not keep.any():
                 continue
             idx = np.arange(rows.start, rows.stop)[keep]
+            mask = joint_keep[keep]
             W_b = W_all[keep] if W_all is not None else self._rows(block, idx, nominal)
-            self._n_holdout += idx.size
-            self._tau_sq += np.sum(tau[idx] ** 2, axis=0)
+            self._n_holdout += mask.sum(axis=0)
+            self._tau_sq += np.sum(np.where(mask, tau[idx], 0.0) ** 2, axis=0)
             if self.holdout is not None:
-                self.holdout.add(W_b, tau[idx])
+                self.holdout.add(W_b, tau[idx], mask=mask)
                 continue
             assert self.results is not None
             for name, result in self.results.items():
-                error = tau[idx] - predict(W_b, result.fitted_parameters)
+                error = np.where(mask, tau[idx] - predict(W_b, result.fitted_parameters), 0.0)
                 self._error_sq[name] = self._error_sq.get(name, 0.0) + np.sum(error**2, axis=0)
 
     # ------------------------------------------------------------------ solving
@@ -269,13 +292,13 @@ class LimbIdentifier:
         self._error_sq = {name: np.sum((factors @ np.append(r.fitted_parameters, -1.0)) ** 2,
                                        axis=1) for name, r in results.items()}
 
-    def holdout_sums(self) -> tuple[int, FloatArray, dict[str, FloatArray]]:
-        """Held-out samples, Σ τ² and each method's Σ (τ − τ̂)² per joint (after :meth:`finish`
+    def holdout_sums(self) -> tuple[IntArray, FloatArray, dict[str, FloatArray]]:
+        """Held-out rows, Σ τ² and each method's Σ (τ − τ̂)² per joint (after :meth:`finish`
         when deferred)."""
         return self._n_holdout, self._tau_sq, self._error_sq
 
-    def with_holdout_sums(self, n: int, tau_sq: FloatArray, error_sq: dict[str, FloatArray]
-                          ) -> None:
+    def with_holdout_sums(self, n: IntArray, tau_sq: FloatArray,
+                          error_sq: dict[str, FloatArray]) -> None:
         """Replace the held-out sums (several logs' together)."""
         self._n_holdout, self._tau_sq, self._error_sq = n, tau_sq, error_sq
 
@@ -301,15 +324,18 @@ class LimbIdentifier:
             true_values = self.dynamics.base.values(regressor.true_parameters(setup.log.truth))
         return LimbAnalysis(
             self.dynamics, true_values, torque_rms, outcomes,
-            moving_fraction=self._moving / max(1, setup.n_samples),
+            moving_fraction=float(np.mean(self._moving)) / max(1, setup.n_samples),
+            joint_moving_fraction=self._moving / max(1, setup.n_samples),
             warnings=tuple(self.warnings), torque_rms_all=torque_rms_all,
         )
 
     def _holdout_rms(self) -> tuple[FloatArray | None, dict[str, FloatArray]]:
         if self.setup.n_identification >= self.setup.n_samples:
             return None, {}
-        if self._n_holdout == 0:
-            self.warnings.append("no held-out sample has every joint moving: no validation")
+        if not self._n_holdout.all():
+            still = [j for j, k in zip(self.limb.joints, self._n_holdout, strict=True) if k == 0]
+            self.warnings.append(f"no held-out sample has {', '.join(still)} moving: no "
+                                 "validation")
             return None, {}
         torque_rms = np.sqrt(self._tau_sq / self._n_holdout)
         errors = {m: np.sqrt(e / self._n_holdout) for m, e in self._error_sq.items()}
@@ -366,14 +392,12 @@ def solve_variants(variants: list[Variant], methods: tuple[MethodName, ...],
     reference = dict(results)
     if errors_in_variables:
         nominal = variants[0].accumulators
-        context = SolveContext(corrected=False, prior=prior, nominal=results,
-                               point_only=True)
+        context = SolveContext(corrected=False, prior=prior, nominal=results)
         for name in results:
             method = METHODS[name]
             if method.corrects_errors_in_variables:
                 reference[name] = method.solve(nominal[method.form], base, context)
-    shifted_context = SolveContext(corrected=True, prior=prior, nominal=results,
-                                   point_only=True)
+    shifted_context = SolveContext(corrected=True, prior=prior, nominal=results)
     shifted = [_solve_variant(v, methods, base, shifted_context) for v in variants[1:]]
     return add_bias_covariance(results, reference, shifted)
 
