@@ -75,7 +75,8 @@ def rows_task(log: SurveyedLog, bases: dict[str, BaseParameters]) -> list[LimbId
     identifiers = [
         LimbIdentifier(log.setup, log.equations[name].with_base(base),
                        warnings=_excitation(log, name), deferred=True,
-                       level=log.levels.get(name, ("margin", None))[0])
+                       level=log.levels.get(name, ("margin", None))[0],
+                       every_level=log.every_levels.get(name, "margin"))
         for name, base in bases.items()
     ]
     if identifiers:
@@ -196,8 +197,8 @@ def _pool_limb(identifiers: list[LimbIdentifier], setup: Setup) -> LimbAnalysis:
     pooled.setup = setup
     pooled.results = results
     pooled.warnings = list(dict.fromkeys(w for i in identifiers for w in i.warnings))
-    pooled._moving = sum(i._moving for i in identifiers)
-    n, tau_sq = 0, np.zeros(len(first.limb.joints))
+    pooled._moving = np.sum([i._moving for i in identifiers], axis=0)
+    n, tau_sq = np.zeros(len(first.limb.joints), np.int64), np.zeros(len(first.limb.joints))
     error_sq: dict[str, FloatArray] = {}
     for ident in identifiers:
         n_i, tau_i, err_i = ident.holdout_sums()

@@ -37,6 +37,7 @@ from legid.limb_dynamics import LimbDynamics
 from legid.methods import Form
 from legid.options import CHUNK_SAMPLES
 from legid.regressors import BaseMotion, window_boundaries
+from legid.sample_selection import window_rows
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -82,12 +83,14 @@ class ShiftedRows:
         self.share = bool(self.gyro) and backward_velocity and both
         self._covered: BoolArray | None = None
         self._store: FloatArray | None = None
+        self._rows: BoolArray | None = None
 
-    def prepare(self, block: Block, kept: BoolArray, spans: list[slice], window_s: float
-                ) -> None:
+    def prepare(self, block: Block, kept: BoolArray, rows: BoolArray, spans: list[slice],
+                window_s: float) -> None:
         """Before the block's inverse-dynamics rows: the samples (``kept`` (L,), those the
-        inverse-dynamics pass adds) whose shifted rows come from the acceleration-free ``spans``."""
-        self._covered, self._store = None, None
+        inverse-dynamics pass adds; ``rows`` (L, n) its rows per joint) whose shifted rows
+        come from the acceleration-free ``spans``."""
+        self._covered, self._store, self._rows = None, None, rows
         if not self.share:
             return
         covered = np.zeros(kept.shape[0], dtype=bool)
@@ -105,9 +108,10 @@ class ShiftedRows:
         return self.dynamics.base_rows(block.signals, idx, motion)
 
     def add_inverse_dynamics(self, block: Block, idx: IntArray, W_b: FloatArray,
-                             tau: FloatArray) -> None:
+                             tau: FloatArray, mask: BoolArray) -> None:
         """The shifted inverse-dynamics rows of the kept samples ``idx`` (``W_b`` their measured
-        rows, ``tau`` (K, n) their torques), but those :meth:`integrate` adds."""
+        rows, ``tau`` (K, n) their torques, ``mask`` (K, n) the joints' rows kept), but those
+        :meth:`integrate` adds."""
         if idx.size == 0:
             return
         if self.added:
@@ -115,7 +119,7 @@ class ShiftedRows:
             change = self.dynamics.regressor.specific_force_rows(
                 q, self.offsets, self.dynamics.base.independent)
             for j, variant in enumerate(self.added):
-                variant.accumulators["inverse_dynamics"].add(W_b + change[j], tau)
+                variant.accumulators["inverse_dynamics"].add(W_b + change[j], tau, mask=mask)
         here = np.ones(idx.size, dtype=bool)
         if self._covered is not None:
             deferred = self._covered[idx]
@@ -125,10 +129,11 @@ class ShiftedRows:
         if here.any():
             for variant in self.gyro:
                 variant.accumulators["inverse_dynamics"].add(
-                    self.rows(block, idx[here], variant), tau[here])
+                    self.rows(block, idx[here], variant), tau[here], mask=mask[here])
 
-    def integrate(self, block: Block, span: slice, window_s: float) -> None:
-        """Every variant's acceleration-free rows of ``span`` (local samples), and the shifted
+    def integrate(self, block: Block, span: slice, moving: BoolArray, window_s: float) -> None:
+        """Every variant's acceleration-free rows of ``span`` (local samples; joint s's rows
+        where its window's samples all have ``moving`` (len, n) true), and the shifted
         inverse-dynamics rows :meth:`prepare` deferred to them."""
         dynamics = self.dynamics
         regressor = dynamics.regressor
@@ -141,15 +146,20 @@ class ShiftedRows:
                                          trapezoid=not self.backward_velocity,
                                          columns=dynamics.base.independent)
         evaluated = [self.nominal, *self.gyro]
+        valid = window_rows(moving, window_boundaries(t_s, window_s))
         if not self.share:
             rows_of = (regressor.iter_discrete_momentum if self.backward_velocity
                        else regressor.iter_acceleration_free)
             streams = [rows_of(t_s, q, dq, tau, v.shifted(motion), window_s=window_s,
                                chunk=CHUNK_SAMPLES) for v in evaluated]
             for parts in zip(*streams, strict=True):
+                mask = valid[parts[0][0]]
+                some = mask.any(axis=1)
                 for variant, (_, K_rows, Y_rows) in zip(evaluated, parts, strict=True):
-                    variant.accumulators["acceleration_free"].add(reduce(K_rows), Y_rows)
-                self._add_offsets(changes, reduce(parts[0][1]), parts[0][2])
+                    if some.any():
+                        variant.accumulators["acceleration_free"].add(
+                            reduce(K_rows[some]), Y_rows[some], mask=mask[some])
+                self._add_offsets(changes, reduce(parts[0][1]), parts[0][2], mask)
             return
         assert self._covered is not None
         terms = [step_terms(regressor, t_s, q, dq, tau, v.shifted(motion), window_s=window_s,
@@ -161,8 +171,12 @@ class ShiftedRows:
             T0 = reduce(T0_std)  # a choice of columns: it commutes with the sums
             Y = windowed_sums(T_tau, bounds)
             K0 = windowed_sums(T0, bounds)
-            self.nominal.accumulators["acceleration_free"].add(K0, Y)
-            self._add_offsets(changes, K0, Y)
+            mask = valid[k]
+            some = mask.any(axis=1)
+            if some.any():
+                self.nominal.accumulators["acceleration_free"].add(K0[some], Y[some],
+                                                                   mask=mask[some])
+            self._add_offsets(changes, K0, Y, mask)
             local = span.start + np.arange(k.start, k.stop)
             pick = self._covered[local]
             deferred = local[pick]
@@ -171,18 +185,26 @@ class ShiftedRows:
             dt = dt_all[k][pick][:, None, None]
             for variant, (_, _, T_std, _) in zip(self.gyro, parts[1:], strict=True):
                 T = reduce(T_std)
-                variant.accumulators["acceleration_free"].add(windowed_sums(T, bounds), Y)
+                if some.any():
+                    variant.accumulators["acceleration_free"].add(
+                        windowed_sums(T, bounds)[some], Y[some], mask=mask[some])
                 if deferred.size:
+                    assert self._rows is not None
                     W = W0 + (T[pick] - T0[pick]) / dt
-                    variant.accumulators["inverse_dynamics"].add(W, tau_all[deferred])
+                    variant.accumulators["inverse_dynamics"].add(
+                        W, tau_all[deferred], mask=self._rows[deferred])
 
     def _add_offsets(self, changes: Iterator[tuple[slice, FloatArray]], K_b: FloatArray,
-                     Y: FloatArray) -> None:
+                     Y: FloatArray, mask: BoolArray) -> None:
         if not self.added:
             return
         dK = next(changes)[1]
+        some = mask.any(axis=1)
+        if not some.any():
+            return
         for j, variant in enumerate(self.added):
-            variant.accumulators["acceleration_free"].add(K_b + dK[j], Y)
+            variant.accumulators["acceleration_free"].add(K_b[some] + dK[j][some], Y[some],
+                                                          mask=mask[some])
 
 
 __all__ = ["STORE_BYTES", "ShiftedRows", "Variant"]
