@@ -10,7 +10,6 @@ held-out part's squared torques and prediction errors are summed.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,10 +22,11 @@ from legid.errors import IdentificationError
 from legid.identification import LimbAccumulator, MethodResult, predict
 from legid.imu_bias import ImuBiasShift, add_bias_covariance, bias_shifts
 from legid.limb_dynamics import LimbDynamics, RowCache, chunks
-from legid.methods import METHODS, Form, SolveContext, forms, solve_all
+from legid.methods import METHODS, SolveContext, forms, solve_all
 from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
-from legid.regressors import DEFAULT_WINDOW_S, BaseMotion, window_boundaries
-from legid.sample_selection import Levels, SelectionLevel, usable_samples, window_rows
+from legid.regressors import DEFAULT_WINDOW_S, window_boundaries
+from legid.sample_selection import Levels, SelectionLevel, usable_samples
+from legid.variant_rows import ShiftedRows, Variant
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -54,18 +54,6 @@ ERROR_ROW_STRIDE = 16
 #: regressor evaluations per joint). The q̇ error of a 19-bit encoder through the filter
 #: (~2e-4 rad/s) moves torques ~100× less than its q̈ error (see :data:`ERROR_ROW_STRIDE`).
 ERROR_VELOCITY_TERMS = False
-
-
-@dataclass
-class Variant:
-    """Accumulators of one version of the body's motion: as measured (``shift`` None), or
-    shifted by one IMU bias; one accumulator per row form the methods need."""
-
-    shift: ImuBiasShift | None
-    accumulators: dict[Form, LimbAccumulator]
-
-    def shifted(self, motion: BaseMotion) -> BaseMotion:
-        return motion if self.shift is None else self.shift.apply(motion)
 
 
 def row_cache(setup: Setup, dynamics: LimbDynamics) -> RowCache | None:
@@ -110,6 +98,8 @@ class LimbIdentifier:
             shifts += bias_shifts(options.imu_bias_std)
         self.variants = [Variant(shift, {form: LimbAccumulator(n, p) for form in needed})
                          for shift in shifts]
+        self.shifted = ShiftedRows(dynamics, self.variants,
+                                   backward_velocity=setup.backward_velocity)
         self.prior: FloatArray | None = None
         if "consistent" in options.methods:
             self.prior = limb_prior(setup, dynamics)
@@ -148,8 +138,15 @@ class LimbIdentifier:
         self._moving += moving[block.core].sum(axis=0)
         ident_end = min(g1, setup.n_identification)
         if g0 < ident_end:
+            spans, free_moving = self._acceleration_free_spans(block, moving)
+            kept = np.asarray(moving.any(axis=1))
+            kept[:g0 - block.offset] = False
+            kept[ident_end - block.offset:] = False
+            window_s = setup.options.window_s or DEFAULT_WINDOW_S
+            self.shifted.prepare(block, kept, moving, spans, window_s)
             self._add_inverse_dynamics(block, moving, g0, ident_end)
-            self._add_acceleration_free(block, moving)
+            for span in spans:
+                self.shifted.integrate(block, span, free_moving[span], window_s)
         if g1 >= setup.n_identification and self.results is None and not self.deferred:
             self.results = self._solve()
         if g1 > setup.n_identification:
@@ -175,23 +172,19 @@ class LimbIdentifier:
                 continue
             idx = np.arange(rows.start, rows.stop)[keep]
             mask = joint_keep[keep]
-            for variant in self.variants:
-                acc = variant.accumulators["inverse_dynamics"]
-                if variant.shift is None:
-                    if self.cache is not None:
-                        W_all = self._rows(block, rows, variant)
-                        self.cache.put(block.global_slice(rows), W_all)
-                        W_b = W_all[keep]
-                    else:
-                        W_b = self._rows(block, idx, variant)
-                    if idx.size == 0:
-                        continue
-                    errors = None
-                    if self.variance is not None:
-                        errors = self._error_rows(block, idx, W_b)
-                    acc.add(W_b, tau[idx], errors, mask=mask)
-                elif idx.size:
-                    acc.add(self._rows(block, idx, variant), tau[idx], mask=mask)
+            if self.cache is not None:
+                W_all = self._rows(block, rows, nominal)
+                self.cache.put(block.global_slice(rows), W_all)
+                W_b = W_all[keep]
+            else:
+                W_b = self._rows(block, idx, nominal)
+            if idx.size == 0:
+                continue
+            errors = None
+            if self.variance is not None:
+                errors = self._error_rows(block, idx, W_b)
+            nominal.accumulators["inverse_dynamics"].add(W_b, tau[idx], errors, mask=mask)
+            self.shifted.add_inverse_dynamics(block, idx, W_b, tau[idx], mask)
 
     def _error_rows(self, block: Block, idx: IntArray, W_kept: FloatArray) -> FloatArray:
         """Error rows (see ``legid.encoder_noise.error_rows``) of the kept samples ``idx`` of one
@@ -216,12 +209,14 @@ class LimbIdentifier:
         )
         return out
 
-    def _add_acceleration_free(self, block: Block, moving: BoolArray) -> None:
-        """Acceleration-free rows of the runs of identification samples where some joint is
-        moving that start in the block's core, and of the run carried from the block before;
-        joint s's rows where its window's samples all have joint s moving (``moving`` (L, n))."""
+    def _acceleration_free_spans(self, block: Block, moving: BoolArray
+                                 ) -> tuple[list[slice], BoolArray]:
+        """The local spans to integrate with the acceleration-free form: the runs of
+        identification samples where some joint is moving that start in the block's core, and
+        the run carried from the block before; and the (L, n) samples per joint its rows
+        follow (joint s's rows where its window's samples all have joint s moving)."""
         if "acceleration_free" not in self.variants[0].accumulators:
-            return
+            return [], moving
         setup = self.setup
         local_ident_end = setup.n_identification - block.offset
         if not ACCELERATION_FREE_PER_JOINT:
@@ -242,30 +237,7 @@ class LimbIdentifier:
             )
         except IdentificationError as err:
             raise IdentificationError(f"limb {self.limb.name}: {err}") from err
-        for span in spans:
-            self._integrate(block, span, moving[span])
-
-    def _integrate(self, block: Block, span: slice, moving: BoolArray) -> None:
-        setup = self.setup
-        regressor = self.dynamics.regressor
-        rows_of = (regressor.iter_discrete_momentum if setup.backward_velocity
-                   else regressor.iter_acceleration_free)
-        q, dq, _, tau = self.dynamics.joint_signals(block.signals, span)
-        t_s = block.signals.t_s[span]
-        window_s = setup.options.window_s or DEFAULT_WINDOW_S
-        valid = window_rows(moving, window_boundaries(t_s, window_s))
-        motion = self.dynamics.motion.motion(block.signals, span)
-        for variant in self.variants:
-            acc = variant.accumulators["acceleration_free"]
-            for rows, K_rows, Y_rows in rows_of(
-                t_s, q, dq, tau, variant.shifted(motion), window_s=window_s,
-                chunk=CHUNK_SAMPLES,
-            ):
-                mask = valid[rows]
-                some = mask.any(axis=1)
-                if some.any():
-                    acc.add(self.dynamics.base.reduce(K_rows[some]), Y_rows[some],
-                            mask=mask[some])
+        return spans, moving
 
     def _add_holdout(self, block: Block, moving: BoolArray, g0: int, g1: int) -> None:
         """Sum the held-out squared torques and each method's squared prediction errors (their
