@@ -33,6 +33,8 @@ TIME_FIELD = (366, 864)
 VIEW_BOX = (20, 60, 1580, 840)
 #: Software rendering takes 30–45 s to show the data on an idle machine.
 LOAD_TIMEOUT_S = 420
+#: Share of the 3D view's pixels that, off its background, say the data is drawn.
+DRAWN_SHARE = 0.005
 
 
 def _pixels(png: bytes) -> np.ndarray:
@@ -63,9 +65,18 @@ def _go_to(viewer: object, seconds: float) -> None:
     v.wait(8)  # type: ignore[attr-defined]
 
 
+def _drawn(pixels: np.ndarray) -> bool:
+    """The 3D view holds something besides its background and grid: more than
+    :data:`DRAWN_SHARE` of its pixels far (> 40 in a channel) from the view's median colour (an
+    empty view with its grid: 0 %; the short hang's robot: 1.8 %)."""
+    background = np.median(pixels.reshape(-1, 3), axis=0)
+    return bool((np.abs(pixels - background).max(axis=-1) > 40).mean() > DRAWN_SHARE)
+
+
 def _loaded(viewer: object, folder: Path) -> np.ndarray:
     """Wait until the viewer has drawn the data and settled (two screenshots 10 s apart differ
-    in < 0.1 % of the pixels, after the page changed from its first look); its pixels. Every
+    in < 0.1 % of the pixels, after the page changed from its first look or with the robot
+    already drawn in it: an idle machine draws it before the first look); its pixels. Every
     screenshot is kept in ``folder``."""
     deadline = time.monotonic() + LOAD_TIMEOUT_S
     first: np.ndarray | None = None
@@ -77,7 +88,7 @@ def _loaded(viewer: object, folder: Path) -> np.ndarray:
         k += 1
         first = now if first is None else first
         settled = last is not None and (np.abs(now - last).max(axis=-1) > 40).mean() < 1e-3
-        if settled and (np.abs(now - first).max(axis=-1) > 40).mean() > 0.01:
+        if settled and ((np.abs(now - first).max(axis=-1) > 40).mean() > 0.01 or _drawn(now)):
             return now
         last = now
     if not any("Starting app" in line for line in viewer.console):  # type: ignore[attr-defined]
