@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sysconfig
+import xml.etree.ElementTree as ET
 from importlib import metadata
 from pathlib import Path
 
@@ -46,3 +47,22 @@ MINI_CHEETAH = PYBULLET_DATA / "mini_cheetah/mini_cheetah.urdf"
 GO1 = UNITREE / "go1.urdf"
 GO2 = UNITREE / "go2_description.urdf"
 ALIENGO = UNITREE / "aliengo.urdf"
+
+
+def shared_names(text: str) -> tuple[str, dict[str, str]]:
+    """The URDF with every movable joint's child link renamed to the joint's name and every
+    fixed joint renamed to its child link's name; and the map old link name -> new."""
+    root = ET.fromstring(text)
+    joints = root.findall("joint")
+    renamed = {j.find("child").get("link", ""): j.get("name", "")  # type: ignore[union-attr]
+               for j in joints if j.get("type") in ("revolute", "continuous", "prismatic")}
+    for link in root.findall("link"):
+        link.set("name", renamed.get(link.get("name", ""), link.get("name", "")))
+    for joint in joints:
+        for tag in ("parent", "child"):
+            element = joint.find(tag)
+            assert element is not None
+            element.set("link", renamed.get(element.get("link", ""), element.get("link", "")))
+        if joint.get("type") == "fixed":
+            joint.set("name", joint.find("child").get("link", ""))  # type: ignore[union-attr]
+    return ET.tostring(root, encoding="unicode"), renamed

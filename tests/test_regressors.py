@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from robot_files import shared_names
 
 from legid.base_parameters import structural_base_parameters
 from legid.errors import ModelError, SignalError
@@ -416,27 +417,6 @@ def test_puma560_has_36_base_inertial_parameters() -> None:
     assert base.rank == 36
 
 
-def _names_shared_by_links_and_joints(path: Path) -> str:
-    """The URDF with every movable joint's child link renamed to the joint's name, and every
-    fixed joint renamed to its child link's name (as several commercial descriptions are)."""
-    import xml.etree.ElementTree as ET
-
-    root = ET.parse(path).getroot()
-    joints = root.findall("joint")
-    renamed = {j.find("child").get("link"): j.get("name")  # type: ignore[union-attr]
-               for j in joints if j.get("type") in ("revolute", "continuous", "prismatic")}
-    for link in root.findall("link"):
-        link.set("name", renamed.get(link.get("name", ""), link.get("name", "")))
-    for joint in joints:
-        for tag in ("parent", "child"):
-            element = joint.find(tag)
-            assert element is not None
-            element.set("link", renamed.get(element.get("link", ""), element.get("link", "")))
-        if joint.get("type") == "fixed":
-            joint.set("name", joint.find("child").get("link", ""))  # type: ignore[union-attr]
-    return ET.tostring(root, encoding="unicode")
-
-
 @pytest.mark.parametrize("urdf", ["go1.urdf", "b2w_description.urdf"])
 def test_links_and_joints_sharing_names_match_whole_body_rnea(urdf: str) -> None:
     """Joint LF_HAA with child link LF_HAA: the limb reduction crashed ("Several frames match
@@ -444,7 +424,7 @@ def test_links_and_joints_sharing_names_match_whole_body_rnea(urdf: str) -> None
     path = EXTERNAL / "unitree-urdfs" / urdf
     if not path.exists():
         pytest.skip("shared/external absent")
-    model = RobotModel.from_urdf(_names_shared_by_links_and_joints(path))
+    model = RobotModel.from_urdf(shared_names(path.read_text(encoding="utf-8"))[0])
     assert {limb.name for limb in model.limbs} == {"FL", "FR", "RL", "RR"}
     full, rows = _whole_body_samples(model, 8, seed=4)
     fixed = model.pinocchio_model

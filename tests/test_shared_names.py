@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pytest
+from robot_files import shared_names
 from rrd_reading import column, read_chunks
 
 from legid import AnalysisOptions, analyze
@@ -21,25 +22,6 @@ from recorder.scenarios import ScenarioConfig, record
 ROOT = Path(__file__).resolve().parents[1]
 PAPER16 = ROOT / "recorder" / "robots" / "paper16.urdf"
 EXTERNAL = ROOT.parent / "shared" / "external"
-
-
-def shared_names(text: str) -> tuple[str, dict[str, str]]:
-    """The URDF with every movable joint's child link renamed to the joint's name and every
-    fixed joint renamed to its child link's name; and the map old link name -> new."""
-    root = ET.fromstring(text)
-    joints = root.findall("joint")
-    renamed = {j.find("child").get("link", ""): j.get("name", "")  # type: ignore[union-attr]
-               for j in joints if j.get("type") in ("revolute", "continuous", "prismatic")}
-    for link in root.findall("link"):
-        link.set("name", renamed.get(link.get("name", ""), link.get("name", "")))
-    for joint in joints:
-        for tag in ("parent", "child"):
-            element = joint.find(tag)
-            assert element is not None
-            element.set("link", renamed.get(element.get("link", ""), element.get("link", "")))
-        if joint.get("type") == "fixed":
-            joint.set("name", joint.find("child").get("link", ""))  # type: ignore[union-attr]
-    return ET.tostring(root, encoding="unicode"), renamed
 
 
 @pytest.fixture(scope="module")
