@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from legid.base_motion import BaseMotion, window_boundaries, window_groups
 from legid.errors import ModelError, SignalError
 from legid.friction import FrictionModel
+from legid.limb_torque_rows import LimbTorqueRows
 from legid.model import RobotModel
 from legid.schema import (
     INERTIAL_PARAMETER_SUFFIXES,
@@ -121,6 +122,7 @@ class LimbRegressor:
         self._imu_rotation = model.imu_rotation_in_base
         self._imu_position = model.imu_position_in_base
         self._uniform: UniformForceRows | None = None
+        self._numpy_rows = LimbTorqueRows.of(self)
 
     def __reduce__(self) -> tuple[object, tuple[RobotModel, str, FrictionModel, bool]]:
         """Pickled as what builds it (the pinocchio models are rebuilt on load)."""
@@ -195,6 +197,16 @@ class LimbRegressor:
             full[i] = pin.computeJointTorqueRegressor(model, data, qp[i], v[i], a[i])
         return full[:, self.velocity_indices][:, :, self._inertial_cols]
 
+    def _limb_rows(self, q: FloatArray, w: FloatArray, dw: FloatArray, a_lin: FloatArray,
+                   dq: FloatArray, ddq: FloatArray) -> FloatArray:
+        """(N, n, 10 n) inertial rows, base at rest in translation (ω ``w``, ω̇ ``dw``, origin
+        acceleration ``a_lin``, base frame): numpy (``legid.limb_torque_rows``), else pinocchio
+        sample by sample."""
+        if self._numpy_rows is not None:
+            return self._numpy_rows.inertial(q, dq, ddq, w, dw, a_lin)
+        return self._torque_rows(self.configurations(q), self._velocity(w, dq),
+                                 self._acceleration(a_lin, dw, ddq))
+
     def _assemble(self, inertial: FloatArray, columns: Mapping[str, FloatArray]) -> FloatArray:
         """Place (N, n, 10n) inertial rows and per-joint (N, n) friction columns in (N, n, p)."""
         n_samples = inertial.shape[0]
@@ -234,8 +246,7 @@ class LimbRegressor:
         dq_, ddq_ = self.check_samples("dq", dq, n), self.check_samples("ddq", ddq, n)
         self._check_base(base, n)
         w, dw, a0 = self.base_in_base_frame(base)
-        inertial = self._torque_rows(self.configurations(q_), self._velocity(w, dq_),
-                                     self._acceleration(a0, dw, ddq_))
+        inertial = self._limb_rows(q_, w, dw, a0, dq_, ddq_)
         columns = {"fv": dq_, "fc": np.sign(dq_), "fo": np.ones_like(dq_), "ia": ddq_}
         return self._assemble(inertial, columns)
 
@@ -249,9 +260,8 @@ class LimbRegressor:
         dq_ = self.check_samples("dq", dq, n)
         self._check_base(base, n)
         w, _, _ = self.base_in_base_frame(base)
-        zero_v = np.zeros((n, self._pin.nv))
-        nu = self._velocity(w, dq_)
-        inertial = self._torque_rows(self.configurations(q_), zero_v, nu)
+        zero = np.zeros_like(w)
+        inertial = self._limb_rows(q_, zero, w, zero, np.zeros_like(dq_), dq_)
         return self._assemble(inertial, {"ia": dq_})
 
     def lagrangian_gradient(self, q: ArrayLike, dq: ArrayLike, base: BaseMotion) -> FloatArray:
@@ -269,9 +279,8 @@ class LimbRegressor:
         w, _, a0 = self.base_in_base_frame(base)
         model, data = self._pin, self._data
         nu = self._velocity(w, dq_)
-        zero = np.zeros((n, self._pin.nv))
-        gravity = self._torque_rows(self.configurations(q_), zero,
-                                    self._acceleration(a0, np.zeros_like(a0), np.zeros_like(q_)))
+        gravity = self._limb_rows(q_, np.zeros_like(a0), np.zeros_like(a0), a0,
+                                  np.zeros_like(q_), np.zeros_like(q_))
         stencil = []
         for k in range(self.n_joints):
             for offset in _FD_OFFSETS:
@@ -288,16 +297,9 @@ class LimbRegressor:
         d_energy = np.einsum("s,ksnc->nkc", weights, energy)[:, :, self._inertial_cols]
         return self._assemble(d_energy - gravity, {})
 
-    def acceleration_free(
-        self,
-        t_s: ArrayLike,
-        q: ArrayLike,
-        dq: ArrayLike,
-        tau: ArrayLike,
-        base: BaseMotion,
-        *,
-        window_s: float,
-    ) -> tuple[FloatArray, FloatArray]:
+    def acceleration_free(self, t_s: ArrayLike, q: ArrayLike, dq: ArrayLike, tau: ArrayLike,
+                          base: BaseMotion, *, window_s: float
+                          ) -> tuple[FloatArray, FloatArray]:
         """Integrated acceleration-free rows ``K δ = ∫τ dt`` on windows (Eq. 17).
 
         Args:
@@ -314,15 +316,9 @@ class LimbRegressor:
         return (np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]))
 
     # ------------------------------------------------------------------ streaming
-    def iter_inverse_dynamics(
-        self,
-        q: ArrayLike,
-        dq: ArrayLike,
-        ddq: ArrayLike,
-        base: BaseMotion,
-        *,
-        chunk: int = DEFAULT_CHUNK,
-    ) -> Iterator[tuple[slice, FloatArray]]:
+    def iter_inverse_dynamics(self, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike,
+                              base: BaseMotion, *, chunk: int = DEFAULT_CHUNK
+                              ) -> Iterator[tuple[slice, FloatArray]]:
         """Yield (sample slice, (len, n, p) rows) of :meth:`inverse_dynamics` in chunks."""
         q_ = self.check_samples("q", q)
         n = q_.shape[0]

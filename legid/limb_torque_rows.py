@@ -1,0 +1,180 @@
+"""A limb's joint-torque regressor on a moving base, for every sample at once (numpy).
+
+``pin.computeJointTorqueRegressor`` costs one Python call per sample (about 6 µs for a 4-joint
+limb on a free flyer), and the analysis evaluates it several times per sample and limb (the
+measured rows, the discrete-momentum terms, the gyro re-runs). For a serial limb of revolute and
+prismatic joints the same rows follow from the limb's forward kinematics
+(``legid.uniform_force``) in a few array operations per chunk:
+
+- **Motion**, in the base frame (instantaneously inertial; the base origin at rest, Galilean
+  invariance), from the root out: ``ω_k = ω_λ + z_k q̇_k``,
+  ``α_k = α_λ + z_k q̈_k + ω_λ × z_k q̇_k`` and the origin's classical acceleration
+  ``p̈_k = p̈_λ + α_λ × r + ω_λ × (ω_λ × r)``, r = p_k − p_λ (a prismatic joint adds
+  ``2 ω_λ × z_k q̇_k + z_k q̈_k`` and keeps ω, α).
+- **Body regressor**, in the body frame, linear in ``[m, m c, I_xx, I_xy, I_yy, I_xz, I_yz,
+  I_zz]`` (inertia about the joint frame origin, pinocchio's order): the force
+  ``m p̈ + (α× + ω×ω×) m c`` and the moment ``m c × p̈ + I α + ω × I ω`` about the origin.
+- **Projection** on every joint above the body: ``τ_j = z_j · (n_i + (p_i − p_j) × f_i)``
+  (revolute) or ``z_j · f_i`` (prismatic).
+
+``tests/test_limb_torque_rows.py`` checks it against pinocchio on several robots; it agrees to
+round-off.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from legid.uniform_force import UniformForceRows
+
+if TYPE_CHECKING:
+    from legid.regressors import LimbRegressor
+
+FloatArray = NDArray[np.float64]
+
+
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product along the first axis (components first, broadcast over the rest)."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+def _transpose_times(R: FloatArray, x: FloatArray) -> FloatArray:
+    """``Rᵀ x`` for (3, 3, ...) rotations and (3, ...) vectors, components first."""
+    return np.stack([R[0, k] * x[0] + R[1, k] * x[1] + R[2, k] * x[2] for k in range(3)])
+
+
+def _times(R: FloatArray, x: FloatArray) -> FloatArray:
+    """``R x`` for (3, 3, ...) rotations and (3, ...) vectors, components first."""
+    return np.stack([R[k, 0] * x[0] + R[k, 1] * x[1] + R[k, 2] * x[2] for k in range(3)])
+
+
+def _times_constant(R: FloatArray, C: FloatArray) -> FloatArray:
+    """``R C`` for (3, 3, N) rotations and a constant (3, 3) matrix."""
+    return np.stack([np.stack([R[a, 0] * C[0, b] + R[a, 1] * C[1, b] + R[a, 2] * C[2, b]
+                               for b in range(3)]) for a in range(3)])
+
+
+def _symmetric(u: FloatArray, x: FloatArray) -> FloatArray:
+    """(6, ...): ``uᵀ I x`` as a linear form of ``[I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]``."""
+    return np.stack([u[0] * x[0], u[0] * x[1] + u[1] * x[0], u[1] * x[1],
+                     u[0] * x[2] + u[2] * x[0], u[1] * x[2] + u[2] * x[1], u[2] * x[2]])
+
+
+class LimbTorqueRows(UniformForceRows):
+    """The limb's inertial joint-torque rows, as ``pin.computeJointTorqueRegressor`` gives them
+    for the limb joints and bodies.
+
+    Args:
+        regressor: the limb's regressor (its reduced pinocchio model, joint and column order).
+    Raises:
+        ValueError: a limb joint is neither revolute nor prismatic (use pinocchio instead).
+    """
+
+    def __init__(self, regressor: LimbRegressor) -> None:
+        super().__init__(regressor)
+        self._parent_position = [self._position.get(p, -1) for p in self._parent]
+        pairs = [(j, i) for j, subtree in enumerate(self._below) for i in subtree]
+        self._pair_joint = np.array([j for j, _ in pairs], dtype=np.intp)
+        self._pair_body = np.array([i for _, i in pairs], dtype=np.intp)
+        self._pair_revolute = np.array([self._revolute[j] for j, _ in pairs])
+        self._rodrigues = []
+        for u in self._axis:
+            K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+            self._rodrigues.append((K, K @ K))
+
+    @classmethod
+    def of(cls, regressor: LimbRegressor) -> LimbTorqueRows | None:
+        """The rows of ``regressor``'s limb, or None when a joint is neither revolute nor
+        prismatic (pinocchio then evaluates them sample by sample)."""
+        try:
+            return cls(regressor)
+        except ValueError:
+            return None
+
+    def _frames(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(3, 3, n, N) rotations, (3, n, N) origins and (3, n, N) axes of the limb joints'
+        frames in the base frame, components first."""
+        n_samples = q.shape[0]
+        R: list[FloatArray] = []
+        p: list[FloatArray] = []
+        z: list[FloatArray] = []
+        root_R = np.broadcast_to(self._root_R[:, :, None], (3, 3, n_samples))
+        root_p = np.broadcast_to(self._root_p[:, None], (3, n_samples))
+        for k, parent in enumerate(self._parent_position):
+            Rp, pp = (root_R, root_p) if parent < 0 else (R[parent], p[parent])
+            R0 = _times_constant(Rp, self._placement_R[k])
+            p0 = pp + _times(Rp, np.broadcast_to(self._placement_p[k][:, None], (3, n_samples)))
+            u = self._axis[k]
+            axis = R0[:, 0] * u[0] + R0[:, 1] * u[1] + R0[:, 2] * u[2]
+            if self._revolute[k]:
+                K, K2 = self._rodrigues[k]
+                c, s = np.cos(q[:, k]), np.sin(q[:, k])
+                R.append(R0 + s * _times_constant(R0, K) + (1.0 - c) * _times_constant(R0, K2))
+                p.append(p0)
+            else:
+                R.append(R0)
+                p.append(p0 + axis * q[:, k])
+            z.append(axis)
+        return np.stack(R, axis=2), np.stack(p, axis=1), np.stack(z, axis=1)
+
+    def inertial(self, q: FloatArray, dq: FloatArray, ddq: FloatArray, omega: FloatArray,
+                 omega_dot: FloatArray, a_origin: FloatArray) -> FloatArray:
+        """(N, n, 10 n) rows of the limb joints in the columns of its bodies.
+
+        Args:
+            q, dq, ddq: (N, n) joint positions, velocities, accelerations (limb order).
+            omega, omega_dot: (N, 3) the base's angular velocity [rad/s] and acceleration
+                [rad/s²], base frame.
+            a_origin: (N, 3) the base origin's acceleration with gravity removed (the specific
+                force there, sign as pinocchio's base acceleration) [m/s²], base frame.
+        """
+        n_samples, n = q.shape[0], len(self._ids)
+        R, P, Z = self._frames(q)
+        w_root, dw_root = np.ascontiguousarray(omega.T), np.ascontiguousarray(omega_dot.T)
+        r0 = np.broadcast_to(self._root_p[:, None], (3, n_samples))
+        acc_root = a_origin.T + cross(dw_root, r0) + cross(w_root, cross(w_root, r0))
+        w_all, dw_all, acc_all = [], [], []
+        for k, parent in enumerate(self._parent_position):
+            if parent < 0:
+                w_p, dw_p, acc_p, p_p = w_root, dw_root, acc_root, r0
+            else:
+                w_p, dw_p, acc_p, p_p = w_all[parent], dw_all[parent], acc_all[parent], P[:, parent]
+            r = P[:, k] - p_p
+            acc = acc_p + cross(dw_p, r) + cross(w_p, cross(w_p, r))
+            z_dq = Z[:, k] * dq[:, k]
+            if self._revolute[k]:
+                w = w_p + z_dq
+                dw = dw_p + Z[:, k] * ddq[:, k] + cross(w_p, z_dq)
+            else:
+                w, dw = w_p, dw_p
+                acc = acc + 2.0 * cross(w_p, z_dq) + Z[:, k] * ddq[:, k]
+            w_all.append(w)
+            dw_all.append(dw)
+            acc_all.append(acc)
+        # Joint j's row of body i's columns is u·n + e·f with u, e in body i's frame:
+        # u = z_j, e = z_j × (p_i − p_j) (revolute) or u = 0, e = z_j (prismatic).
+        jj, ii = self._pair_joint, self._pair_body
+        Ri = R[:, :, ii]  # (3, 3, P, N)
+        w = _transpose_times(Ri, np.stack(w_all, axis=1)[:, ii])
+        dw = _transpose_times(Ri, np.stack(dw_all, axis=1)[:, ii])
+        acc = _transpose_times(Ri, np.stack(acc_all, axis=1)[:, ii])
+        revolute = self._pair_revolute[:, None]
+        Zj = Z[:, jj]
+        lever = np.where(revolute, cross(Zj, P[:, ii] - P[:, jj]), Zj)
+        u = _transpose_times(Ri, np.where(revolute, Zj, 0.0))
+        e = _transpose_times(Ri, lever)
+        values = np.concatenate([
+            (e[0] * acc[0] + e[1] * acc[1] + e[2] * acc[2])[None],
+            cross(e, dw) + cross(w, cross(w, e)) + cross(acc, u),
+            _symmetric(u, dw) - _symmetric(cross(w, u), w),
+        ])  # (10, P, N)
+        out = np.zeros((n_samples, n, n, 10))
+        out[:, jj, ii, :] = values.transpose(2, 1, 0)
+        return out.reshape(n_samples, n, 10 * n)
+
+
+__all__ = ["LimbTorqueRows", "cross"]
