@@ -46,9 +46,9 @@ def rows(
     window [s] and the chunk [samples]. Yields: (row slice, K, ∫τ) as
     :meth:`LimbRegressor.iter_acceleration_free`.
     """
-    for terms_slice, bounds, terms, torques in step_terms(regressor, t, q, dq, tau, base,
+    for terms_slice, bounds, terms, torques in step_terms(regressor, t, q, dq, tau, [base],
                                                           window_s=window_s, chunk=chunk):
-        yield terms_slice, windowed_sums(terms, bounds), windowed_sums(torques, bounds)
+        yield terms_slice, windowed_sums(terms[0], bounds), windowed_sums(torques, bounds)
 
 
 def step_terms(
@@ -57,26 +57,29 @@ def step_terms(
     q: FloatArray,
     dq: FloatArray,
     tau: FloatArray,
-    base: BaseMotion,
+    bases: list[BaseMotion],
     *,
     window_s: float,
     chunk: int,
-) -> Iterator[tuple[slice, NDArray[np.intp], FloatArray, FloatArray]]:
+) -> Iterator[tuple[slice, NDArray[np.intp], list[FloatArray], FloatArray]]:
     """The terms :func:`rows` sums, per chunk of whole windows: (slice of the samples
-    start .. stop − 1, the windows' boundaries within it (W + 1,), dt_k·H_k (L, n, p) and
-    dt_k·τ_k (L, n)). Arguments as :func:`rows`."""
+    start .. stop − 1, the windows' boundaries within it (W + 1,), dt_k·H_k (L, n, p) for each
+    of ``bases`` (versions of the body's motion, the joints' the same) and dt_k·τ_k (L, n)).
+    Other arguments as :func:`rows`."""
     bounds = window_boundaries(t, window_s)
     for w, last in window_groups(bounds, chunk):
         start, stop = int(bounds[w]), int(bounds[last])
         k = slice(start, stop)  # the terms: samples start .. stop-1
         dt = np.diff(t[start:stop + 1])
         ddq_fwd = np.diff(dq[start:stop + 1], axis=0) / dt[:, None]
-        omega = base.angular_velocity[start:stop + 1]
-        step_base = BaseMotion(
-            omega[:-1], np.diff(omega, axis=0) / dt[:, None], base.specific_force[k]
-        )
-        terms = dt[:, None, None] * regressor.inverse_dynamics(q[k], dq[k], ddq_fwd, step_base)
-        yield k, bounds[w:last + 1] - start, terms, dt[:, None] * tau[k]
+        steps = []
+        for base in bases:
+            omega = base.angular_velocity[start:stop + 1]
+            steps.append(BaseMotion(omega[:-1], np.diff(omega, axis=0) / dt[:, None],
+                                    base.specific_force[k]))
+        rows = regressor.inverse_dynamics_many(q[k], dq[k], ddq_fwd, steps)
+        yield (k, bounds[w:last + 1] - start, [dt[:, None, None] * H for H in rows],
+               dt[:, None] * tau[k])
 
 
 def windowed_sums(terms: FloatArray, bounds: NDArray[np.intp]) -> FloatArray:

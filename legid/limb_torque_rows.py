@@ -132,8 +132,28 @@ class LimbTorqueRows(UniformForceRows):
             a_origin: (N, 3) the base origin's acceleration with gravity removed (the specific
                 force there, sign as pinocchio's base acceleration) [m/s²], base frame.
         """
-        n_samples, n = q.shape[0], len(self._ids)
+        return self.inertial_many(q, dq, ddq, [(omega, omega_dot, a_origin)])[0]
+
+    def inertial_many(self, q: FloatArray, dq: FloatArray, ddq: FloatArray,
+                      bases: list[tuple[FloatArray, FloatArray, FloatArray]]
+                      ) -> list[FloatArray]:
+        """:meth:`inertial` for several base motions (ω, ω̇, a_origin) at the same joint
+        motion: the kinematics are computed once."""
         R, P, Z = self._frames(q)
+        jj, ii = self._pair_joint, self._pair_body
+        Ri = R[:, :, ii]  # (3, 3, P, N)
+        revolute = self._pair_revolute[:, None]
+        Zj = Z[:, jj]
+        # Joint j's row of body i's columns is u·n + e·f with u, e in body i's frame:
+        # u = z_j, e = z_j × (p_i − p_j) (revolute) or u = 0, e = z_j (prismatic).
+        u = _transpose_times(Ri, np.where(revolute, Zj, 0.0))
+        e = _transpose_times(Ri, np.where(revolute, cross(Zj, P[:, ii] - P[:, jj]), Zj))
+        return [self._rows(q.shape[0], Ri, P, Z, u, e, dq, ddq, *base) for base in bases]
+
+    def _rows(self, n_samples: int, Ri: FloatArray, P: FloatArray, Z: FloatArray,
+              u: FloatArray, e: FloatArray, dq: FloatArray, ddq: FloatArray, omega: FloatArray,
+              omega_dot: FloatArray, a_origin: FloatArray) -> FloatArray:
+        n = len(self._ids)
         w_root, dw_root = np.ascontiguousarray(omega.T), np.ascontiguousarray(omega_dot.T)
         r0 = np.broadcast_to(self._root_p[:, None], (3, n_samples))
         acc_root = a_origin.T + cross(dw_root, r0) + cross(w_root, cross(w_root, r0))
@@ -155,25 +175,17 @@ class LimbTorqueRows(UniformForceRows):
             w_all.append(w)
             dw_all.append(dw)
             acc_all.append(acc)
-        # Joint j's row of body i's columns is u·n + e·f with u, e in body i's frame:
-        # u = z_j, e = z_j × (p_i − p_j) (revolute) or u = 0, e = z_j (prismatic).
-        jj, ii = self._pair_joint, self._pair_body
-        Ri = R[:, :, ii]  # (3, 3, P, N)
-        w = _transpose_times(Ri, np.stack(w_all, axis=1)[:, ii])
+        ii = self._pair_body
+        w = _transpose_times(Ri, np.stack(w_all, axis=1)[:, ii])  # body i's frame
         dw = _transpose_times(Ri, np.stack(dw_all, axis=1)[:, ii])
         acc = _transpose_times(Ri, np.stack(acc_all, axis=1)[:, ii])
-        revolute = self._pair_revolute[:, None]
-        Zj = Z[:, jj]
-        lever = np.where(revolute, cross(Zj, P[:, ii] - P[:, jj]), Zj)
-        u = _transpose_times(Ri, np.where(revolute, Zj, 0.0))
-        e = _transpose_times(Ri, lever)
         values = np.concatenate([
             (e[0] * acc[0] + e[1] * acc[1] + e[2] * acc[2])[None],
             cross(e, dw) + cross(w, cross(w, e)) + cross(acc, u),
             _symmetric(u, dw) - _symmetric(cross(w, u), w),
         ])  # (10, P, N)
         out = np.zeros((n_samples, n, n, 10))
-        out[:, jj, ii, :] = values.transpose(2, 1, 0)
+        out[:, self._pair_joint, ii, :] = values.transpose(2, 1, 0)
         return out.reshape(n_samples, n, 10 * n)
 
 

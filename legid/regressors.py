@@ -232,23 +232,27 @@ class LimbRegressor:
     def inverse_dynamics(
         self, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike, base: BaseMotion
     ) -> FloatArray:
-        """Inverse-dynamics regressor H with ``H @ δ = τ``.
+        """(N, n, p) inverse-dynamics rows H with ``H @ δ = τ`` of (N, n) joint positions
+        [rad], velocities [rad/s], accelerations [rad/s²] (limb order) on N samples of base
+        motion (IMU frame)."""
+        return self.inverse_dynamics_many(q, dq, ddq, [base])[0]
 
-        Args:
-            q, dq, ddq: (N, n) joint positions [rad], velocities [rad/s], accelerations
-                [rad/s²], in the limb's joint order.
-            base: N samples of base motion (IMU frame).
-        Returns:
-            (N, n, p) regressor rows.
-        """
+    def inverse_dynamics_many(self, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike,
+                              bases: list[BaseMotion]) -> list[FloatArray]:
+        """:meth:`inverse_dynamics` for several base motions, one joint motion (the limb's
+        kinematics computed once)."""
         q_ = self.check_samples("q", q)
         n = q_.shape[0]
         dq_, ddq_ = self.check_samples("dq", dq, n), self.check_samples("ddq", ddq, n)
-        self._check_base(base, n)
-        w, dw, a0 = self.base_in_base_frame(base)
-        inertial = self._limb_rows(q_, w, dw, a0, dq_, ddq_)
+        for base in bases:
+            self._check_base(base, n)
+        motions = [self.base_in_base_frame(base) for base in bases]
+        if self._numpy_rows is not None:
+            inertial = self._numpy_rows.inertial_many(q_, dq_, ddq_, motions)
+        else:
+            inertial = [self._limb_rows(q_, w, dw, a0, dq_, ddq_) for w, dw, a0 in motions]
         columns = {"fv": dq_, "fc": np.sign(dq_), "fo": np.ones_like(dq_), "ia": ddq_}
-        return self._assemble(inertial, columns)
+        return [self._assemble(rows, columns) for rows in inertial]
 
     def momentum(self, q: ArrayLike, dq: ArrayLike, base: BaseMotion) -> FloatArray:
         """Generalized-momentum regressor: rows of ``(M ν)_limb`` with ν = (0, ω, q̇).

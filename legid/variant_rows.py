@@ -162,13 +162,12 @@ class ShiftedRows:
                 self._add_offsets(changes, reduce(parts[0][1]), parts[0][2], mask)
             return
         assert self._covered is not None
-        terms = [step_terms(regressor, t_s, q, dq, tau, v.shifted(motion), window_s=window_s,
-                            chunk=CHUNK_SAMPLES) for v in evaluated]
+        terms = step_terms(regressor, t_s, q, dq, tau, [v.shifted(motion) for v in evaluated],
+                           window_s=window_s, chunk=CHUNK_SAMPLES)
         tau_all = block.signals.tau[:, dynamics.columns]
         dt_all = np.diff(t_s)
-        for parts in zip(*terms, strict=True):
-            k, bounds, T0_std, T_tau = parts[0]
-            T0 = reduce(T0_std)  # a choice of columns: it commutes with the sums
+        for k, bounds, T_all, T_tau in terms:
+            T0 = reduce(T_all[0])  # a choice of columns: it commutes with the sums
             Y = windowed_sums(T_tau, bounds)
             K0 = windowed_sums(T0, bounds)
             mask = valid[k]
@@ -183,7 +182,7 @@ class ShiftedRows:
             W0 = (self._store[deferred] if self._store is not None
                   else self.rows(block, deferred, self.nominal))
             dt = dt_all[k][pick][:, None, None]
-            for variant, (_, _, T_std, _) in zip(self.gyro, parts[1:], strict=True):
+            for variant, T_std in zip(self.gyro, T_all[1:], strict=True):
                 T = reduce(T_std)
                 if some.any():
                     variant.accumulators["acceleration_free"].add(
