@@ -96,8 +96,9 @@ class LimbIdentifier:
         shifts: list[ImuBiasShift | None] = [None]
         if options.use_imu and setup.log.has_imu:
             shifts += bias_shifts(options.imu_bias_std)
-        self.variants = [Variant(shift, {form: LimbAccumulator(n, p) for form in needed})
-                         for shift in shifts]
+        # The shifted runs give estimates only (``solve_variants``): no batches.
+        self.variants = [Variant(shift, {form: LimbAccumulator(n, p, batches=shift is None)
+                                         for form in needed}) for shift in shifts]
         self.shifted = ShiftedRows(dynamics, self.variants,
                                    backward_velocity=setup.backward_velocity)
         self.prior: FloatArray | None = None

@@ -38,24 +38,42 @@ FloatArray = NDArray[np.float64]
 
 def cross(a: FloatArray, b: FloatArray) -> FloatArray:
     """Cross product along the first axis (components first, broadcast over the rest)."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    out = np.empty((3, *np.broadcast_shapes(a0.shape, b0.shape)))
+    np.multiply(a1, b2, out=out[0])
+    out[0] -= a2 * b1
+    np.multiply(a2, b0, out=out[1])
+    out[1] -= a0 * b2
+    np.multiply(a0, b1, out=out[2])
+    out[2] -= a1 * b0
+    return out
 
 
 def _transpose_times(R: FloatArray, x: FloatArray) -> FloatArray:
     """``Rᵀ x`` for (3, 3, ...) rotations and (3, ...) vectors, components first."""
-    return np.stack([R[0, k] * x[0] + R[1, k] * x[1] + R[2, k] * x[2] for k in range(3)])
+    out = np.empty((3, *np.broadcast_shapes(R.shape[2:], x.shape[1:])))
+    for k in range(3):
+        np.multiply(R[0, k], x[0], out=out[k])
+        out[k] += R[1, k] * x[1]
+        out[k] += R[2, k] * x[2]
+    return out
 
 
 def _times(R: FloatArray, x: FloatArray) -> FloatArray:
     """``R x`` for (3, 3, ...) rotations and (3, ...) vectors, components first."""
-    return np.stack([R[k, 0] * x[0] + R[k, 1] * x[1] + R[k, 2] * x[2] for k in range(3)])
+    return _transpose_times(np.swapaxes(R, 0, 1), x)
 
 
 def _times_constant(R: FloatArray, C: FloatArray) -> FloatArray:
     """``R C`` for (3, 3, N) rotations and a constant (3, 3) matrix."""
-    return np.stack([np.stack([R[a, 0] * C[0, b] + R[a, 1] * C[1, b] + R[a, 2] * C[2, b]
-                               for b in range(3)]) for a in range(3)])
+    out = np.empty(R.shape)
+    for a in range(3):
+        for b in range(3):
+            np.multiply(R[a, 0], C[0, b], out=out[a, b])
+            out[a, b] += R[a, 1] * C[1, b]
+            out[a, b] += R[a, 2] * C[2, b]
+    return out
 
 
 def _symmetric(u: FloatArray, x: FloatArray) -> FloatArray:
@@ -157,7 +175,9 @@ class LimbTorqueRows(UniformForceRows):
         w_root, dw_root = np.ascontiguousarray(omega.T), np.ascontiguousarray(omega_dot.T)
         r0 = np.broadcast_to(self._root_p[:, None], (3, n_samples))
         acc_root = a_origin.T + cross(dw_root, r0) + cross(w_root, cross(w_root, r0))
-        w_all, dw_all, acc_all = [], [], []
+        w_all: list[FloatArray] = []
+        dw_all: list[FloatArray] = []
+        acc_all: list[FloatArray] = []
         for k, parent in enumerate(self._parent_position):
             if parent < 0:
                 w_p, dw_p, acc_p, p_p = w_root, dw_root, acc_root, r0

@@ -32,6 +32,8 @@ every jackknife replicate.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -71,9 +73,12 @@ class LimbAccumulator:
         block_rows: rows (samples) per batch of the robust covariance. ``None`` adapts it to
             the log (bounded memory, 20–40 batches); a fixed value keeps ``N / block_rows``
             batches and should exceed the residuals' correlation length several times.
+        batches: False keeps one factor of all rows and no batches: for an estimate without a
+            jackknife (the IMU-bias re-runs), one factorization per :meth:`add`.
     """
 
-    def __init__(self, n_joints: int, n_params: int, *, block_rows: int | None = None) -> None:
+    def __init__(self, n_joints: int, n_params: int, *, block_rows: int | None = None,
+                 batches: bool = True) -> None:
         if n_joints < 1 or n_params < 1:
             raise IdentificationError(
                 f"a limb needs at least one joint and one parameter, got n_joints={n_joints}, "
@@ -86,8 +91,13 @@ class LimbAccumulator:
             )
         self.n_joints = n_joints
         self.n_params = n_params
-        self._auto = block_rows is None
+        self._auto = block_rows is None and batches
+        self._batched = batches
         self._block_rows = _AUTO_FIRST_BLOCK_ROWS if block_rows is None else block_rows
+        if not batches:
+            self._block_rows = sys.maxsize
+        self._support = np.zeros((n_joints, n_params + 1), dtype=bool)
+        self._support[:, -1] = True  # the targets
         k = n_params + 1
         self._blocks: list[FloatArray] = []
         self._current = np.zeros((n_joints, k, k))
@@ -177,6 +187,12 @@ class LimbAccumulator:
         while self._auto and (self._n_samples + N) > _AUTO_MAX_BLOCKS * self._block_rows:
             self._double_blocks()
         aug = np.concatenate([np.transpose(W, (1, 0, 2)), y.T[:, :, None]], axis=2)
+        if not self._batched:
+            self._add_to_factor(aug)
+            self._current_error = self._current_error + gram(0, N)
+            self._n_samples += N
+            self._joint_rows += N if keep is None else keep.sum(axis=0)
+            return
         k, size = p + 1, self._block_rows
         start = 0
         if self._current_rows > 0:  # top up the open batch
@@ -203,6 +219,22 @@ class LimbAccumulator:
             self._current_rows = N - start
         self._n_samples += N
         self._joint_rows += N if keep is None else keep.sum(axis=0)
+
+    def _add_to_factor(self, aug: FloatArray) -> None:
+        """Update the one factor (no batches) with ``aug`` (n, N, n_b + 1), each joint on the
+        columns that are not zero in every one of its rows so far (its support: a joint's
+        equation has no term of the bodies outside its subtree), which leaves the factor
+        exact (a zero column adds nothing) for fewer operations."""
+        k = aug.shape[2]
+        self._support |= np.any(aug != 0.0, axis=1)
+        for s, support in enumerate(self._support):
+            cols = np.flatnonzero(support)
+            square = np.ix_(cols, cols)
+            stacked = np.concatenate([self._current[s][square], aug[s][:, cols]])
+            factor = np.zeros((k, k))
+            factor[square] = _triangular(stacked)
+            self._current[s] = factor
+        self._current_rows += aug.shape[1]
 
     def _double_blocks(self) -> None:
         """Merge neighbouring batches pairwise; the batch length doubles."""
@@ -240,6 +272,17 @@ class LimbAccumulator:
                 f"{sorted({(p.n_joints, p.n_params) for p in parts})}: pool one limb's rows "
                 "with the same base parameters"
             )
+        if not all(p._batched for p in parts):  # an estimate only: one factor of all rows
+            out = cls(first.n_joints, first.n_params, batches=False)
+            used = [p for p in parts if p.n_samples]
+            out._current = merge_factors(np.stack([p.triangular_factors() for p in used]))
+            out._current_rows = out._n_samples = sum(p.n_samples for p in used)
+            out._joint_rows = sum((p._joint_rows for p in used), out._joint_rows)
+            out._support[:] = True
+            if errors and any(p.has_errors for p in used):
+                out._current_error = sum(p.batch_error_grams().sum(axis=0) for p in used)
+                out._has_errors = True
+            return out
         auto = all(p._auto for p in parts)
         out = cls(first.n_joints, first.n_params, block_rows=None if auto else first.block_rows)
         size = max(p.block_rows for p in parts)
