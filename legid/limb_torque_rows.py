@@ -157,16 +157,37 @@ class LimbTorqueRows(UniformForceRows):
                       ) -> list[FloatArray]:
         """:meth:`inertial` for several base motions (ω, ω̇, a_origin) at the same joint
         motion: the kinematics are computed once."""
+        # Joint j's row of body i's columns is u·n + e·f, moment n and force f of body i.
+        Ri, P, Z, u, e = self._geometry(q)
+        return [self._rows(q.shape[0], Ri, P, Z, u, e, dq, ddq, *base) for base in bases]
+
+    def inertial_rows(self, q: FloatArray, offsets: FloatArray) -> FloatArray:
+        """:meth:`UniformForceRows.inertial_rows` (m, N, n, 4 n) from these kinematics: a
+        uniform acceleration a gives the columns e·a of m and a × u of m c (no ω, no ω̇)."""
+        n_samples, n = q.shape[0], len(self._ids)
+        Ri, _, _, u, e = self._geometry(q)
+        acc = np.asarray(offsets, dtype=np.float64) @ self._imu_rotation.T  # (m, 3) base frame
+        out = np.zeros((acc.shape[0], n_samples, n, n, 4))
+        for j, a in enumerate(acc):
+            local = _transpose_times(Ri, np.broadcast_to(a[:, None, None], (3, *Ri.shape[2:])))
+            values = np.concatenate([(e[0] * local[0] + e[1] * local[1]
+                                      + e[2] * local[2])[None], cross(local, u)])  # (4, P, N)
+            out[j][:, self._pair_joint, self._pair_body, :] = values.transpose(2, 1, 0)
+        return out.reshape(acc.shape[0], n_samples, n, 4 * n)
+
+    def _geometry(self, q: FloatArray
+                  ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Per pair (joint j, body i below it): R_i (3, 3, P, N), and u, e (3, P, N) in body
+        i's frame (u = z_j, e = z_j × (p_i − p_j) for a revolute joint j; u = 0, e = z_j for a
+        prismatic one); and the frames' (3, n, N) origins P and axes Z."""
         R, P, Z = self._frames(q)
         jj, ii = self._pair_joint, self._pair_body
-        Ri = R[:, :, ii]  # (3, 3, P, N)
+        Ri = R[:, :, ii]
         revolute = self._pair_revolute[:, None]
         Zj = Z[:, jj]
-        # Joint j's row of body i's columns is u·n + e·f with u, e in body i's frame:
-        # u = z_j, e = z_j × (p_i − p_j) (revolute) or u = 0, e = z_j (prismatic).
         u = _transpose_times(Ri, np.where(revolute, Zj, 0.0))
         e = _transpose_times(Ri, np.where(revolute, cross(Zj, P[:, ii] - P[:, jj]), Zj))
-        return [self._rows(q.shape[0], Ri, P, Z, u, e, dq, ddq, *base) for base in bases]
+        return Ri, P, Z, u, e
 
     def _rows(self, n_samples: int, Ri: FloatArray, P: FloatArray, Z: FloatArray,
               u: FloatArray, e: FloatArray, dq: FloatArray, ddq: FloatArray, omega: FloatArray,

@@ -225,7 +225,7 @@ class LimbRegressor:
         from legid.uniform_force import UniformForceRows
 
         if self._uniform is None:
-            self._uniform = UniformForceRows(self)
+            self._uniform = self._numpy_rows or UniformForceRows(self)
         return self._uniform.rows(self.check_samples("q", q), offsets, columns)
 
     # ------------------------------------------------------------------ forms
