@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from legid.base_motion import BaseMotion, window_boundaries, window_groups
 from legid.errors import ModelError, SignalError
 from legid.friction import FrictionModel
-from legid.limb_torque_rows import LimbTorqueRows
+from legid.limb_torque_rows import LimbTorqueRows, cross
 from legid.model import RobotModel
 from legid.schema import (
     INERTIAL_PARAMETER_SUFFIXES,
@@ -172,8 +172,8 @@ class LimbRegressor:
             return zeros, zeros.copy(), f
         w = base.angular_velocity @ rot.T
         dw = base.angular_acceleration @ rot.T
-        r = np.broadcast_to(self._imu_position, f.shape)
-        a_origin = f - np.cross(dw, r) - np.cross(w, np.cross(w, r))
+        r = np.broadcast_to(self._imu_position[:, None], f.T.shape)
+        a_origin = f - (cross(dw.T, r) + cross(w.T, cross(w.T, r))).T
         return w, dw, a_origin
 
     def _velocity(self, w: FloatArray, dq: FloatArray) -> FloatArray:
