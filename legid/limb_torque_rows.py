@@ -34,6 +34,11 @@ if TYPE_CHECKING:
     from legid.regressors import LimbRegressor
 
 FloatArray = NDArray[np.float64]
+Geometry = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+
+
+#: Joint-position arrays whose kinematics are kept for reuse.
+RECENT = 2
 
 
 def cross(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -99,6 +104,10 @@ class LimbTorqueRows(UniformForceRows):
         self._pair_joint = np.array([j for j, _ in pairs], dtype=np.intp)
         self._pair_body = np.array([i for _, i in pairs], dtype=np.intp)
         self._pair_revolute = np.array([self._revolute[j] for j, _ in pairs])
+        #: The geometry of the last :data:`RECENT` joint positions (the analysis evaluates
+        #: several motions at the same positions one after the other: measured, shifted,
+        #: the encoder's error rows).
+        self._recent: list[tuple[FloatArray, Geometry]] = []
         self._rodrigues = []
         for u in self._axis:
             K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
@@ -175,11 +184,14 @@ class LimbTorqueRows(UniformForceRows):
             out[j][:, self._pair_joint, self._pair_body, :] = values.transpose(2, 1, 0)
         return out.reshape(acc.shape[0], n_samples, n, 4 * n)
 
-    def _geometry(self, q: FloatArray
-                  ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    def _geometry(self, q: FloatArray) -> Geometry:
         """Per pair (joint j, body i below it): R_i (3, 3, P, N), and u, e (3, P, N) in body
         i's frame (u = z_j, e = z_j × (p_i − p_j) for a revolute joint j; u = 0, e = z_j for a
-        prismatic one); and the frames' (3, n, N) origins P and axes Z."""
+        prismatic one); and the frames' (3, n, N) origins P and axes Z. Kept for the last
+        :data:`RECENT` position arrays (compared by value)."""
+        for key, value in self._recent:
+            if key.shape == q.shape and np.array_equal(key, q):
+                return value
         R, P, Z = self._frames(q)
         jj, ii = self._pair_joint, self._pair_body
         Ri = R[:, :, ii]
@@ -187,7 +199,9 @@ class LimbTorqueRows(UniformForceRows):
         Zj = Z[:, jj]
         u = _transpose_times(Ri, np.where(revolute, Zj, 0.0))
         e = _transpose_times(Ri, np.where(revolute, cross(Zj, P[:, ii] - P[:, jj]), Zj))
-        return Ri, P, Z, u, e
+        geometry: Geometry = (Ri, P, Z, u, e)
+        self._recent = [(q.copy(), geometry), *self._recent[:RECENT - 1]]
+        return geometry
 
     def _rows(self, n_samples: int, Ri: FloatArray, P: FloatArray, Z: FloatArray,
               u: FloatArray, e: FloatArray, dq: FloatArray, ddq: FloatArray, omega: FloatArray,

@@ -126,10 +126,15 @@ class ShiftedRows:
             if self._store is not None:
                 self._store[idx[deferred]] = W_b[deferred]
             here = ~deferred
-        if here.any():
-            for variant in self.gyro:
+        if here.any() and self.gyro:
+            dynamics, sub = self.dynamics, idx[here]
+            q, dq, ddq, _ = dynamics.joint_signals(block.signals, sub)
+            motion = dynamics.motion.motion(block.signals, sub)
+            rows = dynamics.regressor.inverse_dynamics_many(
+                q, dq, ddq, [variant.shifted(motion) for variant in self.gyro])
+            for variant, H in zip(self.gyro, rows, strict=True):
                 variant.accumulators["inverse_dynamics"].add(
-                    self.rows(block, idx[here], variant), tau[here], mask=mask[here])
+                    dynamics.base.reduce(H), tau[here], mask=mask[here])
 
     def integrate(self, block: Block, span: slice, moving: BoolArray, window_s: float) -> None:
         """Every variant's acceleration-free rows of ``span`` (local samples; joint s's rows
