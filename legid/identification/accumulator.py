@@ -98,6 +98,8 @@ class LimbAccumulator:
             self._block_rows = sys.maxsize
         self._support = np.zeros((n_joints, n_params + 1), dtype=bool)
         self._support[:, -1] = True  # the targets
+        #: Per joint: the support's columns, and their index of the (k, k) factor.
+        self._columns: list[tuple[NDArray[np.intp], tuple[NDArray[np.intp], ...]]] | None = None
         k = n_params + 1
         self._blocks: list[FloatArray] = []
         self._current = np.zeros((n_joints, k, k))
@@ -226,10 +228,11 @@ class LimbAccumulator:
         equation has no term of the bodies outside its subtree), which leaves the factor
         exact (a zero column adds nothing) for fewer operations."""
         k = aug.shape[2]
-        self._support |= np.any(aug != 0.0, axis=1)
-        for s, support in enumerate(self._support):
-            cols = np.flatnonzero(support)
-            square = np.ix_(cols, cols)
+        support = self._support | np.any(aug != 0.0, axis=1)
+        if self._columns is None or not np.array_equal(support, self._support):
+            self._columns = [(cols, np.ix_(cols, cols)) for cols in map(np.flatnonzero, support)]
+        self._support = support
+        for s, (cols, square) in enumerate(self._columns):
             stacked = np.concatenate([self._current[s][square], aug[s][:, cols]])
             factor = np.zeros((k, k))
             factor[square] = _triangular(stacked)
@@ -279,6 +282,7 @@ class LimbAccumulator:
             out._current_rows = out._n_samples = sum(p.n_samples for p in used)
             out._joint_rows = sum((p._joint_rows for p in used), out._joint_rows)
             out._support[:] = True
+            out._columns = None
             if errors and any(p.has_errors for p in used):
                 out._current_error = sum(p.batch_error_grams().sum(axis=0) for p in used)
                 out._has_errors = True
