@@ -36,6 +36,7 @@ import sys
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dtrcon, dtrtri
 
 from legid.errors import IdentificationError
 
@@ -55,6 +56,37 @@ def _triangular(stacked: FloatArray) -> FloatArray:
         pad = np.zeros((*r.shape[:-2], k - r.shape[-2], k))
         r = np.concatenate([r, pad], axis=-2)
     return np.ascontiguousarray(r)
+
+
+#: Largest condition number of a stacked block that :func:`_tall_factor` factors by Cholesky
+#: QR 2 (exact to round-off below ε^(-1/2) ≈ 7e7, Yamamoto et al. 2015); above it, Householder.
+CHOLESKY_QR_MAX_CONDITION = 1e6
+
+
+def _tall_factor(stacked: FloatArray) -> FloatArray:
+    """R factor (k, k) of a tall (m, k) block: Cholesky QR 2 (two Gram products, BLAS 3, about
+    three times faster than Householder for these shapes) when the block is well conditioned,
+    else Householder (:func:`_triangular`). The factors agree to round-off up to the signs of
+    their rows, which no use of a factor sees (``RᵀR``, ``‖R x‖``)."""
+    m, k = stacked.shape
+    if m < 2 * k:
+        return _triangular(stacked)
+    try:
+        first = np.linalg.cholesky(stacked.T @ stacked, upper=True)
+    except np.linalg.LinAlgError:
+        return _triangular(stacked)
+    rcond, info = dtrcon(first, norm="1", uplo="U")
+    if info != 0 or not rcond * CHOLESKY_QR_MAX_CONDITION > 1.0:
+        return _triangular(stacked)
+    inverse, info = dtrtri(first, lower=0)
+    if info != 0:
+        return _triangular(stacked)
+    q = stacked @ np.triu(inverse)  # orthonormal columns up to ε·cond²
+    try:
+        second = np.linalg.cholesky(q.T @ q, upper=True)
+    except np.linalg.LinAlgError:
+        return _triangular(stacked)
+    return np.asarray(second @ first)
 
 
 def merge_factors(factors: FloatArray) -> FloatArray:
@@ -235,7 +267,7 @@ class LimbAccumulator:
         for s, (cols, square) in enumerate(self._columns):
             stacked = np.concatenate([self._current[s][square], aug[s][:, cols]])
             factor = np.zeros((k, k))
-            factor[square] = _triangular(stacked)
+            factor[square] = _tall_factor(stacked)
             self._current[s] = factor
         self._current_rows += aug.shape[1]
 
