@@ -275,6 +275,26 @@ def test_weight_rule(realistic: Analysis, realistic_cad: ConsistentResult) -> No
     assert choice.shift == pytest.approx(np.sqrt(np.max(at)), rel=1e-3)
 
 
+def test_joint_shares_make_the_corrected_rows() -> None:
+    """The joints' shares of the data term (with the errors-in-variables correction) add up to
+    the limb's weighted, corrected system: Σ_s G_s = AᵀA and every θ's rises sum to the rise of
+    ||A x − b||², recomputed from the rows."""
+    rng = np.random.default_rng(11)
+    N, n, p = 400, 3, 5
+    W = rng.normal(size=(N, n, p))
+    Y = W @ rng.normal(size=p) + 0.1 * rng.normal(size=(N, n))
+    acc = LimbAccumulator(n, p, block_rows=40)
+    acc.add(W, Y, errors=0.05 * rng.normal(size=(N, n, p, 2)))
+    rows = weighted_rows(acc)
+    assert rows.error_grams is not None
+    joints = JointSystems.from_factors(acc.triangular_factors(), rows.weights,
+                                       rows.error_grams.sum(axis=0))
+    assert joints.grams.sum(axis=0) == pytest.approx(rows.A.T @ rows.A, rel=1e-9, abs=1e-9)
+    x_ref, x = rng.normal(size=p), rng.normal(size=p)
+    total = np.sum((rows.A @ x - rows.b) ** 2) - np.sum((rows.A @ x_ref - rows.b) ** 2)
+    assert joints.rises(x, x_ref).sum() == pytest.approx(total, rel=1e-9)
+
+
 def test_joint_bound_on_two_bodies_seen_through_their_masses() -> None:
     """Two bodies, joint s's rows seeing only body s's mass (data w_s·(m_s − m_d,s)²): each m_s(λ)
     solves 2w_s(m_s − m_d,s) + λ(1/m₀,s − 1/m_s) = 0 (see the one-body test), G = diag(w),
