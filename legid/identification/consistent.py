@@ -21,14 +21,17 @@ residuals, i.e. the iid metric of the base parameters) and n identifiable base p
     D(θ(λ)) − D(θ(λ_min)) ≤ n·κ,   κ = median_i (σ_i / σ_iid,i)²,
 
 σ_i direct's jackknife standard errors, σ_iid,i its iid ones (κ > 1: filtered residuals are
-correlated). It is the trust-region view of Lee, Wensing & Park: θ(λ) is the body set closest
-to the prior (in divergence) whose fit is worse than the best consistent one by at most n·κ,
-and λ the constraint's multiplier. Unlike an RMS over the base parameters one by one, the
-rule does not let the prior move one well-determined combination (one joint's torque) by many
-standard errors while others stay; and D rises monotonically with λ, so the search is a
-bisection. λ is searched from λ_max = 1e4·(rows) down by decades and refined by bisection in
-log λ, every θ(λ) a Newton solve warm-started from the previous one (λ in χ² units; "rows" =
-every joint's own rows). λ_min = 1e-6·(rows) is solved by the conic solver.
+correlated), and every joint s's own data term D_s by at most its share κ·tr(G⁻¹G_s) of n·κ
+(G = AᵀA the information matrix of the base parameters, G_s joint s's part;
+``legid.identification.consistent_weight``). It is the trust-region view of Lee, Wensing &
+Park: θ(λ) is the body set closest to the prior (in divergence) whose fit is worse than the
+best consistent one by at most n·κ, and λ the constraint's multiplier. Unlike an RMS over the
+base parameters one by one, the rule does not let the prior move one well-determined
+combination (one joint's torque) by many standard errors while others stay; and D rises
+monotonically with λ, so the search is a bisection. λ is searched from λ_max = 1e4·(rows)
+down by decades and refined by bisection in log λ, every θ(λ) a Newton solve warm-started
+from the previous one (λ in χ² units; "rows" = every joint's own rows).
+λ_min = 1e-6·(rows) is solved by the conic solver.
 
 **Standard errors**: the delete-a-batch jackknife over the accumulator's batches, as for the
 other methods (``legid.identification.uncertainty``), with λ and the weights fixed at their
