@@ -17,12 +17,13 @@ from legid.analysis import Analysis, LimbAnalysis
 from legid.errors import IdentificationError
 from legid.identification import LimbAccumulator, solve_direct
 from legid.identification.consistent import (
+    WEIGHT_RANGE,
     ConsistentResult,
+    choose_weight,
     reduced_system,
     solve_consistent,
 )
 from legid.identification.consistent_problem import ConvexProgram, StandardLayout
-from legid.identification.consistent_weight import WEIGHT_RANGE, JointSystems, choose_weight
 from legid.identification.direct import stacked_system, weighted_rows
 from legid.identification.pseudo_inertia import (
     check_body,
@@ -236,10 +237,9 @@ def test_imu_bias_term_enters_consistent_errors(realistic: Analysis, cad_urdf: P
 
 
 def test_weight_rule(realistic: Analysis, realistic_cad: ConsistentResult) -> None:
-    """Recomputed independently, with the conic solver and each joint's residuals: at the
-    chosen λ the data term rises above its least-regularized value by at most n·κ (the base
-    parameters within one standard error, RMS over their confidence ellipsoid's principal
-    directions) and every joint's own by at most κ·tr(G⁻¹G_s); at 1.1 λ one bound fails."""
+    """Recomputed independently, with the conic solver: at the chosen λ the data term rises
+    above its least-regularized value by at most n·κ (the base parameters within one standard
+    error, RMS over their confidence ellipsoid's principal directions), at 1.1 λ by more."""
     choice = realistic_cad.weight
     acc = identification_rows(realistic, "LF")
     base = realistic.limbs["LF"].base
@@ -253,101 +253,16 @@ def test_weight_rule(realistic: Analysis, realistic_cad: ConsistentResult) -> No
     direct = solve_direct(acc, base.names)
     sigma = direct.std_errors
     # κ from direct's own iid errors (unit-variance weighted residuals: σ² = diag (AᵀA)⁻¹).
-    G_inv = np.linalg.inv(rows.A.T @ rows.A)
-    threshold = sigma.size * np.median((sigma / np.sqrt(np.diag(G_inv))) ** 2)
-    factors = acc.triangular_factors() * rows.weights[:, None, None]  # joint s: w_s [W_s | y_s]
-    p = factors.shape[-1] - 1
-    shares = np.array([np.trace(G_inv @ F[:, :p].T @ F[:, :p]) for F in factors])
-    assert shares.sum() == pytest.approx(sigma.size, rel=1e-9)
-    theta_ref = program.solve(WEIGHT_RANGE[0] * n_rows)
+    iid = np.sqrt(np.diag(np.linalg.inv(rows.A.T @ rows.A)))
+    threshold = sigma.size * np.median((sigma / iid) ** 2)
+    floor = np.sum((program.R @ program.solve(WEIGHT_RANGE[0] * n_rows) - program.c) ** 2)
 
-    def joint_rss(theta: np.ndarray) -> np.ndarray:
-        return np.array([np.sum((F[:, :p] @ K @ theta - F[:, p]) ** 2) for F in factors])
+    def rise(weight: float) -> float:
+        return float(np.sum((program.R @ program.solve(weight) - program.c) ** 2) - floor)
 
-    def ratios(weight: float) -> np.ndarray:
-        """(1 + n,) rises over their bounds: total, then per joint."""
-        rise = joint_rss(program.solve(weight)) - joint_rss(theta_ref)
-        return np.concatenate([[rise.sum() / threshold], rise / (threshold / sigma.size * shares)])
-
-    at = ratios(choice.weight)
-    assert np.all(at <= 1 + 1e-3)
-    assert np.any(ratios(1.1 * choice.weight) > 1)
-    assert choice.shift == pytest.approx(np.sqrt(np.max(at)), rel=1e-3)
-
-
-def test_joint_shares_make_the_corrected_rows() -> None:
-    """The joints' shares of the data term (with the errors-in-variables correction) add up to
-    the limb's weighted, corrected system: Σ_s G_s = AᵀA and every θ's rises sum to the rise of
-    ||A x − b||², recomputed from the rows."""
-    rng = np.random.default_rng(11)
-    N, n, p = 400, 3, 5
-    W = rng.normal(size=(N, n, p))
-    Y = W @ rng.normal(size=p) + 0.1 * rng.normal(size=(N, n))
-    acc = LimbAccumulator(n, p, block_rows=40)
-    acc.add(W, Y, errors=0.05 * rng.normal(size=(N, n, p, 2)))
-    rows = weighted_rows(acc)
-    assert rows.error_grams is not None
-    joints = JointSystems.from_factors(acc.triangular_factors(), rows.weights,
-                                       rows.error_grams.sum(axis=0))
-    assert joints.grams.sum(axis=0) == pytest.approx(rows.A.T @ rows.A, rel=1e-9, abs=1e-9)
-    x_ref, x = rng.normal(size=p), rng.normal(size=p)
-    total = np.sum((rows.A @ x - rows.b) ** 2) - np.sum((rows.A @ x_ref - rows.b) ** 2)
-    assert joints.rises(x, x_ref).sum() == pytest.approx(total, rel=1e-9)
-
-
-def test_joint_bound_on_two_bodies_seen_through_their_masses() -> None:
-    """Two bodies, joint s's rows seeing only body s's mass (data w_s·(m_s − m_d,s)²): each m_s(λ)
-    solves 2w_s(m_s − m_d,s) + λ(1/m₀,s − 1/m_s) = 0 (see the one-body test), G = diag(w),
-    G_s = w_s e_s e_sᵀ, so each joint's share tr(G⁻¹G_s) is 1 and its bound κ. Body 1 sits far from
-    its prior, body 2 near it: the rule's λ is the one at which joint 1's rise reaches κ, below
-    the λ at which the total rise reaches 2κ (the total bound alone would pick that)."""
-    w = np.array([1e4, 1e4])
-    m_d = np.array([2.0, 1.02])
-    sigma = np.array([0.05, 0.05])
-    kappa = float(np.median(w * sigma**2))
-    rng = np.random.default_rng(5)
-    bodies = [random_body(rng) for _ in range(2)]
-    prior = np.concatenate([b / b[0] for b in bodies])  # m₀ = 1 kg each
-    names = tuple(f"body{k}.{s}" for k in (1, 2) for s in INERTIAL_PARAMETER_SUFFIXES)
-    layout = StandardLayout.from_names(names)
-    mass = np.array([0, 10])
-    R = np.zeros((20, 20))
-    R[mass, mass] = np.sqrt(w)
-    c = np.zeros(20)
-    c[mass] = np.sqrt(w) * m_d
-    program = ConvexProgram(layout, prior, R, c)
-    K = np.eye(20)[mass]
-    n_rows = 1000
-    # Joint s's factor of [W_s | y_s]: one row sqrt(w_s)·[e_s | m_d,s] (unit weights).
-    factors = np.zeros((2, 3, 3))
-    for s in range(2):
-        factors[s, 0, s], factors[s, 0, 2] = np.sqrt(w[s]), np.sqrt(w[s]) * m_d[s]
-    joints = JointSystems.from_factors(factors, np.ones(2))
-
-    def mass_at(weight: float, s: int) -> float:
-        return float(scipy.optimize.brentq(
-            lambda m: 2 * w[s] * (m - m_d[s]) + weight * (1 - 1 / m), 1 + 1e-12, m_d[s]))
-
-    def weight_of(m: float, s: int) -> float:
-        return float(2 * w[s] * (m_d[s] - m) / (1 - 1 / m))
-
-    low = WEIGHT_RANGE[0] * n_rows
-    m_ref = [mass_at(low, s) for s in range(2)]
-    rise = [lambda weight, s=s: w[s] * ((mass_at(weight, s) - m_d[s]) ** 2
-                                        - (m_ref[s] - m_d[s]) ** 2) for s in range(2)]
-    expected = weight_of(m_d[0] - np.sqrt((m_ref[0] - m_d[0]) ** 2 + kappa / w[0]), 0)
-    total_only = scipy.optimize.brentq(lambda lam: rise[0](lam) + rise[1](lam) - 2 * kappa,
-                                       expected, 1e3 * expected)
-    assert rise[1](expected) < 0.5 * kappa  # joint 1's bound is the one that binds
-    assert total_only > 1.2 * expected  # well apart at the bisection resolution 10^(1/64)
-    theta_ref = program.solve(low)
-    choice, theta = choose_weight(program, K, sigma, np.diag(w), n_rows, theta_ref, joints)
-    assert expected / 10 ** (1 / 64) <= choice.weight <= expected * (1 + 1e-6)
-    assert 0.9 < choice.shift <= 1.0
-    assert theta[mass] == pytest.approx([mass_at(choice.weight, s) for s in range(2)], rel=1e-6)
-    assert all(check_body(theta[10 * k:10 * k + 10]).consistent for k in range(2))
-    without, _ = choose_weight(program, K, sigma, np.diag(w), n_rows, theta_ref)
-    assert total_only / 10 ** (1 / 64) <= without.weight <= total_only * (1 + 1e-6)
+    assert rise(choice.weight) <= threshold * (1 + 1e-3)
+    assert rise(1.1 * choice.weight) > threshold
+    assert choice.shift == pytest.approx(np.sqrt(rise(choice.weight) / threshold), rel=1e-3)
 
 
 def test_weight_rule_on_a_body_seen_through_its_mass() -> None:

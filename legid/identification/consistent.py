@@ -21,17 +21,14 @@ residuals, i.e. the iid metric of the base parameters) and n identifiable base p
     D(θ(λ)) − D(θ(λ_min)) ≤ n·κ,   κ = median_i (σ_i / σ_iid,i)²,
 
 σ_i direct's jackknife standard errors, σ_iid,i its iid ones (κ > 1: filtered residuals are
-correlated), and every joint s's own data term D_s by at most its share κ·tr(G⁻¹G_s) of n·κ
-(G = AᵀA the information matrix of the base parameters, G_s joint s's part;
-``legid.identification.consistent_weight``). It is the trust-region view of Lee, Wensing &
-Park: θ(λ) is the body set closest to the prior (in divergence) whose fit is worse than the
-best consistent one by at most n·κ, and λ the constraint's multiplier. Unlike an RMS over the
-base parameters one by one, the rule does not let the prior move one well-determined
-combination (one joint's torque) by many standard errors while others stay; and D rises
-monotonically with λ, so the search is a bisection. λ is searched from λ_max = 1e4·(rows)
-down by decades and refined by bisection in log λ, every θ(λ) a Newton solve warm-started
-from the previous one (λ in χ² units; "rows" = every joint's own rows).
-λ_min = 1e-6·(rows) is solved by the conic solver.
+correlated). It is the trust-region view of Lee, Wensing & Park: θ(λ) is the body set closest
+to the prior (in divergence) whose fit is worse than the best consistent one by at most n·κ,
+and λ the constraint's multiplier. Unlike an RMS over the base parameters one by one, the
+rule does not let the prior move one well-determined combination (one joint's torque) by many
+standard errors while others stay; and D rises monotonically with λ, so the search is a
+bisection. λ is searched from λ_max = 1e4·(rows) down by decades and refined by bisection in
+log λ, every θ(λ) a Newton solve warm-started from the previous one (λ in χ² units; "rows" =
+every joint's own rows). λ_min = 1e-6·(rows) is solved by the conic solver.
 
 **Standard errors**: the delete-a-batch jackknife over the accumulator's batches, as for the
 other methods (``legid.identification.uncertainty``), with λ and the weights fixed at their
@@ -59,12 +56,6 @@ from legid.errors import IdentificationError
 from legid.identification.accumulator import LimbAccumulator
 from legid.identification.common import check_names, joint_rss, name_list
 from legid.identification.consistent_problem import ConvexProgram, StandardLayout
-from legid.identification.consistent_weight import (
-    RULE,
-    WEIGHT_RANGE,
-    JointSystems,
-    choose_weight,
-)
 from legid.identification.direct import (
     WeightedRows,
     corrected_system,
@@ -85,6 +76,12 @@ from legid.identification.uncertainty import MIN_BATCHES, jackknife_covariance
 FloatArray = NDArray[np.float64]
 
 METHOD = "consistent"
+#: Search range of λ, relative to the number of rows (joints × samples).
+WEIGHT_RANGE = (1e-6, 1e4)
+#: Shift of the base parameters the weight rule allows, in standard errors (module doc).
+MAX_SHIFT = 1.0
+RULE = "shift_bound"
+_BISECTIONS = 6
 #: A prior body whose smallest pseudo-inertia eigenvalue is below this fraction of the largest
 #: is replaced by a nearby consistent body (see :func:`usable_prior`).
 _PRIOR_MIN_RATIO = 1e-9
@@ -194,6 +191,63 @@ def reduced_system(A: FloatArray, b: FloatArray, K: FloatArray) -> tuple[FloatAr
     return np.ascontiguousarray(factor[:p, :p]), np.ascontiguousarray(factor[:p, p])
 
 
+def shift_threshold(gram: FloatArray, sigma: FloatArray) -> float:
+    """τ = n·κ (χ² units): the data-term rise of a shift of the n base parameters by one of
+    their standard errors ``sigma`` (n,), RMS over the principal directions of the data's
+    information matrix ``gram`` (n, n) (AᵀA of the weighted rows, whose inverse is the iid
+    covariance); κ = median_i (σ_i / σ_iid,i)² calibrates the iid errors to ``sigma``
+    (the residuals of filtered signals are correlated: κ > 1)."""
+    iid = np.sqrt(np.clip(np.diag(np.linalg.pinv(gram, hermitian=True)), 0.0, None))
+    ratio = (sigma / np.where(iid > 0, iid, np.inf)) ** 2
+    return float(sigma.size * np.median(ratio))
+
+
+def choose_weight(program: ConvexProgram, K: FloatArray, sigma: FloatArray, gram: FloatArray,
+                  n_rows: int, theta_ref: FloatArray) -> tuple[WeightChoice, FloatArray]:
+    """λ by the shift rule (module doc) and θ at that λ, given the least-regularized fit
+    ``theta_ref`` (at λ_min), direct's standard errors ``sigma`` (n_b,) and the information
+    matrix ``gram`` (n_b, n_b) of the weighted rows. Every θ(λ) is a Newton solve warm-started
+    from the previous one: from the prior at λ_max down by decades, then bisection in log λ
+    (the data term rises monotonically with λ)."""
+    low, high = (r * max(n_rows, 1) for r in WEIGHT_RANGE)
+    usable = np.flatnonzero(np.isfinite(sigma) & (sigma > 0))
+    if not usable.size:
+        return WeightChoice(low, 0.0, 0.0, ((low, 0.0),), "no_errors"), theta_ref
+    threshold = MAX_SHIFT**2 * shift_threshold(gram[np.ix_(usable, usable)], sigma[usable])
+    floor = float(np.sum((program.R @ theta_ref - program.c) ** 2))
+
+    def shifts(theta: FloatArray) -> tuple[float, float]:
+        rise = max(float(np.sum((program.R @ theta - program.c) ** 2)) - floor, 0.0)
+        z = (K[usable] @ (theta - theta_ref)) / sigma[usable]
+        return MAX_SHIFT * float(np.sqrt(rise / threshold)), float(np.max(np.abs(z)))
+
+    path: list[tuple[float, float]] = []
+    best = (low, theta_ref, 0.0, 0.0)
+    failed: tuple[float, FloatArray] | None = None
+    weight, theta = high, program.newton(program.prior, high)
+    while weight > low * 1.0001:
+        shift, worst = shifts(theta)
+        path.append((weight, shift))
+        if shift <= MAX_SHIFT:
+            best = (weight, theta, shift, worst)
+            break
+        failed = (weight, theta)
+        weight /= 10.0
+        theta = program.newton(theta, weight)
+    for _ in range(_BISECTIONS if failed is not None and best[0] > low else 0):
+        assert failed is not None
+        middle = float(np.sqrt(best[0] * failed[0]))
+        theta = program.newton(best[1], middle)
+        shift, worst = shifts(theta)
+        path.append((middle, shift))
+        if shift <= MAX_SHIFT:
+            best = (middle, theta, shift, worst)
+        else:
+            failed = (middle, theta)
+    weight, theta, shift, worst = best
+    return WeightChoice(weight, shift, worst, tuple(path), RULE), theta
+
+
 def solve_consistent(
     acc: LimbAccumulator,
     base: BaseParameters,
@@ -237,11 +291,8 @@ def solve_consistent(
     n_rows = int(acc.joint_rows.sum())
     theta_ref = program.solve(WEIGHT_RANGE[0] * max(n_rows, 1))
     if weight is None:
-        joints = JointSystems.from_factors(
-            acc.triangular_factors(), rows.weights,
-            None if rows.error_grams is None else rows.error_grams.sum(axis=0))
         choice, theta = choose_weight(program, K, reference.std_errors, rows.A.T @ rows.A,
-                                      n_rows, theta_ref, joints)
+                                      n_rows, theta_ref)
     else:
         if not weight >= 0:
             raise IdentificationError(f"the weight must be ≥ 0, got {weight}")

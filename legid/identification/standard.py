@@ -22,8 +22,7 @@ class WeightChoice:
         weight: the chosen λ (χ² units of the weighted residuals).
         shift: s(λ) = sqrt((D(θ(λ)) − D(θ(λ_min))) / (n κ)): the shift of the identifiable
             base parameters from the least-regularized fit, in standard errors, RMS over the
-            principal directions of their confidence ellipsoid; the largest of it and every
-            joint's sqrt(ΔD_s / (κ tr(G⁻¹G_s))) (≤ 1 by the rule).
+            principal directions of their confidence ellipsoid (≤ 1 by the rule).
         max_shift: the largest shift of a single base parameter, in its standard errors.
         path: (λ, s(λ)) of every weight evaluated, in evaluation order.
         rule: ``"shift_bound"`` (``legid.identification.consistent``), ``"fixed"`` (given) or
