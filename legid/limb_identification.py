@@ -393,12 +393,12 @@ def solve_variants(variants: list[Variant], methods: tuple[MethodName, ...],
     reference = dict(results)
     if errors_in_variables:
         nominal = variants[0].accumulators
-        context = SolveContext(corrected=False, prior=prior, nominal=results)
+        context = SolveContext(corrected=False, prior=prior, nominal=results, point_only=True)
         for name in results:
             method = METHODS[name]
             if method.corrects_errors_in_variables:
                 reference[name] = method.solve(nominal[method.form], base, context)
-    shifted_context = SolveContext(corrected=True, prior=prior, nominal=results)
+    shifted_context = SolveContext(corrected=True, prior=prior, nominal=results, point_only=True)
     shifted = [_solve_variant(v, methods, base, shifted_context) for v in variants[1:]]
     return add_bias_covariance(results, reference, shifted)
 
