@@ -36,7 +36,7 @@ import sys
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dtrcon, dtrtri
+from scipy.linalg.lapack import dpotrf, dtrcon, dtrtri
 
 from legid.errors import IdentificationError
 
@@ -71,9 +71,8 @@ def _tall_factor(stacked: FloatArray) -> FloatArray:
     m, k = stacked.shape
     if m < 2 * k:
         return _triangular(stacked)
-    try:
-        first = np.linalg.cholesky(stacked.T @ stacked, upper=True)
-    except np.linalg.LinAlgError:
+    first, info = dpotrf(stacked.T @ stacked, lower=0)  # upper, the other triangle zeroed
+    if info != 0:
         return _triangular(stacked)
     rcond, info = dtrcon(first, norm="1", uplo="U")
     if info != 0 or not rcond * CHOLESKY_QR_MAX_CONDITION > 1.0:
@@ -82,9 +81,8 @@ def _tall_factor(stacked: FloatArray) -> FloatArray:
     if info != 0:
         return _triangular(stacked)
     q = stacked @ np.triu(inverse)  # orthonormal columns up to ε·cond²
-    try:
-        second = np.linalg.cholesky(q.T @ q, upper=True)
-    except np.linalg.LinAlgError:
+    second, info = dpotrf(q.T @ q, lower=0)
+    if info != 0:
         return _triangular(stacked)
     return np.asarray(second @ first)
 
