@@ -184,15 +184,18 @@ class LimbAccumulator:
                     f"expected a row mask of shape {y.shape} (one per sample and joint), got "
                     f"{keep.shape}; pass the (N, n) selection of legid.sample_selection"
                 )
-            if not keep.all():
-                W = np.where(keep[:, :, None], W, 0.0)
-                y = np.where(keep, y, 0.0)
-        if not (np.all(np.isfinite(W)) and np.all(np.isfinite(y))):
+        N = W.shape[0]
+        # [W_s | y_s] per joint, masked-out rows zero: one copy of the rows.
+        aug = np.empty((n, N, p + 1))
+        aug[:, :, :p] = np.transpose(W, (1, 0, 2))
+        aug[:, :, p] = y.T
+        if keep is not None and not keep.all():
+            aug[~keep.T] = 0.0
+        if not np.all(np.isfinite(aug)):
             raise IdentificationError(
                 "regressor rows or targets contain NaN or inf; trim or mask the samples "
                 "where the signals are undefined (filter start-up, gaps) before identifying"
             )
-        N = W.shape[0]
         if N == 0:
             return
         E = None
@@ -218,7 +221,6 @@ class LimbAccumulator:
 
         while self._auto and (self._n_samples + N) > _AUTO_MAX_BLOCKS * self._block_rows:
             self._double_blocks()
-        aug = np.concatenate([np.transpose(W, (1, 0, 2)), y.T[:, :, None]], axis=2)
         if not self._batched:
             self._add_to_factor(aug)
             self._current_error = self._current_error + gram(0, N)
