@@ -31,6 +31,7 @@ from legid.options import (
     DEFAULT_MIN_SPEED,
     FILTER_NAMES,
     METHOD_NAMES,
+    STILL_BODY_MODES,
     STREAM_ABOVE_VALUES,
     STREAM_MODES,
     VELOCITY_CHOICES,
@@ -140,9 +141,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "bias is invisible in the residuals)")
     p.add_argument("--no-rotation", action="store_true",
                    help="ablation: ignore the body's rotation (the paper's §2 simplification)")
-    p.add_argument("--still-body", action="store_true",
+    p.add_argument("--still-body", nargs="?", const="on", default="auto",
+                   choices=STILL_BODY_MODES, metavar="auto|on|off",
                    help="the body is still (welded, on a bench): gravity once from the whole "
-                        "log's mean specific force, no per-sample IMU noise")
+                        "log's mean specific force, ω = 0, no per-sample IMU noise; auto: when "
+                        "the IMU shows no motion (default: auto; --still-body alone: on)")
     p.add_argument("--no-imu", action="store_true",
                    help="ablation: ignore the IMU; assume the body fixed and upright")
     p.add_argument("--params", metavar="FILE.json",

@@ -59,7 +59,8 @@ def to_document(
             "filter": options.filter,
             "holdout": options.holdout,
             "rotation": options.rotation,
-            "use_imu": setup.motion.from_imu,  # as used: False for a log without IMU
+            # as used: False for a log without IMU; a still body uses the IMU's mean
+            "use_imu": setup.motion.from_imu or setup.motion.still,
             "friction": list(options.friction.terms),
             "window_s": options.window_s,
             "min_speed": options.min_speed,
@@ -67,7 +68,7 @@ def to_document(
             "encoder_resolution": options.encoder_resolution,
             "imu_bias_std": list(options.imu_bias_std) if options.imu_bias_std else None,
             "filter_cutoff_hz": dict(options.filter_cutoff_hz or {}) or None,
-            "still_body": options.still_body,
+            "still_body": setup.motion.still,  # as used (the option's "auto" decided)
             "prior_urdf": (None if options.prior_urdf is None
                            else Path(options.prior_urdf).name),
         },

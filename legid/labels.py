@@ -54,8 +54,15 @@ def percent(value: float | None, digits: int = 2) -> str:
 
 def decoupling(setup: Setup) -> str:
     """How the body's motion entered the limb equations, as the analysis used it: ``"IMU"``,
-    ``"IMU, rotation ignored"`` or ``"none (...: body assumed fixed and upright)"`` — the latter
+    ``"IMU, rotation ignored"``, the IMU's whole-log mean for a still body
+    (``legid.still_body``) or ``"none (...: body assumed fixed and upright)"`` — the latter
     also for a log without an IMU, whatever was asked."""
+    if setup.motion.still:
+        x, y, z = (float(v) for v in setup.motion.up_in_imu)
+        norm = math.sqrt(x * x + y * y + z * z)
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, z / norm)))) if norm else 0.0
+        return (f"IMU mean (body still: ω = 0, gravity {norm:.4g} m/s² from the whole log's "
+                f"specific force, {tilt:.2f}° from the IMU's z)")
     if not setup.motion.from_imu:
         why = "IMU ignored" if setup.log.has_imu else "the log has no IMU"
         return f"none ({why}: body assumed fixed and upright)"

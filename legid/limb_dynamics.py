@@ -40,10 +40,13 @@ class MotionPolicy:
             the body is at rest and upright (no IMU, or the IMU is not used).
         up_in_imu: (3,) the specific force of a body at rest [m/s²] in the IMU axes (+g along
             the base's z), used when ``from_imu`` is False.
+        still: ``up_in_imu`` is the IMU's whole-log mean of a still body (``legid.still_body``),
+            not the upright default.
     """
 
     from_imu: bool
     up_in_imu: FloatArray
+    still: bool = False
 
     @classmethod
     def of(cls, *, use_imu: bool, has_imu: bool, imu_rotation_in_base: FloatArray

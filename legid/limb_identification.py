@@ -95,7 +95,10 @@ class LimbIdentifier:
         needed = forms(options.methods)
         shifts: list[ImuBiasShift | None] = [None]
         if options.use_imu and setup.log.has_imu:
-            shifts += bias_shifts(options.imu_bias_std)
+            # A still body's model takes ω = 0 whatever the gyro reads: only the
+            # accelerometer's bias (in the whole-log mean) moves its estimates.
+            shifts += [shift for shift in bias_shifts(options.imu_bias_std)
+                       if not setup.motion.still or shift.sensor == "accelerometer"]
         self.variants = [Variant(shift, {form: LimbAccumulator(n, p) for form in needed})
                          for shift in shifts]
         self.shifted = ShiftedRows(dynamics, self.variants,

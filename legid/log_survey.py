@@ -15,8 +15,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-import numpy as np
-
 from legid.analysis import Conditioned, LogFacts, Setup
 from legid.blocks import Block
 from legid.limb_dynamics import LimbDynamics, MotionPolicy
@@ -24,10 +22,9 @@ from legid.limb_identification import LimbIdentifier, row_cache
 from legid.options import AnalysisOptions
 from legid.regressors import LimbRegressor
 from legid.sample_selection import SelectionLevel
-from legid.sampling import StructureValues, rotation_spread
+from legid.sampling import StructureValues
 from legid.schema import VelocityConvention
 from legid.setup import (
-    ROTATION_EXCITATION_RAD_S,
     ablated_motion,
     check_excitation,
     encoder_noise,
@@ -41,6 +38,7 @@ from legid.setup import (
     selected_limbs,
     selection_levels,
 )
+from legid.still_body import BodyMotion, still_motion
 from legid.streaming import StreamedBlocks, streams
 from legid.survey import Survey
 from legid.whole_log import WholeLogBlocks
@@ -145,14 +143,17 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
     for block, reader_warnings in source.survey_blocks():
         survey.add(block, reader_warnings)
     still_warnings: list[str] = []
-    if options.still_body and options.use_imu and signals.specific_force is not None:
-        motion, still_warnings = still_motion(survey, options)
-        equations = {name: LimbDynamics(e.regressor, motion, signals.joint_names)
-                     for name, e in equations.items()}
-        rest = Survey(equations, options, source.rate_hz, source.block_samples)
-        for block, reader_warnings in source.survey_blocks():
-            rest.add(block, reader_warnings)
-        survey = rest
+    if options.use_imu and signals.specific_force is not None and options.still_body != "off":
+        n_id = identification_samples(survey.n_samples, options, str(path))
+        body = BodyMotion.of(survey, n_id)
+        if options.still_body == "on" or body.is_still():
+            motion, still_warnings = still_motion(body, asked=options.still_body == "on")
+            equations = {name: LimbDynamics(e.regressor, motion, signals.joint_names)
+                         for name, e in equations.items()}
+            rest = Survey(equations, options, source.rate_hz, source.block_samples)
+            for block, reader_warnings in source.survey_blocks():
+                rest.add(block, reader_warnings)
+            survey = rest
     n = survey.n_samples
     n_identification = identification_samples(n, options, str(path))
     if source.whole is not None:
@@ -187,21 +188,6 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
         for block, _ in source.survey_blocks():
             survey.add(block)
     return SurveyedLog(setup, equations, survey, warnings, source, levels, every_levels)
-
-
-def still_motion(survey: Survey, options: AnalysisOptions) -> tuple[MotionPolicy, list[str]]:
-    """A still body (``still_body``): ω = ω̇ = 0, and the specific force the whole log's mean
-    (the gravity direction once, without the per-sample IMU noise); with what it found."""
-    mean = survey.force_sum / max(1, survey.force_n)
-    norm = float(np.linalg.norm(mean))
-    tilt = float(np.degrees(np.arccos(np.clip(mean[2] / norm, -1.0, 1.0)))) if norm else 0.0
-    notes = [f"`still_body`: the body is taken as still, gravity from the whole log's mean "
-             f"specific force ({norm:.4g} m/s², {tilt:.2f}° from the IMU's z axis)"]
-    spread = rotation_spread(survey.rotation, survey.n_samples)
-    if spread > ROTATION_EXCITATION_RAD_S:
-        notes.append(f"`still_body` was asked, but the gyro spreads by {spread:.3g} rad/s: the "
-                     "body rotates, and the model leaves its motion out")
-    return MotionPolicy(from_imu=False, up_in_imu=np.asarray(mean, np.float64)), notes
 
 
 def excitation_warnings(log: SurveyedLog, limb: str) -> list[str]:

@@ -30,6 +30,8 @@ VelocityChoice = Literal["auto", "instantaneous", "backward_difference"]
 VELOCITY_CHOICES: tuple[VelocityChoice, ...] = get_args(VelocityChoice)
 StreamMode = Literal["auto", "on", "off"]
 STREAM_MODES: tuple[StreamMode, ...] = get_args(StreamMode)
+StillBodyMode = Literal["auto", "on", "off"]
+STILL_BODY_MODES: tuple[StillBodyMode, ...] = get_args(StillBodyMode)
 
 #: Rows per regressor chunk: bounds memory on long logs ((chunk, n, p) floats per limb).
 CHUNK_SAMPLES = 4096
@@ -86,9 +88,11 @@ class AnalysisOptions:
             memory (``legid.streaming``; an indexed MCAP file only). ``"auto"`` streams logs of
             more than :data:`STREAM_ABOVE_VALUES` joint values.
         block_samples: samples per block when streaming (a multiple of :data:`CHUNK_SAMPLES`).
-        still_body: the body is still (welded, on a bench): ω = ω̇ = 0 and the gravity
-            direction taken once from the whole log's mean specific force, instead of the
-            IMU's per-sample signals and their noise (needs an IMU).
+        still_body: ``"on"``: the body is still (welded, on a bench): ω = ω̇ = 0 and the
+            gravity direction taken once from the whole log's mean specific force, instead of
+            the IMU's per-sample signals and their noise (needs an IMU); ``"off"``: the IMU per
+            sample; ``"auto"``: on when the conditioned IMU shows no motion
+            (``legid.still_body``).
         filter_cutoff_hz: cutoff frequencies [Hz] that replace the bandwidth rule's choice:
             ``"joints"`` every joint's, a joint's name its limb's filter, ``"imu"`` the IMU's
             (``legid.signals.choice``); also read from the ``[filter]`` table of
@@ -118,7 +122,7 @@ class AnalysisOptions:
     stream: StreamMode = "auto"
     block_samples: int = DEFAULT_BLOCK_SAMPLES
     filter_cutoff_hz: Mapping[str, float] | None = None
-    still_body: bool = False
+    still_body: StillBodyMode = "auto"
     prior_urdf: str | None = None
 
     def validate(self) -> None:
@@ -136,6 +140,7 @@ class AnalysisOptions:
         _choice("filter", self.filter, FILTER_NAMES)
         _choice("velocity", self.velocity, VELOCITY_CHOICES)
         _choice("stream", self.stream, STREAM_MODES)
+        _choice("still_body", self.still_body, STILL_BODY_MODES)
         if not 0.0 <= self.holdout < MAX_HOLDOUT:
             raise OptionError(f"`holdout` must be in [0, {MAX_HOLDOUT:g}), got {self.holdout}",
                               option="holdout", value=self.holdout)
@@ -210,11 +215,13 @@ __all__ = [
     "DEFAULT_MIN_SPEED",
     "FILTER_NAMES",
     "METHOD_NAMES",
+    "STILL_BODY_MODES",
     "STREAM_ABOVE_VALUES",
     "STREAM_MODES",
     "VELOCITY_CHOICES",
     "AnalysisOptions",
     "MethodName",
+    "StillBodyMode",
     "StreamMode",
     "VelocityChoice",
     "velocity_convention",

@@ -48,8 +48,9 @@ class Survey:
         first_ns, last_ns: stamps of the first and last conditioned samples.
         rotation: the sampled gyro.
         structure: limb -> its sampled samples where some joint's row is used.
-        force_sum, force_n: the sum of the specific force [m/s²] (3,) over the conditioned
-            samples, and their count (the still body's gravity, ``still_body``).
+        force_sum, force_sq_sum, force_n: the sums of the specific force [m/s²] (3,) and of
+            its squares [m²/s⁴] (3,) over the conditioned samples, and their count (the still
+            body's test and gravity, ``legid.still_body``).
         level_runs: limb -> level -> per joint, the (start, stop) global runs of its moving
             samples at that selection level.
         every_runs: limb -> level -> the runs where every joint's row is selected at that
@@ -82,6 +83,7 @@ class Survey:
             name: {level: [] for level in SELECTION_LEVELS} for name in dynamics}
         self.warnings: list[str] = []
         self.force_sum = np.zeros(3)  # Σ specific force [m/s²] over the conditioned samples
+        self.force_sq_sum = np.zeros(3)  # Σ of its squares, per axis [m²/s⁴]
         self.force_n = 0
 
     def add(self, block: Block, reader_warnings: Sequence[str] = ()) -> None:
@@ -102,7 +104,9 @@ class Survey:
         if signals.omega is not None:
             self.rotation.add(g, GyroValues(signals.omega[core]))
         if signals.specific_force is not None:
-            self.force_sum += signals.specific_force[core].sum(axis=0)
+            force = signals.specific_force[core]
+            self.force_sum += force.sum(axis=0)
+            self.force_sq_sum += np.einsum("ij,ij->j", force, force)
             self.force_n += t.shape[0]
         for name, dynamics in self.dynamics.items():
             for level in SELECTION_LEVELS:

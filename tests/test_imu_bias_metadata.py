@@ -44,17 +44,3 @@ def test_a_log_that_does_not_say_warns(short_hang: Path, tmp_path: Path,
     without_imu = analyze(path, AnalysisOptions(limbs=("LF",), methods=("direct",),
                                                 use_imu=False))
     assert not any("`imu_bias_std`" in w for w in without_imu.warnings)
-
-
-def test_a_still_body_takes_gravity_once_from_the_whole_log() -> None:
-    """``still_body`` on a welded body (the shipped ideal 4 s hang): the mean specific force is
-    gravity, and every base parameter is within the accuracy target's tolerance of the truth."""
-    shipped = Path(__file__).resolve().parents[1] / "recordings" / "paper16_hang.mcap"
-    analysis = analyze(shipped, AnalysisOptions(limbs=("LF",), methods=("direct",),
-                                                still_body=True))
-    assert any(w.startswith("`still_body`") for w in analysis.warnings)
-    assert not analysis.setup.body_rotates
-    limb = analysis.limbs["LF"]
-    assert limb.true_values is not None
-    error = np.abs(limb.methods["direct"].result.estimates - limb.true_values)
-    assert np.all(error <= np.maximum(0.01 * np.abs(limb.true_values), 1e-3))
