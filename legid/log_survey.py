@@ -150,10 +150,7 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
             motion, still_warnings = still_motion(body, asked=options.still_body == "on")
             equations = {name: LimbDynamics(e.regressor, motion, signals.joint_names)
                          for name, e in equations.items()}
-            rest = Survey(equations, options, source.rate_hz, source.block_samples)
-            for block, reader_warnings in source.survey_blocks():
-                rest.add(block, reader_warnings)
-            survey = rest
+            survey.use_still_body(equations, motion)
     n = survey.n_samples
     n_identification = identification_samples(n, options, str(path))
     if source.whole is not None:

@@ -124,6 +124,10 @@ class StrideSample(Generic[V]):
         self._ranks.append(rank[keep])
         self._values.append(kept)
 
+    def map_values(self, change: Callable[[V], V]) -> None:
+        """Replace the kept items' values by ``change`` of them (the same items)."""
+        self._values = [change(values) for values in self._values]
+
     @property
     def seen(self) -> int:
         """Items offered so far."""

@@ -9,14 +9,16 @@ base-parameter structure. A whole log is surveyed as one block.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from legid.blocks import Block
-from legid.limb_dynamics import LimbDynamics
+from legid.limb_dynamics import LimbDynamics, MotionPolicy
 from legid.options import AnalysisOptions
+from legid.regressors import BaseMotion
 from legid.sample_selection import (
     SELECTION_LEVELS,
     Levels,
@@ -130,6 +132,19 @@ class Survey:
                 return dynamics.structure_values(signals, rows[kept])
 
             self.structure[name].add(rows - core.start + g[0], values)
+
+    def use_still_body(self, dynamics: Mapping[str, LimbDynamics], motion: MotionPolicy
+                       ) -> None:
+        """Take the limbs' equations with a still body's ``motion`` (``legid.still_body``)
+        without a second pass: only the structure sample's body motion depends on it."""
+        self.dynamics = dynamics
+
+        def fixed(values: StructureValues) -> StructureValues:
+            return dataclasses.replace(values, motion=BaseMotion.fixed(
+                values.q.shape[0], specific_force=motion.up_in_imu))
+
+        for sample in self.structure.values():
+            sample.map_values(fixed)
 
     def moving_identification(self, limb: str, n_identification: int,
                               level: Levels | None = None) -> IntArray:
