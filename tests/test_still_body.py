@@ -48,6 +48,20 @@ def test_a_welded_body_is_taken_as_still_by_default() -> None:
     assert np.degrees(np.arccos(up[2] / np.linalg.norm(up))) < 0.5
 
 
+def test_a_still_bodys_errors_carry_the_accelerometer_bias_only(realistic_hang: Path) -> None:
+    """With ω = 0 whatever the gyro reads, a gyro bias moves no estimate of a still body; an
+    accelerometer bias tilts its gravity and widens the standard errors."""
+    def errors(bias: tuple[float, float]) -> np.ndarray:
+        analysis = analyze(realistic_hang, AnalysisOptions(limbs=("LF",), methods=("direct",),
+                                                           imu_bias_std=bias))
+        assert analysis.setup.motion.still
+        return analysis.limbs["LF"].methods["direct"].result.std_errors
+
+    none = errors((0.0, 0.0))
+    np.testing.assert_array_equal(errors((0.01, 0.0)), none)
+    assert np.max(errors((0.0, 0.05)) / none) > 1.2
+
+
 def test_a_still_body_matches_the_per_sample_imu_on_an_ideal_log() -> None:
     """The ideal IMU of a welded body reads exactly ω = 0 and gravity: both models are the
     same, and both meet the accuracy target (max(1 %, 1e-3) of the truth)."""

@@ -34,8 +34,9 @@ def test_accelerometer_shifts(realistic_hang: Path, monkeypatch: pytest.MonkeyPa
 
 
 def test_gyro_shifts(realistic_hang: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Inverse-dynamics rows from the discrete-momentum terms equal the evaluated ones."""
-    options = AnalysisOptions(limbs=("LF",), imu_bias_std=(0.005, 0.0))
+    """Inverse-dynamics rows from the discrete-momentum terms equal the evaluated ones (the IMU
+    per sample: a still body's model has no gyro for a shift to move)."""
+    options = AnalysisOptions(limbs=("LF",), imu_bias_std=(0.005, 0.0), still_body="off")
     shared: list[bool] = []
     init = ShiftedRows.__init__
 
@@ -53,5 +54,6 @@ def test_gyro_shifts(realistic_hang: Path, monkeypatch: pytest.MonkeyPatch) -> N
 
     monkeypatch.setattr(ShiftedRows, "__init__", evaluated)
     slow = analyze(realistic_hang, options)
-    plain = analyze(realistic_hang, AnalysisOptions(limbs=("LF",), imu_bias_std=(0.0, 0.0)))
+    plain = analyze(realistic_hang, AnalysisOptions(limbs=("LF",), imu_bias_std=(0.0, 0.0),
+                                                    still_body="off"))
     _assert_same(fast, slow, plain)
