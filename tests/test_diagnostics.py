@@ -67,8 +67,9 @@ def test_every_limb_and_joint_has_its_entities(
         for method in limb.methods:
             expected |= {paths.holdout_rms(method)}
         expected |= {paths.parameter_table(name)}
-    expected |= {paths.imu(s, "filtered") for s in
-                 ("angular_velocity", "angular_acceleration", "specific_force")}
+    # Raw and filtered IMU share one entity (one clock); ω̇ has no raw series.
+    expected |= {paths.imu_signals("angular_velocity"), paths.imu_signals("specific_force"),
+                 paths.imu("angular_acceleration", "filtered")}
     missing = sorted(expected - set(chunks))
     assert not missing, missing
 
@@ -107,9 +108,12 @@ def test_values_are_the_analysis_arrays(
     # its filter edges trimmed).
     start = int(np.flatnonzero(raw.t_ns == sig.t_ns[0])[0])
     np.testing.assert_array_equal(q[:, k], raw.position[start:start + q.shape[0], col_raw])
-    gyro = _scalars(chunks, paths.imu("angular_velocity", "filtered"))
-    assert sig.omega is not None
-    np.testing.assert_array_equal(gyro, sig.omega)
+    gyro = _scalars(chunks, paths.imu_signals("angular_velocity"))  # raw x y z, filtered
+    assert sig.omega is not None and analysis.inputs.recording.imu is not None
+    np.testing.assert_array_equal(gyro[:, 3:], sig.omega)
+    imu = analysis.inputs.recording.imu
+    at = np.searchsorted(imu.t_ns, sig.t_ns)
+    np.testing.assert_array_equal(gyro[:, :3], np.asarray(imu.angular_velocity)[at])
 
     for method, outcome in limb.methods.items():
         bars = np.asarray(_column(chunks, paths.holdout_rms(method),
@@ -143,7 +147,7 @@ def test_default_rrd_is_decimated_for_display(
     name, limb = next(iter(analysis.limbs.items()))
     for entity in (paths.torques(name, limb.limb.joints[0]),
                    paths.joint_signals(name, "dq"),
-                   paths.imu("angular_velocity", "filtered")):
+                   paths.imu_signals("angular_velocity")):
         np.testing.assert_array_equal(_scalars(light, entity), _scalars(chunks, entity)[kept])
         np.testing.assert_allclose(_times_s(light, entity), _times_s(chunks, entity)[kept],
                                    rtol=0, atol=TIME_TOL_S)

@@ -59,10 +59,8 @@ def test_a_streamed_log_gets_the_whole_logs_rrd(
     assert set(a) == set(b)
     joints = whole.limbs[LIMB].limb.joints
     exact = [paths.joint_signals(LIMB, q) for q in paths.QUANTITIES]
-    exact += [paths.imu(s, v) for s, v in (("angular_velocity", "raw"),
-                                           ("angular_velocity", "filtered"),
-                                           ("angular_acceleration", "filtered"),
-                                           ("specific_force", "raw"))]
+    exact += [paths.imu_signals("angular_velocity"), paths.imu_signals("specific_force"),
+              paths.imu("angular_acceleration", "filtered")]
     predicted = [paths.torques(LIMB, j) for j in joints] + [paths.residuals(LIMB, j)
                                                              for j in joints]
     dq = scalars(a, paths.joint_signals(LIMB, "dq"))[:, len(joints):]  # raw, then filtered

@@ -81,6 +81,13 @@ def holdout_rms(method: str) -> str:
     return f"{VALIDATION}/{method}"
 
 
+def imu_signals(signal: str) -> str:
+    """``imu/<angular_velocity|specific_force>``: (N, 6) series, raw x, y, z then filtered
+    x, y, z, when the conditioned clock is the IMU's own (else the parent of :func:`imu`'s
+    two entities)."""
+    return f"imu/{signal}"
+
+
 def imu(signal: str, variant: str) -> str:
     """``imu/<angular_velocity|angular_acceleration|specific_force>/<raw|filtered>`` (N, 3)."""
     return f"imu/{signal}/{variant}"

@@ -189,21 +189,37 @@ def log_torques(rec: rr.RecordingStream, predictions: Mapping[str, LimbPredictio
 
 def log_imu(rec: rr.RecordingStream, span: Span, style: bool = True) -> None:
     """Raw (light tints) and filtered gyro [rad/s] and specific force [m/s²], filtered ω̇
-    [rad/s²]."""
+    [rad/s²].
+
+    When every kept conditioned stamp is an IMU stamp (the usual case), raw and filtered share
+    one entity (:func:`paths.imu_signals`, raw first): one time column and one style instead of
+    two. Otherwise each has its own (``.../raw``, ``.../filtered``)."""
     imu, sig = span.recording.imu, span.signals
     if imu is None:
         return
-    keep_raw, keep = span.raw_rows(imu.t_ns), span.signal_rows()
+    keep = span.signal_rows()
+    at = np.searchsorted(imu.t_ns, sig.t_ns[keep])
+    shared = bool(np.all(at < imu.t_ns.shape[0])
+                  and np.array_equal(imu.t_ns[np.minimum(at, imu.t_ns.shape[0] - 1)],
+                                     sig.t_ns[keep]))
+    keep_raw = at if shared else span.raw_rows(imu.t_ns)
     t_raw = span.seconds(imu.t_ns)[keep_raw]
-    axes = ("x", "y", "z")
+    axes = ["x", "y", "z"]
     raw_axes = [f"{a} raw" for a in axes]
-    _send(rec, paths.imu("angular_velocity", "raw"), t_raw,
-          np.asarray(imu.angular_velocity)[keep_raw], raw_axes, RAW_AXIS_COLORS, style)
-    _send(rec, paths.imu("specific_force", "raw"), t_raw,
-          np.asarray(imu.linear_acceleration)[keep_raw], raw_axes, RAW_AXIS_COLORS, style)
+    raw_of = {"angular_velocity": imu.angular_velocity,
+              "specific_force": imu.linear_acceleration}
     filtered = {"angular_velocity": sig.omega, "angular_acceleration": sig.omega_dot,
                 "specific_force": sig.specific_force}
     for signal, values in filtered.items():
+        raw = raw_of.get(signal)
+        r = None if raw is None else np.asarray(raw, dtype=np.float64)[keep_raw]
+        if shared and r is not None and values is not None:
+            _send(rec, paths.imu_signals(signal), sig.t_s[keep],
+                  np.column_stack([r, values[keep]]), raw_axes + axes,
+                  list(RAW_AXIS_COLORS) + list(AXIS_COLORS), style)
+            continue
+        if r is not None:
+            _send(rec, paths.imu(signal, "raw"), t_raw, r, raw_axes, RAW_AXIS_COLORS, style)
         if values is not None:
             _send(rec, paths.imu(signal, "filtered"), sig.t_s[keep], values[keep], axes,
                   AXIS_COLORS, style)
