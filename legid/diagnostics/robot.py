@@ -27,6 +27,7 @@ import rerun as rr
 import rerun.urdf as rru
 
 from legid.diagnostics import paths
+from legid.diagnostics.chunks import merge_static
 from legid.diagnostics.decimation import ANIMATION_RATE_HZ, Display
 from legid.diagnostics.style import SKELETON_COLOR, rgb
 from legid.mesh_paths import resolve_mesh, search_paths_from_environment
@@ -239,7 +240,7 @@ def load_robot(
             tree = rru.UrdfTree.from_file_path(path, entity_path_prefix=paths.ROBOT)
             # Geometry only: every joint's transform is ours (the loader's /tf_static frames
             # would shadow the animated ones, and the robot would not move in the viewer).
-            rec.send_chunks(tree.stream(include_joint_transforms=False))
+            rec.send_chunks(merge_static(tree.stream(include_joint_transforms=False).to_chunks()))
         except RuntimeError as err:  # Rerun's URDF parser: unsupported tags, bad geometry
             return None, [f"Rerun cannot load the URDF ({err}): the 3D view is empty"]
     drawn = {link.get("name") for link in ET.fromstring(clean).iter("link")

@@ -254,10 +254,13 @@ def log_holdout_marker(rec: rr.RecordingStream, start_s: float | None,
     """Text events where the identification part starts (the log's first conditioned sample,
     at ``start_s``) and where the held-out part starts (``holdout_s``; None: not in this span
     or no held-out part) [s]."""
-    for t, text in ((start_s, "identification part starts"), (holdout_s, "held-out part starts")):
-        if t is not None:
-            rec.send_columns(
-                paths.EVENTS,
-                indexes=[rr.TimeColumn("time", duration=np.array([t], dtype=np.float64))],
-                columns=rr.TextLog.columns(text=[text], level=["INFO"]),
-            )
+    events = [(t, text) for t, text in ((start_s, "identification part starts"),
+                                        (holdout_s, "held-out part starts")) if t is not None]
+    if events:  # one chunk for both (each chunk carries its own schema)
+        rec.send_columns(
+            paths.EVENTS,
+            indexes=[rr.TimeColumn("time", duration=np.array([t for t, _ in events],
+                                                             dtype=np.float64))],
+            columns=rr.TextLog.columns(text=[text for _, text in events],
+                                       level=["INFO"] * len(events)),
+        )
