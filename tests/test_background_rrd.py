@@ -46,7 +46,7 @@ def test_background_file_has_the_in_process_content(log: Path, tmp_path: Path, k
     a, b = read_chunks(background), read_chunks(in_process)
     assert set(a) == set(b)
     assert paths.torques("RH", "RH_KFE") in a
-    for entity in (paths.torques("RH", "RH_KFE"), paths.residuals("LF", "LF_HAA"),
+    for entity in (paths.torques("RH", "RH_KFE"), paths.torques("LF", "LF_HAA"),
                    paths.joint_signals("LF", "ddq"), paths.imu_signals("specific_force")):
         np.testing.assert_allclose(scalars(a, entity), scalars(b, entity), rtol=1e-12,
                                    atol=1e-12)

@@ -60,8 +60,7 @@ def test_every_limb_and_joint_has_its_entities(
     expected = {paths.SUMMARY, paths.EVENTS}
     for name, limb in analysis.limbs.items():
         for joint in limb.limb.joints:
-            expected |= {paths.torques(name, joint), paths.residuals(name, joint),
-                         paths.joint_transform(joint)}
+            expected |= {paths.torques(name, joint), paths.joint_transform(joint)}
         for qty in paths.QUANTITIES:
             expected.add(paths.joint_signals(name, qty))  # raw and filtered: one clock
         for method in limb.methods:
@@ -81,8 +80,8 @@ def test_series_have_as_many_samples_as_the_analysis(
     for name, limb in analysis.limbs.items():
         n_series = len(limb.methods) + 1  # methods + truth
         for joint in limb.limb.joints:
-            assert _scalars(chunks, paths.torques(name, joint)).shape == (n, 1 + n_series)
-            assert _scalars(chunks, paths.residuals(name, joint)).shape == (n, n_series)
+            # measured, the predictions, their residuals
+            assert _scalars(chunks, paths.torques(name, joint)).shape == (n, 1 + 2 * n_series)
         for qty in paths.QUANTITIES:
             shape = _scalars(chunks, paths.joint_signals(name, qty)).shape
             assert shape == (n, 2 * len(limb.limb.joints))  # raw, then filtered
@@ -120,9 +119,9 @@ def test_values_are_the_analysis_arrays(
                                   "BarChart:values")[0][0]["buffer"], dtype=np.float64)
         assert outcome.holdout_rms is not None  # the first limb's joints come first
         np.testing.assert_array_equal(bars[: len(limb.limb.joints)], outcome.holdout_rms)
-        # Residual = measured − prediction, logged as its own column.
+        # Residual = measured − prediction, logged as its own column after the predictions.
         s = 1 + list(limb.methods).index(method)
-        residual = _scalars(chunks, paths.residuals(name, joint))[:, s - 1]
+        residual = torques[:, len(limb.methods) + 1 + s]
         np.testing.assert_allclose(residual, torques[:, 0] - torques[:, s], rtol=0, atol=1e-12)
 
 
@@ -166,7 +165,8 @@ def test_truth_prediction_follows_the_measured_torque(
     for name, limb in analysis.limbs.items():
         for joint in limb.limb.joints:
             torques = _scalars(chunks, paths.torques(name, joint))
-            measured, truth = torques[:, 0], torques[:, -1]
+            # measured, the methods, truth, then the residuals
+            measured, truth = torques[:, 0], torques[:, 1 + len(limb.methods)]
             scale = np.sqrt(np.mean(measured**2))
             assert np.median(np.abs(measured - truth)) < 0.01 * scale, (name, joint)
 

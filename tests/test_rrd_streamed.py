@@ -61,14 +61,18 @@ def test_a_streamed_log_gets_the_whole_logs_rrd(
     exact = [paths.joint_signals(LIMB, q) for q in paths.QUANTITIES]
     exact += [paths.imu_signals("angular_velocity"), paths.imu_signals("specific_force"),
               paths.imu("angular_acceleration", "filtered")]
-    predicted = [paths.torques(LIMB, j) for j in joints] + [paths.residuals(LIMB, j)
-                                                             for j in joints]
+    predicted = [paths.torques(LIMB, j) for j in joints]
     dq = scalars(a, paths.joint_signals(LIMB, "dq"))[:, len(joints):]  # raw, then filtered
     for entity in exact + predicted:
         np.testing.assert_array_equal(_times(b, entity), _times(a, entity), err_msg=entity)
         x, y = scalars(a, entity), scalars(b, entity)
         assert x.shape == y.shape and x.shape[0] > 1000, entity  # 12 s at 100 Hz
-        scale = float(np.max(np.abs(x)))
+        # Each part on its own scale: the torques, and the residuals (after the predictions).
+        n_series = (x.shape[1] - 1) // 2
+        parts = ([slice(0, 1 + n_series), slice(1 + n_series, None)] if entity in predicted
+                 else [slice(None)])
+        scale = np.concatenate([np.full(x[:, p].shape[1], np.max(np.abs(x[:, p])))
+                                for p in parts])
         if entity in predicted:
             # Coulomb friction is sign(q̇): at rest (|q̇| at round-off) the two runs' q̇, equal
             # to 1e-9 of its range, may have opposite signs. Compare where the joint moves.
@@ -76,7 +80,7 @@ def test_a_streamed_log_gets_the_whole_logs_rrd(
             assert moving.mean() > 0.5
             x, y = x[moving], y[moving]
         tol = 1e-9 if entity in exact else 1e-7
-        np.testing.assert_allclose(y, x, rtol=0, atol=tol * scale, err_msg=entity)
+        assert np.all(np.abs(y - x) <= tol * scale), entity
     for joint in joints:  # the animation: the same frames
         entity = paths.joint_transform(joint)
         np.testing.assert_array_equal(_times(b, entity), _times(a, entity))

@@ -12,8 +12,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
+import rerun as rr
 import rerun.blueprint as rrb
 
 from legid.analysis import Setup
@@ -22,8 +23,9 @@ from legid.diagnostics.robot import RobotView
 from legid.model import Limb
 
 #: Legends sit outside the curves' usual place (the top left: a fit starts at rest) and are
-#: shown once per tab column (the residual plots share the torque plots' series).
-_LEGEND = rrb.PlotLegend(corner=rrb.Corner2D.LeftTop, visible=True)
+#: shown once per tab column (the residual plots share the torque plots' series). Shown is the
+#: viewer's default: only the corner is stored (each setting is a column in the file).
+_LEGEND = rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)
 _NO_LEGEND = rrb.PlotLegend(visible=False)
 
 
@@ -36,13 +38,14 @@ def robot_view(robot: RobotView) -> rrb.Spatial3DView:
     )
 
 
-def default_blueprint(setup: Setup, *, robot: RobotView | None) -> rrb.Blueprint:
-    """The blueprint saved in the ``.rrd`` (the viewer opens on it). It depends only on what
-    is known before identification (limbs, methods, streams), so it can be sent before the
-    results."""
+def default_blueprint(setup: Setup, *, robot: RobotView | None,
+                      series: Mapping[str, Sequence[str]]) -> rrb.Blueprint:
+    """The blueprint saved in the ``.rrd`` (the viewer opens on it); ``series``: limb name ->
+    its predictions (methods, then ``truth``), the columns of its :func:`paths.torques`
+    entities (:func:`paths.fit_series`)."""
     limbs = setup.limbs
     tabs: list[rrb.Container | rrb.View] = [_overview(limbs, robot=robot)]
-    tabs += [_limb_tab(limb) for limb in limbs]
+    tabs += [_limb_tab(limb, series.get(limb.name, ())) for limb in limbs]
     tabs.append(_imu_tab(setup))
     return rrb.Blueprint(
         rrb.Tabs(*tabs, name="legid"),
@@ -61,21 +64,30 @@ def _overview(limbs: Sequence[Limb], *, robot: RobotView | None) -> rrb.Containe
         name="held-out RMS [N·m]: " + ", ".join(f"{k} {j}" for k, j in enumerate(joints))))
     return rrb.Horizontal(
         rrb.Vertical(*left, row_shares=[2, 1] if robot is not None else None),
-        rrb.TextDocumentView(origin=paths.SUMMARY, name="summary"),
-        column_shares=[1, 1],
+        rrb.TextDocumentView(origin=paths.SUMMARY, name="summary"),  # equal widths: default
         name="Overview",
     )
 
 
-def _limb_tab(limb: Limb) -> rrb.Container:
+def _part(series: Sequence[str], part: str) -> list[rr.SeriesLines]:
+    """A view's defaults for a :func:`paths.torques` entity (which sets neither): the names
+    of the series of ``part`` and which series it draws. The hidden series are unnamed: the
+    legend groups them in one empty entry instead of listing each."""
+    names = paths.fit_names(series, part)
+    return [rr.SeriesLines.from_fields(names=names, visible_series=[bool(n) for n in names])]
+
+
+def _limb_tab(limb: Limb, series: Sequence[str]) -> rrb.Container:
     name, joints = limb.name, limb.joints
+    torque, residual = _part(series, "torque"), _part(series, "residual")
     views: list[rrb.Container | rrb.View] = []
-    for k, j in enumerate(joints):  # row k: joint k's torque, then its residual
+    for k, j in enumerate(joints):  # row k: joint k's torque, then its residual (one entity)
         views.append(rrb.TimeSeriesView(origin=paths.torques(name, j), name=f"{j} torque [N·m]",
+                                        defaults=torque,
                                         plot_legend=_LEGEND if k == 0 else _NO_LEGEND))
-        views.append(rrb.TimeSeriesView(origin=paths.residuals(name, j),
+        views.append(rrb.TimeSeriesView(origin=paths.torques(name, j),
                                         name=f"{j} residual [N·m] (measured − predicted)",
-                                        plot_legend=_NO_LEGEND))
+                                        defaults=residual, plot_legend=_NO_LEGEND))
     fits = rrb.Grid(*views, grid_columns=2, name="fits")
     units = {"q": "[rad]", "dq": "[rad/s]", "ddq": "[rad/s²]"}
     signals = rrb.Vertical(*[

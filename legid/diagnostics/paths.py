@@ -4,6 +4,7 @@ blueprint and the tests (see ``docs/diagnostics.md`` for the tree)."""
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 from legid.errors import OutputError, UsageError
@@ -56,15 +57,22 @@ def joint_signal(limb: str, quantity: str, variant: str) -> str:
 
 
 def torques(limb: str, joint: str) -> str:
-    """``torques/<limb>/<joint>``: (N, 1 + S) series, the measured torque then the S
-    predictions (methods, then ``truth``) [N·m]; the series are named."""
+    """``torques/<limb>/<joint>``: (N, 1 + 2S) series: the measured torque, the S
+    predictions (methods, then ``truth``), then the S residuals measured − prediction, in the
+    same order [N·m]. The joint's torque view and residual view each show and name their part
+    (:func:`fit_names`)."""
     return f"torques/{limb}/{joint}"
 
 
-def residuals(limb: str, joint: str) -> str:
-    """``residuals/<limb>/<joint>``: (N, S) measured − predicted torque [N·m], same series
-    order as the predictions of :func:`torques`."""
-    return f"residuals/{limb}/{joint}"
+def fit_names(series: Sequence[str], part: str) -> list[str]:
+    """Names of a :func:`torques` entity's 1 + 2S series in its ``"torque"`` or
+    ``"residual"`` view, in column order (``""``: not drawn there)."""
+    hidden = [""] * len(series)
+    if part == "torque":
+        return ["measured", *series, *hidden]
+    if part == "residual":
+        return ["", *hidden, *series]
+    raise ValueError(f"part must be 'torque' or 'residual', got {part!r}")
 
 
 def parameter_table(limb: str) -> str:

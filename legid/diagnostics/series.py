@@ -5,7 +5,7 @@
   none), raw q̈ (finite difference of the raw q̇: what differentiation without a filter gives),
   and the filtered q, q̇, q̈ the identification used;
 - torques: the filtered measured torque, every method's prediction and the truth's, and the
-  residuals (Figs. 3–4);
+  residuals, in one entity per joint (Figs. 3–4);
 - IMU: raw and filtered gyro and specific force, filtered angular acceleration;
 - contacts: the simulator's true contact forces where the log has them.
 """
@@ -89,17 +89,18 @@ def _send(
     entity: str,
     t_s: FloatArray,
     values: FloatArray,
-    names: str | Sequence[str],
+    names: str | Sequence[str] | None,
     colors: str | Sequence[str],
     style: bool,
     widths: Sequence[float] | None = None,
 ) -> None:
-    """One entity of 1 or k series: its static style (when ``style``: once per file), then
-    the (K,) or (K, k) column of the samples already chosen."""
+    """One entity of 1 or k series: its static style (when ``style``: once per file; no
+    ``names``: the views name the series), then the (K,) or (K, k) column of the samples
+    already chosen."""
     if t_s.shape[0] == 0:
         return
     if style:
-        names_ = [names] if isinstance(names, str) else list(names)
+        names_ = [names] if isinstance(names, str) else names
         colors_ = [colors] if isinstance(colors, str) else list(colors)
         rec.log(entity, rr.SeriesLines(names=names_, colors=[rgb(c) for c in colors_],
                                        widths=list(widths) if widths is not None else None),
@@ -167,24 +168,25 @@ def log_joint_signals(
 
 def log_torques(rec: rr.RecordingStream, predictions: Mapping[str, LimbPredictions],
                 rows: IntArray | None = None, style: bool = True) -> None:
-    """Per joint: measured and predicted torques in one entity, residuals in another [N·m]
-    (one entity of several series shares its time column: half the file of one per series),
-    at the samples ``rows`` of the predictions (None: every one)."""
+    """Per joint: the measured torque, every prediction and every residual (measured −
+    prediction) in one entity [N·m] (:func:`paths.torques`), at the samples ``rows`` of the
+    predictions (None: every one).
+
+    The joint's torque view and residual view both show this entity, each its own series
+    (one time column and one style for both instead of two): the series are named and
+    shown or hidden by the views (:mod:`legid.diagnostics.blueprint`)."""
     for limb_name, pred in predictions.items():
         keep = slice(None) if rows is None else rows
         series = list(pred.predicted)
         colors = [series_color(s) for s in series]
         stacked = np.stack([pred.predicted[s][keep] for s in series], axis=-1)  # (K, n, S)
         t_s = pred.t_s[keep]
+        widths = [MEASURED_WIDTH] + [LINE_WIDTH] * (2 * len(series))
         for k, joint in enumerate(pred.joints):
             measured = pred.measured[keep, k]
             _send(rec, paths.torques(limb_name, joint), t_s,
-                  np.column_stack([measured, stacked[:, k]]), ["measured", *series],
-                  [MEASURED_COLOR, *colors], style,
-                  [MEASURED_WIDTH] + [LINE_WIDTH] * len(series))
-            _send(rec, paths.residuals(limb_name, joint), t_s,
-                  measured[:, None] - stacked[:, k], series, colors, style,
-                  [LINE_WIDTH] * len(series))
+                  np.column_stack([measured, stacked[:, k], measured[:, None] - stacked[:, k]]),
+                  None, [MEASURED_COLOR, *colors, *colors], style, widths)
 
 
 def log_imu(rec: rr.RecordingStream, span: Span, style: bool = True) -> None:

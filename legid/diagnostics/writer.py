@@ -75,15 +75,13 @@ class RrdSession:
         self._limbs_logged: set[str] = set()
 
     def log_robot(self, setup: Setup, recording: Recording) -> None:
-        """The recording's name, the robot (what does not move) and the blueprint; the
-        motion comes with each span (:meth:`log_span`). ``recording``: the whole log, or the
-        first block of a streamed one."""
+        """The recording's name and the robot (what does not move); the motion comes with
+        each span (:meth:`log_span`). ``recording``: the whole log, or the first block of a
+        streamed one."""
         rec = self.rec
         rec.send_recording_name(Path(setup.source).name)
         self._scene, self._robot_warnings = load_robot(rec, recording, setup.options.urdf,
                                                        self.mesh_paths)
-        rec.send_blueprint(default_blueprint(
-            setup, robot=self._scene.view if self._scene is not None else None))
 
     def log_span(self, setup: Setup, span: Span, *, first: bool) -> None:
         """The robot's motion, raw and filtered joint signals of the limbs to be analyzed, IMU
@@ -144,8 +142,13 @@ class RrdSession:
         self.log_summary(analysis)
 
     def log_summary(self, analysis: Analysis) -> None:
-        """The Markdown summary (with the robot's warnings)."""
+        """The Markdown summary (with the robot's warnings) and the blueprint (its torque views
+        need every limb's prediction series)."""
         log_summary(self.rec, analysis, self._robot_warnings)
+        self.rec.send_blueprint(default_blueprint(
+            analysis.setup, robot=self._scene.view if self._scene is not None else None,
+            series={name: list(limb.prediction_parameters())
+                    for name, limb in analysis.limbs.items()}))
 
     def commit(self) -> None:
         """Flush, close and move the file to its target: without ``force`` by a link that
