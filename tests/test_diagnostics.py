@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pytest
+import rerun as rr
+import rerun.blueprint as rrb
 import rerun.urdf as rru
 from rrd_reading import column as _column
 from rrd_reading import read_chunks
@@ -22,6 +24,7 @@ from rrd_reading import scalars as _scalars
 from legid import AnalysisOptions, analyze
 from legid.analysis import Analysis
 from legid.diagnostics import default_rrd_path, paths, write_rrd
+from legid.diagnostics.blueprint import default_blueprint
 from legid.diagnostics.decimation import DISPLAY_RATE_HZ
 from legid.diagnostics.robot import sanitize_urdf
 from legid.errors import UsageError
@@ -283,3 +286,44 @@ def test_a_resampled_clock_gets_raw_and_filtered_entities(analysis: Analysis,
     bins = (t_raw - t_raw[0]) // round(1e9 / DISPLAY_RATE_HZ)
     assert raw.shape[0] == np.unique(bins).shape[0]  # thinned on its own clock
     assert filtered.shape[0] < raw.shape[0]  # the filter's edges are trimmed
+
+
+def _views(part: object) -> list[rrb.TimeSeriesView]:
+    """Every time series view inside a blueprint part."""
+    if isinstance(part, rrb.TimeSeriesView):
+        return [part]
+    contents = getattr(part, "contents", None)
+    return [v for c in contents or () for v in _views(c)] if isinstance(
+        contents, (list, tuple)) else []
+
+
+def test_torque_and_residual_views_split_each_joint_entity(
+    analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
+) -> None:
+    """A joint's torque view draws and names the measured torque and the predictions, its
+    residual view the residuals, of the one entity both show; no column is drawn in both,
+    and every column is drawn in one."""
+    series = {name: list(limb.prediction_parameters()) for name, limb in analysis.limbs.items()}
+    blueprint = default_blueprint(analysis.setup, robot=None, series=series)
+    views = _views(blueprint.root_container)
+    for name, limb in analysis.limbs.items():
+        n_series = len(limb.methods) + 1  # methods + truth
+        for joint in limb.limb.joints:
+            entity = paths.torques(name, joint)
+            shown = [v for v in views if str(v.origin) == entity]
+            assert len(shown) == 2, entity
+            drawn = []
+            for view in shown:
+                (lines,) = view.defaults
+                assert isinstance(lines, rr.SeriesLines)
+                assert lines.names is not None and lines.visible_series is not None
+                names = lines.names.as_arrow_array().to_pylist()
+                visible = lines.visible_series.as_arrow_array().to_pylist()
+                assert len(names) == len(visible) == _scalars(chunks, entity).shape[1]
+                drawn.append(np.array(visible))
+                # the drawn series are named: measured and the predictions, or the residuals
+                labels = [n for n, v in zip(names, visible, strict=True) if v]
+                assert labels in (["measured", *series[name]], series[name]), labels
+            torque, residual = drawn
+            np.testing.assert_array_equal(torque, np.arange(1 + 2 * n_series) <= n_series)
+            np.testing.assert_array_equal(residual, ~torque)
