@@ -1,9 +1,10 @@
 """``write_rrd`` and :class:`RrdSession`: every part of the ``.rrd``, written atomically.
 
 A session writes in stages: :meth:`RrdSession.log_inputs` (the robot, raw and filtered
-signals, IMU, true contacts, the blueprint: all known once the signals are conditioned),
+signals, IMU, true contacts: all known once the signals are conditioned),
 :meth:`RrdSession.log_limb` (one limb's torque fits and parameters) and
-:meth:`RrdSession.log_results` (the remaining limbs, estimated contact forces, the summary).
+:meth:`RrdSession.log_results` (the remaining limbs, estimated contact forces, the summary and
+the blueprint, whose torque views need every limb's prediction series).
 :func:`write_rrd` runs them on a finished analysis; :mod:`legid.diagnostics.background` runs
 them in another process while the analysis identifies the limbs.
 """
@@ -97,8 +98,7 @@ class RrdSession:
 
     def log_inputs(self, setup: Setup, inputs: Conditioned) -> None:
         """The robot and its recorded motion, raw and filtered joint signals of the limbs to be
-        analyzed, IMU signals, true contact forces, the hold-out marker, the blueprint (a whole
-        log)."""
+        analyzed, IMU signals, true contact forces, the hold-out marker (a whole log)."""
         self._span = Span.whole(inputs.recording, inputs.signals, self.full_rate)
         self.log_robot(setup, inputs.recording)
         sig = inputs.signals
