@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pytest
+import rerun as rr
+import rerun.blueprint as rrb
 import rerun.urdf as rru
 from rrd_reading import column as _column
 from rrd_reading import read_chunks
@@ -22,6 +24,7 @@ from rrd_reading import scalars as _scalars
 from legid import AnalysisOptions, analyze
 from legid.analysis import Analysis
 from legid.diagnostics import default_rrd_path, paths, write_rrd
+from legid.diagnostics.blueprint import default_blueprint
 from legid.diagnostics.decimation import DISPLAY_RATE_HZ
 from legid.diagnostics.robot import sanitize_urdf
 from legid.errors import UsageError
@@ -60,15 +63,15 @@ def test_every_limb_and_joint_has_its_entities(
     expected = {paths.SUMMARY, paths.EVENTS}
     for name, limb in analysis.limbs.items():
         for joint in limb.limb.joints:
-            expected |= {paths.torques(name, joint), paths.residuals(name, joint),
-                         paths.joint_transform(joint)}
+            expected |= {paths.torques(name, joint), paths.joint_transform(joint)}
         for qty in paths.QUANTITIES:
             expected.add(paths.joint_signals(name, qty))  # raw and filtered: one clock
         for method in limb.methods:
             expected |= {paths.holdout_rms(method)}
         expected |= {paths.parameter_table(name)}
-    expected |= {paths.imu(s, "filtered") for s in
-                 ("angular_velocity", "angular_acceleration", "specific_force")}
+    # Raw and filtered IMU share one entity (one clock); ω̇ has no raw series.
+    expected |= {paths.imu_signals("angular_velocity"), paths.imu_signals("specific_force"),
+                 paths.imu("angular_acceleration", "filtered")}
     missing = sorted(expected - set(chunks))
     assert not missing, missing
 
@@ -80,8 +83,8 @@ def test_series_have_as_many_samples_as_the_analysis(
     for name, limb in analysis.limbs.items():
         n_series = len(limb.methods) + 1  # methods + truth
         for joint in limb.limb.joints:
-            assert _scalars(chunks, paths.torques(name, joint)).shape == (n, 1 + n_series)
-            assert _scalars(chunks, paths.residuals(name, joint)).shape == (n, n_series)
+            # measured, the predictions, their residuals
+            assert _scalars(chunks, paths.torques(name, joint)).shape == (n, 1 + 2 * n_series)
         for qty in paths.QUANTITIES:
             shape = _scalars(chunks, paths.joint_signals(name, qty)).shape
             assert shape == (n, 2 * len(limb.limb.joints))  # raw, then filtered
@@ -107,18 +110,21 @@ def test_values_are_the_analysis_arrays(
     # its filter edges trimmed).
     start = int(np.flatnonzero(raw.t_ns == sig.t_ns[0])[0])
     np.testing.assert_array_equal(q[:, k], raw.position[start:start + q.shape[0], col_raw])
-    gyro = _scalars(chunks, paths.imu("angular_velocity", "filtered"))
-    assert sig.omega is not None
-    np.testing.assert_array_equal(gyro, sig.omega)
+    gyro = _scalars(chunks, paths.imu_signals("angular_velocity"))  # raw x y z, filtered
+    assert sig.omega is not None and analysis.inputs.recording.imu is not None
+    np.testing.assert_array_equal(gyro[:, 3:], sig.omega)
+    imu = analysis.inputs.recording.imu
+    at = np.searchsorted(imu.t_ns, sig.t_ns)
+    np.testing.assert_array_equal(gyro[:, :3], np.asarray(imu.angular_velocity)[at])
 
     for method, outcome in limb.methods.items():
         bars = np.asarray(_column(chunks, paths.holdout_rms(method),
                                   "BarChart:values")[0][0]["buffer"], dtype=np.float64)
         assert outcome.holdout_rms is not None  # the first limb's joints come first
         np.testing.assert_array_equal(bars[: len(limb.limb.joints)], outcome.holdout_rms)
-        # Residual = measured − prediction, logged as its own column.
+        # Residual = measured − prediction, logged as its own column after the predictions.
         s = 1 + list(limb.methods).index(method)
-        residual = _scalars(chunks, paths.residuals(name, joint))[:, s - 1]
+        residual = torques[:, len(limb.methods) + 1 + s]
         np.testing.assert_allclose(residual, torques[:, 0] - torques[:, s], rtol=0, atol=1e-12)
 
 
@@ -143,7 +149,7 @@ def test_default_rrd_is_decimated_for_display(
     name, limb = next(iter(analysis.limbs.items()))
     for entity in (paths.torques(name, limb.limb.joints[0]),
                    paths.joint_signals(name, "dq"),
-                   paths.imu("angular_velocity", "filtered")):
+                   paths.imu_signals("angular_velocity")):
         np.testing.assert_array_equal(_scalars(light, entity), _scalars(chunks, entity)[kept])
         np.testing.assert_allclose(_times_s(light, entity), _times_s(chunks, entity)[kept],
                                    rtol=0, atol=TIME_TOL_S)
@@ -162,7 +168,8 @@ def test_truth_prediction_follows_the_measured_torque(
     for name, limb in analysis.limbs.items():
         for joint in limb.limb.joints:
             torques = _scalars(chunks, paths.torques(name, joint))
-            measured, truth = torques[:, 0], torques[:, -1]
+            # measured, the methods, truth, then the residuals
+            measured, truth = torques[:, 0], torques[:, 1 + len(limb.methods)]
             scale = np.sqrt(np.mean(measured**2))
             assert np.median(np.abs(measured - truth)) < 0.01 * scale, (name, joint)
 
@@ -279,3 +286,44 @@ def test_a_resampled_clock_gets_raw_and_filtered_entities(analysis: Analysis,
     bins = (t_raw - t_raw[0]) // round(1e9 / DISPLAY_RATE_HZ)
     assert raw.shape[0] == np.unique(bins).shape[0]  # thinned on its own clock
     assert filtered.shape[0] < raw.shape[0]  # the filter's edges are trimmed
+
+
+def _views(part: object) -> list[rrb.TimeSeriesView]:
+    """Every time series view inside a blueprint part."""
+    if isinstance(part, rrb.TimeSeriesView):
+        return [part]
+    contents = getattr(part, "contents", None)
+    return [v for c in contents or () for v in _views(c)] if isinstance(
+        contents, (list, tuple)) else []
+
+
+def test_torque_and_residual_views_split_each_joint_entity(
+    analysis: Analysis, chunks: dict[str, list[pa.RecordBatch]]
+) -> None:
+    """A joint's torque view draws and names the measured torque and the predictions, its
+    residual view the residuals, of the one entity both show; no column is drawn in both,
+    and every column is drawn in one."""
+    series = {name: list(limb.prediction_parameters()) for name, limb in analysis.limbs.items()}
+    blueprint = default_blueprint(analysis.setup, robot=None, series=series)
+    views = _views(blueprint.root_container)
+    for name, limb in analysis.limbs.items():
+        n_series = len(limb.methods) + 1  # methods + truth
+        for joint in limb.limb.joints:
+            entity = paths.torques(name, joint)
+            shown = [v for v in views if str(v.origin) == entity]
+            assert len(shown) == 2, entity
+            drawn = []
+            for view in shown:
+                (lines,) = view.defaults
+                assert isinstance(lines, rr.SeriesLines)
+                assert lines.names is not None and lines.visible_series is not None
+                names = lines.names.as_arrow_array().to_pylist()
+                visible = lines.visible_series.as_arrow_array().to_pylist()
+                assert len(names) == len(visible) == _scalars(chunks, entity).shape[1]
+                drawn.append(np.array(visible))
+                # the drawn series are named: measured and the predictions, or the residuals
+                labels = [n for n, v in zip(names, visible, strict=True) if v]
+                assert labels in (["measured", *series[name]], series[name]), labels
+            torque, residual = drawn
+            np.testing.assert_array_equal(torque, np.arange(1 + 2 * n_series) <= n_series)
+            np.testing.assert_array_equal(residual, ~torque)
