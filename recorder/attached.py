@@ -28,6 +28,7 @@ MULTISINE_FREQUENCIES_HZ = (0.25, 0.5, 0.75, 1.0)  # [Hz] around Table II's 0.5 
 PIN_MAX_FORCE = 1.0e6  # [N] the shake constraint must never saturate
 CONTROL_BANDWIDTH_HZ = 8.0  # [Hz] joint PD for trajectory excitations
 CONTROL_DAMPING = 1.0  # critical damping of the joint PD
+MASS_MATRIX_REFRESH = 10  # [samples] between evaluations of M(q_d) in the Fourier drive's PD
 
 __all__ = ["AttachedRun"]
 
@@ -159,19 +160,25 @@ class _TorqueDrive:
 
 
 class _TrajectoryDrive:
-    """PD + feedforward (fixed-base inverse dynamics + friction) along a Fourier trajectory."""
+    """Computed-torque tracking of a Fourier trajectory: feed-forward (fixed-base inverse
+    dynamics + friction) and a PD through the mass matrix, M̂ (w² e + 2ζw ė).
+
+    The PD acts on every mode of the leg at the same bandwidth w, so the explicit control step
+    stays stable however light a mode is: h·2ζw = 0.1 at 1 kHz. A diagonal PD with gains from
+    diag M (the former law) is unstable once h·λ_max(M⁻¹K_d) > 2: mini_cheetah's legs, whose
+    lightest mode (0.12 g·m²) is 270× lighter than the hip's diagonal, reached 11 and spun at
+    PyBullet's 100 rad/s velocity cap in the first steps. M̂ = M(q_d) is refreshed every
+    :data:`MASS_MATRIX_REFRESH` samples (the posture moves < 0.05 rad between refreshes).
+    """
 
     def __init__(
         self, trajectory: exc.FourierTrajectory, helper: Simulation, friction: JointFriction
     ) -> None:
         self._trajectory = trajectory
         self._helper = helper  # kept open for the feed-forward inverse dynamics of the run
-        q0, _, _ = trajectory.state(0.0)
-        inertia = np.clip(np.diag(helper.mass_matrix(q0)), 1e-4, None)
-        w = 2.0 * np.pi * CONTROL_BANDWIDTH_HZ
-        self._kp = inertia * w * w
-        self._kd = inertia * 2.0 * CONTROL_DAMPING * w
+        self._w = 2.0 * np.pi * CONTROL_BANDWIDTH_HZ
         self._friction = friction
+        self._mass = helper.mass_matrix(trajectory.state(0.0)[0])
 
     def initial_state(self) -> tuple[FloatArray, FloatArray]:
         q0, dq0, _ = self._trajectory.state(0.0)
@@ -179,10 +186,12 @@ class _TrajectoryDrive:
 
     def torque(self, k: int, t: float, q: FloatArray, v: FloatArray) -> FloatArray:
         qd, dqd, ddqd = self._trajectory.state(t)
-        f = self._friction
+        f, w = self._friction, self._w
+        if k % MASS_MATRIX_REFRESH == 0:
+            self._mass = self._helper.mass_matrix(qd)
         ff = (self._helper.inverse_dynamics(qd, dqd, ddqd) + f.fv * dqd + f.fc * np.sign(dqd)
               + f.fo)
-        return ff + self._kp * (qd - q) + self._kd * (dqd - v)
+        return ff + self._mass @ (w * w * (qd - q) + 2.0 * CONTROL_DAMPING * w * (dqd - v))
 
     def peak_speed(self) -> FloatArray:
         """(J,) max |q̇_d| over one period of the trajectory [rad/s]."""
@@ -194,9 +203,9 @@ class _TrajectoryDrive:
         out = self._trajectory.describe()
         out["controller"] = {
             "law": "tau = ID_fixed_base(qd, dqd, ddqd) + friction(dqd) "
-            "+ kp (qd - q) + kd (dqd - dq)",
-            "kp": self._kp.tolist(),
-            "kd": self._kd.tolist(),
+            "+ M(qd) (w^2 (qd - q) + 2 zeta w (dqd - dq))",
+            "bandwidth_hz": CONTROL_BANDWIDTH_HZ, "damping": CONTROL_DAMPING,
+            "mass_matrix_refresh_samples": MASS_MATRIX_REFRESH,
         }
         return out
 

@@ -7,6 +7,16 @@ removed, and a warning names it and what replaces it. A link without ``<inertial
 explicit zero one (the root 1e-9 kg, which PyBullet needs to let the body move): the URDF (and
 pinocchio) mean massless, PyBullet would otherwise give it 1 kg and a unit inertia (Go1's root
 ``base``: a 14.1 kg robot for pinocchio's 13.1).
+
+An inertia whose principal moments violate the triangle inequality (no rigid body has it; the
+largest above the sum of the others) is set to *zero* by PyBullet's importer ("Bad inertia
+tensor properties"), so the simulated link would have no rotational inertia while the truth
+the log records (pinocchio, from the same text) has the URDF's: pybullet_data's mini_cheetah
+thighs (4.2 % over) lost 0.4–2.1 g·m² each, a leg mode became 270× lighter than its joint's
+diagonal inertia and the identified base parameters disagreed with the recorded truth by up
+to 18 %. :func:`physical_inertia` moves the principal moments to the nearest physical ones
+(Euclidean, with a margin of :data:`TRIANGLE_MARGIN`) in the same principal axes, and a
+warning names the link: PyBullet and pinocchio then simulate and record the same body.
 """
 
 from __future__ import annotations
@@ -16,10 +26,62 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+from numpy.typing import NDArray
+
 from legid.errors import ModelError
 from legid.mesh_paths import resolve_mesh
 
-__all__ = ["PreparedUrdf", "prepare_urdf", "strip_unresolved_meshes"]
+__all__ = ["PreparedUrdf", "physical_inertia", "prepare_urdf", "strip_unresolved_meshes"]
+
+TRIANGLE_MARGIN = 1e-6  # [-] share of the largest principal moment kept below the others' sum
+_INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+
+def physical_inertia(inertia: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """The nearest inertia (3, 3) [kg·m²] that satisfies the triangle inequality with margin,
+    in the same principal axes, or None when ``inertia`` already does (or has no moments).
+
+    The principal moments λ₁ ≤ λ₂ ≤ λ₃ with d = λ₃ − λ₁ − λ₂ > 0 move to the plane
+    λ₃ = λ₁ + λ₂ along its normal (each by d/3: the Euclidean projection), then λ₃ down by
+    :data:`TRIANGLE_MARGIN` · λ₃, so PyBullet's strict check passes after its own
+    diagonalisation; negative moments are first raised to 0.
+    """
+    moments, axes = np.linalg.eigh(inertia)
+    if moments[2] <= 0.0 or moments[2] <= moments[0] + moments[1]:
+        return None
+    moments = np.maximum(moments, 0.0)
+    d = moments[2] - moments[0] - moments[1]
+    if d > 0.0:
+        moments = moments + np.array([d, d, -d]) / 3.0
+    moments[2] -= TRIANGLE_MARGIN * moments[2]
+    return np.asarray(axes @ np.diag(moments) @ axes.T, dtype=np.float64)
+
+
+def _repair_inertia(link: ET.Element) -> str:
+    """Make a link's ``<inertia>`` physical in place; the warning ('' when it already was)."""
+    element = link.find("inertial/inertia")
+    if element is None:
+        return ""
+    try:
+        xx, xy, xz, yy, yz, zz = (float(element.get(k, "0")) for k in _INERTIA_KEYS)
+    except ValueError:
+        return ""  # not numbers: the model's own checks report it
+    tensor = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    if not np.all(np.isfinite(tensor)):
+        return ""
+    fixed = physical_inertia(tensor)
+    if fixed is None:
+        return ""
+    for key, (i, j) in zip(_INERTIA_KEYS, ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)),
+                           strict=True):
+        element.set(key, repr(float(fixed[i, j])))
+    before = np.linalg.eigvalsh(tensor)
+    after = np.linalg.eigvalsh(fixed)
+    return (f"link {link.get('name', '?')}: principal moments of inertia "
+            f"{np.round(before, 9).tolist()} kg·m² violate the triangle inequality (PyBullet "
+            f"would set them to zero); simulated and recorded as the nearest physical ones, "
+            f"{np.round(after, 9).tolist()} kg·m²")
 
 
 @dataclass(frozen=True)
@@ -61,6 +123,9 @@ def prepare_urdf(
             ET.SubElement(inertial, "mass", value=mass)
             ET.SubElement(inertial, "inertia", ixx=inertia, ixy="0", ixz="0", iyy=inertia,
                           iyz="0", izz=inertia)
+        repaired = _repair_inertia(link)
+        if repaired:
+            warnings.append(repaired)
         missing: dict[str, list[str]] = {"visual": [], "collision": []}
         for tag in ("visual", "collision"):
             for element in list(link.findall(tag)):
