@@ -87,7 +87,7 @@ def _timed(config: ScenarioConfig, out: Path) -> tuple[float, object]:
 
 
 def _analyze(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "legid.cli", *args, "--quiet"],
+    return subprocess.run([sys.executable, "-m", "legid.cli", *args, "--no-rrd", "--quiet"],
                           capture_output=True, text=True, check=False)
 
 

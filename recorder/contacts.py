@@ -84,9 +84,10 @@ class LimbContacts:
     def record(self, k: int) -> None:
         """Store the contacts of the last step as sample ``k``.
 
-        Each contact point c gives ``F = c[9] n + c[10] t1 + c[12] t2`` on the robot
-        (``n = c[7]``, ``t1 = c[11]``, ``t2 = c[13]``, see ``Simulation.contact_wrench``) at the
-        point ``c[5]``; the torque is taken about the foot link's origin.
+        Each contact point c gives ``F = c[9] n + c[10] t1 + c[12] t2`` on the robot at the
+        point ``c[5]`` (``n = c[7]``, the ground's normal towards the robot, ``t1 = c[11]``,
+        ``t2 = c[13]``; the momentum balance of a trot holds with the friction terms added,
+        ``tests/test_trot.py``); the torque is taken about the foot link's origin.
         """
         points = self._sim.ground_contacts()
         if not points:

@@ -305,7 +305,7 @@ class Simulation:
             physicsClientId=self._client,
         )
         pb.changeConstraint(self._pin, maxForce=max_force, physicsClientId=self._client)
-        # A stiff constraint solve: tracking error 0.08 mm instead of 1.3 mm (docs/recorder.md).
+        # A stiff solve: tracking error 0.08 mm instead of 1.3 mm (docs/recorder.md).
         pb.setPhysicsEngineParameter(
             erp=PIN_ERP, numSolverIterations=PIN_SOLVER_ITERATIONS, physicsClientId=self._client
         )
@@ -341,45 +341,13 @@ class Simulation:
 
     def total_mass(self) -> float:
         """Mass of the whole robot [kg] as PyBullet simulates it."""
+        return self.moving_mass(first=-1)
+
+    def moving_mass(self, first: int = 0) -> float:
+        """Mass [kg] of the links below a joint (the base excluded; ``first`` = −1 includes it)."""
         client, robot = self._client, self._robot
-        links = range(-1, pb.getNumJoints(robot, physicsClientId=client))
+        links = range(first, pb.getNumJoints(robot, physicsClientId=client))
         return float(sum(pb.getDynamicsInfo(robot, i, physicsClientId=client)[0] for i in links))
-
-    def moving_mass(self) -> float:
-        """Mass [kg] of the links below a joint (the base excluded)."""
-        client, robot = self._client, self._robot
-        links = range(pb.getNumJoints(robot, physicsClientId=client))
-        return float(sum(pb.getDynamicsInfo(robot, i, physicsClientId=client)[0] for i in links))
-
-    def contact_wrench(self, link_index: int) -> tuple[FloatArray, FloatArray]:
-        """The ground's wrench on one link during the last step, in the world frame.
-
-        Sums every contact point c of the link: ``F = c[9] n + c[10] t1 + c[12] t2`` with
-        ``n = c[7]`` (the normal on the ground, pointing at the robot), ``t1 = c[11]``,
-        ``t2 = c[13]``. The field notes subtract the friction terms; the momentum balance of a
-        trot (Σ∫F dt = m Δċ + m g T, ``tests/test_trot.py``) holds with them added and fails
-        with them subtracted (PyBullet 3.2.7, the robot as body A).
-
-        Returns:
-            force (3,) [N] and torque (3,) [N·m] about the link's URDF frame origin.
-        """
-        client = self._client
-        force = np.zeros(3)
-        torque = np.zeros(3)
-        points = pb.getContactPoints(
-            bodyA=self._robot, linkIndexA=link_index, physicsClientId=client
-        )
-        if not points:
-            return force, torque
-        origin = np.array(
-            pb.getLinkState(self._robot, link_index, physicsClientId=client)[4], dtype=np.float64
-        )
-        for c in points:
-            f = (c[9] * np.asarray(c[7]) + c[10] * np.asarray(c[11])
-                 + c[12] * np.asarray(c[13]))
-            force += f
-            torque += np.cross(np.asarray(c[5]) - origin, f)
-        return force, torque
 
     def base_link_state(
         self, sample: Sequence[float]
@@ -409,6 +377,20 @@ class Simulation:
         state = pb.getLinkState(self._robot, link_index, physicsClientId=self._client)
         rot = np.array(pb.getMatrixFromQuaternion(state[5]), dtype=np.float64).reshape(3, 3)
         return np.array(state[4], dtype=np.float64), rot
+
+    def collision_box(self, link_index: int) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """World (3,) lower and upper corners [m] of a link's collision bounding box (with
+        PyBullet's margin) and its (3,) point nearest the ground of :meth:`add_ground` (its
+        lowest point as contacts see it), None for a link without collision shapes."""
+        client, robot = self._client, self._robot
+        if not pb.getCollisionShapeData(robot, link_index, physicsClientId=client):
+            return None
+        low, high = pb.getAABB(robot, link_index, physicsClientId=client)
+        near = pb.getClosestPoints(robot, self._ground, 1e3, linkIndexA=link_index,
+                                   physicsClientId=client)
+        lowest = min(near, key=lambda c: c[8])[5] if near else (*low[:2], low[2])
+        return (np.array(low, dtype=np.float64), np.array(high, dtype=np.float64),
+                np.array(lowest, dtype=np.float64))
 
     def link_position(self, link_index: int) -> tuple[float, float, float]:
         """World position [m] of a link's URDF frame (after the last step or reset)."""

@@ -24,7 +24,8 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from legid.errors import SimulationError
-from legid.model import RobotModel
+from legid.model import FootSphere, RobotModel
+from recorder.foot_contact import FootContact
 
 FloatArray = NDArray[np.float64]
 
@@ -45,6 +46,8 @@ class LegGeometry:
         frame: pinocchio frame of the foot link.
         sphere_center: (3,) foot sphere centre in the foot frame [m]. radius: [m].
         hip: (3,) first joint origin in the base frame [m]. length: L [m].
+        wheel_v: velocity index of the continuous joint that turns the contact sphere about its
+            centre (a wheel, ``recorder.foot_contact``), or None.
     """
 
     name: str
@@ -55,6 +58,7 @@ class LegGeometry:
     radius: float
     hip: FloatArray
     length: float
+    wheel_v: int | None = None
 
 
 def free_flyer(model: RobotModel, gravity: float) -> pin.Model:
@@ -77,16 +81,27 @@ def contact_point(
     return point, linear
 
 
-def legs(model: RobotModel, free: pin.Model) -> list[LegGeometry]:
-    """The geometry of every limb of ``model`` (in its order)."""
+def legs(
+    model: RobotModel, free: pin.Model, contacts: Mapping[str, FootContact] | None = None
+) -> list[LegGeometry]:
+    """The geometry of every limb of ``model`` (in its order); ``contacts`` (limb name ->
+    contact sphere, ``recorder.foot_contact``) replaces the foot's own collision sphere."""
     data = free.createData()
     pin.forwardKinematics(free, data, pin.neutral(free))
     pin.updateFramePlacements(free, data)
     out = []
+    contacts = contacts or {}
     for limb in model.limbs:
         ids = [free.getJointId(j) for j in limb.joints]
         sphere = model.foot_sphere(limb.name)
         frame = model.body_frame(free, limb.foot)
+        wheel_v = None
+        given = contacts.get(limb.name)
+        if given is not None:
+            sphere = FootSphere(given.center, given.radius)
+            frame = model.body_frame(free, given.link)
+            if given.wheel is not None:
+                wheel_v = int(free.joints[free.getJointId(given.wheel)].idx_v)
         origins = [np.array(data.oMi[i].translation) for i in ids]
         placement = data.oMf[frame]
         tip = placement.translation + placement.rotation @ sphere.center - [0, 0, sphere.radius]
@@ -97,7 +112,7 @@ def legs(model: RobotModel, free: pin.Model) -> list[LegGeometry]:
             limb.name, limb.joints,
             np.array([free.joints[i].idx_v for i in ids]),
             frame, np.asarray(sphere.center, dtype=np.float64), float(sphere.radius),
-            origins[0], length,
+            origins[0], length, wheel_v,
         ))
     return out
 
@@ -200,6 +215,9 @@ def standing_pose(
     hi = np.where(limited, upper - margin, np.inf)
     fixed = fixed or {}
     free_cols = np.array([0.0 if n in fixed else 1.0 for n in names])
+    for leg in leg_list:  # a wheel turning moves no contact: it stays at its angle
+        if leg.wheel_v is not None:
+            free_cols[joints.column[leg.wheel_v]] = 0.0
     base = np.array([fixed.get(n, 0.0) for n in names])
     length = float(np.mean([leg.length for leg in leg_list]))
     data = free.createData()

@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 from legid.errors import SimulationError
 from legid.model import RobotModel
 from recorder import stance
+from recorder.foot_contact import FootContact
 from recorder.gait import GaitSchedule, TrotParameters, derive_gait
 from recorder.sim import GRAVITY
 
@@ -58,6 +59,8 @@ class TrotController:
         dt: control period [s]. friction: (fv, fc, fo) simulated joint friction.
         parameters: gait overrides (None fields are derived from the legs).
         stand_pose: joint name -> standing angle [rad] fixed by the user.
+        contacts: limb name -> contact sphere of a foot without a collision sphere (a wheel,
+            a mesh; ``recorder.foot_contact``).
     """
 
     def __init__(
@@ -72,6 +75,7 @@ class TrotController:
         friction: tuple[float, float, float],
         parameters: TrotParameters,
         stand_pose: Mapping[str, float] | None = None,
+        contacts: Mapping[str, FootContact] | None = None,
     ) -> None:
         parameters.validate()
         if len(model.limbs) != 4:
@@ -90,7 +94,7 @@ class TrotController:
         self.friction = friction
         self.free = stance.free_flyer(model, GRAVITY)
         self.data = self.free.createData()
-        self.legs = stance.legs(model, self.free)
+        self.legs = stance.legs(model, self.free, contacts)
         length = float(np.mean([leg.length for leg in self.legs]))
         self.params = derive_gait(parameters, length)
         self.speed = float(self.params.speed_m_s or 0.0)  # [m/s]
@@ -107,6 +111,10 @@ class TrotController:
         self._eye3, self._eye6 = np.eye(3), np.eye(6)
         self._gravity = np.array([0.0, 0.0, GRAVITY])
         self._cols = [np.array([self._sim_col[int(v)] for v in leg.v_index]) for leg in self.legs]
+        # a wheel's column of the leg Jacobian (its turning rolls the contact point): zeroed in
+        # swing, where the wheel is held and the leg moves the wheel's centre
+        self._wheel = [None if leg.wheel_v is None else int(np.flatnonzero(
+            leg.v_index == leg.wheel_v)[0]) for leg in self.legs]
         self._setup_gains()
         # contiguous index sets as slices (views, no copies in the control loop)
         self._col_index = [_as_slice(c) for c in self._cols]
@@ -132,10 +140,12 @@ class TrotController:
         self.posture_kp = np.zeros(len(self.names))
         self.posture_kd = np.zeros(len(self.names))
         w = 2.0 * np.pi * POSTURE_HZ
-        for leg in self.legs:
+        for leg, wheel in zip(self.legs, self._wheel, strict=True):
             block = m[np.ix_(leg.v_index, leg.v_index)]
             _, jac = stance.contact_point(self.free, self.data, leg)
             j = jac[:, leg.v_index]
+            if wheel is not None:
+                j[:, wheel] = 0.0
             self.lam.append(np.linalg.inv(j @ np.linalg.pinv(block) @ j.T + 1e-9 * np.eye(3)))
             cols = [self._sim_col[int(v)] for v in leg.v_index]
             diag = np.diag(block)
@@ -229,6 +239,10 @@ class TrotController:
             cols, vi = self._col_index[i], self._v_index[i]
             jl = jacs[i][:, vi]
             swing, s = self.schedule.swing(phases[i], amplitude)
+            wheel = self._wheel[i]
+            if swing and wheel is not None:
+                jl = jl.copy()
+                jl[:, wheel] = 0.0
             if swing:
                 if not self._was_swing[i]:
                     self._liftoff[i] = points[i]
@@ -240,6 +254,8 @@ class TrotController:
                 v_target = (target - self._prev_target[i]) / (self.dt * CONTROL_DIVIDER)
                 self._prev_target[i] = target
                 v_foot = jacs[i] @ vp
+                if wheel is not None:
+                    v_foot -= jacs[i][:, self.legs[i].wheel_v] * vp[self.legs[i].wheel_v]
                 cmd = self.lam[i] @ (w_sw * w_sw * (target - points[i])
                                      + 2.0 * w_sw * (v_target - v_foot))
                 tau[cols] = h[vi] + jl.T @ cmd

@@ -17,6 +17,7 @@ from legid.model import RobotModel
 from recorder.blocks import JointFriction, StepBlock
 from recorder.config import ScenarioConfig
 from recorder.contacts import LimbContacts
+from recorder.foot_contact import foot_contacts
 from recorder.gait import parse_stand_pose
 from recorder.sim import Simulation
 from recorder.trot_control import TrotController
@@ -49,12 +50,14 @@ class TrotRun:
             self.names = probe.joint_names
             mass = probe.total_mass()
             self.lower, self.upper = probe.lower, probe.upper
+            probe.add_ground(lateral_friction=config.trot.foot_friction)
+            contacts = foot_contacts(probe, model)
         f = friction
         stand = parse_stand_pose(config.stand_pose, self.names) if config.stand_pose else None
         scalar = (float(f.fv[0]), float(f.fc[0]), float(f.fo[0])) if len(f.fv) else (0.0,) * 3
         self._controller = TrotController(
             model, self.names, total_mass=mass, lower=self.lower, upper=self.upper, dt=dt,
-            friction=scalar, parameters=config.trot, stand_pose=stand,
+            friction=scalar, parameters=config.trot, stand_pose=stand, contacts=contacts,
         )
         self.drive: dict[str, Any] = self._controller.describe()
         self.drive["contacts"] = (
