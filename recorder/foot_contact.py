@@ -16,9 +16,9 @@ its bounding box:
   foot frame origin) with the wheel's radius (origin height − lowest point): its lowest point
   does not move as it turns; the controller holds it at its standing angle (its torque carries
   the stance force's moment, the wheel does not roll: the trot plans no wheel speed);
-- any other link is a sphere resting on its lowest point with half its box's height as radius
-  when the box is as long as it is high (round in the sagittal plane within
-  :data:`ROUND_TOLERANCE`), else that point.
+- any other link is a sphere under its box's centre, resting at its lowest point's height,
+  with half its box's height as radius when the box is as long as it is high (round in the
+  sagittal plane within :data:`ROUND_TOLERANCE`), else a point.
 
 A leg whose last two joints carry no collision shape (its meshes not found) cannot stand: a
 one-line error says so.
@@ -94,7 +94,9 @@ def foot_contacts(sim: Simulation, model: RobotModel) -> dict[str, FootContact]:
         extent = high - low
         round_box = abs(extent[0] - extent[2]) <= ROUND_TOLERANCE * max(extent[2], 1e-9)
         radius = 0.5 * float(extent[2]) if round_box else 0.0
-        centre = bottom + np.array([0.0, 0.0, radius])
+        # the box's centre across (a flat bottom's closest point is any of its points) and
+        # the lowest point's height, which the margin of the contacts includes
+        centre = np.array([0.5 * (low[0] + high[0]), 0.5 * (low[1] + high[1]), bottom[2] + radius])
         out[limb.name] = FootContact(link, rotation.T @ (centre - position), radius)
     return out
 
