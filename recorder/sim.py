@@ -349,6 +349,28 @@ class Simulation:
         links = range(first, pb.getNumJoints(robot, physicsClientId=client))
         return float(sum(pb.getDynamicsInfo(robot, i, physicsClientId=client)[0] for i in links))
 
+    def contact_wrench(self, link_index: int) -> tuple[FloatArray, FloatArray]:
+        """The ground's wrench on one link during the last step, in the world frame.
+
+        Every contact point c of the link gives ``F = c[9] n + c[10] t1 + c[12] t2`` (``n =
+        c[7]``, the ground's normal towards the robot, ``t1 = c[11]``, ``t2 = c[13]``; a trot's
+        momentum balance holds with the friction terms added, ``tests/test_trot.py``). Returns
+        the force (3,) [N] and the torque (3,) [N·m] about the link's URDF frame origin.
+        """
+        client = self._client
+        force, torque = np.zeros(3), np.zeros(3)
+        points = pb.getContactPoints(bodyA=self._robot, linkIndexA=link_index,
+                                     physicsClientId=client)
+        if not points:
+            return force, torque
+        origin = np.array(pb.getLinkState(self._robot, link_index, physicsClientId=client)[4])
+        for c in points:
+            f = (c[9] * np.asarray(c[7]) + c[10] * np.asarray(c[11])
+                 + c[12] * np.asarray(c[13]))
+            force += f
+            torque += np.cross(np.asarray(c[5]) - origin, f)
+        return force, torque
+
     def base_link_state(
         self, sample: Sequence[float]
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
