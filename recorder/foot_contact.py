@@ -3,8 +3,12 @@ collision meshes (issue 15 leftovers: Unitree's wheeled Go2-W and B2-W).
 
 The trot controller models a leg's contact as a sphere (centre, radius) fixed to one link: the
 contact point is its lowest point, centre − radius·up. A foot link with sphere collisions keeps
-the lowest of them (``RobotModel.foot_sphere``). Otherwise the contact comes from the collision
-shapes PyBullet actually simulates (meshes included, after ``recorder.urdf_prep`` dropped those
+the lowest of them (``RobotModel.foot_sphere``); a foot link with other collision shapes
+(solo12's meshes) its origin, the contact point ``legid-analyze`` assumes too
+(``legid.contact_forces``; a sphere fitted to solo12's foot mesh, radius 1.9 cm, raised its
+contact-force error from a hang identification from 2.9 % to 5.6 % of the weight share).
+Otherwise (a wheel, or a foot that collides with nothing) the contact comes from the shapes
+PyBullet actually simulates (meshes included, after ``recorder.urdf_prep`` dropped those
 not found), at the zero pose with the legs hanging, each link's lowest point as the ground
 would touch it (PyBullet's closest point to a ground plane, its collision margin included) and
 its bounding box:
@@ -60,9 +64,9 @@ class FootContact:
 
 
 def foot_contacts(sim: Simulation, model: RobotModel) -> dict[str, FootContact]:
-    """Limb name -> contact sphere for every limb whose foot has no collision sphere (the
-    others keep ``RobotModel.foot_sphere``); ``sim`` holds the robot at the zero pose, level,
-    above the ground of ``Simulation.add_ground``.
+    """Limb name -> contact sphere for every limb whose foot is a wheel or has no collision
+    shape (the others keep ``RobotModel.foot_sphere``); ``sim`` holds the robot at the zero
+    pose, level, above the ground of ``Simulation.add_ground``.
 
     Raises:
         SimulationError: a leg's last two joints carry no collision shape.
@@ -74,6 +78,9 @@ def foot_contacts(sim: Simulation, model: RobotModel) -> dict[str, FootContact]:
     for limb in model.limbs:
         if model.foot_sphere(limb.name).radius > 0.0:
             continue
+        own = sim.collision_box(index[limb.foot]) is not None
+        if own and _joint_of(model, limb.joints, limb.links, limb.foot) is None:
+            continue  # a foot with its own shape keeps its origin, as the analyzer models it
         carried = _carried(parents, [index[link] for link in limb.links[-2:]])
         boxes = {i: box for i in carried if (box := sim.collision_box(i)) is not None}
         if not boxes:
