@@ -5,8 +5,9 @@ The trot controller models a leg's contact as a sphere (centre, radius) fixed to
 contact point is its lowest point, centre − radius·up. A foot link with sphere collisions keeps
 the lowest of them (``RobotModel.foot_sphere``); a foot link with other collision shapes
 (solo12's meshes) its origin, the contact point ``legid-analyze`` assumes too
-(``legid.contact_forces``; a sphere fitted to solo12's foot mesh, radius 1.9 cm, raised its
-contact-force error from a hang identification from 2.9 % to 5.6 % of the weight share).
+(``legid.contact_forces``; a sphere fitted to solo12's foot mesh, radius 1.9 cm, gave about
+the same contact-force error from a hang identification, 5.6 % against 5.5 %, and a
+different trot than the former recorder's).
 Otherwise (a wheel, or a foot that collides with nothing) the contact comes from the shapes
 PyBullet actually simulates (meshes included, after ``recorder.urdf_prep`` dropped those
 not found), at the zero pose with the legs hanging, each link's lowest point as the ground
