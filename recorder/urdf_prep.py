@@ -16,7 +16,7 @@ thighs (4.2 % over) lost 0.4–2.1 g·m² each, a leg mode became 270× lighter 
 diagonal inertia and the identified base parameters disagreed with the recorded truth by up
 to 18 %. :func:`physical_inertia` moves the principal moments to the nearest physical ones
 (Euclidean, with a margin of :data:`TRIANGLE_MARGIN`) in the same principal axes, and a
-warning names the link: PyBullet and pinocchio then simulate and record the same body.
+warning names the links: PyBullet and pinocchio then simulate and record the same body.
 """
 
 from __future__ import annotations
@@ -58,30 +58,26 @@ def physical_inertia(inertia: NDArray[np.float64]) -> NDArray[np.float64] | None
     return np.asarray(axes @ np.diag(moments) @ axes.T, dtype=np.float64)
 
 
-def _repair_inertia(link: ET.Element) -> str:
-    """Make a link's ``<inertia>`` physical in place; the warning ('' when it already was)."""
+def _repair_inertia(link: ET.Element) -> float:
+    """Make a link's ``<inertia>`` physical in place; the largest change of a principal
+    moment [kg·m²] (0 when it already was)."""
     element = link.find("inertial/inertia")
     if element is None:
-        return ""
+        return 0.0
     try:
         xx, xy, xz, yy, yz, zz = (float(element.get(k, "0")) for k in _INERTIA_KEYS)
     except ValueError:
-        return ""  # not numbers: the model's own checks report it
+        return 0.0  # not numbers: the model's own checks report it
     tensor = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
     if not np.all(np.isfinite(tensor)):
-        return ""
+        return 0.0
     fixed = physical_inertia(tensor)
     if fixed is None:
-        return ""
+        return 0.0
     for key, (i, j) in zip(_INERTIA_KEYS, ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)),
                            strict=True):
         element.set(key, repr(float(fixed[i, j])))
-    before = np.linalg.eigvalsh(tensor)
-    after = np.linalg.eigvalsh(fixed)
-    return (f"link {link.get('name', '?')}: principal moments of inertia "
-            f"{np.round(before, 9).tolist()} kg·m² violate the triangle inequality (PyBullet "
-            f"would set them to zero); simulated and recorded as the nearest physical ones, "
-            f"{np.round(after, 9).tolist()} kg·m²")
+    return float(np.max(np.abs(np.linalg.eigvalsh(fixed) - np.linalg.eigvalsh(tensor))))
 
 
 @dataclass(frozen=True)
@@ -112,6 +108,7 @@ def prepare_urdf(
         raise ModelError(f"URDF is not valid XML ({err}); pass a well-formed URDF file") from err
     children = {el.get("link") for el in root.iter("child")}
     warnings: list[str] = []
+    repaired: dict[str, float] = {}
     for link in root.iter("link"):
         name = link.get("name", "?")
         if link.find("inertial") is None:
@@ -123,9 +120,9 @@ def prepare_urdf(
             ET.SubElement(inertial, "mass", value=mass)
             ET.SubElement(inertial, "inertia", ixx=inertia, ixy="0", ixz="0", iyy=inertia,
                           iyz="0", izz=inertia)
-        repaired = _repair_inertia(link)
-        if repaired:
-            warnings.append(repaired)
+        change = _repair_inertia(link)
+        if change > 0.0:
+            repaired[name] = change
         missing: dict[str, list[str]] = {"visual": [], "collision": []}
         for tag in ("visual", "collision"):
             for element in list(link.findall(tag)):
@@ -148,6 +145,13 @@ def prepare_urdf(
         for uri in missing["visual"]:
             warnings.append(f"link {name}: visual mesh {uri!r} not found, dropped (no effect on "
                             "the simulation)")
+    if repaired:
+        worst = max(repaired, key=lambda k: repaired[k])
+        warnings.insert(0, (
+            f"link(s) {', '.join(repaired)}: principal moments of inertia that violate the "
+            "triangle inequality (PyBullet would set them to zero) are simulated and recorded "
+            f"as the nearest physical ones (largest change {repaired[worst]:.3g} kg·m², on "
+            f"{worst})"))
     return PreparedUrdf(ET.tostring(root, encoding="unicode"), tuple(warnings))
 
 

@@ -37,8 +37,9 @@ def test_mini_cheetah_hangs_and_its_logged_torques_close_against_pinocchio(
                        "--out", str(out), "--quiet"])
     err = capsys.readouterr().err
     assert code == 0, err  # before: "the simulation is unstable: ... 73.5 rad/s", exit 1
-    assert sum("thigh_" in line and "triangle inequality" in line
-               for line in err.splitlines()) == 4
+    repaired = [line for line in err.splitlines() if "triangle inequality" in line]
+    assert len(repaired) == 1 and all(f"thigh_{leg}" in repaired[0]
+                                      for leg in ("fr", "fl", "hr", "hl"))
     recording = read_recording(out)
     assert recording.truth is not None and recording.joints.velocity is not None
     assert np.max(np.abs(recording.joints.velocity)) < 10.0  # the commanded peak is 3.5 rad/s
