@@ -48,6 +48,9 @@ ROBOTS: dict[str, Path | None] = {
     "aliengo": _UNITREE / "aliengo.urdf",
     "a2": _UNITREE / "a2.urdf",
     "b2": _UNITREE / "b2_description.urdf",
+    "as2": _UNITREE / "as2.urdf",
+    "go2w": _UNITREE / "go2w_description.urdf",
+    "b2w": _UNITREE / "b2w_description.urdf",
     "anymal": _ERD / "anymal_b_simple_description/robots/anymal.urdf",
     "anymal_c": _ERD / "anymal_c_simple_description/urdf/anymal.urdf",
     "hyq": _ERD / "hyq_description/robots/hyq_no_sensors.urdf",
@@ -84,7 +87,7 @@ def _timed(config: ScenarioConfig, out: Path) -> tuple[float, object]:
 
 
 def _analyze(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "legid.cli", *args, "--quiet"],
+    return subprocess.run([sys.executable, "-m", "legid.cli", *args, "--no-rrd", "--quiet"],
                           capture_output=True, text=True, check=False)
 
 
