@@ -5,7 +5,7 @@
   none), raw q̈ (finite difference of the raw q̇: what differentiation without a filter gives),
   and the filtered q, q̇, q̈ the identification used;
 - torques: the filtered measured torque, every method's prediction and the truth's, and the
-  residuals (Figs. 3–4);
+  residuals, in one entity per joint (Figs. 3–4);
 - IMU: raw and filtered gyro and specific force, filtered angular acceleration;
 - contacts: the simulator's true contact forces where the log has them.
 """
@@ -89,17 +89,18 @@ def _send(
     entity: str,
     t_s: FloatArray,
     values: FloatArray,
-    names: str | Sequence[str],
+    names: str | Sequence[str] | None,
     colors: str | Sequence[str],
     style: bool,
     widths: Sequence[float] | None = None,
 ) -> None:
-    """One entity of 1 or k series: its static style (when ``style``: once per file), then
-    the (K,) or (K, k) column of the samples already chosen."""
+    """One entity of 1 or k series: its static style (when ``style``: once per file; no
+    ``names``: the views name the series), then the (K,) or (K, k) column of the samples
+    already chosen."""
     if t_s.shape[0] == 0:
         return
     if style:
-        names_ = [names] if isinstance(names, str) else list(names)
+        names_ = [names] if isinstance(names, str) else names
         colors_ = [colors] if isinstance(colors, str) else list(colors)
         rec.log(entity, rr.SeriesLines(names=names_, colors=[rgb(c) for c in colors_],
                                        widths=list(widths) if widths is not None else None),
@@ -167,43 +168,60 @@ def log_joint_signals(
 
 def log_torques(rec: rr.RecordingStream, predictions: Mapping[str, LimbPredictions],
                 rows: IntArray | None = None, style: bool = True) -> None:
-    """Per joint: measured and predicted torques in one entity, residuals in another [N·m]
-    (one entity of several series shares its time column: half the file of one per series),
-    at the samples ``rows`` of the predictions (None: every one)."""
+    """Per joint: the measured torque, every prediction and every residual (measured −
+    prediction) in one entity [N·m] (:func:`paths.torques`), at the samples ``rows`` of the
+    predictions (None: every one).
+
+    The joint's torque view and residual view both show this entity, each its own series
+    (one time column and one style for both instead of two): the series are named and
+    shown or hidden by the views (:mod:`legid.diagnostics.blueprint`)."""
     for limb_name, pred in predictions.items():
         keep = slice(None) if rows is None else rows
         series = list(pred.predicted)
         colors = [series_color(s) for s in series]
         stacked = np.stack([pred.predicted[s][keep] for s in series], axis=-1)  # (K, n, S)
         t_s = pred.t_s[keep]
+        widths = [MEASURED_WIDTH] + [LINE_WIDTH] * (2 * len(series))
         for k, joint in enumerate(pred.joints):
             measured = pred.measured[keep, k]
             _send(rec, paths.torques(limb_name, joint), t_s,
-                  np.column_stack([measured, stacked[:, k]]), ["measured", *series],
-                  [MEASURED_COLOR, *colors], style,
-                  [MEASURED_WIDTH] + [LINE_WIDTH] * len(series))
-            _send(rec, paths.residuals(limb_name, joint), t_s,
-                  measured[:, None] - stacked[:, k], series, colors, style,
-                  [LINE_WIDTH] * len(series))
+                  np.column_stack([measured, stacked[:, k], measured[:, None] - stacked[:, k]]),
+                  None, [MEASURED_COLOR, *colors, *colors], style, widths)
 
 
 def log_imu(rec: rr.RecordingStream, span: Span, style: bool = True) -> None:
     """Raw (light tints) and filtered gyro [rad/s] and specific force [m/s²], filtered ω̇
-    [rad/s²]."""
+    [rad/s²].
+
+    When every kept conditioned stamp is an IMU stamp (the usual case), raw and filtered share
+    one entity (:func:`paths.imu_signals`, raw first): one time column and one style instead of
+    two. Otherwise each has its own (``.../raw``, ``.../filtered``)."""
     imu, sig = span.recording.imu, span.signals
     if imu is None:
         return
-    keep_raw, keep = span.raw_rows(imu.t_ns), span.signal_rows()
+    keep = span.signal_rows()
+    at = np.searchsorted(imu.t_ns, sig.t_ns[keep])
+    shared = bool(np.all(at < imu.t_ns.shape[0])
+                  and np.array_equal(imu.t_ns[np.minimum(at, imu.t_ns.shape[0] - 1)],
+                                     sig.t_ns[keep]))
+    keep_raw = at if shared else span.raw_rows(imu.t_ns)
     t_raw = span.seconds(imu.t_ns)[keep_raw]
-    axes = ("x", "y", "z")
+    axes = ["x", "y", "z"]
     raw_axes = [f"{a} raw" for a in axes]
-    _send(rec, paths.imu("angular_velocity", "raw"), t_raw,
-          np.asarray(imu.angular_velocity)[keep_raw], raw_axes, RAW_AXIS_COLORS, style)
-    _send(rec, paths.imu("specific_force", "raw"), t_raw,
-          np.asarray(imu.linear_acceleration)[keep_raw], raw_axes, RAW_AXIS_COLORS, style)
+    raw_of = {"angular_velocity": imu.angular_velocity,
+              "specific_force": imu.linear_acceleration}
     filtered = {"angular_velocity": sig.omega, "angular_acceleration": sig.omega_dot,
                 "specific_force": sig.specific_force}
     for signal, values in filtered.items():
+        raw = raw_of.get(signal)
+        r = None if raw is None else np.asarray(raw, dtype=np.float64)[keep_raw]
+        if shared and r is not None and values is not None:
+            _send(rec, paths.imu_signals(signal), sig.t_s[keep],
+                  np.column_stack([r, values[keep]]), raw_axes + axes,
+                  list(RAW_AXIS_COLORS) + list(AXIS_COLORS), style)
+            continue
+        if r is not None:
+            _send(rec, paths.imu(signal, "raw"), t_raw, r, raw_axes, RAW_AXIS_COLORS, style)
         if values is not None:
             _send(rec, paths.imu(signal, "filtered"), sig.t_s[keep], values[keep], axes,
                   AXIS_COLORS, style)
@@ -238,10 +256,13 @@ def log_holdout_marker(rec: rr.RecordingStream, start_s: float | None,
     """Text events where the identification part starts (the log's first conditioned sample,
     at ``start_s``) and where the held-out part starts (``holdout_s``; None: not in this span
     or no held-out part) [s]."""
-    for t, text in ((start_s, "identification part starts"), (holdout_s, "held-out part starts")):
-        if t is not None:
-            rec.send_columns(
-                paths.EVENTS,
-                indexes=[rr.TimeColumn("time", duration=np.array([t], dtype=np.float64))],
-                columns=rr.TextLog.columns(text=[text], level=["INFO"]),
-            )
+    events = [(t, text) for t, text in ((start_s, "identification part starts"),
+                                        (holdout_s, "held-out part starts")) if t is not None]
+    if events:  # one chunk for both (each chunk carries its own schema)
+        rec.send_columns(
+            paths.EVENTS,
+            indexes=[rr.TimeColumn("time", duration=np.array([t for t, _ in events],
+                                                             dtype=np.float64))],
+            columns=rr.TextLog.columns(text=[text for _, text in events],
+                                       level=["INFO"] * len(events)),
+        )
