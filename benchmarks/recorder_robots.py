@@ -43,6 +43,8 @@ ROBOTS: dict[str, Path | None] = {
     "aliengo (pybullet_data)": _PB / "aliengo/aliengo.urdf",
     "laikago (pybullet_data)": _PB / "laikago/laikago_toes_zup.urdf",
     "mini_cheetah (pybullet_data)": _PB / "mini_cheetah/mini_cheetah.urdf",
+    "spirit40 (pybullet_data)": _PB / "quadruped/spirit40.urdf",
+    "vision60 (pybullet_data)": _PB / "quadruped/vision60.urdf",
     "go1": _UNITREE / "go1.urdf",
     "go2": _UNITREE / "go2_description.urdf",
     "aliengo": _UNITREE / "aliengo.urdf",
