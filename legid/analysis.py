@@ -88,6 +88,8 @@ class Setup:
             towards: the ``prior_urdf``'s, or the model's; None when ``consistent`` is not run.
         ablated: what of the body's measured motion an ablation leaves out of the model while
             the body moves (e.g. "the body's rotation (`rotation`)"), or None.
+        torque_noise: (J,) expected RMS [N·m] of each joint's torque-sensor noise after its
+            filter, in ``joint_names`` order (``legid.torque_noise``); empty: not known.
     """
 
     log: LogFacts
@@ -110,6 +112,7 @@ class Setup:
     joint_settings: tuple[FilterSettings, ...] = ()
     prior: Mapping[str, float] | None = None
     ablated: str | None = None
+    torque_noise: tuple[float, ...] = ()
 
     @property
     def source(self) -> str:
@@ -180,6 +183,9 @@ class LimbAnalysis:
             (N, n) torque [N·m] predicted on every sample of the log; else None.
         torque_rms_all: (n,) RMS of the measured torque on every held-out sample [N·m] (scale of
             ``holdout_rms_all``), or None.
+        torque_noise_floor: (n,) expected RMS [N·m] of the torque-sensor noise after each
+            joint's filter: no parameters' held-out error goes below it on average
+            (``legid.torque_noise``), or None when not known.
     """
 
     dynamics: LimbDynamics
@@ -191,6 +197,7 @@ class LimbAnalysis:
     predictions: Mapping[str, FloatArray] | None = None
     torque_rms_all: FloatArray | None = None
     joint_moving_fraction: FloatArray | None = None
+    torque_noise_floor: FloatArray | None = None
 
     @property
     def limb(self) -> Limb:

@@ -152,6 +152,7 @@ def _limb_document(limb: LimbAnalysis) -> dict[str, Any]:
         "unidentifiable": list(base.unidentifiable),
         "torque_rms_holdout": _floats(limb.torque_rms),
         "torque_rms_holdout_all": _floats(limb.torque_rms_all),
+        "torque_noise_floor": _floats(limb.torque_noise_floor),
         "samples_used": _floats(limb.joint_moving_fraction),
         "methods": methods,
     }

@@ -26,6 +26,8 @@ from legid.methods import METHODS, SolveContext, forms, solve_all
 from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
 from legid.regressors import DEFAULT_WINDOW_S, window_boundaries
 from legid.sample_selection import Levels, SelectionLevel, usable_samples
+from legid.signals import FilterSettings
+from legid.torque_noise import at_noise_floor, floor_warning
 from legid.variant_rows import ShiftedRows, Variant
 
 FloatArray = NDArray[np.float64]
@@ -327,7 +329,20 @@ class LimbIdentifier:
             moving_fraction=float(np.mean(self._moving)) / max(1, setup.n_samples),
             joint_moving_fraction=self._moving / max(1, setup.n_samples),
             warnings=tuple(self.warnings), torque_rms_all=torque_rms_all,
+            torque_noise_floor=self.noise_floor(),
         )
+
+    def noise_floor(self) -> FloatArray | None:
+        """(n,) expected RMS [N·m] of the torque-sensor noise after each joint's filter
+        (``Setup.torque_noise``), or None when the log does not say."""
+        if not self.setup.torque_noise:
+            return None
+        return np.array([self.setup.torque_noise[c] for c in self.dynamics.columns])
+
+    def joint_filter(self, k: int) -> FilterSettings:
+        """The filter of the limb's ``k``-th joint's q and τ."""
+        c = self.dynamics.columns[k]
+        return self.setup.joint_settings[c] if self.setup.joint_settings else self.setup.settings
 
     def _holdout_rms(self) -> tuple[FloatArray | None, dict[str, FloatArray]]:
         if self.setup.n_identification >= self.setup.n_samples:
@@ -339,12 +354,20 @@ class LimbIdentifier:
             return None, {}
         torque_rms = np.sqrt(self._tau_sq / self._n_holdout)
         errors = {m: np.sqrt(e / self._n_holdout) for m, e in self._error_sq.items()}
+        floor = self.noise_floor()
+        at_floor: dict[str, list[str]] = {}
         for name, error in errors.items():
-            poor = [
-                f"{joint} {100 * e / r:.0f}%"
-                for joint, e, r in zip(self.limb.joints, error, torque_rms, strict=True)
-                if r > 0 and e > POOR_HOLDOUT_FRACTION * r
-            ]
+            poor = []
+            for k, (joint, e, r) in enumerate(zip(self.limb.joints, error, torque_rms,
+                                                   strict=True)):
+                if not (r > 0 and e > POOR_HOLDOUT_FRACTION * r):
+                    continue
+                if floor is not None and at_noise_floor(
+                        float(e), float(r), float(floor[k]), int(self._n_holdout[k]),
+                        self.joint_filter(k), self.setup.rate_hz, POOR_HOLDOUT_FRACTION):
+                    at_floor.setdefault(joint, []).append(f"{name} {100 * e / r:.0f}%")
+                else:
+                    poor.append(f"{joint} {100 * e / r:.0f}%")
             if poor and self.setup.ablated is not None:
                 self.warnings.append(
                     f"{name} predicts the held-out torques poorly ({', '.join(poor)} of their "
@@ -357,6 +380,9 @@ class LimbIdentifier:
                     "RMS): the identification part does not excite what the held-out part "
                     "needs; record a longer or richer log"
                 )
+        if at_floor:
+            assert floor is not None
+            self.warnings.append(floor_warning(at_floor, self.limb.joints, torque_rms, floor))
         return torque_rms, errors
 
 

@@ -43,6 +43,7 @@ from legid.setup import (
 )
 from legid.streaming import StreamedBlocks, streams
 from legid.survey import Survey
+from legid.torque_noise import torque_noise_floor
 from legid.whole_log import WholeLogBlocks
 
 
@@ -175,6 +176,7 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
         ablated=ablated_motion(survey.rotation, options, n_identification,
                                signals.omega is not None),
         joint_settings=signals.joint_settings,
+        torque_noise=torque_noise_floor(first.recording, signals),
     )
     levels = selection_levels(survey, setup)
     every_levels = every_joint_levels(survey, setup)
