@@ -65,6 +65,9 @@ ROBOTS: dict[str, Path] = {
 COVERAGE_TARGET = 0.95
 HOLDOUT_TARGET = 0.03
 SIGMAS = 3.0
+#: A held-out miss is marked as the noise floor's when the worst joint's filtered torque-sensor
+#: noise (``limbs.<limb>.torque_noise_floor``) is at least this share of its error.
+FLOOR_SHARE = 0.7
 MARK = "<!-- bench_robots -->"
 
 
@@ -78,6 +81,7 @@ class LimbRow:
     compared: int  # base parameters with a truth and a finite estimate and σ
     holdout_moving: float  # worst joint, fraction of its torque RMS
     holdout_all: float
+    floor: float = math.nan  # that joint's filtered torque-sensor noise, fraction of its RMS
 
 
 @dataclass
@@ -116,8 +120,14 @@ def _limb_rows(document: dict[str, object]) -> list[LimbRow]:
             values = [v for v in (entry.get(key) or []) if v is not None]
             return float(max(values)) if values else math.nan
 
+        moving = [math.nan if v is None else v for v in direct.get("holdout_relative") or []]
+        noise = [math.nan if n is None or r is None or r <= 0 else n / r for n, r in
+                 zip(limb.get("torque_noise_floor") or [], limb["torque_rms_holdout"] or [],
+                     strict=False)]
+        floor = (noise[int(np.nanargmax(moving))] if moving and noise
+                 and np.isfinite(moving).any() else math.nan)
         rows.append(LimbRow(name, len(limb["base_parameters"]), covered, int(ok.sum()),
-                            worst("holdout_relative"), worst("holdout_relative_all")))
+                            worst("holdout_relative"), worst("holdout_relative_all"), floor))
     return rows
 
 
@@ -160,7 +170,9 @@ def table(runs: list[RobotRun], duration_s: float, seeds: list[int]) -> str:
         "`legid-analyze LOG --json OUT --no-rrd`. *coverage*: direct's base parameters with "
         f"|estimate − truth| ≤ {SIGMAS:g}σ (target ≥ {COVERAGE_TARGET:.0%}); *held-out*: worst "
         "joint's held-out torque RMS error in % of its torque RMS, on the moving samples "
-        f"(target ≤ {HOLDOUT_TARGET:.0%}) and on every held-out sample.",
+        f"(target ≤ {HOLDOUT_TARGET:.0%}) and on every held-out sample; *noise floor*: that "
+        "joint's filtered torque-sensor noise in % of its torque RMS, where it is at least "
+        f"{FLOOR_SHARE:.0%} of the error (no parameters predict the held-out torque better).",
         "",
         "| robot | seed | limb | base parameters | direct coverage | held-out (moving) | "
         "held-out (all) | targets |",
@@ -173,10 +185,14 @@ def table(runs: list[RobotRun], duration_s: float, seeds: list[int]) -> str:
         for limb in r.limbs:
             cov = limb.covered / limb.compared if limb.compared else math.nan
             met = (cov >= COVERAGE_TARGET and limb.holdout_moving <= HOLDOUT_TARGET)
+            verdict = "met" if met else "**missed**"
+            at_floor = limb.floor >= FLOOR_SHARE * limb.holdout_moving
+            if limb.holdout_moving > HOLDOUT_TARGET and at_floor:
+                verdict += f" (noise floor {_pct(limb.floor)})"
             lines.append(
                 f"| {r.robot} | {r.seed} | {limb.limb} | {limb.n_base} | "
                 f"{limb.covered}/{limb.compared} ({_pct(cov)}) | {_pct(limb.holdout_moving)} | "
-                f"{_pct(limb.holdout_all)} | {'met' if met else '**missed**'} |")
+                f"{_pct(limb.holdout_all)} | {verdict} |")
     done = [r for r in runs if not r.failure]
     if done:
         covered = sum(limb.covered for r in done for limb in r.limbs)
