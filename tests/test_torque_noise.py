@@ -112,3 +112,20 @@ def test_a_light_knees_held_out_error_is_called_the_sensor_noise_floor(
         notes = " | ".join(limb.warnings)
         assert f"noise floor on {knee} (direct" in notes, notes
         assert "poorly" not in notes, notes
+
+
+def test_a_heavy_robots_floor_is_small_and_blames_nothing() -> None:
+    """paper16's shipped realistic log: the same sensor σ comes back (4 s of 4th differences:
+    ~3 % spread, 3σ allowed) and its joints' torques dwarf the floor: no floor warning."""
+    log = Path(__file__).resolve().parents[1] / "recordings" / "paper16_hang_realistic.mcap"
+    analysis = analyze(log, AnalysisOptions(methods=("direct",)))
+    setup = analysis.setup
+    for limb in analysis.limbs.values():
+        assert limb.torque_noise_floor is not None and limb.torque_rms is not None
+        gain = np.array([smoothing_gain(setup.joint_settings[c] if setup.joint_settings
+                                        else setup.settings, setup.rate_hz)
+                         for c in limb.dynamics.columns])
+        np.testing.assert_allclose(limb.torque_noise_floor / gain,
+                                   PROFILES["realistic"].torque_noise, rtol=0.08)
+        assert np.all(limb.torque_noise_floor < 0.01 * limb.torque_rms)
+    assert not [w for w in analysis.warnings if "noise floor" in w]
