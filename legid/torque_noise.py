@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from legid.recording import Recording
 from legid.signals import ConditionedSignals, FilterSettings, smooth
-from legid.signals.bandwidth import estimate_noise_std
+from legid.signals.bandwidth import MIN_SAMPLES, estimate_noise_std
 
 FloatArray = NDArray[np.float64]
 
@@ -67,9 +67,12 @@ def torque_noise_floor(recording: Recording, signals: ConditionedSignals) -> tup
     joints = recording.joints
     if joints.effort is None:
         return ()
-    effort = np.asarray(joints.effort, dtype=np.float64)
     columns = [list(joints.names).index(name) for name in signals.joint_names]
-    sigma = estimate_noise_std(effort[:, columns])
+    effort = np.asarray(joints.effort, dtype=np.float64)[:, columns]
+    effort = effort[np.isfinite(effort).all(axis=1)]  # rows the conditioning left out, if any
+    if effort.shape[0] < MIN_SAMPLES:
+        return ()
+    sigma = estimate_noise_std(effort)
     return tuple(float(sigma[c]) * smoothing_gain(signals.joint_filter(c), signals.rate_hz)
                  for c in range(len(signals.joint_names)))
 
