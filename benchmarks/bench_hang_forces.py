@@ -9,7 +9,9 @@ leaves. Run the analyzer of another checkout by setting ``PYTHONPATH`` to it (th
 written by the recorder of the checkout that runs this script unless ``--logs`` names a folder
 holding them from an earlier run).
 
-    python -m benchmarks.bench_hang_forces [--robot solo12] [--seeds 1 2 3] [--logs DIR]
+    python -m benchmarks.bench_hang_forces [--quick] [--robot solo12] [--seeds 1 2 3] [--logs DIR]
+
+``--quick``: hang seed 1 only (``python -m benchmarks --quick`` runs it so).
 """
 
 from __future__ import annotations
@@ -52,7 +54,9 @@ def main() -> None:
     parser.add_argument("--robot", default="solo12")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     parser.add_argument("--logs", type=Path, help="folder for (or with) trot.mcap, hang<seed>.mcap")
+    parser.add_argument("--quick", action="store_true", help="hang seed 1 only")
     args = parser.parse_args()
+    seeds = [1] if args.quick else args.seeds
     urdf = ROBOTS[args.robot]
     weight = _mass(urdf) * GRAVITY
     with tempfile.TemporaryDirectory() as tmp_name:
@@ -63,10 +67,14 @@ def main() -> None:
         if not trot.is_file():
             record(ScenarioConfig(scenario="trot", profile="realistic", duration_s=20.0,
                                   urdf=urdf), trot, force=True)
+        print(f"## Contact forces from hang seeds (`benchmarks/bench_hang_forces.py`)\n\n"
+              f"{args.robot}: worst foot's vertical RMS error on one 20 s realistic trot "
+              "(seed 1), as a share of m·g / 4, from each 20 s realistic hang's eb parameters; "
+              "the floor: the true base parameters.\n")
         print(f"| {args.robot} hang seed | " + " | ".join(("FL", "FR", "HL", "HR"))
               + " | worst | truth's floor, worst |")
         print("|---|---:|---:|---:|---:|---:|---:|")
-        for seed in args.seeds:
+        for seed in seeds:
             hang = logs / f"hang{seed}.mcap"
             if not hang.is_file():
                 record(ScenarioConfig(scenario="hang", profile="realistic", duration_s=20.0,
