@@ -79,6 +79,16 @@ class Span:
         """The messages stamped ``t_ns`` to log (inside the window, thinned)."""
         return self.display.rows(t_ns, window=self.window, rate_hz=rate_hz)
 
+    def raw_rows_beside_signals(self, t_ns: NDArray[np.int64]) -> tuple[IntArray, bool]:
+        """The messages stamped ``t_ns`` to log beside the conditioned rows, and whether they
+        are the same instants (every kept conditioned stamp is a message stamp: raw and
+        filtered can then share one entity and time column); else :meth:`raw_rows`."""
+        kept = self.signals.t_ns[self.signal_rows()]
+        at = np.searchsorted(t_ns, kept)
+        shared = bool(np.all(at < t_ns.shape[0])
+                      and np.array_equal(t_ns[np.minimum(at, t_ns.shape[0] - 1)], kept))
+        return (at, True) if shared else (self.raw_rows(t_ns), False)
+
     def seconds(self, t_ns: NDArray[np.int64]) -> FloatArray:
         """Stamps [ns] as the ``time`` timeline (seconds since the log's first joint stamp)."""
         return np.asarray((np.asarray(t_ns) - self.display.t0_ns) * 1e-9, dtype=np.float64)
@@ -140,11 +150,7 @@ def log_joint_signals(
     raw_of = {"q": q_raw, "dq": dq_raw, "ddq": ddq_raw}
     filtered_of = {"q": sig.q, "dq": sig.dq, "ddq": sig.ddq}
     keep = span.signal_rows()
-    at = np.searchsorted(raw.t_ns, sig.t_ns[keep])
-    shared = bool(np.all(at < raw.t_ns.shape[0])
-                  and np.array_equal(raw.t_ns[np.minimum(at, raw.t_ns.shape[0] - 1)],
-                                     sig.t_ns[keep]))
-    keep_raw = at if shared else span.raw_rows(raw.t_ns)
+    keep_raw, shared = span.raw_rows_beside_signals(raw.t_ns)
     for limb_name, limb_joints in limbs.items():
         joints = list(limb_joints)
         n = len(joints)
@@ -200,11 +206,7 @@ def log_imu(rec: rr.RecordingStream, span: Span, style: bool = True) -> None:
     if imu is None:
         return
     keep = span.signal_rows()
-    at = np.searchsorted(imu.t_ns, sig.t_ns[keep])
-    shared = bool(np.all(at < imu.t_ns.shape[0])
-                  and np.array_equal(imu.t_ns[np.minimum(at, imu.t_ns.shape[0] - 1)],
-                                     sig.t_ns[keep]))
-    keep_raw = at if shared else span.raw_rows(imu.t_ns)
+    keep_raw, shared = span.raw_rows_beside_signals(imu.t_ns)
     t_raw = span.seconds(imu.t_ns)[keep_raw]
     axes = ["x", "y", "z"]
     raw_axes = [f"{a} raw" for a in axes]
