@@ -83,12 +83,16 @@ def test_the_writer_ends_with_its_parent(realistic_hang: Path, tmp_path: Path, s
                                          ) -> None:
     """Killed while the child writes: no child survives, no temporary and no output is left."""
     out = tmp_path / "out.rrd"
-    run = subprocess.Popen(_command(realistic_hang, out, "--json", str(tmp_path / "o.json")),
+    # Every method on one process: the limbs take seconds after the writer starts (with the
+    # defaults the identification can end before the signal arrives on a loaded machine).
+    run = subprocess.Popen(_command(realistic_hang, out, "--json", str(tmp_path / "o.json"),
+                                    "--methods", "all", "--jobs", "1"),
                            env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 300
     children: set[int] = set()
     while time.monotonic() < deadline and run.poll() is None:
-        if any(p.name.endswith(".tmp") for p in tmp_path.iterdir()):
+        if any(p.name.startswith(f".{out.name}.") and p.name.endswith(".tmp")
+               for p in tmp_path.iterdir()):
             children = _children(run.pid)
             if children:
                 break
