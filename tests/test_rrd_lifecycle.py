@@ -27,6 +27,12 @@ def _env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(ROOT), "RERUN_ANALYTICS": "0"}
 
 
+def _default_interrupt() -> None:
+    """In the child before exec: Ctrl-C's default action. A shell starts background commands
+    with SIGINT ignored and children inherit that, so the command would (rightly) ignore it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _children(pid: int) -> set[int]:
     found: set[int] = set()
     for task in Path(f"/proc/{pid}/task").iterdir():
@@ -83,11 +89,9 @@ def test_the_writer_ends_with_its_parent(realistic_hang: Path, tmp_path: Path, s
                                          ) -> None:
     """Killed while the child writes: no child survives, no temporary and no output is left."""
     out = tmp_path / "out.rrd"
-    # Every method on one process: the limbs take seconds after the writer starts (with the
-    # defaults the identification can end before the signal arrives on a loaded machine).
-    run = subprocess.Popen(_command(realistic_hang, out, "--json", str(tmp_path / "o.json"),
-                                    "--methods", "all", "--jobs", "1"),
-                           env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    run = subprocess.Popen(_command(realistic_hang, out, "--json", str(tmp_path / "o.json")),
+                           env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                           preexec_fn=_default_interrupt)
     deadline = time.monotonic() + 300
     children: set[int] = set()
     while time.monotonic() < deadline and run.poll() is None:
