@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from recorder.rotations import rpy_to_matrix
+
 Vec3 = tuple[float, float, float]
 
 TOTAL_MASS = 136.68  # [kg] paper §4
@@ -100,21 +102,11 @@ BODY = LinkDesign(
 )
 
 
-def rotation_rpy(rpy: Vec3) -> NDArray[np.float64]:
-    """(3, 3) rotation R = Rz(yaw)·Ry(pitch)·Rx(roll), URDF's convention."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return rz @ ry @ rx
-
-
 def box_inertia(link: LinkDesign, *, mirror: bool) -> NDArray[np.float64]:
     """(3, 3) inertia about the COM [kg·m²] in the link frame; ``mirror`` reflects y -> -y."""
     a, b, c = link.box
     principal = link.mass / 12.0 * np.diag([b * b + c * c, a * a + c * c, a * a + b * b])
-    rot = rotation_rpy(link.rpy)
+    rot = rpy_to_matrix(np.asarray(link.rpy, dtype=np.float64))
     inertia = rot @ principal @ rot.T
     if mirror:
         s = np.diag([1.0, -1.0, 1.0])
