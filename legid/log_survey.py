@@ -143,17 +143,16 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
     survey = Survey(equations, options, source.rate_hz, source.block_samples)
     for block, reader_warnings in source.survey_blocks():
         survey.add(block, reader_warnings)
+    n = survey.n_samples
+    n_identification = identification_samples(n, options, str(path))
     still_warnings: list[str] = []
     if options.use_imu and signals.specific_force is not None and options.still_body != "off":
-        n_id = identification_samples(survey.n_samples, options, str(path))
-        body = BodyMotion.of(survey, n_id)
+        body = BodyMotion.of(survey, n_identification)
         if options.still_body == "on" or body.is_still():
             motion, still_warnings = still_motion(body, asked=options.still_body == "on")
             equations = {name: LimbDynamics(e.regressor, motion, signals.joint_names)
                          for name, e in equations.items()}
             survey.use_still_body(equations, motion)
-    n = survey.n_samples
-    n_identification = identification_samples(n, options, str(path))
     if source.whole is not None:
         t_s = source.whole.signals.t_s
         duration_s = float(t_s[-1] - t_s[0]) if n > 1 else 0.0
