@@ -17,6 +17,7 @@ import numpy as np
 
 from legid.limb_dynamics import MotionPolicy
 from legid.sampling import rotation_spread
+from legid.schema import STANDARD_GRAVITY
 from legid.survey import Survey
 
 #: Largest spread (RMS about the mean) of the filtered gyro [rad/s] of a still body. A MEMS
@@ -30,6 +31,10 @@ STILL_GYRO_MEAN_RAD_S = 0.2
 #: [m/s²] of a still body: 0.5 % of g. The filtered accelerometer noise is ~0.01 m/s²; a shaken
 #: or walking body exceeds 0.5 m/s².
 STILL_FORCE_SPREAD_M_S2 = 0.05
+#: Relative difference between a still body's mean specific force and standard gravity above
+#: which the accelerometer's units or scale are suspect (local g varies by 0.5 %, a residual
+#: MEMS bias by 0.1 %).
+GRAVITY_MISMATCH = 0.02
 
 
 @dataclass(frozen=True)
@@ -76,6 +81,11 @@ def still_motion(motion: BodyMotion, *, asked: bool) -> tuple[MotionPolicy, list
     """ω = ω̇ = 0 and the specific force the whole log's mean; with a warning when the body was
     said to be still (``asked``, ``still_body="on"``) but the IMU shows it moving."""
     warnings = []
+    magnitude = float(np.linalg.norm(motion.force_mean))
+    if abs(magnitude - STANDARD_GRAVITY) > GRAVITY_MISMATCH * STANDARD_GRAVITY:
+        warnings.append(f"the still body's mean specific force is {magnitude:.4g} m/s², not "
+                        f"g ≈ {STANDARD_GRAVITY:.4g}: check the accelerometer's units (m/s²) "
+                        "and scale; the gravity load is taken as measured")
     if asked and not motion.is_still():
         warnings.append(f"`still_body` was asked, but the IMU shows motion ({motion.describe()})"
                         ": the model leaves the body's motion out")
@@ -83,6 +93,7 @@ def still_motion(motion: BodyMotion, *, asked: bool) -> tuple[MotionPolicy, list
 
 
 __all__ = [
+    "GRAVITY_MISMATCH",
     "STILL_FORCE_SPREAD_M_S2",
     "STILL_GYRO_MEAN_RAD_S",
     "STILL_GYRO_SPREAD_RAD_S",

@@ -18,6 +18,7 @@ from legid import AnalysisOptions, analyze
 from legid.cli import run
 from legid.errors import OptionError
 from legid.json_output import to_document
+from legid.still_body import BodyMotion, still_motion
 from legid.terminal import format_setup
 from recorder.config import ShakeMotion
 from recorder.scenarios import ScenarioConfig
@@ -108,3 +109,18 @@ def test_the_option_takes_auto_on_off(tmp_path: Path, capsys: pytest.CaptureFixt
     assert "--still-body" in capsys.readouterr().err
     with pytest.raises(OptionError, match="still_body"):
         AnalysisOptions(still_body=True).validate()  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("force", "warned"), [((0.0, 0.0, 9.81), False),
+                                               ((0.05, -0.03, 9.80), False),
+                                               ((0.0, 0.0, 1.0), True),  # in g, not m/s²
+                                               ((0.0, 0.0, 0.0), True)])  # a dead sensor
+def test_a_still_body_whose_accelerometer_does_not_read_g_is_warned_of(
+        force: tuple[float, float, float], warned: bool) -> None:
+    """A body at rest measures |specific force| = g: anything else is the sensor's units or
+    scale, said in one line."""
+    motion = BodyMotion(gyro_spread=0.0, gyro_mean=0.0, force_mean=np.array(force),
+                        force_spread=0.0)
+    policy, warnings = still_motion(motion, asked=False)
+    assert policy.still and np.array_equal(policy.up_in_imu, np.array(force))
+    assert any("accelerometer's units" in w for w in warnings) is warned
