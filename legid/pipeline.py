@@ -15,7 +15,6 @@ import os
 from collections.abc import Callable
 
 from legid.analysis import Analysis, Conditioned, LimbAnalysis, Setup
-from legid.limb_identification import with_predictions
 from legid.log_survey import BlockSource, identifiers, survey_log
 from legid.options import AnalysisOptions
 
@@ -39,8 +38,8 @@ def analyze(
         on_limb: called with each limb's analysis as soon as it is done.
         on_setup: called once the setup is fixed (the log read, the samples counted), before
             any limb is identified, for a whole log and a streamed one alike (progress).
-        jobs: processes for the limbs of a whole log (``legid.limb_parallel``; None: the
-            cores, 1: this one). The results do not depend on it.
+        jobs: processes for the limbs (``legid.limb_parallel``; None: the cores, 1: this
+            one). The results do not depend on it.
     Raises:
         RecordingError, ModelError, SignalError, IdentificationError, OptionError: with a
             one-line message saying what was expected, what was found and what to do.
@@ -58,23 +57,19 @@ def analyze(
     limb_identifiers = identifiers(log, keep_rows=options.keep_predictions and whole is not None)
     warnings = list(log.warnings)
     results: dict[str, LimbAnalysis] = {}
-    if whole is not None and limb_identifiers:
-        from legid.limb_parallel import whole_log_limbs
-        from legid.parallel import default_jobs
-
-        block = next(iter(log.blocks()))  # a whole log is one block
-        for analysis in whole_log_limbs(block, limb_identifiers, jobs=jobs or default_jobs(),
-                                        predictions=options.keep_predictions):
-            _collect(analysis, results, warnings, on_limb)
+    if not limb_identifiers:
         return Analysis(setup, results, tuple(warnings), whole)
-    for block in log.blocks() if limb_identifiers else ():
-        for identifier in limb_identifiers:
-            identifier.feed(block)
-            if block.last:  # a whole log: limb by limb, so that on_limb overlaps the next
-                analysis = identifier.result()
-                if options.keep_predictions and whole is not None:
-                    analysis = with_predictions(analysis, block, identifier.cache)
-                _collect(analysis, results, warnings, on_limb)
+    from legid.limb_parallel import streamed_limbs, whole_log_limbs
+    from legid.parallel import default_jobs
+
+    if whole is not None:
+        block = next(iter(log.blocks()))  # a whole log is one block
+        analyses = whole_log_limbs(block, limb_identifiers, jobs=jobs or default_jobs(),
+                                   predictions=options.keep_predictions)
+    else:
+        analyses = streamed_limbs(log.blocks, limb_identifiers, jobs=jobs or default_jobs())
+    for analysis in analyses:
+        _collect(analysis, results, warnings, on_limb)
     return Analysis(setup, results, tuple(warnings), whole)
 
 
