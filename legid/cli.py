@@ -19,7 +19,7 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from legid import _blas  # noqa: F401  (before numpy)
+from legid import _allocator, _blas  # noqa: F401  (before numpy)
 from legid.command import OutputRequest, analyze_log
 from legid.command_errors import EXIT_OK, run_guarded
 from legid.errors import LegidError, OutputError, UsageError

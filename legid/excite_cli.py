@@ -16,7 +16,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from legid import _blas  # noqa: F401  (before numpy)
+from legid import _allocator, _blas  # noqa: F401  (before numpy)
 from legid.command_errors import EXIT_OK, run_guarded
 from legid.errors import UsageError
 

@@ -7,7 +7,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from legid import _blas  # noqa: F401  (before numpy)
+from legid import _allocator, _blas  # noqa: F401  (before numpy)
 from legid.cli import FLAGS, _imu_bias_std, in_flags
 from legid.command_errors import EXIT_OK, run_guarded
 from legid.errors import LegidError, OutputError, UsageError

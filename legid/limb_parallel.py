@@ -92,7 +92,7 @@ def _portable(error: BaseException) -> BaseException:
     try:
         pickle.loads(pickle.dumps(error))
         return error
-    except Exception:  # noqa: BLE001 - any failure to round-trip
+    except Exception:  # any failure to round-trip
         return RuntimeError(f"{type(error).__name__}: {error}")
 
 
@@ -120,7 +120,7 @@ def _serve(worker: int, indices: list[int]) -> None:
             for index in indices:
                 limb_identifiers[index].feed(block)
         reply = ("ok", [limb_identifiers[index].result() for index in indices])
-    except BaseException as error:  # noqa: BLE001 - handed to the parent, which raises it
+    except BaseException as error:  # handed to the parent, which raises it
         reply = ("error", _portable(error))
     conn.send(reply)
     if FEED_FROM_PARENT and reply[0] == "error":

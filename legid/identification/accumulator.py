@@ -94,6 +94,41 @@ def merge_factors(factors: FloatArray) -> FloatArray:
     return _triangular(stacked)
 
 
+def _updated_factor(factor: FloatArray, rows: FloatArray, gram: FloatArray,
+                    support: NDArray[np.bool_]) -> FloatArray:
+    """The (k, k) factor of ``[factor; rows]`` (``rows`` (m, k), ``gram`` its ``rowsᵀ rows``),
+    on the columns of ``support`` only (the others are zero in every row so far: a joint's
+    equation has no term of the bodies outside its subtree), the rest zero.
+
+    Cholesky QR 2 of the stacked rows (Yamamoto et al. 2015) when they are well conditioned
+    (:data:`CHOLESKY_QR_MAX_CONDITION`), computed without stacking them: the Gram of the old
+    factor and of the new rows add, and the second pass multiplies each part by the first
+    factor's inverse. Else Householder on the stacked rows (:func:`_tall_factor`). Either is
+    the factor of the stacked rows to round-off, up to the signs of its rows."""
+    k = gram.shape[0]
+    cols = np.flatnonzero(support)
+    square = np.ix_(cols, cols)
+    old = factor[square]
+    out = np.zeros((k, k))
+    first, info = (None, 1) if rows.shape[0] + cols.size < 2 * cols.size else dpotrf(
+        gram[square] + old.T @ old, lower=0)
+    if info == 0:
+        rcond, info = dtrcon(first, norm="1", uplo="U")
+        if info == 0 and rcond * CHOLESKY_QR_MAX_CONDITION > 1.0:
+            inverse, info = dtrtri(first, lower=0)
+            if info == 0:
+                inverse = np.triu(inverse)
+                spread = np.zeros((k, cols.size))
+                spread[cols] = inverse  # rows' zero columns meet zero rows: exact
+                q_rows, q_old = rows @ spread, old @ inverse  # orthonormal up to ε·cond²
+                second, info = dpotrf(q_rows.T @ q_rows + q_old.T @ q_old, lower=0)
+                if info == 0:
+                    out[square] = second @ first
+                    return out
+    out[square] = _tall_factor(np.concatenate([old, rows[:, cols]]))
+    return out
+
+
 class LimbAccumulator:
     """Per-joint streaming state of ``W_b δ_b = Y`` for one limb.
 
@@ -128,8 +163,6 @@ class LimbAccumulator:
             self._block_rows = sys.maxsize
         self._support = np.zeros((n_joints, n_params + 1), dtype=bool)
         self._support[:, -1] = True  # the targets
-        #: Per joint: the support's columns, and their index of the (k, k) factor.
-        self._columns: list[tuple[NDArray[np.intp], tuple[NDArray[np.intp], ...]]] | None = None
         k = n_params + 1
         self._blocks: list[FloatArray] = []
         self._current = np.zeros((n_joints, k, k))
@@ -185,6 +218,9 @@ class LimbAccumulator:
                     f"{keep.shape}; pass the (N, n) selection of legid.sample_selection"
                 )
         N = W.shape[0]
+        if not self._batched and errors is None:
+            self._add_to_factor(W, y, keep)
+            return
         # [W_s | y_s] per joint, masked-out rows zero: one copy of the rows.
         aug = np.empty((n, N, p + 1))
         aug[:, :, :p] = np.transpose(W, (1, 0, 2))
@@ -222,7 +258,7 @@ class LimbAccumulator:
         while self._auto and (self._n_samples + N) > _AUTO_MAX_BLOCKS * self._block_rows:
             self._double_blocks()
         if not self._batched:
-            self._add_to_factor(aug)
+            self._add_augmented(aug)
             self._current_error = self._current_error + gram(0, N)
             self._n_samples += N
             self._joint_rows += N if keep is None else keep.sum(axis=0)
@@ -254,21 +290,42 @@ class LimbAccumulator:
         self._n_samples += N
         self._joint_rows += N if keep is None else keep.sum(axis=0)
 
-    def _add_to_factor(self, aug: FloatArray) -> None:
-        """Update the one factor (no batches) with ``aug`` (n, N, n_b + 1), each joint on the
-        columns that are not zero in every one of its rows so far (its support: a joint's
-        equation has no term of the bodies outside its subtree), which leaves the factor
-        exact (a zero column adds nothing) for fewer operations."""
-        k = aug.shape[2]
-        support = self._support | np.any(aug != 0.0, axis=1)
-        if self._columns is None or not np.array_equal(support, self._support):
-            self._columns = [(cols, np.ix_(cols, cols)) for cols in map(np.flatnonzero, support)]
-        self._support = support
-        for s, (cols, square) in enumerate(self._columns):
-            stacked = np.concatenate([self._current[s][square], aug[s][:, cols]])
-            factor = np.zeros((k, k))
-            factor[square] = _tall_factor(stacked)
-            self._current[s] = factor
+    def _add_to_factor(self, W: FloatArray, y: FloatArray, keep: NDArray[np.bool_] | None
+                       ) -> None:
+        """Update the one factor (no batches) with the rows ``W`` (N, n, n_b), targets ``y``
+        (N, n) and row mask ``keep`` (N, n) (None: every row), joint by joint: each joint's kept
+        rows are copied once, ``[W_s | y_s]``, and factored with the old factor on the joint's
+        support (:func:`_updated_factor`)."""
+        n, p = self.n_joints, self.n_params
+        counts = np.full(n, W.shape[0]) if keep is None else keep.sum(axis=0)
+        for s in range(n):
+            if counts[s] == 0:
+                continue
+            rows = np.empty((counts[s], p + 1))
+            if keep is None:
+                rows[:, :p], rows[:, p] = W[:, s], y[:, s]
+            else:
+                rows[:, :p], rows[:, p] = W[keep[:, s], s], y[keep[:, s], s]
+            gram = rows.T @ rows
+            diagonal = np.diagonal(gram)
+            if not np.all(np.isfinite(diagonal)) and not np.all(np.isfinite(rows)):
+                raise IdentificationError(
+                    "regressor rows or targets contain NaN or inf; trim or mask the samples "
+                    "where the signals are undefined (filter start-up, gaps) before identifying"
+                )
+            self._support[s] |= diagonal != 0.0
+            self._current[s] = _updated_factor(self._current[s], rows, gram, self._support[s])
+        self._n_samples += W.shape[0]
+        self._current_rows += W.shape[0]
+        self._joint_rows += counts
+
+    def _add_augmented(self, aug: FloatArray) -> None:
+        """Update the one factor with ``aug`` (n, N, n_b + 1), the rows with their error rows'
+        masks applied (the general path of :meth:`add`)."""
+        for s in range(self.n_joints):
+            gram = aug[s].T @ aug[s]
+            self._support[s] |= np.diagonal(gram) != 0.0
+            self._current[s] = _updated_factor(self._current[s], aug[s], gram, self._support[s])
         self._current_rows += aug.shape[1]
 
     def _double_blocks(self) -> None:
@@ -314,7 +371,6 @@ class LimbAccumulator:
             out._current_rows = out._n_samples = sum(p.n_samples for p in used)
             out._joint_rows = sum((p._joint_rows for p in used), out._joint_rows)
             out._support[:] = True
-            out._columns = None
             if errors and any(p.has_errors for p in used):
                 out._current_error = sum(p.batch_error_grams().sum(axis=0) for p in used)
                 out._has_errors = True
