@@ -186,19 +186,21 @@ class LimbIdentifier:
                 W_b = self._rows(block, idx, nominal)
             if idx.size == 0:
                 continue
-            errors = None
+            errors, error_samples = None, None
             if self.variance is not None:
-                errors = self._error_rows(block, idx, W_b)
-            nominal.accumulators["inverse_dynamics"].add(W_b, tau[idx], errors, mask=mask)
+                errors, error_samples = self._error_rows(block, idx, W_b)
+            nominal.accumulators["inverse_dynamics"].add(W_b, tau[idx], errors, mask=mask,
+                                                         error_samples=error_samples)
             self.shifted.add_inverse_dynamics(block, idx, W_b, tau[idx], mask)
 
-    def _error_rows(self, block: Block, idx: IntArray, W_kept: FloatArray) -> FloatArray:
+    def _error_rows(self, block: Block, idx: IntArray, W_kept: FloatArray
+                    ) -> tuple[FloatArray, IntArray]:
         """Error rows (see ``legid.encoder_noise.error_rows``) of the kept samples ``idx`` of one
-        chunk.
+        chunk, and which of them (indices into ``idx``) they belong to, the others' being zero.
 
         Their Gram ``Σ_k E_k E_kᵀ`` is a sum of a smooth function of the trajectory, so it is
-        evaluated on every :data:`ERROR_ROW_STRIDE`-th kept sample, scaled by √stride, the other
-        rows left zero; only the q̈ error is propagated (:data:`ERROR_VELOCITY_TERMS`).
+        evaluated on every :data:`ERROR_ROW_STRIDE`-th kept sample, scaled by √stride; only the
+        q̈ error is propagated (:data:`ERROR_VELOCITY_TERMS`).
         """
         encoder = self.setup.encoder
         assert encoder is not None and self.variance is not None
@@ -207,13 +209,12 @@ class LimbIdentifier:
         sub = idx[pick]
         q, dq, ddq, _ = self.dynamics.joint_signals(block.signals, sub)
         motion = self.dynamics.motion.motion(block.signals, sub)
-        out = np.zeros((*W_kept.shape, 2 * W_kept.shape[1]))
-        out[pick] = np.sqrt(stride) * error_rows(
+        rows = np.sqrt(stride) * error_rows(
             self.dynamics.regressor, self.dynamics.base, q, dq, ddq, motion, W_kept[pick],
             self.variance, encoder.gain[list(self.dynamics.columns)],
             velocity_terms=ERROR_VELOCITY_TERMS,
         )
-        return out
+        return rows, pick
 
     def _acceleration_free_spans(self, block: Block, moving: BoolArray
                                  ) -> tuple[list[slice], BoolArray]:

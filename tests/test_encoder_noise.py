@@ -17,6 +17,7 @@ from legid.encoder_noise import (
     derivative_noise_gain,
     quantization_step,
 )
+from legid.errors import IdentificationError
 from legid.identification import LimbAccumulator, solve_direct, solve_eb
 from legid.signals import FilterSettings, SavgolSettings, differentiate, smooth
 
@@ -193,3 +194,26 @@ def test_the_cheap_error_rows_match_the_full_ones(
     full = analyze(realistic_log, options).limbs["LF"].methods["direct"].result
     assert np.max(np.abs(cheap.estimates - full.estimates) / full.std_errors) < 0.05
     np.testing.assert_allclose(cheap.std_errors, full.std_errors, rtol=0.02)
+
+
+@pytest.mark.parametrize("batches", [True, False])
+def test_error_rows_of_some_samples_equal_the_rows_with_zeros(batches: bool) -> None:
+    """``error_samples``: the error rows of every 16th sample only, the rest implied zero, give
+    the error Grams of the full (N, n, p, m) array whose other rows are zero, masks included."""
+    rng = np.random.default_rng(4)
+    N, n, p, m = 1000, 3, 5, 2
+    W, y = rng.normal(size=(N, n, p)), rng.normal(size=(N, n))
+    mask = rng.random((N, n)) > 0.3
+    dense = np.zeros((N, n, p, m))
+    dense[::16] = rng.normal(size=dense[::16].shape)
+    full, sparse = LimbAccumulator(n, p, batches=batches), LimbAccumulator(n, p, batches=batches)
+    for rows in (slice(0, 100), slice(100, 613), slice(613, N)):
+        full.add(W[rows], y[rows], dense[rows], mask=mask[rows])
+        picked = np.flatnonzero(np.any(dense[rows] != 0.0, axis=(1, 2, 3)))
+        sparse.add(W[rows], y[rows], dense[rows][picked], mask=mask[rows],
+                   error_samples=picked)
+    np.testing.assert_array_equal(sparse.batch_error_grams(), full.batch_error_grams())
+    np.testing.assert_array_equal(sparse.batch_factors(), full.batch_factors())
+    assert np.any(full.batch_error_grams() != 0.0)
+    with pytest.raises(IdentificationError, match="increasing"):
+        sparse.add(W[:10], y[:10], dense[:2], error_samples=np.array([5, 3]))

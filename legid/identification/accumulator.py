@@ -189,7 +189,8 @@ class LimbAccumulator:
         return self._block_rows
 
     def add(self, W_b: FloatArray, Y: FloatArray, errors: FloatArray | None = None,
-            mask: NDArray[np.bool_] | None = None) -> None:
+            mask: NDArray[np.bool_] | None = None, *,
+            error_samples: NDArray[np.intp] | None = None) -> None:
         """Add a chunk of samples.
 
         Args:
@@ -200,6 +201,9 @@ class LimbAccumulator:
             mask: (N, n) which rows to use, joint s's at sample k where ``mask[k, s]`` (None:
                 every row). Masked-out rows (their values may be NaN) add nothing but still
                 count as samples of the batches.
+            error_samples: (M,) increasing samples of the chunk that ``errors`` (M, n, n_b, m)
+                are the error rows of, the others' being zero (None: ``errors`` has one per
+                sample).
         """
         W = np.asarray(W_b, dtype=np.float64)
         y = np.asarray(Y, dtype=np.float64)
@@ -235,21 +239,29 @@ class LimbAccumulator:
         if N == 0:
             return
         E = None
+        samples: NDArray[np.intp] = np.arange(N)
         if errors is not None:
             E = np.asarray(errors, dtype=np.float64)
-            if E.ndim != 4 or E.shape[:3] != (N, n, p) or not np.all(np.isfinite(E)):
+            if error_samples is not None:
+                samples = np.asarray(error_samples, dtype=np.intp)
+            M = samples.shape[0]
+            if (E.ndim != 4 or E.shape[:3] != (M, n, p) or not np.all(np.isfinite(E))
+                    or (M and (samples[0] < 0 or samples[-1] >= N
+                               or np.any(np.diff(samples) <= 0)))):
                 raise IdentificationError(
-                    f"expected finite error rows of shape ({N}, {n}, {p}, m), got {E.shape}; "
-                    "pass one error row per regressor row"
+                    f"expected finite error rows of shape ({M}, {n}, {p}, m) at increasing "
+                    f"samples of the chunk's {N}, got {E.shape}; pass one error row per "
+                    "regressor row, or the samples they belong to"
                 )
             if keep is not None and not keep.all():
-                E = np.where(keep[:, :, None, None], E, 0.0)
+                E = np.where(keep[samples, :, None, None], E, 0.0)
             self._has_errors = True
 
         def gram(lo: int, hi: int) -> FloatArray:
             if E is None or hi <= lo:
                 return np.zeros((n, p, p))
-            part = E[lo:hi]
+            a, b = np.searchsorted(samples, (lo, hi))
+            part = E[a:b]
             part = part[np.any(part != 0.0, axis=(1, 2, 3))]  # rows without error add nothing
             # (K, n, p, m) -> (n, p, K·m): one BLAS product per joint, Σ_k E_k E_kᵀ.
             flat = np.transpose(part, (1, 2, 0, 3)).reshape(n, p, -1)
