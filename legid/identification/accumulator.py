@@ -100,32 +100,35 @@ def _updated_factor(factor: FloatArray, rows: FloatArray, gram: FloatArray,
     on the columns of ``support`` only (the others are zero in every row so far: a joint's
     equation has no term of the bodies outside its subtree), the rest zero.
 
-    Cholesky QR 2 of the stacked rows (Yamamoto et al. 2015) when they are well conditioned
-    (:data:`CHOLESKY_QR_MAX_CONDITION`), computed without stacking them: the Gram of the old
-    factor and of the new rows add, and the second pass multiplies each part by the first
-    factor's inverse. Else Householder on the stacked rows (:func:`_tall_factor`). Either is
-    the factor of the stacked rows to round-off, up to the signs of its rows."""
+    Cholesky QR 2 (Yamamoto et al. 2015) of the stacked rows with their columns scaled to unit
+    norm, when the scaled rows are well conditioned (:data:`CHOLESKY_QR_MAX_CONDITION`; the
+    scaling brings a third of a limb's updates below it that were not), computed without
+    stacking them: the Grams of the old factor and of the new rows add, and the second pass
+    multiplies each part by the first factor's inverse. Else Householder on the stacked rows.
+    Either is the factor of the stacked rows to round-off, up to the signs of its rows."""
     k = gram.shape[0]
     cols = np.flatnonzero(support)
     square = np.ix_(cols, cols)
     old = factor[square]
     out = np.zeros((k, k))
-    first, info = (None, 1) if rows.shape[0] + cols.size < 2 * cols.size else dpotrf(
-        gram[square] + old.T @ old, lower=0)
-    if info == 0:
-        rcond, info = dtrcon(first, norm="1", uplo="U")
-        if info == 0 and rcond * CHOLESKY_QR_MAX_CONDITION > 1.0:
-            inverse, info = dtrtri(first, lower=0)
-            if info == 0:
-                inverse = np.triu(inverse)
-                spread = np.zeros((k, cols.size))
-                spread[cols] = inverse  # rows' zero columns meet zero rows: exact
-                q_rows, q_old = rows @ spread, old @ inverse  # orthonormal up to ε·cond²
-                second, info = dpotrf(q_rows.T @ q_rows + q_old.T @ q_old, lower=0)
+    if rows.shape[0] >= cols.size:
+        both = gram[square] + old.T @ old
+        norms = np.sqrt(np.diagonal(both))
+        if np.all(norms > 0.0) and np.all(np.isfinite(norms)):
+            first, info = dpotrf(both / np.outer(norms, norms), lower=0)
+            rcond, info = dtrcon(first, norm="1", uplo="U") if info == 0 else (0.0, info)
+            if info == 0 and rcond * CHOLESKY_QR_MAX_CONDITION > 1.0:
+                inverse, info = dtrtri(first, lower=0)
                 if info == 0:
-                    out[square] = second @ first
-                    return out
-    out[square] = _tall_factor(np.concatenate([old, rows[:, cols]]))
+                    inverse = np.triu(inverse) / norms[:, None]  # the scaling folded in
+                    spread = np.zeros((k, cols.size))
+                    spread[cols] = inverse  # rows' zero columns meet zero rows: exact
+                    q_rows, q_old = rows @ spread, old @ inverse  # orthonormal to ε·cond²
+                    second, info = dpotrf(q_rows.T @ q_rows + q_old.T @ q_old, lower=0)
+                    if info == 0:
+                        out[square] = (second @ first) * norms[None, :]
+                        return out
+    out[square] = _triangular(np.concatenate([old, rows[:, cols]]))
     return out
 
 
