@@ -1,4 +1,5 @@
-"""The accumulator without batches (``LimbAccumulator(batches=False)``, the IMU-bias re-runs'):
+"""The accumulator without batches (``LimbAccumulator(batches=False)``, the IMU-bias re-runs'),
+and the batched one's long batches:
 its factor gives the least-squares solution and residual of all rows, as numpy's ``lstsq``
 of the stacked rows does, with columns that are zero for some joints (a joint's equation has
 no term of the bodies outside its subtree), masks, chunks of any length, and pooling."""
@@ -62,3 +63,48 @@ def test_pooled_single_factor() -> None:
     for s, factor in enumerate(pooled.triangular_factors()):
         expected = np.linalg.lstsq(W[:, s], y[:, s], rcond=None)[0]
         assert np.allclose(_solution(factor)[0], expected, rtol=1e-10, atol=1e-12)
+
+
+def test_batched_factors_of_long_batches_solve_as_lstsq() -> None:
+    """The batched accumulator's factors of long batches (topped up across chunks): every
+    batch's factor, and their merge, give the least-squares solution of its rows; badly scaled
+    columns, a column that is zero in the first rows only and a nearly collinear pair
+    included."""
+    rng = np.random.default_rng(7)
+    n, p, N = 3, 8, 4000
+    W, y = _rows(rng, N, n, p)
+    W[:, :, 2] *= 1e4
+    W[:, :, 5] *= 1e-4
+    W[:1000, :, 7] = 0.0  # enters the support later
+    # Batch 1, joint 1: two columns nearly collinear (condition ~1e8: Householder).
+    W[700:1400, 1, 4] = 2.0 * W[700:1400, 1, 3] + 1e-8 * rng.normal(size=700)
+    mask = rng.random((N, n)) > 0.1
+    acc = LimbAccumulator(n, p, block_rows=700)
+    for lo, hi in ((0, 100), (100, 500), (500, 2900), (2900, N)):
+        acc.add(W[lo:hi], y[lo:hi], mask=mask[lo:hi])
+    factors = acc.batch_factors()
+    assert factors.shape[0] == 6  # 5 whole batches, the last 500 rows their own
+    bounds = [0, 700, 1400, 2100, 2800, 3500, N]
+    for b, factor in enumerate(factors):
+        rows = slice(bounds[b], bounds[b + 1])
+        for s in range(n):
+            keep = mask[rows, s]
+            Ws, ys = W[rows][keep, s], y[rows][keep, s]
+            used = np.any(Ws != 0.0, axis=0)
+            if (b, s) != (1, 1):
+                expected = np.linalg.lstsq(Ws[:, used], ys, rcond=None)[0]
+                R = factor[s][:, np.append(used, True)]
+                x = np.linalg.lstsq(R[:, :-1], R[:, -1], rcond=None)[0]
+                np.testing.assert_allclose(x, expected, rtol=1e-9, atol=1e-12)
+            gram = np.column_stack([Ws, ys]).T @ np.column_stack([Ws, ys])
+            np.testing.assert_allclose(factor[s].T @ factor[s], gram,
+                                       rtol=1e-10, atol=1e-10 * np.abs(gram).max())
+    for s, factor in enumerate(acc.triangular_factors()):
+        if s == 1:
+            continue  # batch 1's collinear columns: the Gram above is what holds
+        keep = mask[:, s]
+        used = np.any(W[keep, s] != 0.0, axis=0)
+        R = factor[:, np.append(used, True)]
+        x = np.linalg.lstsq(R[:, :-1], R[:, -1], rcond=None)[0]
+        expected = np.linalg.lstsq(W[keep, s][:, used], y[keep, s], rcond=None)[0]
+        np.testing.assert_allclose(x, expected, rtol=1e-9, atol=1e-12)

@@ -109,7 +109,7 @@ def _updated_factor(factor: FloatArray, rows: FloatArray, gram: FloatArray,
     k = gram.shape[0]
     cols = np.flatnonzero(support)
     square = np.ix_(cols, cols)
-    old = factor[square]
+    old = factor[:, cols]  # every row: a Householder factor's rows need not vanish off support
     out = np.zeros((k, k))
     if rows.shape[0] >= cols.size:
         both = gram[square] + old.T @ old
