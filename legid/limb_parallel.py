@@ -20,9 +20,7 @@ same order. Elsewhere than on Linux the limbs run here, one after the other.
 from __future__ import annotations
 
 import multiprocessing
-import os
 import pickle
-import signal
 from collections.abc import Callable, Iterable, Iterator
 from multiprocessing.connection import Connection
 from typing import Any
@@ -30,6 +28,7 @@ from typing import Any
 from legid.analysis import LimbAnalysis
 from legid.blocks import Block
 from legid.limb_identification import LimbIdentifier, with_predictions
+from legid.parallel import can_fork, worker_signals
 
 #: What the forked workers inherit: the block, the identifiers, keep the predictions.
 _TASK: tuple[Block, list[LimbIdentifier], bool] | None = None
@@ -53,17 +52,6 @@ def _limb(index: int) -> LimbAnalysis:
     return analysis
 
 
-def _worker_signals() -> None:
-    """In a worker: Ctrl-C is the parent's (it stops the workers), SIGTERM ends it."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
-def can_fork() -> bool:
-    """Whether the limbs can go to forked workers (Linux: fork is safe there)."""
-    return "fork" in multiprocessing.get_all_start_methods() and os.uname().sysname == "Linux"
-
-
 def whole_log_limbs(block: Block, limb_identifiers: list[LimbIdentifier], *, jobs: int,
                     predictions: bool) -> Iterator[LimbAnalysis]:
     """Each limb's analysis of the whole-log ``block``, in the order of ``limb_identifiers``,
@@ -76,7 +64,7 @@ def whole_log_limbs(block: Block, limb_identifiers: list[LimbIdentifier], *, job
             for index in range(len(limb_identifiers)):
                 yield _limb(index)
             return
-        pool = multiprocessing.get_context("fork").Pool(workers, initializer=_worker_signals)
+        pool = multiprocessing.get_context("fork").Pool(workers, initializer=worker_signals)
         try:
             yield from pool.imap(_limb, range(len(limb_identifiers)))
             pool.close()
@@ -107,7 +95,7 @@ def _blocks_from(conn: Connection) -> Iterator[Block]:
 def _serve(worker: int, indices: list[int]) -> None:
     """A streamed log's worker: feed its limbs every block, then send their analyses (or the
     error; the parent's blocks are then drained so that it never waits on this worker)."""
-    _worker_signals()
+    worker_signals()
     assert _STREAM is not None
     limb_identifiers, blocks, conns = _STREAM
     conn = conns[worker]

@@ -62,7 +62,7 @@ class BlockSource(Protocol):
     rate_hz: float
     velocity_convention: VelocityConvention
 
-    def survey_blocks(self) -> Iterator[tuple[Block, tuple[str, ...]]]: ...
+    def survey_blocks(self, jobs: int = 1) -> Iterator[tuple[Block, tuple[str, ...]]]: ...
 
     def identify_blocks(self, survey: Survey) -> Iterator[Block]: ...
 
@@ -117,8 +117,10 @@ class SurveyedLog:
         return source.identify_blocks(self.survey)
 
 
-def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> SurveyedLog:
-    """Read and condition the log, survey its blocks and fix its :class:`Setup`.
+def survey_log(path: str | os.PathLike[str], options: AnalysisOptions, *, jobs: int = 1
+               ) -> SurveyedLog:
+    """Read and condition the log, survey its blocks and fix its :class:`Setup` (a streamed
+    log's blocks read and conditioned on up to ``jobs`` processes).
 
     Raises:
         RecordingError, ModelError, SignalError, IdentificationError, OptionError: one line.
@@ -141,7 +143,7 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
         for limb in limbs
     }
     survey = Survey(equations, options, source.rate_hz, source.block_samples)
-    for block, reader_warnings in source.survey_blocks():
+    for block, reader_warnings in source.survey_blocks(jobs):
         survey.add(block, reader_warnings)
     n = survey.n_samples
     n_identification = identification_samples(n, options, str(path))
@@ -183,7 +185,7 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
         # The structure sample of a relaxed limb follows its samples: survey them again.
         survey = Survey(equations, options, source.rate_hz, source.block_samples,
                         {name: level for name, (level, _) in levels.items()})
-        for block, _ in source.survey_blocks():
+        for block, _ in source.survey_blocks(jobs):
             survey.add(block)
     return SurveyedLog(setup, equations, survey, warnings, source, levels, every_levels)
 

@@ -11,7 +11,9 @@ run (``docs/fleet.md``).
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Protocol, TypeVar
@@ -44,8 +46,6 @@ class ProcessRunner:
     of this process leaks into them)."""
 
     def __init__(self, jobs: int) -> None:
-        import multiprocessing
-
         self.jobs = jobs
         self._pool: ProcessPoolExecutor | None = None
         self._context = multiprocessing.get_context("spawn")
@@ -102,6 +102,17 @@ class DaskRunner:
             self._cluster.close()
 
 
+def can_fork() -> bool:
+    """Whether work can go to forked workers (Linux: fork is safe there)."""
+    return "fork" in multiprocessing.get_all_start_methods() and os.uname().sysname == "Linux"
+
+
+def worker_signals() -> None:
+    """In a forked worker: Ctrl-C is the parent's (it stops the workers), SIGTERM ends it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def default_jobs() -> int:
     """The cores this process may use."""
     try:
@@ -128,4 +139,5 @@ def runner(jobs: int | None = None, scheduler: str | None = None, *, tasks: int)
     return ProcessRunner(min(n, tasks))
 
 
-__all__ = ["DaskRunner", "ProcessRunner", "Runner", "SerialRunner", "default_jobs", "runner"]
+__all__ = ["DaskRunner", "ProcessRunner", "Runner", "SerialRunner", "can_fork", "default_jobs",
+           "runner", "worker_signals"]

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from legid.analysis import Analysis, Conditioned, LimbAnalysis, Setup
 from legid.log_survey import BlockSource, identifiers, survey_log
 from legid.options import AnalysisOptions
+from legid.parallel import default_jobs
 
 
 def analyze(
@@ -38,15 +39,17 @@ def analyze(
         on_limb: called with each limb's analysis as soon as it is done.
         on_setup: called once the setup is fixed (the log read, the samples counted), before
             any limb is identified, for a whole log and a streamed one alike (progress).
-        jobs: processes for the limbs (``legid.limb_parallel``; None: the cores, 1: this
-            one). The results do not depend on it.
+        jobs: processes for the limbs (``legid.limb_parallel``) and for a streamed log's
+            survey blocks (``legid.block_parallel``); None: the cores, 1: this one. The results
+            do not depend on it.
     Raises:
         RecordingError, ModelError, SignalError, IdentificationError, OptionError: with a
             one-line message saying what was expected, what was found and what to do.
     """
     options = options or AnalysisOptions()
     options.validate()
-    log = survey_log(path, options)
+    jobs = jobs or default_jobs()
+    log = survey_log(path, options, jobs=jobs)
     assert log.source is not None
     whole = log.source.whole
     setup = log.setup
@@ -60,14 +63,13 @@ def analyze(
     if not limb_identifiers:
         return Analysis(setup, results, tuple(warnings), whole)
     from legid.limb_parallel import streamed_limbs, whole_log_limbs
-    from legid.parallel import default_jobs
 
     if whole is not None:
         block = next(iter(log.blocks()))  # a whole log is one block
-        analyses = whole_log_limbs(block, limb_identifiers, jobs=jobs or default_jobs(),
+        analyses = whole_log_limbs(block, limb_identifiers, jobs=jobs,
                                    predictions=options.keep_predictions)
     else:
-        analyses = streamed_limbs(log.blocks, limb_identifiers, jobs=jobs or default_jobs())
+        analyses = streamed_limbs(log.blocks, limb_identifiers, jobs=jobs)
     for analysis in analyses:
         _collect(analysis, results, warnings, on_limb)
     return Analysis(setup, results, tuple(warnings), whole)

@@ -199,10 +199,29 @@ class StreamedBlocks:
         return Block(signals, first_index - c0, slice(c0, c1), slice(x0, x1), at_end), \
             recording, c0
 
-    def survey_blocks(self) -> Iterator[tuple[Block, tuple[str, ...]]]:
-        """Pass 1: consecutive blocks of ``block_samples`` samples' worth of time."""
-        for block, recording, _ in self.timed_blocks():
-            yield block, recording.warnings
+    def survey_blocks(self, jobs: int = 1) -> Iterator[tuple[Block, tuple[str, ...]]]:
+        """Pass 1: consecutive blocks of ``block_samples`` samples' worth of time, with the
+        reader's warnings, read and conditioned on up to ``jobs`` processes
+        (``legid.block_parallel``)."""
+        from legid.block_parallel import blocks_in_order
+
+        def make(start: int, stop: int | None) -> tuple[Block, tuple[str, ...]]:
+            block, recording, _ = self.block(start, stop, 0)
+            return block, recording.warnings
+
+        yield from blocks_in_order(make, self._spans(), jobs=jobs)
+
+    def _spans(self) -> list[tuple[int, int | None]]:
+        """The [start, stop) stamps [ns] of pass 1's blocks (None: to the log's end)."""
+        assert self.block_samples is not None
+        span_ns = int(self.block_samples / self.rate_hz * _NS)
+        spans: list[tuple[int, int | None]] = []
+        start = self.start_ns
+        while start + span_ns <= self.stop_ns:
+            spans.append((start, start + span_ns))
+            start += span_ns
+        spans.append((start, None))
+        return spans
 
     def timed_blocks(self) -> Iterator[tuple[Block, Recording, tuple[int | None, int | None]]]:
         """Consecutive blocks of ``block_samples`` samples' worth of time, each with its

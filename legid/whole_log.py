@@ -45,8 +45,8 @@ class WholeLogBlocks:
         self.rate_hz = signals.rate_hz
         self._block = Block.whole(signals)
 
-    def survey_blocks(self) -> Iterator[tuple[Block, tuple[str, ...]]]:
-        """The one block, with the reader's warnings."""
+    def survey_blocks(self, jobs: int = 1) -> Iterator[tuple[Block, tuple[str, ...]]]:
+        """The one block, with the reader's warnings (``jobs``: unused, one block)."""
         yield self._block, self.first.recording.warnings
 
     def identify_blocks(self, survey: Survey) -> Iterator[Block]:

@@ -46,6 +46,10 @@ def test_streamed_parallel_limbs_equal_serial(realistic_hang: Path, feed_from_pa
     serial = analyze(realistic_hang, options, jobs=1)
     parallel = analyze(realistic_hang, options, jobs=2)
     assert serial.streamed and serial.n_samples > 2 * 4096
+    # Pass 1's blocks were conditioned in workers too (legid.block_parallel): the same survey.
+    assert parallel.n_samples == serial.n_samples
+    assert parallel.setup.n_identification == serial.setup.n_identification
+    assert parallel.setup.encoder_step == serial.setup.encoder_step
     assert list(parallel.limbs) == list(serial.limbs) == ["LF", "RH", "LH"]
     for name, limb in serial.limbs.items():
         other = parallel.limbs[name]

@@ -58,33 +58,11 @@ def _triangular(stacked: FloatArray) -> FloatArray:
     return np.ascontiguousarray(r)
 
 
-#: Largest condition number of a stacked block that :func:`_tall_factor` factors by Cholesky
-#: QR 2 (exact to round-off below ε^(-1/2) ≈ 7e7, Yamamoto et al. 2015); above it, Householder.
+#: Largest condition number of stacked rows (columns scaled to unit norm) that
+#: :func:`_updated_factor` factors by Cholesky QR 2 (exact to round-off below ε^(-1/2) ≈ 7e7,
+#: Yamamoto et al. 2015; two Gram products, BLAS 3, about three times faster than Householder
+#: for these shapes); above it, Householder.
 CHOLESKY_QR_MAX_CONDITION = 1e6
-
-
-def _tall_factor(stacked: FloatArray) -> FloatArray:
-    """R factor (k, k) of a tall (m, k) block: Cholesky QR 2 (two Gram products, BLAS 3, about
-    three times faster than Householder for these shapes) when the block is well conditioned,
-    else Householder (:func:`_triangular`). The factors agree to round-off up to the signs of
-    their rows, which no use of a factor sees (``RᵀR``, ``‖R x‖``)."""
-    m, k = stacked.shape
-    if m < 2 * k:
-        return _triangular(stacked)
-    first, info = dpotrf(stacked.T @ stacked, lower=0)  # upper, the other triangle zeroed
-    if info != 0:
-        return _triangular(stacked)
-    rcond, info = dtrcon(first, norm="1", uplo="U")
-    if info != 0 or not rcond * CHOLESKY_QR_MAX_CONDITION > 1.0:
-        return _triangular(stacked)
-    inverse, info = dtrtri(first, lower=0)
-    if info != 0:
-        return _triangular(stacked)
-    q = stacked @ np.triu(inverse)  # orthonormal columns up to ε·cond²
-    second, info = dpotrf(q.T @ q, lower=0)
-    if info != 0:
-        return _triangular(stacked)
-    return np.asarray(second @ first)
 
 
 def merge_factors(factors: FloatArray) -> FloatArray:
