@@ -25,7 +25,6 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal as sps
 
 from legid.analysis import Analysis, Conditioned
 from legid.errors import IdentificationError
@@ -244,6 +243,8 @@ def lowpass(x: FloatArray, rate_hz: float, cutoff_hz: float) -> FloatArray:
             f"contact-force cutoff {cutoff_hz} Hz is not below the Nyquist frequency "
             f"{nyquist} Hz; pass a lower cutoff"
         )
+    from scipy import signal as sps  # here: scipy.signal takes ~1 s to import
+
     sos = sps.butter(FILTER_ORDER, cutoff_hz / nyquist, output="sos")
     return np.asarray(sps.sosfiltfilt(sos, x, axis=0))
 

@@ -149,3 +149,26 @@ def test_differentiate_keeps_shape_and_refuses_bad_input() -> None:
         SavgolSettings(window_s=0.0)
     with pytest.raises(SignalError, match="process_noise"):
         KalmanSettings(process_noise=float("nan"), measurement_noise=1e-4)
+
+
+@pytest.mark.parametrize("nperseg", [256, 255])
+@pytest.mark.parametrize("detrend", [True, False])
+def test_welch_and_the_valid_correlation_are_scipy_signals(nperseg: int, detrend: bool) -> None:
+    """``legid.signals.spectral`` (scipy.fft only, to avoid importing scipy.signal) computes what
+    ``scipy.signal.welch`` and ``fftconvolve(mode="valid")`` do."""
+    from scipy.signal import fftconvolve, welch
+
+    from legid.signals.spectral import correlate_valid
+    from legid.signals.spectral import welch as own_welch
+
+    rng = np.random.default_rng(11)
+    t = np.arange(3001) / 1000.0
+    y = np.column_stack([np.sin(2 * np.pi * 3.0 * t) + 0.4 * t, rng.normal(size=t.size)])
+    f, psd = welch(y, fs=1000.0, window="hann", nperseg=nperseg,
+                   detrend="linear" if detrend else False, axis=0)
+    own_f, own_psd = own_welch(y, 1000.0, nperseg, detrend_linear=detrend)
+    np.testing.assert_allclose(own_f, f, rtol=1e-15)
+    np.testing.assert_allclose(own_psd, psd, rtol=1e-10, atol=1e-14 * psd.max())
+    w = rng.normal(size=nperseg // 4)
+    expected = fftconvolve(y, w[::-1, None], mode="valid", axes=0)
+    np.testing.assert_allclose(correlate_valid(y, w), expected, rtol=1e-12, atol=1e-12)

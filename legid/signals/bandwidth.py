@@ -30,11 +30,11 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.signal import welch
 
 from legid.errors import SignalError
 from legid.signals._checks import as_channels, check_finite, check_length, check_rate
 from legid.signals.settings import FILTER_TYPES, FilterKind, FilterSettings, FloatArray
+from legid.signals.spectral import welch
 
 POWER_FRACTION = 0.99
 SNR_THRESHOLD = 10.0
@@ -105,8 +105,7 @@ def estimate_bandwidth(
     nperseg = _segment_length(y.shape[0])
     # No detrending of a difference: removing a fitted line from it would inject low-frequency
     # power far above its (tiny, ∝ f^(2·deriv)) low-frequency noise floor.
-    detrend = "linear" if deriv == 0 else False
-    f, psd = welch(y, fs=rate, window="hann", nperseg=nperseg, detrend=detrend, axis=0)
+    f, psd = welch(y, rate, nperseg, detrend_linear=deriv == 0)
     gain = (2.0 * np.sin(np.pi * f / rate)) ** (2 * deriv)
     floor = 2.0 * sigma[None, :] ** 2 / rate * gain[:, None]
     weighted = np.where(psd > SNR_THRESHOLD * floor, psd - floor, 0.0)

@@ -13,10 +13,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import fftconvolve
 
 from legid.errors import SignalError
 from legid.signals.filter import FilterKind, check_trim
+from legid.signals.spectral import correlate_valid
 
 FloatArray = NDArray[np.float64]
 
@@ -87,8 +87,7 @@ def derivatives(
         scale = (max(half, 1) / rate_hz) ** d
         w = kernel(window, polyorder, d, rate_hz)
         y = np.empty_like(x)
-        # Correlation with w == convolution with w reversed.
-        y[half : n - half] = fftconvolve(x, w[::-1, None], mode="valid", axes=0)
+        y[half : n - half] = correlate_valid(x, w)
         y[:half] = _evaluation(u[:half], polyorder, d) @ coef_head / scale
         y[n - half :] = _evaluation(u[window - half :], polyorder, d) @ coef_tail / scale
         out.append(y)
