@@ -3,7 +3,8 @@
 Mesh references are resolved with :func:`legid.mesh_paths.resolve_mesh` (``package://``, relative
 and ``file://`` paths the way ROS tools do, inside the URDF's folder and package and the search
 paths only) and made absolute; a ``<visual>`` or ``<collision>`` whose mesh is not found is
-removed, and a warning names it and what replaces it. A link without ``<inertial>`` gets an
+removed, and a warning names it and what replaces it: a link left without collision shapes
+gets a primitive that stands in for it, sized from its inertia (``recorder.mesh_standin``). A link without ``<inertial>`` gets an
 explicit zero one (the root 1e-9 kg, which PyBullet needs to let the body move): the URDF (and
 pinocchio) mean massless, PyBullet would otherwise give it 1 kg and a unit inertia (Go1's root
 ``base``: a 14.1 kg robot for pinocchio's 13.1).
@@ -31,6 +32,7 @@ from numpy.typing import NDArray
 
 from legid.errors import ModelError
 from legid.mesh_paths import resolve_mesh
+from recorder.mesh_standin import LinkJoints, link_joints, stand_in
 
 __all__ = ["PreparedUrdf", "physical_inertia", "prepare_urdf", "strip_unresolved_meshes"]
 
@@ -86,8 +88,9 @@ class PreparedUrdf:
 
     Attributes:
         text: the URDF with absolute mesh paths and the unresolved meshes removed.
-        warnings: one line per mesh not found, naming the link, the element and what replaces
-            it (the link's other collision shapes, or none).
+        warnings: one line per link with collision meshes not found, naming them and what
+            replaces them (the link's other collision shapes, a stand-in with its size, or
+            nothing), and one per visual mesh not found.
     """
 
     text: str
@@ -107,6 +110,7 @@ def prepare_urdf(
     except ET.ParseError as err:
         raise ModelError(f"URDF is not valid XML ({err}); pass a well-formed URDF file") from err
     children = {el.get("link") for el in root.iter("child")}
+    structure = link_joints(root)
     warnings: list[str] = []
     repaired: dict[str, float] = {}
     for link in root.iter("link"):
@@ -136,12 +140,8 @@ def prepare_urdf(
                     missing[tag].append(uri)
                 else:
                     mesh.set("filename", str(found))
-        for uri in missing["collision"]:
-            rest = len(link.findall("collision"))
-            replaced = (f"its {rest} other collision shape(s)" if rest
-                        else "nothing (the link collides with nothing)")
-            warnings.append(f"link {name}: collision mesh {uri!r} not found, replaced by "
-                            f"{replaced}; add its folder with --mesh-path or ROS_PACKAGE_PATH")
+        if missing["collision"]:
+            warnings.append(_replace_collisions(link, structure, missing["collision"]))
         for uri in missing["visual"]:
             warnings.append(f"link {name}: visual mesh {uri!r} not found, dropped (no effect on "
                             "the simulation)")
@@ -153,6 +153,27 @@ def prepare_urdf(
             f"as the nearest physical ones (largest change {repaired[worst]:.3g} kg·m², on "
             f"{worst})"))
     return PreparedUrdf(ET.tostring(root, encoding="unicode"), tuple(warnings))
+
+
+def _replace_collisions(link: ET.Element, structure: dict[str, LinkJoints],
+                        uris: Sequence[str]) -> str:
+    """Give ``link`` a stand-in when the meshes ``uris`` (removed) were its only collision
+    shapes; the warning that names them and what replaced them."""
+    name = link.get("name", "?")
+    rest = len(link.findall("collision"))
+    if rest:
+        replaced = f"its {rest} other collision shape(s)"
+    else:
+        found = stand_in(link, structure[name])
+        if found is None:
+            replaced = "nothing (no visual primitive, no mass to size a stand-in from)"
+        else:
+            link.extend(found.collisions)
+            replaced = found.description
+    meshes = ", ".join(repr(uri) for uri in uris)
+    plural = "es" if len(uris) > 1 else ""
+    return (f"link {name}: collision mesh{plural} {meshes} not found, replaced by {replaced}; "
+            "add its folder with --mesh-path or ROS_PACKAGE_PATH")
 
 
 def strip_unresolved_meshes(
