@@ -4,10 +4,10 @@ Mesh references are resolved with :func:`legid.mesh_paths.resolve_mesh` (``packa
 and ``file://`` paths the way ROS tools do, inside the URDF's folder and package and the search
 paths only) and made absolute; a ``<visual>`` or ``<collision>`` whose mesh is not found is
 removed, and a warning names it and what replaces it: a link left without collision shapes
-gets a primitive that stands in for it, sized from its inertia (``recorder.mesh_standin``). A link without ``<inertial>`` gets an
-explicit zero one (the root 1e-9 kg, which PyBullet needs to let the body move): the URDF (and
-pinocchio) mean massless, PyBullet would otherwise give it 1 kg and a unit inertia (Go1's root
-``base``: a 14.1 kg robot for pinocchio's 13.1).
+gets a primitive that stands in for it, sized from its inertia (``recorder.mesh_standin``).
+A link without ``<inertial>`` gets an explicit zero one (the root 1e-9 kg, which PyBullet
+needs to let the body move): the URDF (and pinocchio) mean massless, PyBullet would otherwise
+give it 1 kg and a unit inertia (Go1's root ``base``: a 14.1 kg robot for pinocchio's 13.1).
 
 An inertia whose principal moments violate the triangle inequality (no rigid body has it; the
 largest above the sum of the others) is set to *zero* by PyBullet's importer ("Bad inertia

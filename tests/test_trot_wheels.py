@@ -1,12 +1,13 @@
 """Wheeled legs and feet without a collision sphere trot (issue 15 leftovers: Unitree's Go2-W
 and B2-W, four joints per leg, the wheel the fourth).
 
-Go2-W's wheels are meshes the shared folder does not hold: its legs touch the ground with the
-``*_foot_motor`` cylinders (radius 0.05 m in the URDF) fixed to the shanks, which the former
-recorder ignored (it took the wheel's centre for the contact point, so the robot stood 5 cm in
-the ground and hit a hip limit within 3 s). B2-W's shanks and wheels are meshes only: without
-them it cannot stand, which must be said in one line. The expected values come from the URDF
-(the cylinders' radii) and from pinocchio (the robot's weight).
+Go2-W's wheels are meshes the shared folder does not hold: each gets a stand-in cylinder sized
+from its inertia (``recorder.mesh_standin``), on which the leg stands; before the stand-ins it
+stood on the ``*_foot_motor`` cylinders (radius 0.05 m) fixed to the shanks, and the recorder
+before that took the wheel's centre for the contact point (5 cm in the ground, a hip limit within
+3 s). A leg with nothing to collide with (meshes not found, no mass to size a stand-in from)
+cannot stand, which must be said in one line. The expected values come from the URDF (the
+cylinders' radii; a solid cylinder's I = m r²/2) and from pinocchio (the robot's weight).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 import pytest
 from robot_files import UNITREE, robot_file
 
+from legid.errors import SimulationError
 from legid.io import read_recording
 from legid.model import RobotModel
 from recorder.cli import main as record_cli
@@ -47,13 +49,14 @@ def _contacts(text: str, folder: Path) -> dict[str, FootContact]:
         return dict(foot_contacts(sim, RobotModel.from_urdf(prepared)))
 
 
-def test_go2w_stands_on_its_foot_motor_cylinders_when_the_wheel_meshes_are_missing() -> None:
+def test_go2w_stands_on_the_stand_ins_of_its_wheels_when_their_meshes_are_missing() -> None:
     urdf = robot_file(GO2W)
     contacts = _contacts(urdf.read_text(encoding="utf-8"), urdf.parent)
+    radius = np.sqrt(2 * 0.0012 / 0.520)  # the URDF's wheel: I_yy = m r²/2, 6.8 cm
     assert sorted(contacts) == ["FL", "FR", "RL", "RR"]
     for limb, contact in contacts.items():
-        assert contact.link == f"{limb}_foot_motor" and contact.wheel is None
-        assert 0.05 <= contact.radius <= 0.05 + MARGIN
+        assert contact.link == f"{limb}_foot" and contact.wheel == f"{limb}_foot_joint"
+        assert radius <= contact.radius <= radius + MARGIN
 
 
 def test_a_wheel_is_a_sphere_on_its_axis_with_the_wheel_radius() -> None:
@@ -100,14 +103,16 @@ def test_go2w_trots_and_its_contacts_carry_the_weight(
     assert np.max(np.abs(q[:, wheels])) < 1.0  # held near their standing angle, not spun
 
 
-def test_b2w_without_its_meshes_cannot_stand_and_says_so_in_one_line(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
-    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
-    out = tmp_path / "trot.mcap"
-    code = record_cli(["--urdf", str(robot_file(B2W)), "--scenario", "trot", "--duration", "2",
-                       "--out", str(out), "--quiet"])
-    errors = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
-    assert code == 1 and len(errors) == 1 and not out.exists()
-    assert "collides with anything" in errors[0] and "--mesh-path" in errors[0]
+def test_a_leg_with_nothing_to_collide_with_cannot_stand_and_says_so_in_one_line() -> None:
+    """B2-W's shank and wheel of one leg are meshes only; without their meshes and without
+    mass (nothing to size a stand-in from) that leg touches nothing."""
+    urdf = robot_file(B2W)
+    text = urdf.read_text(encoding="utf-8")
+    for link in ("FL_calf", "FL_foot"):
+        text = re.sub(rf'(<link name="{link}">\s*)<inertial>.*?</inertial>', r"\1", text,
+                      flags=re.DOTALL)
+    with pytest.raises(SimulationError) as caught:
+        _contacts(text, urdf.parent)
+    message = str(caught.value)
+    assert "\n" not in message and message.startswith("leg FL: none of the links")
+    assert "collides with anything" in message and "--mesh-path" in message
