@@ -23,7 +23,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from benchmarks.recorder_robots import ROBOTS, _mass
+from benchmarks.recorder_robots import ROBOTS, _mass, robot_urdf
 from recorder.scenarios import ScenarioConfig, record
 from recorder.sim import GRAVITY
 
@@ -57,10 +57,10 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="hang seed 1 only")
     args = parser.parse_args()
     seeds = [1] if args.quick else args.seeds
-    urdf = ROBOTS[args.robot]
-    weight = _mass(urdf) * GRAVITY
+    weight = _mass(ROBOTS[args.robot]) * GRAVITY
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
+        urdf = robot_urdf(args.robot, tmp)
         logs = args.logs or tmp
         logs.mkdir(parents=True, exist_ok=True)
         trot = logs / "trot.mcap"

@@ -59,6 +59,27 @@ ROBOTS: dict[str, Path | None] = {
     "solo12": _ERD / "solo_description/robots/solo12.urdf",
 }
 
+#: Robots whose collision meshes are hidden: the URDF alone in a temporary folder (no package
+#: around it; run with ``ROS_PACKAGE_PATH`` unset), so that every mesh gets its stand-in
+#: (``recorder.mesh_standin``). B2-W and Go2-W of the shared folder have no meshes anyway.
+MESHES_HIDDEN: dict[str, Path] = {
+    "solo12-nomesh": _ERD / "solo_description/robots/solo12.urdf",
+    "go2-erd-nomesh": _ERD / "go2_description/urdf/go2.urdf",
+    "hyq-nomesh": _ERD / "hyq_description/robots/hyq_no_sensors.urdf",
+}
+ROBOTS.update(MESHES_HIDDEN)
+
+
+def robot_urdf(name: str, tmp: Path) -> Path | None:
+    """The URDF to record ``name`` from: a lone copy in ``tmp`` for :data:`MESHES_HIDDEN`."""
+    urdf = ROBOTS[name]
+    if name not in MESHES_HIDDEN or urdf is None:
+        return urdf
+    copy = tmp / "hidden" / urdf.name
+    copy.parent.mkdir(exist_ok=True)
+    copy.write_bytes(urdf.read_bytes())
+    return copy
+
 
 @dataclass
 class RobotRow:
@@ -180,11 +201,11 @@ def run(names: list[str] | None, quick: bool, trot_only: bool = False) -> str:
         if urdf is not None and not urdf.is_file():
             continue
         with tempfile.TemporaryDirectory() as tmp:
-            row = measure(name, urdf, short_s=short_s, trot_s=trot_s, tmp=Path(tmp),
-                          trot_only=trot_only)
+            row = measure(name, robot_urdf(name, Path(tmp)), short_s=short_s, trot_s=trot_s,
+                          tmp=Path(tmp), trot_only=trot_only)
         print(row, file=sys.stderr, flush=True)
         rows.append(row)
     return table(rows, short_s, trot_s)
 
 
-__all__ = ["ROBOTS", "RobotRow", "measure", "run", "table"]
+__all__ = ["MESHES_HIDDEN", "ROBOTS", "RobotRow", "measure", "robot_urdf", "run", "table"]

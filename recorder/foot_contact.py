@@ -9,14 +9,14 @@ the lowest of them (``RobotModel.foot_sphere``); a foot link with other collisio
 the same contact-force error from a hang identification, 5.6 % against 5.5 %, and a
 different trot than the former recorder's).
 Otherwise (a wheel, or a foot that collides with nothing) the contact comes from the shapes
-PyBullet actually simulates (meshes included, after ``recorder.urdf_prep`` dropped those
-not found), at the zero pose with the legs hanging, each link's lowest point as the ground
+PyBullet actually simulates (meshes included, and the stand-ins ``recorder.urdf_prep`` gives
+links whose meshes were not found), at the zero pose with the legs hanging, each link's lowest point as the ground
 would touch it (PyBullet's closest point to a ground plane, its collision margin included) and
 its bounding box:
 
 - the *contact link* is the lowest-reaching link carried by the leg's last two joints (the foot
-  and the shank with their fixed children), e.g. Go2-W's ``FL_foot_motor`` cylinder when the
-  wheel's mesh is missing, or the wheel ``FL_foot`` when it is found;
+  and the shank with their fixed children), e.g. the wheel ``FL_foot`` of Go2-W (its mesh, or the
+  stand-in cylinder sized from its inertia when the mesh is not found);
 - a **wheel**, the foot link turned by a continuous joint, is a sphere centred on its axis (the
   foot frame origin) with the wheel's radius (origin height − lowest point): its lowest point
   does not move as it turns; the controller holds it at its standing angle (its torque carries
@@ -25,8 +25,8 @@ its bounding box:
   with half its box's height as radius when the box is as long as it is high (round in the
   sagittal plane within :data:`ROUND_TOLERANCE`), else a point.
 
-A leg whose last two joints carry no collision shape (its meshes not found) cannot stand: a
-one-line error says so.
+A leg whose last two joints carry no collision shape (meshes not found, and no mass to size a
+stand-in from) cannot stand: a one-line error says so.
 """
 
 from __future__ import annotations
