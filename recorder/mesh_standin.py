@@ -5,7 +5,7 @@ shapes are meshes, left its legs without any contact. The stand-in, in this orde
 
 1. the link's own ``<visual>`` primitives (box, cylinder, sphere), when it has some;
 2. a **wheel** (the link turned by a continuous joint): the solid cylinder of the link's mass
-   and moments about the joint axis a, centred on that axis at the centre of mass:
+   and moments about the joint axis a, centred where the axis passes the centre of mass:
    I_a = m r²/2 and I_⊥ = m(3r² + h²)/12 give r = √(2 I_a/m), h = √(12 I_⊥/m − 3r²)
    (I_⊥ the mean moment about axes ⊥ a; the triangle inequality keeps h² ≥ 0);
 3. a **leaf** link whose principal moments are within :data:`ROUND_RATIO` of each other (a
@@ -16,14 +16,16 @@ shapes are meshes, left its legs without any contact. The stand-in, in this orde
    r = √(2 uᵀI_c u/m). The inertia-equivalent box of such a link reaches past its children
    (mass is not uniform along a leg: B2-W's calf box ends 0.14 m below the wheel axis, solo12's
    lower leg 3.7 cm below the foot), so the robot would stand on its shanks; the segment ends
-   where the next link starts (B2-W's calf cylinder ends 5.3 cm below the wheel axis, the
-   mesh 6.7 cm);
+   where the next link starts (B2-W's calf cylinder, r 5.3 cm, at the wheel axis; the mesh
+   6.7 cm below it);
 5. any other link (the root, a long leaf): the box of the same mass and principal moments at
    the centre of mass in its principal axes, side² = 6(I_j + I_k − I_i)/m.
 
+A flat shape's thinnest side (a disc wheel's width) is kept at least :data:`MIN_SHARE` of its
+largest.
 A link without mass or moments gets no stand-in. The sizes are estimates from the inertia: a
-wheel whose mass sits in its rim comes out smaller (Go2-W's wheel: r = 6.8 cm for a 8.6 cm
-mesh; B2-W's 12.0 cm for 11.2 cm).
+wheel whose mass sits in its rim comes out smaller than it is (Go2-W's wheel: r = 6.8 cm for an
+8.6 cm mesh), a solid one about right (B2-W's: 12.0 cm for 11.2 cm).
 """
 
 from __future__ import annotations
