@@ -10,9 +10,9 @@ the same contact-force error from a hang identification, 5.6 % against 5.5 %, an
 different trot than the former recorder's).
 Otherwise (a wheel, or a foot that collides with nothing) the contact comes from the shapes
 PyBullet actually simulates (meshes included, and the stand-ins ``recorder.urdf_prep`` gives
-links whose meshes were not found), at the zero pose with the legs hanging, each link's lowest point as the ground
-would touch it (PyBullet's closest point to a ground plane, its collision margin included) and
-its bounding box:
+links whose meshes were not found), at the zero pose with the legs hanging, each link's lowest
+point as the ground would touch it (PyBullet's closest point to a ground plane, its collision
+margin included) and its bounding box:
 
 - the *contact link* is the lowest-reaching link carried by the leg's last two joints (the foot
   and the shank with their fixed children), e.g. the wheel ``FL_foot`` of Go2-W (its mesh, or the
