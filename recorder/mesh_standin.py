@@ -86,7 +86,15 @@ def link_joints(root: ET.Element) -> dict[str, LinkJoints]:
 
 def stand_in(link: ET.Element, joints: LinkJoints) -> StandIn | None:
     """The stand-in collision shapes of ``link`` (rules in the module docstring), or None when
-    it has no visual primitive and no mass or moments to size one from."""
+    it has no visual primitive and no mass or moments to size one from (or a number in its
+    inertial or joints is malformed: the model's own checks report that)."""
+    try:
+        return _stand_in(link, joints)
+    except ValueError:
+        return None
+
+
+def _stand_in(link: ET.Element, joints: LinkJoints) -> StandIn | None:
     visual = _visual_primitives(link)
     if visual is not None:
         return visual

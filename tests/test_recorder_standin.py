@@ -154,6 +154,14 @@ def test_a_visual_primitive_is_preferred_and_a_massless_link_gets_nothing() -> N
     assert "foot" in foot_warning and "replaced by nothing" in foot_warning
 
 
+def test_a_malformed_axis_leaves_the_link_without_a_stand_in() -> None:
+    foot = _inertial(0.05, np.eye(3) * 1e-5, np.zeros(3), np.zeros(3)) + MESH.format("foot")
+    text = _robot("", "", foot, wheel=True).replace('<axis xyz="0 1 0"/></joint></robot>',
+                                                   '<axis xyz="0 1"/></joint></robot>')
+    (warning,) = prepare_urdf(text, None).warnings
+    assert "replaced by nothing" in warning
+
+
 def test_collisions_do_not_change_a_hang(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                          monkeypatch: pytest.MonkeyPatch) -> None:
     """The body hangs fixed above no ground: B2-W with its stand-ins records the same joints as
