@@ -183,8 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"samples per block when streaming (a multiple of {CHUNK_SAMPLES}; "
                         f"default {DEFAULT_BLOCK_SAMPLES})")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
-                   help="worker processes for several logs, or for the limbs of one log "
-                        "analyzed whole (default: the cores; 1: serial)")
+                   help="worker processes for several logs, or for the limbs of one log and "
+                        "a streamed log's blocks (default: the cores; 1: serial)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="with several logs: run on this Dask scheduler (tcp://host:8786), or "
                         "'local' to start a LocalCluster of --jobs workers; the logs must be "

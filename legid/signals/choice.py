@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from legid.signals.bandwidth import estimate_bandwidth, estimate_noise_std, settings_for_bandwidth
-from legid.signals.differentiation import differentiate
+from legid.signals.differentiation import differentiate, smooth
 from legid.signals.settings import (
     FILTER_TYPES,
     Derivatives,
@@ -121,8 +121,15 @@ def differentiate_columns(x: FloatArray, rate_hz: float,
 
 def smooth_columns(x: FloatArray, rate_hz: float,
                     per_column: tuple[FilterSettings, ...]) -> FloatArray:
-    """Every column of ``x`` (N, J) smoothed with its own filter."""
-    return differentiate_columns(x, rate_hz, per_column).value
+    """Every column of ``x`` (N, J) smoothed with its own filter (the value only: a
+    Savitzky–Golay filter then computes one array of three)."""
+    value = np.empty_like(x)
+    groups: dict[FilterSettings, list[int]] = {}
+    for c, settings in enumerate(per_column):
+        groups.setdefault(settings, []).append(c)
+    for settings, columns in groups.items():
+        value[:, columns] = smooth(x[:, columns], rate_hz, settings)
+    return value
 
 
 __all__ = ["choose_filters", "differentiate_columns", "smooth_columns"]
