@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     if not (args.data / "exciting_traj_time.txt").is_file():
         parser.error(f"{args.data} has no exciting_traj_time.txt; give the folder of "
                      "FrankaEmikaPandaDynModel's data with --data")
-    from recorder.errors import RecordingError
+    from legid.errors import RecordingError
 
     try:
         n = write_log(args.out, data=args.data, start=args.start, stop=args.stop,
