@@ -116,10 +116,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fraction at the end of the log kept for validation (default: 0.25)")
     p.add_argument("--window", type=_number, dest="window_s", metavar="SECONDS",
                    help="integration window of the acceleration-free form")
-    p.add_argument("--friction", default="fv,fc",
+    p.add_argument("--friction", default=None,
                    help="friction terms: any of "
                         + ", ".join(f"{t} ({TERM_MEANING[t]})" for t in FRICTION_TERMS)
-                        + " (default: fv,fc)")
+                        + " (default: fv,fc, and fo on a limb whose torques show an offset)")
     p.add_argument("--velocity", choices=VELOCITY_CHOICES, default="auto",
                    help="how the log's velocities (joints, gyro) relate in time to positions: "
                         "auto (the log's metadata, else instantaneous), instantaneous, or "
@@ -227,7 +227,9 @@ def _methods(text: str | None, has_params: bool, wants_consistent: bool = False
     return tuple(dict.fromkeys(m for n in names for m in METHOD_NAMES if m == n))
 
 
-def _friction(text: str) -> FrictionModel:
+def _friction(text: str | None) -> FrictionModel:
+    if text is None:
+        return FrictionModel.default()
     # The names before the one vocabulary (fv, fc, fo, ia) are still understood.
     former = {"viscous": "fv", "coulomb": "fc", "offset": "fo", "armature": "ia"}
     return FrictionModel.from_terms(former.get(t.strip(), t.strip()) for t in text.split(","))

@@ -254,7 +254,7 @@ def _dynamics(analysis: Analysis, limb: Limb, inputs: Conditioned) -> LimbDynami
     if limb.name in analysis.limbs:
         return analysis.limbs[limb.name].dynamics
     options = analysis.options
-    regressor = LimbRegressor(analysis.model, limb.name, friction=options.friction,
+    regressor = LimbRegressor(analysis.model, limb.name, friction=options.friction.fixed(),
                               rotation=options.rotation)
     return LimbDynamics(regressor, analysis.setup.motion, inputs.signals.joint_names)
 

@@ -33,6 +33,7 @@ from legid.pooled import (
     pool,
     pooled_bases,
     rows_of,
+    same_friction,
     survey_logs,
 )
 
@@ -144,6 +145,7 @@ def analyze_fleet(folder: str | os.PathLike[str], options: AnalysisOptions, *,
     for robot, robot_paths in robots.items():
         ordered[robot] = sorted((surveyed[p] for p in robot_paths), key=_start)
         check_same_robot(ordered[robot])
+        ordered[robot] = same_friction(ordered[robot])
         bases[robot] = pooled_bases(ordered[robot]) if options.methods else {}
     flat = [(robot, log) for robot, robot_logs in ordered.items() for log in robot_logs]
     rows = rows_of([log for _, log in flat], [bases[robot] for robot, _ in flat], runner)

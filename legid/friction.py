@@ -3,6 +3,10 @@
 One vocabulary everywhere — the command line, the JSON, the log's metadata and the parameter
 names (``"<joint>.fv"``): ``fv`` viscous f_v·q̇ [N·m·s/rad], ``fc`` Coulomb f_c·sgn(q̇) [N·m],
 ``fo`` offset f_o [N·m], ``ia`` rotor (reflected) inertia i_a·q̈ [kg·m²].
+
+The default model is ``fv, fc`` with ``fo`` *chosen from the data* per limb
+(:attr:`FrictionModel.choose_offset`, ``legid.friction_offset``): a torque sensor's offset is
+common on real robots, absent from a simulator's logs. A list of terms fixes the model.
 """
 
 from __future__ import annotations
@@ -29,12 +33,29 @@ class FrictionModel:
     Attributes:
         viscous: f_v q̇ [N·m·s/rad]; coulomb: f_c sgn(q̇) [N·m]; offset: f_o [N·m];
         armature: rotor (reflected) inertia i_a q̈ [kg·m²].
+        choose_offset: without ``offset``, add it to a limb whose data show one
+            (``legid.friction_offset``); the analysis' default. A model given by its terms
+            (:meth:`from_terms`) has it False.
     """
 
     viscous: bool = True
     coulomb: bool = True
     offset: bool = False
     armature: bool = False
+    choose_offset: bool = False
+
+    @classmethod
+    def default(cls) -> FrictionModel:
+        """The analysis' default: ``fv, fc``, and ``fo`` where the data show an offset."""
+        return cls(choose_offset=True)
+
+    def with_offset(self) -> FrictionModel:
+        """This model with ``fo`` (and nothing left to choose)."""
+        return FrictionModel(self.viscous, self.coulomb, True, self.armature)
+
+    def fixed(self) -> FrictionModel:
+        """This model's terms, with nothing left to choose."""
+        return FrictionModel(self.viscous, self.coulomb, self.offset, self.armature)
 
     @property
     def terms(self) -> tuple[FrictionTerm, ...]:

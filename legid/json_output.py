@@ -62,6 +62,7 @@ def to_document(
             # as used: False for a log without IMU; a still body uses the IMU's mean
             "use_imu": setup.motion.from_imu or setup.motion.still,
             "friction": list(options.friction.terms),
+            "friction_offset": "chosen per limb" if options.friction.choose_offset else "fixed",
             "window_s": options.window_s,
             "min_speed": options.min_speed,
             "velocity": options.velocity,
@@ -149,6 +150,7 @@ def _limb_document(limb: LimbAnalysis) -> dict[str, Any]:
     return {
         "joints": list(limb.limb.joints),
         "links": list(limb.limb.links),
+        "friction": list(limb.dynamics.regressor.friction.terms),
         "base_parameters": parameters,
         "unidentifiable": list(base.unidentifiable),
         "torque_rms_holdout": _floats(limb.torque_rms),

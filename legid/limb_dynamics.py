@@ -158,10 +158,12 @@ class LimbDynamics:
                                        self.regressor.link_of_parameter)
         return self.with_base(base)
 
-    def structure_values(self, signals: ConditionedSignals, rows: Rows) -> StructureValues:
-        """What :meth:`find_base` needs at ``rows`` of ``signals``."""
-        q, dq, ddq, _ = self.joint_signals(signals, rows)
-        return StructureValues(q, dq, ddq, self.motion.motion(signals, rows))
+    def structure_values(self, signals: ConditionedSignals, rows: Rows,
+                         used: NDArray[np.bool_]) -> StructureValues:
+        """What :meth:`find_base` needs at ``rows`` of ``signals``; ``used`` (K, n): where each
+        joint's row is used there."""
+        q, dq, ddq, tau = self.joint_signals(signals, rows)
+        return StructureValues(q, dq, ddq, self.motion.motion(signals, rows), tau, used)
 
     def joint_signals(self, signals: ConditionedSignals, rows: Rows
                       ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from legid.analysis import Conditioned, LogFacts, Setup
 from legid.blocks import Block
+from legid.friction_offset import MIN_OFFSET_SAMPLES, chosen_friction, offset_test
 from legid.limb_dynamics import LimbDynamics, MotionPolicy
 from legid.limb_identification import LimbIdentifier, row_cache
 from legid.options import AnalysisOptions
@@ -87,6 +88,7 @@ class SurveyedLog:
         levels: limb -> how strictly each joint's rows are chosen (one level per joint) and,
             when some are relaxed, the warning
             (``legid.sample_selection``; absent: the strictest, ``"margin"``).
+        offset_notes: limb -> why its friction model got ``fo`` (``legid.friction_offset``).
         every_levels: limb -> the level of its acceleration-free rows (samples where every
             joint's row is used; ``legid.setup.every_joint_levels``).
     """
@@ -99,6 +101,7 @@ class SurveyedLog:
     levels: dict[str, tuple[tuple[SelectionLevel, ...], str | None]] = field(
         default_factory=dict)
     every_levels: dict[str, SelectionLevel] = field(default_factory=dict)
+    offset_notes: dict[str, str] = field(default_factory=dict)
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -185,7 +188,34 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
                         {name: level for name, (level, _) in levels.items()})
         for block, _ in source.survey_blocks():
             survey.add(block)
-    return SurveyedLog(setup, equations, survey, warnings, source, levels, every_levels)
+    offsets = chosen_offsets(survey, equations, setup)
+    if offsets:
+        equations = {name: offsets[name][0] if name in offsets else e
+                     for name, e in equations.items()}
+        survey.dynamics = equations
+    return SurveyedLog(setup, equations, survey, warnings, source, levels, every_levels,
+                       {name: note for name, (_, note) in offsets.items()})
+
+
+def chosen_offsets(survey: Survey, equations: Mapping[str, LimbDynamics], setup: Setup
+                   ) -> dict[str, tuple[LimbDynamics, str]]:
+    """Limb -> its equations with ``fo`` and the note saying why, for the limbs whose data show
+    a torque offset (``legid.friction_offset``; only when the friction model leaves it to be
+    chosen)."""
+    if not setup.options.friction.choose_offset:
+        return {}
+    out: dict[str, tuple[LimbDynamics, str]] = {}
+    for name, e in equations.items():
+        _, values = survey.structure[name].items(below=setup.n_identification)
+        if values is None or values.q.shape[0] < MIN_OFFSET_SAMPLES:
+            continue
+        test = offset_test(e.regressor, values, body_rotates=setup.body_rotates)
+        if test.included:
+            regressor = LimbRegressor(e.regressor.model, name,
+                                      friction=chosen_friction(e.regressor.friction, test),
+                                      rotation=e.regressor.rotation)
+            out[name] = (LimbDynamics(regressor, e.motion, e.joint_names), test.describe(name))
+    return out
 
 
 def excitation_warnings(log: SurveyedLog, limb: str) -> list[str]:
@@ -202,6 +232,8 @@ def identifiers(log: SurveyedLog, *, keep_rows: bool) -> list[LimbIdentifier]:
     out = []
     for name, equations in log.equations.items():
         warnings = excitation_warnings(log, name)
+        if name in log.offset_notes:
+            warnings.insert(0, log.offset_notes[name])
         values = log.structure(name)
         assert values is not None  # check_excitation refused a limb without moving samples
         dynamics = equations.find_base(values, body_rotates=log.setup.body_rotates)

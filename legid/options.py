@@ -60,7 +60,8 @@ class AnalysisOptions:
         urdf: path of a URDF that replaces the one in the log.
         topics: topic remapping, as ``key=topic`` pairs (see ``legid.io.TopicMap``).
         topics_file: a TOML file of topic remappings.
-        friction: which friction terms to identify.
+        friction: which friction terms to identify (default ``fv, fc``, and ``fo`` on the limbs
+            whose data show a torque offset: ``legid.friction_offset``).
         rotation: decouple with the IMU's rotation (False: the §2 simplification ω = ω̇ = 0).
         use_imu: decouple with the IMU (False: the body is assumed fixed and upright).
         window_s: window of the acceleration-free form [s] (None: the regressors' default).
@@ -108,7 +109,7 @@ class AnalysisOptions:
     urdf: str | None = None
     topics: tuple[str, ...] = ()
     topics_file: str | None = None
-    friction: FrictionModel = field(default_factory=FrictionModel)
+    friction: FrictionModel = field(default_factory=FrictionModel.default)
     rotation: bool = True
     use_imu: bool = True
     window_s: float | None = None

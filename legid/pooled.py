@@ -26,11 +26,13 @@ from legid.analysis import Analysis, LimbAnalysis, Setup
 from legid.base_parameters import BaseParameters
 from legid.errors import IdentificationError, RecordingError
 from legid.identification import LimbAccumulator
+from legid.limb_dynamics import LimbDynamics
 from legid.limb_identification import LimbIdentifier, Variant, solve_variants
 from legid.log_paths import local_copy
 from legid.log_survey import SurveyedLog, excitation_warnings, survey_log
 from legid.options import AnalysisOptions
 from legid.parallel import Runner, SerialRunner
+from legid.regressors import LimbRegressor
 from legid.sampling import StructureValues
 
 FloatArray = NDArray[np.float64]
@@ -131,6 +133,26 @@ def _difference(a: Setup, b: Setup) -> str | None:
     if a.options.friction != b.options.friction:
         return "another friction model"
     return None
+
+
+def same_friction(logs: Sequence[SurveyedLog]) -> list[SurveyedLog]:
+    """The logs with one friction model per limb: ``fo`` on a limb when the offset test of any
+    of them added it (``legid.friction_offset``), so that their rows share their columns."""
+    out = list(logs)
+    for name in logs[0].equations if logs else ():
+        models = {log.equations[name].regressor.friction for log in logs}
+        if len(models) < 2:
+            continue
+        offset = next(m for m in models if m.offset)
+        for k, log in enumerate(out):
+            e = log.equations[name]
+            if e.regressor.friction != offset:
+                regressor = LimbRegressor(e.regressor.model, name, friction=offset,
+                                          rotation=e.regressor.rotation)
+                equations = {**log.equations, name: LimbDynamics(regressor, e.motion,
+                                                                  e.joint_names)}
+                out[k] = dataclasses.replace(log, equations=equations)
+    return out
 
 
 def pooled_bases(logs: Sequence[SurveyedLog]) -> dict[str, BaseParameters]:
@@ -265,9 +287,10 @@ def analyze_logs(paths: Sequence[str | os.PathLike[str]], options: AnalysisOptio
     runner = runner or SerialRunner()
     logs = survey_logs(paths, options, runner)
     check_same_robot(logs)
+    logs = same_friction(logs)
     bases = pooled_bases(logs) if options.methods else {}
     return pool(logs, rows_of(logs, [bases] * len(logs), runner))
 
 
 __all__ = ["PooledAnalysis", "alone", "analyze_logs", "check_same_robot", "pool", "pooled_bases",
-           "rows_of", "rows_task", "survey_logs", "survey_task"]
+           "rows_of", "rows_task", "same_friction", "survey_logs", "survey_task"]

@@ -57,22 +57,28 @@ class GyroValues:
 
 @dataclass(frozen=True)
 class StructureValues:
-    """What a limb's base-parameter structure is found from, at K samples.
+    """What a limb's base-parameter structure (and the friction-offset test,
+    ``legid.friction_offset``) is found from, at K samples.
 
     Attributes:
         q, dq, ddq: (K, n) the limb's joint positions [rad], velocities [rad/s] and
             accelerations [rad/s²].
         motion: the body's motion there.
+        tau: (K, n) the joints' (filtered) torques [N·m].
+        used: (K, n) True where joint s's row is used (its moving samples).
     """
 
     q: FloatArray
     dq: FloatArray
     ddq: FloatArray
     motion: BaseMotion
+    tau: FloatArray
+    used: BoolArray
 
     def take(self, keep: BoolArray) -> StructureValues:
         return StructureValues(self.q[keep], self.dq[keep], self.ddq[keep],
-                               self.motion.take(np.flatnonzero(keep)))
+                               self.motion.take(np.flatnonzero(keep)), self.tau[keep],
+                               self.used[keep])
 
     @classmethod
     def concatenate(cls, parts: Sequence[StructureValues]) -> StructureValues:
@@ -84,6 +90,7 @@ class StructureValues:
             BaseMotion(cat([p.motion.angular_velocity for p in parts]),
                        cat([p.motion.angular_acceleration for p in parts]),
                        cat([p.motion.specific_force for p in parts])),
+            cat([p.tau for p in parts]), np.concatenate([p.used for p in parts]),
         )
 
 

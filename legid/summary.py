@@ -60,7 +60,9 @@ def run_table(analysis: Analysis) -> str:
         ("IMU", f"`{setup.imu_frame_id}`" if setup.imu_frame_id else "none (body assumed fixed)"),
         ("decoupling", decoupling(setup)),
         ("filter", filt),
-        ("friction terms", ", ".join(friction) or "none"),
+        ("friction terms", (", ".join(friction) or "none")
+         + (" (+ fo on a limb whose torques show an offset)" if opt.friction.choose_offset
+            else "")),
         ("encoder errors in variables", _encoder_text(analysis)),
         ("methods", ", ".join(opt.methods) or "none"),
         ("truth in the log", "yes" if log.truth is not None else "no"),

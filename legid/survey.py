@@ -29,6 +29,7 @@ from legid.sample_selection import (
 from legid.sampling import GyroValues, StrideSample, StructureValues
 
 IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
 
 
 class Survey:
@@ -122,14 +123,16 @@ class Survey:
                     edges = np.flatnonzero(np.diff(padded))
                     runs.extend((int(g[0] + a), int(g[0] + b))
                                 for a, b in zip(edges[::2], edges[1::2], strict=True))
-            usable = np.asarray(usable_samples(
+            used = np.asarray(usable_samples(
                 signals, dynamics.columns, limb=name, options=self.options,
-                rate_hz=self.rate_hz, level=self.levels[name])[core].any(axis=1))
-            rows = np.flatnonzero(usable) + core.start  # local rows of the moving samples
+                rate_hz=self.rate_hz, level=self.levels[name])[core])
+            rows = np.flatnonzero(used.any(axis=1))  # the moving samples, in the core
+            used = used[rows]
+            rows = rows + core.start  # local rows of the moving samples
 
             def values(kept: IntArray, dynamics: LimbDynamics = dynamics,
-                       rows: IntArray = rows) -> StructureValues:
-                return dynamics.structure_values(signals, rows[kept])
+                       rows: IntArray = rows, used: BoolArray = used) -> StructureValues:
+                return dynamics.structure_values(signals, rows[kept], used[kept])
 
             self.structure[name].add(rows - core.start + g[0], values)
 

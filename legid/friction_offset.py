@@ -1,0 +1,146 @@
+"""Whether a limb's torques carry a constant offset: ``fo`` of the friction model, from the data.
+
+A joint-torque sensor's offset (a zero that drifted, a cable's preload) is common on real robots
+and absent from a simulator's logs; identifying ``fo`` on every log would add a base parameter
+per joint that a simulated log does not need (paper16's Table I has none). So, by default, each
+limb gets ``fo`` when its data show an offset: on the structure sample (the thinned moving
+samples the base parameters are found from, ``legid.sampling``), the limb's torque equations are
+fitted by least squares with and without the offset columns (each joint's rows where it moves,
+rows weighted by each joint's residual σ, every solve in the standard parameters: the residual
+does not depend on the parameterization), and the offset is taken when it explains at least
+:data:`OFFSET_SHARE` of some joint's residual variance *and* its fitted offset is at least
+:data:`OFFSET_OF_TORQUE` of that joint's torque RMS. The first condition rejects offsets within
+the residual's own spread, the second the small constants an exact (noise-free) log's tiny
+residual can contain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from legid.friction import FrictionModel
+from legid.regressors import BaseMotion, LimbRegressor
+from legid.sampling import StructureValues
+
+FloatArray = NDArray[np.float64]
+
+#: Share of a joint's residual variance (without ``fo``) the offset must explain. Measured
+#: (``docs/results.md`` §7): realistic 20 s hangs of paper16, go1 and Go2-W (seeds 1, 2) at most
+#: 0.05, the shipped ideal log 0.001; the real Panda 0.86 (whole run), 0.85 (first three
+#: quarters), 0.45 (its last quarter alone).
+OFFSET_SHARE = 0.2
+#: The fitted offset's size, as a share of the joint's torque RMS, it must reach as well.
+OFFSET_OF_TORQUE = 0.005
+#: Fewest structure samples the test runs on (fewer: no offset).
+MIN_OFFSET_SAMPLES = 100
+#: Least squares' relative rank tolerance on the singular values.
+_RCOND = 1e-10
+
+
+@dataclass(frozen=True)
+class OffsetTest:
+    """The offset test of one limb.
+
+    Attributes:
+        joints: (n,) the limb's joints.
+        share: (n,) the share of each joint's residual variance the offset explains.
+        offset: (n,) the fitted offsets [N·m].
+        torque_rms: (n,) each joint's torque RMS on its rows [N·m].
+        included: whether ``fo`` is added to the limb's friction model.
+    """
+
+    joints: tuple[str, ...]
+    share: FloatArray
+    offset: FloatArray
+    torque_rms: FloatArray
+    included: bool
+
+    def to_dict(self) -> dict[str, object]:
+        """The JSON's ``limbs.<limb>.friction_offset``."""
+        return {"included": self.included, "share_threshold": OFFSET_SHARE,
+                "offset_threshold_of_torque_rms": OFFSET_OF_TORQUE,
+                "joints": {j: {"residual_share": float(s), "offset": float(o),
+                               "torque_rms": float(t)}
+                           for j, s, o, t in zip(self.joints, self.share, self.offset,
+                                                 self.torque_rms, strict=True)}}
+
+    def describe(self, limb: str) -> str:
+        """One line for the terminal: what was chosen and why."""
+        best = int(np.argmax(self.share))
+        verdict = "added" if self.included else "not added"
+        return (f"friction offset fo {verdict} on limb {limb}: it explains up to "
+                f"{100 * self.share[best]:.1f} % of a joint's residual variance "
+                f"({self.joints[best]}, offset {self.offset[best]:.3g} N·m; "
+                f"thresholds {100 * OFFSET_SHARE:.0f} % and {100 * OFFSET_OF_TORQUE:.1f} % "
+                "of the torque RMS)")
+
+
+def _joint_rss(W: FloatArray, tau: FloatArray, used: NDArray[np.bool_], x: FloatArray
+               ) -> FloatArray:
+    residual = np.where(used, tau - W @ x, 0.0)
+    return np.asarray(np.sum(residual**2, axis=0))
+
+
+def _fit(W: FloatArray, tau: FloatArray, used: NDArray[np.bool_]) -> FloatArray:
+    """Two-step weighted least squares of (K, n, p) rows, (K, n) targets on the used rows."""
+    rows = np.maximum(used.sum(axis=0), 1)
+    weights: FloatArray = np.ones(tau.shape[1])
+    x = np.zeros(W.shape[-1])
+    for _ in range(2):
+        mask = used * weights[None, :]
+        A = (W * mask[:, :, None]).reshape(-1, W.shape[-1])
+        b = (tau * mask).reshape(-1)
+        x = np.asarray(np.linalg.lstsq(A, b, rcond=_RCOND)[0], dtype=np.float64)
+        sigma = np.sqrt(_joint_rss(W, tau, used, x) / rows)
+        top = float(np.max(sigma))
+        if top <= 0.0:
+            break
+        weights = 1.0 / np.maximum(sigma, 1e-12 * top)
+    return x
+
+
+def offset_test(regressor: LimbRegressor, values: StructureValues, *, body_rotates: bool
+                ) -> OffsetTest:
+    """The offset test of ``regressor``'s limb on its structure sample ``values``.
+
+    ``regressor``'s friction model is extended with ``fo`` for the fit; ``body_rotates`` as for
+    the base parameters (without it the body's rotation is left out of the rows).
+    """
+    with_fo = LimbRegressor(regressor.model, regressor.limb.name,
+                            friction=regressor.friction.with_offset(),
+                            rotation=regressor.rotation)
+    motion = values.motion
+    if not body_rotates:
+        zeros = np.zeros_like(motion.angular_velocity)
+        motion = BaseMotion(zeros, zeros, motion.specific_force)
+    W = with_fo.inverse_dynamics(values.q, values.dq, values.ddq, motion)
+    names = with_fo.parameter_names
+    fo_cols = [names.index(f"{joint}.fo") for joint in with_fo.limb.joints]
+    others = [c for c in range(len(names)) if c not in set(fo_cols)]
+    used, tau = values.used, values.tau
+    x1 = _fit(W, tau, used)
+    x0 = np.zeros_like(x1)
+    x0[others] = _fit(W[:, :, others], tau, used)
+    rss1, rss0 = _joint_rss(W, tau, used, x1), _joint_rss(W, tau, used, x0)
+    share = np.where(rss0 > 0, (rss0 - rss1) / np.where(rss0 > 0, rss0, 1.0), 0.0)
+    rows = np.maximum(used.sum(axis=0), 1)
+    torque_rms = np.sqrt(np.sum(np.where(used, tau, 0.0) ** 2, axis=0) / rows)
+    offset = x1[fo_cols]
+    shown = (share >= OFFSET_SHARE) & (np.abs(offset) >= OFFSET_OF_TORQUE * torque_rms)
+    return OffsetTest(joints=tuple(with_fo.limb.joints), share=np.asarray(share),
+                      offset=np.asarray(offset), torque_rms=np.asarray(torque_rms),
+                      included=bool(np.any(shown)))
+
+
+def chosen_friction(friction: FrictionModel, test: OffsetTest | None) -> FrictionModel:
+    """The limb's friction model: ``friction`` with ``fo`` when its test included it."""
+    if test is not None and test.included:
+        return friction.with_offset()
+    return friction.fixed()
+
+
+__all__ = ["MIN_OFFSET_SAMPLES", "OFFSET_OF_TORQUE", "OFFSET_SHARE", "OffsetTest",
+           "chosen_friction", "offset_test"]
