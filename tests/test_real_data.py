@@ -55,16 +55,16 @@ def test_defaults_analyze_the_panda_with_gaz_base_count(logs: dict[str, Path]) -
     leading = [base.standard_names[i] for i in base.independent]
     inertial = [name for name in leading if not name.startswith("panda_joint")]
     assert len(inertial) == GAZ_BASE_INERTIAL
-    assert len(leading) == GAZ_BASE_INERTIAL + 2 * 7  # fv, fc per joint
+    # The torque sensors' offsets: the data show them, so fo joins fv, fc (Gaz: 43 + 21).
+    assert limb.dynamics.regressor.friction.terms == ("fv", "fc", "fo")
+    assert any(w.startswith("friction offset fo added on limb panda") for w in limb.warnings)
+    assert len(leading) == GAZ_BASE_INERTIAL + 3 * 7
     # Each joint's equation where that joint moves: the 0.9 s window's margin around its own
     # reversals leaves every joint more than the relaxation's 30 % of the samples.
     assert limb.joint_moving_fraction is not None
     assert np.all(limb.joint_moving_fraction > 0.3)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14's target missed by the defaults: 3.08 % "
-                   "(fv, fc; per-joint rows); 2.92 % with fv, fc, fo before them "
-                   "(docs/results.md, Real data)")
 def test_validation_on_the_last_quarter(logs: dict[str, Path], tmp_path: Path) -> None:
     params = tmp_path / "ident.json"
     analyze_log(logs["ident"], AnalysisOptions(holdout=0.0), OutputRequest(json=str(params)))

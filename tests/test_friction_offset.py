@@ -1,0 +1,83 @@
+"""The friction offset chosen from the data (``legid.friction_offset``).
+
+Torques are the paper16 leg's hung-from-a-fixed-body dynamics (the regressor times the URDF's
+parameters: ``test_regressors.py`` holds that product to pinocchio's whole-body RNEA) plus
+viscous and Coulomb friction, the realistic profile's torque noise (0.05 N·m white) and, where
+said, a sensor offset.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from legid.friction import FrictionModel
+from legid.friction_offset import OFFSET_SHARE, chosen_friction, offset_test
+from legid.model import RobotModel
+from legid.regressors import BaseMotion, LimbRegressor
+from legid.sampling import StructureValues
+from legid.schema import STANDARD_GRAVITY
+
+PAPER16 = Path(__file__).resolve().parents[1] / "recorder" / "robots" / "paper16.urdf"
+TORQUE_NOISE = 0.05  # N·m, the realistic profile's torque sensor
+OFFSET = 0.3  # N·m on one joint, a few times the noise (the Panda's are 0.1-0.3 N·m)
+
+
+def _sample(offset_joint: int | None, noise: float, seed: int = 3
+            ) -> tuple[LimbRegressor, StructureValues]:
+    if not PAPER16.exists():
+        pytest.skip("recorder/robots/paper16.urdf not generated yet")
+    model = RobotModel.from_urdf(PAPER16.read_text())
+    regressor = LimbRegressor(model, "LF", friction=FrictionModel())
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, 20.0, 0.005)
+    n = regressor.n_joints
+    freq = rng.uniform(0.2, 0.8, size=(3, n))
+    amp = rng.uniform(0.2, 0.5, size=(3, n))
+    phase = rng.uniform(0, 2 * np.pi, size=(3, n))
+    arg = 2 * np.pi * freq[None] * t[:, None, None] + phase[None]
+    q = np.sum(amp * np.sin(arg), axis=1)
+    dq = np.sum(amp * 2 * np.pi * freq * np.cos(arg), axis=1)
+    ddq = np.sum(-amp * (2 * np.pi * freq) ** 2 * np.sin(arg), axis=1)
+    motion = BaseMotion.fixed(t.shape[0], specific_force=np.array([0, 0, STANDARD_GRAVITY]))
+    truth = dict(model.standard_parameters())
+    truth.update({f"{j}.{k}": 1.0 for j in regressor.limb.joints for k in ("fv", "fc")})
+    tau = regressor.inverse_dynamics(q, dq, ddq, motion) @ regressor.true_parameters(truth)
+    tau = tau + rng.normal(0.0, noise, size=tau.shape)
+    if offset_joint is not None:
+        tau[:, offset_joint] += OFFSET
+    used = np.abs(dq) > 0.05
+    return regressor, StructureValues(q, dq, ddq, motion, tau, used)
+
+
+def test_a_torque_sensor_offset_is_found_and_measured() -> None:
+    regressor, values = _sample(offset_joint=2, noise=TORQUE_NOISE)
+    test = offset_test(regressor, values, body_rotates=False)
+    assert test.included
+    assert test.share[2] >= OFFSET_SHARE
+    assert test.offset[2] == pytest.approx(OFFSET, abs=0.05)
+    model = chosen_friction(regressor.friction, test)
+    assert model.terms == ("fv", "fc", "fo") and not model.choose_offset
+    assert "added on limb LF" in test.describe("LF")
+    assert test.to_dict()["included"] is True
+
+
+@pytest.mark.parametrize("noise", [0.0, TORQUE_NOISE])
+def test_no_offset_is_added_to_a_log_without_one(noise: float) -> None:
+    regressor, values = _sample(offset_joint=None, noise=noise)
+    test = offset_test(regressor, values, body_rotates=False)
+    assert not test.included
+    if noise > 0:
+        assert np.all(test.share < OFFSET_SHARE)
+    else:  # exact torques: a round-off residual, any share of it, but no offset to speak of
+        assert np.all(np.abs(test.offset) < 1e-9 * test.torque_rms)
+    assert chosen_friction(FrictionModel.default(), test) == FrictionModel()
+
+
+def test_the_default_leaves_the_offset_to_the_data_and_terms_fix_it() -> None:
+    assert FrictionModel.default().choose_offset
+    assert FrictionModel.default().terms == ("fv", "fc")
+    assert not FrictionModel.parse("fv,fc").choose_offset
+    assert FrictionModel.default().with_offset().terms == ("fv", "fc", "fo")
