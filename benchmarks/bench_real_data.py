@@ -9,8 +9,8 @@ IMU): the whole run, its first three quarters (identification) and its last quar
    samples and on every sample;
 2. identification on the first three quarters (``holdout=0``), then ``--params`` validation on
    the identification data itself and on the last quarter (the measured torque, every sample and
-   the samples identification would use), for the friction models fv+fc (default) and
-   fv+fc+fo;
+   the samples identification would use), for the default friction model (fv+fc, and fo where
+   the data show an offset: ``legid.friction_offset``) and the fixed models fv+fc and fv+fc+fo;
 3. the twelve first-moment base coefficients, whose expressions are the same in Gaz et al.'s
    Table III and in legid's numerical base, against Gaz's π̂R−E and π̂CLS.
 
@@ -96,11 +96,14 @@ def main(argv: list[str] | None = None) -> int:
             return float(np.sqrt(np.sum(error**2) / np.sum(torque**2)))
 
         selection = [w for w in result.analysis.warnings if "`min_speed`" in w]
+        offset_note = [w for w in limb.warnings if w.startswith("friction offset")]
+        terms = ", ".join(limb.dynamics.regressor.friction.terms)
         out += [
             "## 1. The whole run, `legid-analyze panda.mcap` (defaults)", "",
             f"- {len(leading)} base parameters: {len(leading) - n_friction} inertial (Gaz et "
-            f"al.: 43) + {n_friction} friction (fv, fc per joint); condition number of "
+            f"al.: 43) + {n_friction} friction ({terms} per joint); condition number of "
             f"{METHOD}: {outcome.result.condition_numbers[0]:.1f} (Gaz et al.: 121.9)",
+            f"- {offset_note[0] if offset_note else 'friction offset fo not added'}",
             f"- sample selection: {selection[0] if selection else 'strict (no relaxation)'}",
             f"- held-out (last 25 %) torque error of {METHOD}, overall "
             f"√Σerror²/√Στ²: moving samples {_pct(overall(outcome.holdout_rms, limb.torque_rms))}"
@@ -114,9 +117,11 @@ def main(argv: list[str] | None = None) -> int:
             + " | overall, every sample | overall, moving |",
             "|---|---|" + "---|" * 9,
         ]
-        for label, friction in (("fv, fc (default)", FrictionModel()),
-                                ("fv, fc, fo", FrictionModel(offset=True))):
-            params = folder / f"ident_{len(friction.terms)}.json"
+        for k, (label, friction) in enumerate((
+                ("default (fv, fc; fo from the data)", FrictionModel.default()),
+                ("fv, fc (fixed)", FrictionModel()),
+                ("fv, fc, fo (fixed)", FrictionModel(offset=True)))):
+            params = folder / f"ident_{k}.json"
             analyze_log(ident, AnalysisOptions(holdout=0.0, friction=friction),
                         OutputRequest(json=str(params)))
             for part, log in (("identification (first 3/4)", ident),
