@@ -183,6 +183,8 @@ class LimbAnalysis:
             (N, n) torque [N·m] predicted on every sample of the log; else None.
         torque_rms_all: (n,) RMS of the measured torque on every held-out sample [N·m] (scale of
             ``holdout_rms_all``), or None.
+        friction_offset: the offset test that chose the friction model's ``fo`` (its
+            ``OffsetTest.to_dict``), or None (a fixed model).
         torque_noise_floor: (n,) expected RMS [N·m] of the torque-sensor noise after each
             joint's filter: no parameters' held-out error goes below it on average
             (``legid.torque_noise``), or None when not known.
@@ -198,6 +200,7 @@ class LimbAnalysis:
     torque_rms_all: FloatArray | None = None
     joint_moving_fraction: FloatArray | None = None
     torque_noise_floor: FloatArray | None = None
+    friction_offset: Mapping[str, object] | None = None
 
     @property
     def limb(self) -> Limb:

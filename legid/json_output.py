@@ -151,6 +151,7 @@ def _limb_document(limb: LimbAnalysis) -> dict[str, Any]:
         "joints": list(limb.limb.joints),
         "links": list(limb.limb.links),
         "friction": list(limb.dynamics.regressor.friction.terms),
+        "friction_offset": None if limb.friction_offset is None else dict(limb.friction_offset),
         "base_parameters": parameters,
         "unidentifiable": list(base.unidentifiable),
         "torque_rms_holdout": _floats(limb.torque_rms),

@@ -128,6 +128,7 @@ class LimbIdentifier:
         self._error_sq_all: dict[str, FloatArray] = {}
         self._n_holdout_all = 0
         self.holdout = LimbAccumulator(n, p) if deferred else None
+        self.friction_offset: dict[str, object] | None = None  # legid.friction_offset's test
 
     # ------------------------------------------------------------------ feeding
     def feed(self, block: Block) -> None:
@@ -333,7 +334,7 @@ class LimbIdentifier:
             moving_fraction=float(np.mean(self._moving)) / max(1, setup.n_samples),
             joint_moving_fraction=self._moving / max(1, setup.n_samples),
             warnings=tuple(self.warnings), torque_rms_all=torque_rms_all,
-            torque_noise_floor=self.noise_floor(),
+            torque_noise_floor=self.noise_floor(), friction_offset=self.friction_offset,
         )
 
     def noise_floor(self) -> FloatArray | None:

@@ -17,7 +17,13 @@ from typing import Any, Protocol
 
 from legid.analysis import Conditioned, LogFacts, Setup
 from legid.blocks import Block
-from legid.friction_offset import MIN_OFFSET_SAMPLES, chosen_friction, offset_test
+from legid.friction import FrictionModel
+from legid.friction_offset import (
+    MIN_OFFSET_SAMPLES,
+    OffsetTest,
+    chosen_friction,
+    offset_test,
+)
 from legid.limb_dynamics import LimbDynamics, MotionPolicy
 from legid.limb_identification import LimbIdentifier, row_cache
 from legid.options import AnalysisOptions
@@ -88,7 +94,8 @@ class SurveyedLog:
         levels: limb -> how strictly each joint's rows are chosen (one level per joint) and,
             when some are relaxed, the warning
             (``legid.sample_selection``; absent: the strictest, ``"margin"``).
-        offset_notes: limb -> why its friction model got ``fo`` (``legid.friction_offset``).
+        offsets: limb -> its friction-offset test, when the offset was chosen from the data
+            (``legid.friction_offset``).
         every_levels: limb -> the level of its acceleration-free rows (samples where every
             joint's row is used; ``legid.setup.every_joint_levels``).
     """
@@ -101,7 +108,7 @@ class SurveyedLog:
     levels: dict[str, tuple[tuple[SelectionLevel, ...], str | None]] = field(
         default_factory=dict)
     every_levels: dict[str, SelectionLevel] = field(default_factory=dict)
-    offset_notes: dict[str, str] = field(default_factory=dict)
+    offsets: dict[str, OffsetTest] = field(default_factory=dict)
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -188,34 +195,37 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
                         {name: level for name, (level, _) in levels.items()})
         for block, _ in source.survey_blocks():
             survey.add(block)
-    offsets = chosen_offsets(survey, equations, setup)
-    if offsets:
-        equations = {name: offsets[name][0] if name in offsets else e
+    offsets = offset_tests(survey, equations, setup)
+    if any(test.included for test in offsets.values()):
+        equations = {name: with_friction(e, chosen_friction(e.regressor.friction,
+                                                            offsets.get(name)))
                      for name, e in equations.items()}
         survey.dynamics = equations
     return SurveyedLog(setup, equations, survey, warnings, source, levels, every_levels,
-                       {name: note for name, (_, note) in offsets.items()})
+                       offsets)
 
 
-def chosen_offsets(survey: Survey, equations: Mapping[str, LimbDynamics], setup: Setup
-                   ) -> dict[str, tuple[LimbDynamics, str]]:
-    """Limb -> its equations with ``fo`` and the note saying why, for the limbs whose data show
-    a torque offset (``legid.friction_offset``; only when the friction model leaves it to be
-    chosen)."""
+def offset_tests(survey: Survey, equations: Mapping[str, LimbDynamics], setup: Setup
+                 ) -> dict[str, OffsetTest]:
+    """Limb -> its friction-offset test on its structure sample (``legid.friction_offset``),
+    when the friction model leaves the offset to be chosen."""
     if not setup.options.friction.choose_offset:
         return {}
-    out: dict[str, tuple[LimbDynamics, str]] = {}
+    out: dict[str, OffsetTest] = {}
     for name, e in equations.items():
         _, values = survey.structure[name].items(below=setup.n_identification)
-        if values is None or values.q.shape[0] < MIN_OFFSET_SAMPLES:
-            continue
-        test = offset_test(e.regressor, values, body_rotates=setup.body_rotates)
-        if test.included:
-            regressor = LimbRegressor(e.regressor.model, name,
-                                      friction=chosen_friction(e.regressor.friction, test),
-                                      rotation=e.regressor.rotation)
-            out[name] = (LimbDynamics(regressor, e.motion, e.joint_names), test.describe(name))
+        if values is not None and values.q.shape[0] >= MIN_OFFSET_SAMPLES:
+            out[name] = offset_test(e.regressor, values, body_rotates=setup.body_rotates)
     return out
+
+
+def with_friction(equations: LimbDynamics, friction: FrictionModel) -> LimbDynamics:
+    """``equations`` with the friction model ``friction`` (no base parameters yet)."""
+    r = equations.regressor
+    if r.friction == friction:
+        return equations
+    regressor = LimbRegressor(r.model, r.limb.name, friction=friction, rotation=r.rotation)
+    return LimbDynamics(regressor, equations.motion, equations.joint_names)
 
 
 def excitation_warnings(log: SurveyedLog, limb: str) -> list[str]:
@@ -232,8 +242,9 @@ def identifiers(log: SurveyedLog, *, keep_rows: bool) -> list[LimbIdentifier]:
     out = []
     for name, equations in log.equations.items():
         warnings = excitation_warnings(log, name)
-        if name in log.offset_notes:
-            warnings.insert(0, log.offset_notes[name])
+        offset = log.offsets.get(name)
+        if offset is not None and offset.included:
+            warnings.insert(0, offset.describe(name))
         values = log.structure(name)
         assert values is not None  # check_excitation refused a limb without moving samples
         dynamics = equations.find_base(values, body_rotates=log.setup.body_rotates)
@@ -241,6 +252,7 @@ def identifiers(log: SurveyedLog, *, keep_rows: bool) -> list[LimbIdentifier]:
                                   cache=row_cache(log.setup, dynamics) if keep_rows else None,
                                   level=log.levels.get(name, ("margin", None))[0],
                                   every_level=log.every_levels.get(name, "margin")))
+        out[-1].friction_offset = None if offset is None else offset.to_dict()
     return out
 
 

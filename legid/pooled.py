@@ -26,13 +26,11 @@ from legid.analysis import Analysis, LimbAnalysis, Setup
 from legid.base_parameters import BaseParameters
 from legid.errors import IdentificationError, RecordingError
 from legid.identification import LimbAccumulator
-from legid.limb_dynamics import LimbDynamics
 from legid.limb_identification import LimbIdentifier, Variant, solve_variants
 from legid.log_paths import local_copy
-from legid.log_survey import SurveyedLog, excitation_warnings, survey_log
+from legid.log_survey import SurveyedLog, excitation_warnings, survey_log, with_friction
 from legid.options import AnalysisOptions
 from legid.parallel import Runner, SerialRunner
-from legid.regressors import LimbRegressor
 from legid.sampling import StructureValues
 
 FloatArray = NDArray[np.float64]
@@ -145,13 +143,8 @@ def same_friction(logs: Sequence[SurveyedLog]) -> list[SurveyedLog]:
             continue
         offset = next(m for m in models if m.offset)
         for k, log in enumerate(out):
-            e = log.equations[name]
-            if e.regressor.friction != offset:
-                regressor = LimbRegressor(e.regressor.model, name, friction=offset,
-                                          rotation=e.regressor.rotation)
-                equations = {**log.equations, name: LimbDynamics(regressor, e.motion,
-                                                                  e.joint_names)}
-                out[k] = dataclasses.replace(log, equations=equations)
+            equations = {**log.equations, name: with_friction(log.equations[name], offset)}
+            out[k] = dataclasses.replace(log, equations=equations)
     return out
 
 

@@ -43,7 +43,12 @@ def test_record_then_analyze_writes_the_documented_json_and_rrd(
     document = json.loads(json_out.read_text())
     assert document["schema_version"] == 2
     assert document["options"]["friction"] == ["fv", "fc"]
+    assert document["options"]["friction_offset"] == "chosen per limb"
     limb = document["limbs"]["LF"]
+    # A simulated log has no torque offset: the offset test leaves fo out.
+    assert limb["friction"] == ["fv", "fc"]
+    assert limb["friction_offset"]["included"] is False
+    assert set(limb["friction_offset"]["joints"]) == {"LF_HAA", "LF_HFE", "LF_KFE", "LF_AFE"}
     assert limb["joints"] == ["LF_HAA", "LF_HFE", "LF_KFE", "LF_AFE"]
     parameters = limb["base_parameters"]
     assert len(parameters) == 32  # Table I: 24 inertial + 8 friction with the body fixed

@@ -58,6 +58,7 @@ def test_defaults_analyze_the_panda_with_gaz_base_count(logs: dict[str, Path]) -
     # The torque sensors' offsets: the data show them, so fo joins fv, fc (Gaz: 43 + 21).
     assert limb.dynamics.regressor.friction.terms == ("fv", "fc", "fo")
     assert any(w.startswith("friction offset fo added on limb panda") for w in limb.warnings)
+    assert limb.friction_offset is not None and limb.friction_offset["included"] is True
     assert len(leading) == GAZ_BASE_INERTIAL + 3 * 7
     # Each joint's equation where that joint moves: the 0.9 s window's margin around its own
     # reversals leaves every joint more than the relaxation's 30 % of the samples.
