@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 
 from legid import AnalysisOptions, analyze
 from legid.analysis import LimbAnalysis
+from legid.friction import FrictionModel
 from legid.options import DEFAULT_METHODS as METHODS
 from legid.schema import inertial_parameter_name, joint_parameter_name
 from recorder.scenarios import ScenarioConfig, record
@@ -346,8 +347,14 @@ def shake_section(folder: Path, seeds: Sequence[int],
                 path = _record(folder, f"{profile}_{scenario}_{seed}", scenario=scenario,
                                profile=profile, seed=seed, duration_s=REALISTIC_DURATION_S)
                 start = time.perf_counter()
+                # The ablations keep the friction model fixed (fv, fc): under a decoupling that
+                # leaves terms out, the offset test would add fo to absorb part of their error
+                # (``docs/results.md`` §3), and the estimates would not map onto hang's.
+                ablated = not (rotation and use_imu)
                 options = AnalysisOptions(limbs=LF, methods=DECOUPLED_METHODS,
-                                          rotation=rotation, use_imu=use_imu)
+                                          rotation=rotation, use_imu=use_imu,
+                                          friction=FrictionModel() if ablated
+                                          else FrictionModel.default())
                 result = analyze(path, options)
                 log(f"  analyzed {path.name} ({label}) in {time.perf_counter() - start:.1f} s")
                 limbs[label] = result.limbs["LF"]
