@@ -7,7 +7,11 @@ limb gets ``fo`` when its data show an offset: on the structure sample (the thin
 samples the base parameters are found from, ``legid.sampling``), the limb's torque equations are
 fitted by least squares with and without the offset columns (each joint's rows where it moves,
 rows weighted by each joint's residual σ, every solve in the standard parameters: the residual
-does not depend on the parameterization), and the offset is taken when it explains at least
+does not depend on the parameterization). Both fits also carry the three directions of a bias
+of the specific force (an accelerometer's residual bias, a base out of level), linearized about
+the fit without them: that error is nearly constant over a limb's range of motion, and without
+them a realistic-uncalibrated paper16 hang's IMU bias looked like an offset (shares 34–40 %,
+now ≤ 0.5 %). The offset is taken when it explains at least
 :data:`OFFSET_SHARE` of some joint's residual variance *and* its fitted offset is at least
 :data:`OFFSET_OF_TORQUE` of that joint's torque RMS. The first condition rejects offsets within
 the residual's own spread, the second the small constants an exact (noise-free) log's tiny
@@ -28,9 +32,9 @@ from legid.sampling import StructureValues
 FloatArray = NDArray[np.float64]
 
 #: Share of a joint's residual variance (without ``fo``) the offset must explain. Measured
-#: (``docs/results.md`` §7): realistic 20 s hangs of paper16, go1 and Go2-W (seeds 1, 2) at most
-#: 0.05, the shipped ideal log 0.001; the real Panda 0.86 (whole run), 0.85 (first three
-#: quarters), 0.45 (its last quarter alone).
+#: (``docs/results.md`` §7): realistic 20 s hangs of paper16, go1 and Go2-W (seeds 1, 2) and a
+#: realistic shake at most 0.054, the shipped ideal log 0.001; the real Panda 0.93 (whole run),
+#: 0.87 (first three quarters), 0.55 (its 5 s last quarter alone).
 OFFSET_SHARE = 0.2
 #: The fitted offset's size, as a share of the joint's torque RMS, it must reach as well.
 OFFSET_OF_TORQUE = 0.005
@@ -102,6 +106,13 @@ def _fit(W: FloatArray, tau: FloatArray, used: NDArray[np.bool_]) -> FloatArray:
     return x
 
 
+def _padded(x: FloatArray, columns: list[int], p: int) -> FloatArray:
+    """(p,) with ``x`` at ``columns``, 0 elsewhere."""
+    out = np.zeros(p)
+    out[columns] = x
+    return out
+
+
 def offset_test(regressor: LimbRegressor, values: StructureValues, *, body_rotates: bool
                 ) -> OffsetTest:
     """The offset test of ``regressor``'s limb on its structure sample ``values``.
@@ -121,9 +132,15 @@ def offset_test(regressor: LimbRegressor, values: StructureValues, *, body_rotat
     fo_cols = [names.index(f"{joint}.fo") for joint in with_fo.limb.joints]
     others = [c for c in range(len(names)) if c not in set(fo_cols)]
     used, tau = values.used, values.tau
+    # A bias of the specific force (the accelerometer's, or a base mounted out of level) is the
+    # other constant-like error of a limb's torques: both fits carry its three directions,
+    # linearized about the fit without them, so that fo answers only what they do not.
+    first = _fit(W[:, :, others], tau, used)
+    tilt = with_fo.specific_force_rows(values.q, np.eye(3)) @ _padded(first, others, W.shape[-1])
+    W = np.concatenate([W, np.moveaxis(tilt, 0, -1)], axis=-1)
+    keep = [*others, *range(len(names), len(names) + 3)]
     x1 = _fit(W, tau, used)
-    x0 = np.zeros_like(x1)
-    x0[others] = _fit(W[:, :, others], tau, used)
+    x0 = _padded(_fit(W[:, :, keep], tau, used), keep, W.shape[-1])
     rss1, rss0 = _joint_rss(W, tau, used, x1), _joint_rss(W, tau, used, x0)
     share = np.where(rss0 > 0, (rss0 - rss1) / np.where(rss0 > 0, rss0, 1.0), 0.0)
     rows = np.maximum(used.sum(axis=0), 1)

@@ -25,7 +25,7 @@ TORQUE_NOISE = 0.05  # N·m, the realistic profile's torque sensor
 OFFSET = 0.3  # N·m on one joint, a few times the noise (the Panda's are 0.1-0.3 N·m)
 
 
-def _sample(offset_joint: int | None, noise: float, seed: int = 3
+def _sample(offset_joint: int | None, noise: float, seed: int = 3, tilt: float = 0.0
             ) -> tuple[LimbRegressor, StructureValues]:
     if not PAPER16.exists():
         pytest.skip("recorder/robots/paper16.urdf not generated yet")
@@ -41,10 +41,15 @@ def _sample(offset_joint: int | None, noise: float, seed: int = 3
     q = np.sum(amp * np.sin(arg), axis=1)
     dq = np.sum(amp * 2 * np.pi * freq * np.cos(arg), axis=1)
     ddq = np.sum(-amp * (2 * np.pi * freq) ** 2 * np.sin(arg), axis=1)
-    motion = BaseMotion.fixed(t.shape[0], specific_force=np.array([0, 0, STANDARD_GRAVITY]))
+    up = np.array([0, 0, STANDARD_GRAVITY])
+    motion = BaseMotion.fixed(t.shape[0], specific_force=up)
     truth = dict(model.standard_parameters())
     truth.update({f"{j}.{k}": 1.0 for j in regressor.limb.joints for k in ("fv", "fc")})
-    tau = regressor.inverse_dynamics(q, dq, ddq, motion) @ regressor.true_parameters(truth)
+    # The torques of a body tilted by ``tilt`` [rad] about x (an accelerometer bias, a base out
+    # of level), analyzed as upright.
+    real = BaseMotion.fixed(t.shape[0], specific_force=STANDARD_GRAVITY * np.array(
+        [0.0, np.sin(tilt), np.cos(tilt)]))
+    tau = regressor.inverse_dynamics(q, dq, ddq, real) @ regressor.true_parameters(truth)
     tau = tau + rng.normal(0.0, noise, size=tau.shape)
     if offset_joint is not None:
         tau[:, offset_joint] += OFFSET
@@ -74,6 +79,14 @@ def test_no_offset_is_added_to_a_log_without_one(noise: float) -> None:
     else:  # exact torques: a round-off residual, any share of it, but no offset to speak of
         assert np.all(np.abs(test.offset) < 1e-9 * test.torque_rms)
     assert chosen_friction(FrictionModel.default(), test) == FrictionModel()
+
+
+def test_a_tilted_gravity_is_not_taken_for_an_offset() -> None:
+    # 0.05 rad: the realistic-uncalibrated IMU's bias is of that order (0.4 m/s² of 9.8)
+    regressor, values = _sample(offset_joint=None, noise=TORQUE_NOISE, tilt=0.05)
+    test = offset_test(regressor, values, body_rotates=False)
+    assert not test.included
+    assert np.all(test.share < OFFSET_SHARE)
 
 
 def test_the_default_leaves_the_offset_to_the_data_and_terms_fix_it() -> None:
