@@ -254,7 +254,11 @@ def _dynamics(analysis: Analysis, limb: Limb, inputs: Conditioned) -> LimbDynami
     if limb.name in analysis.limbs:
         return analysis.limbs[limb.name].dynamics
     options = analysis.options
-    regressor = LimbRegressor(analysis.model, limb.name, friction=options.friction.fixed(),
+    # With the offset left to the data, the parameters loaded may have fo or not: the model
+    # with it takes both (an absent fo is 0).
+    friction = options.friction
+    friction = friction.with_offset() if friction.choose_offset else friction
+    regressor = LimbRegressor(analysis.model, limb.name, friction=friction,
                               rotation=options.rotation)
     return LimbDynamics(regressor, analysis.setup.motion, inputs.signals.joint_names)
 

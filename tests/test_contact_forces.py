@@ -109,7 +109,7 @@ def _true_parameters(analysis: Analysis) -> dict[str, LimbParameters]:
     assert analysis.inputs.recording.truth is not None
     out = {}
     for name, limb in analysis.limbs.items():
-        regressor = LimbRegressor(analysis.model, name, friction=analysis.options.friction)
+        regressor = LimbRegressor(analysis.model, name, friction=limb.dynamics.regressor.friction)
         values = limb.base.values(regressor.true_parameters(analysis.inputs.recording.truth))
         out[name] = LimbParameters(
             names=limb.base.names, values=values,
