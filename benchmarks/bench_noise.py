@@ -217,7 +217,7 @@ def _exact_information(analysis: Analysis, truth: SimulationResult) -> dict[str,
     k = np.searchsorted(truth.joints.t_ns, analysis.inputs.signals.t_ns[rows])
     assert np.array_equal(truth.joints.t_ns[k], analysis.inputs.signals.t_ns[rows])
     cols = [truth.joints.names.index(j) for j in limb.limb.joints]
-    regressor = LimbRegressor(analysis.model, LIMB, friction=analysis.options.friction,
+    regressor = LimbRegressor(analysis.model, LIMB, friction=limb.dynamics.regressor.friction,
                               rotation=analysis.options.rotation)
     motion = BaseMotion(truth.omega[k], truth.omega_dot[k], truth.specific_force[k])
     W_b = limb.base.reduce(
