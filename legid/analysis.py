@@ -10,11 +10,12 @@ the type says which, and consumers that need every sample ask for them with
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from legid.accel_bias import BiasEstimate
 from legid.base_parameters import BaseParameters
 from legid.encoder_noise import EncoderNoise
 from legid.errors import UsageError
@@ -186,6 +187,8 @@ class LimbAnalysis:
         torque_noise_floor: (n,) expected RMS [N·m] of the torque-sensor noise after each
             joint's filter: no parameters' held-out error goes below it on average
             (``legid.torque_noise``), or None when not known.
+        accel_bias: per row form, what was done with the accelerometer's constant bias
+            (``legid.accel_bias``: estimated, or its σ propagated); empty when not considered.
     """
 
     dynamics: LimbDynamics
@@ -198,6 +201,7 @@ class LimbAnalysis:
     torque_rms_all: FloatArray | None = None
     joint_moving_fraction: FloatArray | None = None
     torque_noise_floor: FloatArray | None = None
+    accel_bias: Mapping[str, BiasEstimate] = field(default_factory=dict)
 
     @property
     def limb(self) -> Limb:

@@ -25,6 +25,7 @@ from legid.command_errors import EXIT_OK, run_guarded
 from legid.errors import LegidError, OutputError, UsageError
 from legid.friction import FRICTION_TERMS, TERM_MEANING, FrictionModel
 from legid.options import (
+    ACCEL_BIAS_MODES,
     CHUNK_SAMPLES,
     DEFAULT_BLOCK_SAMPLES,
     DEFAULT_METHODS,
@@ -48,6 +49,7 @@ FLAGS: dict[str, str] = {
     "min_speed": "--min-speed", "encoder_resolution": "--encoder-resolution",
     "imu_bias_std": "--imu-bias-std", "filter_cutoff_hz": "--cutoff",
     "rotation": "--no-rotation", "use_imu": "--no-imu", "still_body": "--still-body",
+    "accel_bias": "--accel-bias",
     "params": "--params", "identify_swing": "--identify-swing",
     "contact_method": "--contact-method", "contact_cutoff_hz": "--contact-cutoff",
     "json": "--json", "rrd": "--rrd", "report": "--report", "stream": "--stream",
@@ -146,6 +148,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the body is still (welded, on a bench): gravity once from the whole "
                         "log's mean specific force, ω = 0, no per-sample IMU noise; auto: when "
                         "the IMU shows no motion (default: auto; --still-body alone: on)")
+    p.add_argument("--accel-bias", default="auto", choices=ACCEL_BIAS_MODES,
+                   metavar="auto|on|off",
+                   help="the accelerometer's constant bias: on: estimated with each limb's "
+                        "parameters (its error in the covariance); off: its sigma propagated; "
+                        "auto: estimated where the data determine it (default)")
     p.add_argument("--no-imu", action="store_true",
                    help="ablation: ignore the IMU; assume the body fixed and upright")
     p.add_argument("--params", metavar="FILE.json",
@@ -286,6 +293,7 @@ def options_from_args(args: argparse.Namespace) -> AnalysisOptions:
         imu_bias_std=_imu_bias_std(args.imu_bias_std),
         filter_cutoff_hz=_cutoffs(args.cutoff),
         still_body=args.still_body,
+        accel_bias=args.accel_bias,
         stream=args.stream,
         block_samples=args.block_samples,
         prior_urdf=args.prior_urdf,

@@ -14,21 +14,22 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
+from legid.accel_bias import BiasEstimate, WideColumns
 from legid.analysis import LimbAnalysis, MethodOutcome, Setup
-from legid.base_parameters import BaseParameters
 from legid.blocks import Block, acceleration_free_segments
 from legid.encoder_noise import error_rows
 from legid.errors import IdentificationError
 from legid.identification import LimbAccumulator, MethodResult, predict
-from legid.imu_bias import ImuBiasShift, add_bias_covariance, bias_shifts
+from legid.imu_bias import ImuBiasShift, bias_shifts
 from legid.limb_dynamics import LimbDynamics, RowCache, chunks
-from legid.methods import METHODS, SolveContext, forms, solve_all
+from legid.methods import METHODS, forms
 from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
 from legid.regressors import DEFAULT_WINDOW_S, window_boundaries
 from legid.sample_selection import Levels, SelectionLevel, usable_samples
 from legid.signals import FilterSettings
 from legid.torque_noise import at_noise_floor, floor_warning
 from legid.variant_rows import ShiftedRows, Variant
+from legid.variant_solve import solve_variants, solve_wide
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -96,16 +97,27 @@ class LimbIdentifier:
         n, p = len(self.limb.joints), len(dynamics.base.names)
         needed = forms(options.methods)
         shifts: list[ImuBiasShift | None] = [None]
-        if options.use_imu and setup.log.has_imu:
+        imu = options.use_imu and setup.log.has_imu
+        self.accel_sigma = options.imu_bias_std[1] if options.imu_bias_std else None
+        # The accelerometer's bias: from the wide rows (``legid.accel_bias``), estimated or
+        # propagated; several pooled logs (``deferred``) keep one shifted run per axis.
+        self.wide: WideColumns | None = None
+        if imu and not deferred and (options.accel_bias == "on" or self.accel_sigma):
+            self.wide = WideColumns.of(dynamics.base)
+        if imu:
             # A still body's model takes ω = 0 whatever the gyro reads: only the
             # accelerometer's bias (in the whole-log mean) moves its estimates.
             shifts += [shift for shift in bias_shifts(options.imu_bias_std)
-                       if not setup.motion.still or shift.sensor == "accelerometer"]
+                       if (not setup.motion.still or shift.sensor == "accelerometer")
+                       and not (self.wide is not None and shift.sensor == "accelerometer")]
         # The shifted runs give estimates only (``solve_variants``): no batches.
-        self.variants = [Variant(shift, {form: LimbAccumulator(n, p, batches=shift is None)
+        width = p if self.wide is None else self.wide.n_wide
+        self.variants = [Variant(shift, {form: LimbAccumulator(n, width, batches=shift is None)
                                          for form in needed}) for shift in shifts]
-        self.shifted = ShiftedRows(dynamics, self.variants,
+        self.shifted = ShiftedRows(dynamics, self.variants, wide=self.wide,
                                    backward_velocity=setup.backward_velocity)
+        self.accel_bias: dict[str, BiasEstimate] = {}
+        self._bias_used: dict[MethodName, FloatArray] = {}
         self.prior: FloatArray | None = None
         if "consistent" in options.methods:
             self.prior = limb_prior(setup, dynamics)
@@ -189,8 +201,14 @@ class LimbIdentifier:
             errors = None
             if self.variance is not None:
                 errors = self._error_rows(block, idx, W_b)
-            nominal.accumulators["inverse_dynamics"].add(W_b, tau[idx], errors, mask=mask)
-            self.shifted.add_inverse_dynamics(block, idx, W_b, tau[idx], mask)
+            G = None
+            W_nominal = W_b
+            if self.wide is not None:
+                G = self.shifted.force_rows(block, idx)
+                W_nominal = self.wide.widen(W_b, G)
+                errors = None if errors is None else self.wide.pad_errors(errors)
+            nominal.accumulators["inverse_dynamics"].add(W_nominal, tau[idx], errors, mask=mask)
+            self.shifted.add_inverse_dynamics(block, idx, W_b, tau[idx], mask, G)
 
     def _error_rows(self, block: Block, idx: IntArray, W_kept: FloatArray) -> FloatArray:
         """Error rows (see ``legid.encoder_noise.error_rows``) of the kept samples ``idx`` of one
@@ -261,11 +279,14 @@ class LimbIdentifier:
             if self.cache is not None:
                 assert W_all is not None
                 self.cache.put(block.global_slice(rows), W_all)
+            bias = self._bias_torques(block, np.arange(rows.start, rows.stop))
             if every and W_all is not None and self.results is not None:
                 self._n_holdout_all += rows.stop - rows.start
                 self._tau_sq_all += np.sum(tau[rows] ** 2, axis=0)
                 for name, result in self.results.items():
                     error = tau[rows] - predict(W_all, result.fitted_parameters)
+                    if name in bias:
+                        error = error + bias[name]
                     self._error_sq_all[name] = (self._error_sq_all.get(name, 0.0)
                                                 + np.sum(error**2, axis=0))
             if not keep.any():
@@ -280,11 +301,32 @@ class LimbIdentifier:
                 continue
             assert self.results is not None
             for name, result in self.results.items():
-                error = np.where(mask, tau[idx] - predict(W_b, result.fitted_parameters), 0.0)
+                predicted = predict(W_b, result.fitted_parameters)
+                if name in bias:
+                    predicted = predicted - bias[name][keep]
+                error = np.where(mask, tau[idx] - predicted, 0.0)
                 self._error_sq[name] = self._error_sq.get(name, 0.0) + np.sum(error**2, axis=0)
+
+    def _bias_torques(self, block: Block, idx: IntArray) -> dict[str, FloatArray]:
+        """Per method whose rows had an accelerometer bias b̂ taken out, ``Σ_k b̂_k G_k θ̂``
+        (K, n) at the local samples ``idx``: the bias's share of the measured-motion
+        prediction, taken out of the held-out predictions of this log (not of another's)."""
+        if self.results is None or not any(np.any(b) for b in self._bias_used.values()):
+            return {}
+        G = self.shifted.force_rows(block, idx)
+        return {name: np.einsum("k,knsp,p->ns", b, G, self.results[name].fitted_parameters)
+                for name, b in self._bias_used.items() if np.any(b)}
 
     # ------------------------------------------------------------------ solving
     def _solve(self) -> dict[MethodName, MethodResult]:
+        if self.wide is not None:
+            base = self.dynamics.base
+            theta0 = base.values(limb_prior(self.setup, self.dynamics))
+            results, self.accel_bias, self._bias_used = solve_wide(
+                self.variants, self.setup.options.methods, base, self.wide,
+                mode=self.setup.options.accel_bias, sigma=self.accel_sigma, theta0=theta0,
+                prior=self.prior)
+            return results
         return solve_variants(self.variants, self.setup.options.methods, self.dynamics.base,
                               errors_in_variables=self.variance is not None, prior=self.prior)
 
@@ -333,7 +375,7 @@ class LimbIdentifier:
             moving_fraction=float(np.mean(self._moving)) / max(1, setup.n_samples),
             joint_moving_fraction=self._moving / max(1, setup.n_samples),
             warnings=tuple(self.warnings), torque_rms_all=torque_rms_all,
-            torque_noise_floor=self.noise_floor(),
+            torque_noise_floor=self.noise_floor(), accel_bias=dict(self.accel_bias),
         )
 
     def noise_floor(self) -> FloatArray | None:
@@ -397,39 +439,6 @@ def limb_prior(setup: Setup, dynamics: LimbDynamics) -> FloatArray:
 
     values = setup.prior if setup.prior is not None else setup.model.standard_parameters()
     return prior_parameters(tuple(dynamics.base.standard_names), dict(values))
-
-
-def _solve_variant(variant: Variant, methods: tuple[MethodName, ...], base: BaseParameters,
-                   context: SolveContext) -> dict[MethodName, MethodResult]:
-    out: dict[MethodName, MethodResult] = {}
-    for form, acc in variant.accumulators.items():
-        out.update(solve_all(methods, form, acc, base, context))
-    return out
-
-
-def solve_variants(variants: list[Variant], methods: tuple[MethodName, ...],
-                   base: BaseParameters, *, errors_in_variables: bool,
-                   prior: FloatArray | None = None) -> dict[MethodName, MethodResult]:
-    """Every method's result from the accumulators of the measured motion (``variants[0]``),
-    with the IMU-bias covariance from the shifted ones; ``prior`` (p,) is ``consistent``'s."""
-    results = _solve_variant(variants[0], methods, base,
-                             SolveContext(corrected=True, prior=prior))
-    if len(variants) == 1:
-        return results
-    # The sensitivity of the corrected and of the plain direct estimate differ by
-    # O(E[ΔWᵀΔW] / WᵀW) (< 2 % on a realistic log): the shifted runs are plain, and so is
-    # their reference. ``consistent`` is refitted at its nominal weight (first order).
-    reference = dict(results)
-    if errors_in_variables:
-        nominal = variants[0].accumulators
-        context = SolveContext(corrected=False, prior=prior, nominal=results, point_only=True)
-        for name in results:
-            method = METHODS[name]
-            if method.corrects_errors_in_variables:
-                reference[name] = method.solve(nominal[method.form], base, context)
-    shifted_context = SolveContext(corrected=True, prior=prior, nominal=results, point_only=True)
-    shifted = [_solve_variant(v, methods, base, shifted_context) for v in variants[1:]]
-    return add_bias_covariance(results, reference, shifted)
 
 
 def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | None

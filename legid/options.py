@@ -32,6 +32,8 @@ StreamMode = Literal["auto", "on", "off"]
 STREAM_MODES: tuple[StreamMode, ...] = get_args(StreamMode)
 StillBodyMode = Literal["auto", "on", "off"]
 STILL_BODY_MODES: tuple[StillBodyMode, ...] = get_args(StillBodyMode)
+AccelBiasMode = Literal["auto", "on", "off"]
+ACCEL_BIAS_MODES: tuple[AccelBiasMode, ...] = get_args(AccelBiasMode)
 
 #: Rows per regressor chunk: bounds memory on long logs ((chunk, n, p) floats per limb).
 CHUNK_SAMPLES = 4096
@@ -93,6 +95,11 @@ class AnalysisOptions:
             the IMU's per-sample signals and their noise (needs an IMU); ``"off"``: the IMU per
             sample; ``"auto"``: on when the conditioned IMU shows no motion
             (``legid.still_body``).
+        accel_bias: the accelerometer's constant bias (IMU axes): ``"on"`` estimated with each
+            limb's parameters (three nuisance columns, ``legid.accel_bias``), its uncertainty
+            then in the covariance; ``"off"``: not estimated, its σ (``imu_bias_std``)
+            propagated by shifted re-runs; ``"auto"``: estimated along the directions the
+            data determine to within half that σ, propagated along the others.
         filter_cutoff_hz: cutoff frequencies [Hz] that replace the bandwidth rule's choice:
             ``"joints"`` every joint's, a joint's name its limb's filter, ``"imu"`` the IMU's
             (``legid.signals.choice``); also read from the ``[filter]`` table of
@@ -123,6 +130,7 @@ class AnalysisOptions:
     block_samples: int = DEFAULT_BLOCK_SAMPLES
     filter_cutoff_hz: Mapping[str, float] | None = None
     still_body: StillBodyMode = "auto"
+    accel_bias: AccelBiasMode = "auto"
     prior_urdf: str | None = None
 
     def validate(self) -> None:
@@ -141,6 +149,7 @@ class AnalysisOptions:
         _choice("velocity", self.velocity, VELOCITY_CHOICES)
         _choice("stream", self.stream, STREAM_MODES)
         _choice("still_body", self.still_body, STILL_BODY_MODES)
+        _choice("accel_bias", self.accel_bias, ACCEL_BIAS_MODES)
         if not 0.0 <= self.holdout < MAX_HOLDOUT:
             raise OptionError(f"`holdout` must be in [0, {MAX_HOLDOUT:g}), got {self.holdout}",
                               option="holdout", value=self.holdout)
@@ -209,6 +218,7 @@ def velocity_convention(choice: VelocityChoice, metadata: Mapping[str, str]
 
 
 __all__ = [
+    "ACCEL_BIAS_MODES",
     "CHUNK_SAMPLES",
     "DEFAULT_BLOCK_SAMPLES",
     "DEFAULT_METHODS",
@@ -219,6 +229,7 @@ __all__ = [
     "STREAM_ABOVE_VALUES",
     "STREAM_MODES",
     "VELOCITY_CHOICES",
+    "AccelBiasMode",
     "AnalysisOptions",
     "MethodName",
     "StillBodyMode",

@@ -23,12 +23,12 @@ rows arrive in does not matter; the measured rows keep theirs.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from legid.accel_bias import WideColumns
 from legid.blocks import Block
 from legid.discrete_momentum import specific_force_offsets, step_terms, windowed_sums
 from legid.identification import LimbAccumulator
@@ -67,16 +67,20 @@ class ShiftedRows:
         dynamics: the limb's equations with its base parameters.
         variants: the measured motion first, then the shifts.
         backward_velocity: the acceleration-free rows are the discrete-momentum ones.
+        wide: every variant's rows are widened with the specific-force columns
+            (``legid.accel_bias``; no accelerometer shift is then among the variants).
     """
 
     def __init__(self, dynamics: LimbDynamics, variants: list[Variant], *,
-                 backward_velocity: bool) -> None:
+                 backward_velocity: bool, wide: WideColumns | None = None) -> None:
         self.dynamics = dynamics
         self.nominal = variants[0]
+        self.wide = wide
         self.added = [v for v in variants[1:] if v.shift is not None
                       and v.shift.specific_force_offset() is not None]
-        self.offsets = np.array([v.shift.specific_force_offset() for v in self.added
-                                 if v.shift is not None]).reshape(-1, 3)
+        self.offsets = (np.eye(3) if wide is not None else np.array(
+            [v.shift.specific_force_offset() for v in self.added if v.shift is not None]
+        ).reshape(-1, 3))
         self.gyro = [v for v in variants[1:] if v not in self.added]
         self.backward_velocity = backward_velocity
         both = {"inverse_dynamics", "acceleration_free"} <= set(self.nominal.accumulators)
@@ -107,11 +111,25 @@ class ShiftedRows:
         motion = variant.shifted(self.dynamics.motion.motion(block.signals, idx))
         return self.dynamics.base_rows(block.signals, idx, motion)
 
+    def force_rows(self, block: Block, idx: IntArray) -> FloatArray:
+        """(3, K, n, n_b) the base rows' change per unit specific force along each IMU axis at
+        the block's local samples ``idx``."""
+        q = self.dynamics.joint_signals(block.signals, idx)[0]
+        return self.dynamics.regressor.specific_force_rows(q, np.eye(3),
+                                                           self.dynamics.base.independent)
+
+    def _widen(self, W: FloatArray, G: FloatArray | None) -> FloatArray:
+        if self.wide is None:
+            return W
+        assert G is not None
+        return self.wide.widen(W, G)
+
     def add_inverse_dynamics(self, block: Block, idx: IntArray, W_b: FloatArray,
-                             tau: FloatArray, mask: BoolArray) -> None:
+                             tau: FloatArray, mask: BoolArray,
+                             G: FloatArray | None = None) -> None:
         """The shifted inverse-dynamics rows of the kept samples ``idx`` (``W_b`` their measured
-        rows, ``tau`` (K, n) their torques, ``mask`` (K, n) the joints' rows kept), but those
-        :meth:`integrate` adds."""
+        rows, ``tau`` (K, n) their torques, ``mask`` (K, n) the joints' rows kept; ``G`` their
+        :meth:`force_rows` when widened), but those :meth:`integrate` adds."""
         if idx.size == 0:
             return
         if self.added:
@@ -132,9 +150,10 @@ class ShiftedRows:
             motion = dynamics.motion.motion(block.signals, sub)
             rows = dynamics.regressor.inverse_dynamics_many(
                 q, dq, ddq, [variant.shifted(motion) for variant in self.gyro])
+            G_here = None if G is None else G[:, here]
             for variant, H in zip(self.gyro, rows, strict=True):
                 variant.accumulators["inverse_dynamics"].add(
-                    dynamics.base.reduce(H), tau[here], mask=mask[here])
+                    self._widen(dynamics.base.reduce(H), G_here), tau[here], mask=mask[here])
 
     def integrate(self, block: Block, span: slice, moving: BoolArray, window_s: float) -> None:
         """Every variant's acceleration-free rows of ``span`` (local samples; joint s's rows
@@ -160,11 +179,14 @@ class ShiftedRows:
             for parts in zip(*streams, strict=True):
                 mask = valid[parts[0][0]]
                 some = mask.any(axis=1)
+                dK = next(changes)[1] if len(self.offsets) else None
                 for variant, (_, K_rows, Y_rows) in zip(evaluated, parts, strict=True):
                     if some.any():
                         variant.accumulators["acceleration_free"].add(
-                            reduce(K_rows[some]), Y_rows[some], mask=mask[some])
-                self._add_offsets(changes, reduce(parts[0][1]), parts[0][2], mask)
+                            self._widen(reduce(K_rows[some]),
+                                        None if dK is None else dK[:, some]),
+                            Y_rows[some], mask=mask[some])
+                self._add_offsets(dK, reduce(parts[0][1]), parts[0][2], mask)
             return
         assert self._covered is not None
         terms = step_terms(regressor, t_s, q, dq, tau, [v.shifted(motion) for v in evaluated],
@@ -177,32 +199,36 @@ class ShiftedRows:
             K0 = windowed_sums(T0, bounds)
             mask = valid[k]
             some = mask.any(axis=1)
+            dK = next(changes)[1] if len(self.offsets) else None
+            dK_some = None if dK is None else dK[:, some]
             if some.any():
-                self.nominal.accumulators["acceleration_free"].add(K0[some], Y[some],
-                                                                   mask=mask[some])
-            self._add_offsets(changes, K0, Y, mask)
+                self.nominal.accumulators["acceleration_free"].add(
+                    self._widen(K0[some], dK_some), Y[some], mask=mask[some])
+            self._add_offsets(dK, K0, Y, mask)
             local = span.start + np.arange(k.start, k.stop)
             pick = self._covered[local]
             deferred = local[pick]
             W0 = (self._store[deferred] if self._store is not None
                   else self.rows(block, deferred, self.nominal))
             dt = dt_all[k][pick][:, None, None]
+            G_def = (self.force_rows(block, deferred) if self.wide is not None and deferred.size
+                     else None)
             for variant, T_std in zip(self.gyro, T_all[1:], strict=True):
                 T = reduce(T_std)
                 if some.any():
                     variant.accumulators["acceleration_free"].add(
-                        windowed_sums(T, bounds)[some], Y[some], mask=mask[some])
+                        self._widen(windowed_sums(T, bounds)[some], dK_some), Y[some],
+                        mask=mask[some])
                 if deferred.size:
                     assert self._rows is not None
                     W = W0 + (T[pick] - T0[pick]) / dt
                     variant.accumulators["inverse_dynamics"].add(
-                        W, tau_all[deferred], mask=self._rows[deferred])
+                        self._widen(W, G_def), tau_all[deferred], mask=self._rows[deferred])
 
-    def _add_offsets(self, changes: Iterator[tuple[slice, FloatArray]], K_b: FloatArray,
+    def _add_offsets(self, dK: FloatArray | None, K_b: FloatArray,
                      Y: FloatArray, mask: BoolArray) -> None:
-        if not self.added:
+        if not self.added or dK is None:
             return
-        dK = next(changes)[1]
         some = mask.any(axis=1)
         if not some.any():
             return

@@ -341,6 +341,37 @@ class LimbAccumulator:
             out._double_blocks()
         return out
 
+    def transformed(self, T: FloatArray) -> LimbAccumulator:
+        """The accumulator of the rows ``W T`` (T (n_b, m)): every batch's factor is
+        ``R [T 0; 0 1]`` made triangular again and every error Gram ``Tᵀ D T``, exact to
+        round-off (``‖W T x − y‖ = ‖R [T x; −1]‖``); the counts and batches are kept. For
+        columns that are linear maps of accumulated ones (``legid.accel_bias``)."""
+        T = np.asarray(T, dtype=np.float64)
+        p, m = self.n_params, T.shape[1]
+        if T.shape[0] != p:
+            raise IdentificationError(f"expected a ({p}, m) column map, got {T.shape}")
+        full = np.zeros((p + 1, m + 1))
+        full[:p, :m] = T
+        full[p, m] = 1.0
+
+        def factor(r: FloatArray) -> FloatArray:
+            return _triangular(r @ full)
+
+        def gram(d: FloatArray) -> FloatArray:
+            return np.asarray(np.transpose(T) @ d @ T)
+
+        out = LimbAccumulator(self.n_joints, m, batches=self._batched)
+        out.__dict__.update(self.__dict__)
+        out.n_params = m
+        out._blocks = [factor(b) for b in self._blocks]
+        out._current = factor(self._current)
+        out._error_blocks = [gram(d) for d in self._error_blocks]
+        out._current_error = gram(self._current_error)
+        out._support = np.ones((self.n_joints, m + 1), dtype=bool)
+        out._columns = None
+        out._joint_rows = self._joint_rows.copy()
+        return out
+
     def batch_factors(self) -> FloatArray:
         """(K, n, n_b + 1, n_b + 1) factors of consecutive batches of rows.
 
