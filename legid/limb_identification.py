@@ -29,7 +29,7 @@ from legid.sample_selection import Levels, SelectionLevel, usable_samples
 from legid.signals import FilterSettings
 from legid.torque_noise import at_noise_floor, floor_warning
 from legid.variant_rows import ShiftedRows, Variant
-from legid.variant_solve import solve_variants, solve_wide
+from legid.variant_solve import limb_prior, solve_variants, solve_wide
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -430,15 +430,6 @@ class LimbIdentifier:
             assert floor is not None
             self.warnings.append(floor_warning(at_floor, self.limb.joints, torque_rms, floor))
         return torque_rms, errors
-
-
-def limb_prior(setup: Setup, dynamics: LimbDynamics) -> FloatArray:
-    """(p,) the limb's prior standard parameters (``Setup.prior``, else the model's URDF
-    values), in ``dynamics.base.standard_names`` order."""
-    from legid.identification.consistent import prior_parameters
-
-    values = setup.prior if setup.prior is not None else setup.model.standard_parameters()
-    return prior_parameters(tuple(dynamics.base.standard_names), dict(values))
 
 
 def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | None

@@ -9,10 +9,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from legid.accel_bias import BiasEstimate, WideColumns
+from legid.analysis import Setup
 from legid.base_parameters import BaseParameters
 from legid.bias_solve import choose, solve_form
 from legid.identification import MethodResult
 from legid.imu_bias import add_bias_covariance
+from legid.limb_dynamics import LimbDynamics
 from legid.methods import FORMS, METHODS, SolveContext, solve_all
 from legid.options import METHOD_NAMES, AccelBiasMode, MethodName
 from legid.variant_rows import Variant
@@ -53,6 +55,15 @@ def solve_variants(variants: list[Variant], methods: tuple[MethodName, ...],
     return add_bias_covariance(results, reference, shifted)
 
 
+def limb_prior(setup: Setup, dynamics: LimbDynamics) -> FloatArray:
+    """(p,) the limb's prior standard parameters (``Setup.prior``, else the model's URDF
+    values), in ``dynamics.base.standard_names`` order."""
+    from legid.identification.consistent import prior_parameters
+
+    values = setup.prior if setup.prior is not None else setup.model.standard_parameters()
+    return prior_parameters(tuple(dynamics.base.standard_names), dict(values))
+
+
 def solve_wide(variants: list[Variant], methods: tuple[MethodName, ...], base: BaseParameters,
                wide: WideColumns, *, mode: AccelBiasMode, sigma: float | None,
                theta0: FloatArray, prior: FloatArray | None = None
@@ -85,4 +96,4 @@ def solve_wide(variants: list[Variant], methods: tuple[MethodName, ...], base: B
     return {m: results[m] for m in METHOD_NAMES if m in results}, estimates, used
 
 
-__all__ = ["solve_variants", "solve_wide"]
+__all__ = ["limb_prior", "solve_variants", "solve_wide"]
