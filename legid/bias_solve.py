@@ -128,7 +128,8 @@ def choose(acc: LimbAccumulator, wide: WideColumns, base: BaseParameters, theta0
         U = V[:, keep]
         result = solve_augmented(acc, wide, base, theta1, U, form=form, corrected=corrected,
                                  jackknife=True)
-    else:
+    else:  # along the axes, as ``legid.imu_bias`` (no round-off in the directions)
+        shifts = tuple(sigma * e for e in np.eye(3)) if has_sigma and sigma else ()
         return BiasPlan(none, theta1, shifts, None, BiasEstimate(
             mode, form, 0, np.zeros(3), np.zeros((3, 3)), sigma, sd,
             "not determined by the data: its σ propagated" if has_sigma
@@ -188,16 +189,20 @@ def solve_form(accs: list[LimbAccumulator], names: list[MethodName], wide: WideC
             results[name] = method.solve(nominal_acc.transformed(wide.corrected(b)), base,
                                          context)
     for name in names:
-        ref = results[name].fitted_parameters
         d: list[FloatArray] = []
         offsets = [b - o for o in plan.shifts]  # f + σu: the bias taken out moves by −σu
         if not (METHODS[name].name in _DIRECT.values() and estimated):
             offsets += [b + o for o in _shifted_directions(plan)]
+        if not offsets and len(accs) == 1:
+            deltas[name] = d
+            continue
+        # The re-runs are plain, and so is their reference: the sensitivities of the corrected
+        # and the plain estimate differ by O(E[ΔWᵀΔW] / WᵀW) (``solve_variants``).
+        plain = run(nominal_acc, name, b, corrected_=False, point=True, nominal=results)
         for bias in offsets:
-            d.append(run(nominal_acc, name, bias, corrected_=True, point=True,
-                         nominal=results) - ref)
+            d.append(run(nominal_acc, name, bias, corrected_=False, point=True,
+                         nominal=results) - plain)
         if len(accs) > 1:
-            plain = run(nominal_acc, name, b, corrected_=False, point=True, nominal=results)
             for acc in accs[1:]:
                 b_g = b
                 if estimated and METHODS[name].name not in _DIRECT.values():

@@ -155,6 +155,9 @@ def _limb_document(limb: LimbAnalysis) -> dict[str, Any]:
         "torque_rms_holdout_all": _floats(limb.torque_rms_all),
         "torque_noise_floor": _floats(limb.torque_noise_floor),
         "samples_used": _floats(limb.joint_moving_fraction),
+        # what was done with the accelerometer's constant bias, per row form (not a base
+        # parameter: it belongs to this log's IMU)
+        "accelerometer_bias": {form: b.to_dict() for form, b in limb.accel_bias.items()},
         "methods": methods,
     }
 

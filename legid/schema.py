@@ -73,6 +73,8 @@ VELOCITY_CONVENTIONS: Final[tuple[VelocityConvention, ...]] = (
 TRUTH_METADATA_NAME: Final = "legid.truth"
 TRUTH_PARAMETERS: Final = "parameters"  # JSON object: parameter name -> value (SI)
 TRUTH_FRAME: Final = "inertia_frame"  # "joint": inertia about the joint frame, as pinocchio
+# JSON [x, y, z]: the accelerometer's constant bias drawn for this log [m/s², IMU axes]
+TRUTH_ACCEL_BIAS: Final = "imu_accel_bias"
 
 # Standard parameter names per body, in pinocchio's order (about the joint frame).
 INERTIAL_PARAMETER_SUFFIXES: Final = (

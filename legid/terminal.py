@@ -72,6 +72,8 @@ def format_limb(limb: LimbAnalysis, *, width: int | None = None, wide: bool = Fa
     base, methods, truth = limb.base, list(limb.methods), limb.true_values
     lines = [_wrap(f"limb {limb.limb.name}: joints {', '.join(limb.limb.joints)}; "
                    f"{len(base.names)} base parameters{_unidentifiable(limb)}", fit)]
+    lines += [_wrap(f"  {form.replace('_', '-')} rows: {bias.describe()}", fit, "    ")
+              for form, bias in limb.accel_bias.items()]
     best: list[int | None] = [None] * len(base.names)
     if truth is not None and methods:
         for i in range(len(base.names)):

@@ -226,7 +226,8 @@ def simulate(config: ScenarioConfig, *, progress: Progress | None = None) -> Sim
         specific_force=cat(lambda p: p.imu_truth.specific_force),
         prescribed_position=cat(lambda p: p.block.target_position),
         prescribed_rotation=cat(lambda p: p.block.target_rotation),
-        urdf=plan.urdf, metadata=plan.metadata, truth=truth_record(plan.parameters),
+        urdf=plan.urdf, metadata=plan.metadata,
+        truth=truth_record(plan.parameters, plan.sensors.accel_bias),
         parameters=plan.parameters, warnings=plan.warnings,
         contacts={foot: _join([p.contacts[foot] for p in pieces]) for foot in pieces[0].contacts},
     )
@@ -278,7 +279,7 @@ def record(
                 stream.add(joints=piece.joints, imu=piece.imu, contacts=piece.contacts or None,
                            commanded=piece.commanded if commanded else None,
                            base_pose=piece.base_pose)
-            stream.finish(plan.metadata, truth_record(plan.parameters))
+            stream.finish(plan.metadata, truth_record(plan.parameters, plan.sensors.accel_bias))
     finally:
         plan.close()
     return RecordingSummary(target, plan.n, plan.run.names, plan.friction, plan.warnings)

@@ -236,6 +236,12 @@ class SensorStream:
                             else np.zeros(3))
         self._last_q: FloatArray | None = None
 
+    @property
+    def accel_bias(self) -> FloatArray | None:
+        """(3,) the accelerometer's constant bias drawn [m/s²], None when the profile has none
+        (the log's truth)."""
+        return self._accel_bias.copy() if self._prof.accel_bias > 0.0 else None
+
     def joints(
         self, position: FloatArray, velocity: FloatArray, torque: FloatArray
     ) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -42,9 +42,14 @@ def true_parameters(
     return values
 
 
-def truth_record(parameters: Mapping[str, float]) -> dict[str, str]:
-    """The ``legid.truth`` metadata record (string values)."""
-    return {
+def truth_record(parameters: Mapping[str, float],
+                 accel_bias: NDArray[np.float64] | None = None) -> dict[str, str]:
+    """The ``legid.truth`` metadata record (string values); ``accel_bias`` (3,) the
+    accelerometer's constant bias drawn [m/s², IMU axes], when the sensors have one."""
+    record = {
         schema.TRUTH_PARAMETERS: json.dumps(dict(parameters), sort_keys=True),
         schema.TRUTH_FRAME: "joint",
     }
+    if accel_bias is not None:
+        record[schema.TRUTH_ACCEL_BIAS] = json.dumps([float(v) for v in accel_bias])
+    return record

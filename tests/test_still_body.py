@@ -54,7 +54,7 @@ def test_a_still_bodys_errors_carry_the_accelerometer_bias_only(realistic_hang: 
     accelerometer bias tilts its gravity and widens the standard errors."""
     def errors(bias: tuple[float, float]) -> np.ndarray:
         analysis = analyze(realistic_hang, AnalysisOptions(limbs=("LF",), methods=("direct",),
-                                                           imu_bias_std=bias))
+                                                           imu_bias_std=bias, accel_bias="off"))
         assert analysis.setup.motion.still
         return analysis.limbs["LF"].methods["direct"].result.std_errors
 
