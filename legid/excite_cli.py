@@ -25,7 +25,8 @@ _FLAGS = {"urdf": "--urdf", "limb": "--limb", "duration": "--duration",
           "criterion": "--criterion", "starts": "--starts", "time_budget": "--time-budget",
           "max_acceleration": "--max-acceleration", "rate": "--rate",
           "torque_noise": "--torque-noise", "force": "--force", "min_speed": "--min-speed",
-          "synchronized": "--free-reversals", "accel_bias": "--accel-bias"}
+          "synchronized": "--free-reversals", "accel_bias": "--accel-bias",
+          "accel_bias_std": "--accel-bias-std"}
 _OPTION = re.compile(r"`([a-z_]+)`")
 
 
@@ -73,10 +74,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--torque-noise", type=float, default=0.05,
                    help="[N·m] torque-sensor noise of the predicted standard errors (default: "
                    "0.05, the realistic profile)")
-    p.add_argument("--accel-bias", type=float, default=1e-3 * 9.80665,
-                   help="[m/s²] accelerometer residual bias (1σ per axis) that the d-optimal "
-                   "criterion counts (default: 0.0098, the realistic profile; 0: torque noise "
-                   "only)")
+    p.add_argument("--accel-bias", choices=("auto", "on", "off"), default="auto",
+                   help="what legid-analyze will do with the accelerometer's constant bias (its "
+                   "option of the same name; default: auto, estimated): auto/on optimize and "
+                   "predict the parameters with the bias estimated beside them; off: its σ "
+                   "(--accel-bias-std) propagated")
+    p.add_argument("--accel-bias-std", type=float, default=1e-3 * 9.80665,
+                   help="[m/s²] accelerometer residual bias, 1σ per axis (default: 0.0098, the "
+                   "realistic profile): with --accel-bias off the d-optimal criterion counts it "
+                   "(0: torque noise only); auto estimates the directions the motion determines "
+                   "to better than half of it")
     p.add_argument("--no-reference", action="store_true",
                    help="do not simulate the recorder's excitations for comparison")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
@@ -109,7 +116,8 @@ def run(args: argparse.Namespace) -> list[str]:
         criterion=args.criterion, starts=args.starts, time_budget_s=args.time_budget,
         seed=args.seed, max_acceleration=args.max_acceleration, rate_hz=args.rate,
         torque_noise=args.torque_noise, synchronized=not args.free_reversals,
-        min_speed=args.min_speed, accel_bias=args.accel_bias)
+        min_speed=args.min_speed, accel_bias=args.accel_bias,
+        accel_bias_std=args.accel_bias_std)
     settings.validate()
     urdf = args.urdf if args.urdf is not None else Path(
         str(resources.files("recorder") / "robots" / "paper16.urdf"))

@@ -26,6 +26,12 @@ from legid.base_parameters import BaseParameters
 from legid.errors import ModelError
 from legid.excitation.fourier import FourierSeries, RestingFourier, random_start
 from legid.excitation.limits import EFFORT_SHARE, JointLimits
+from legid.excitation.nuisance import (
+    force_sensitivity,
+    project_out,
+    projected_partials,
+    propagated_bias_term,
+)
 from legid.excitation.prediction import log_det_and_condition
 from legid.excitation.reversals import ReversalPlan, reversal_start
 from legid.regressors import BaseMotion, LimbRegressor
@@ -83,7 +89,8 @@ class LimbProblem:
         *,
         criterion: Criterion = "d-optimal",
         reversals: ReversalPlan | None = None,
-        accel_bias: float = 0.0,
+        accel_bias_std: float = 0.0,
+        estimate_bias: bool = False,
         identification_samples: float = 15000.0,
         torque_noise: float = 0.05,
         samples: int = 120,
@@ -94,10 +101,12 @@ class LimbProblem:
         self.reversals = reversals
         period = 1.0 / fourier.frequency_hz
         self.t = criterion_times(period, samples, reversals)
-        # κ of the accelerometer-bias term: (N / M) σ_β² / σ_τ² (see _bias_term)
+        # b estimated: the θ block (Schur complement); else κ of the propagated σ_β term,
+        # (N / M) σ_β² / σ_τ² (``nuisance.propagated_bias_term``).
+        self.estimate_bias = estimate_bias
         kept = reversals.kept_share(period) if reversals is not None else 1.0
-        self.bias_weight = (kept * identification_samples / samples
-                            * (accel_bias / torque_noise) ** 2)
+        self.bias_weight = 0.0 if estimate_bias else (
+            kept * identification_samples / samples * (accel_bias_std / torque_noise) ** 2)
         self.body = body(self.t)
         self._P, self._V, self._A = fourier.linear_maps(self.t)
         # ∂(q_j, q̇_j, q̈_j)(t_k)/∂x as (3n, M, size), s = kind·n + j as in the partials.
@@ -173,22 +182,33 @@ class LimbProblem:
         M, n, _ = W.shape
         Wb, Db = self.base.reduce(W), self.base.reduce(D)
         A = Wb.reshape(M * n, -1)
+        force: tuple[FloatArray, FloatArray] | None = None
+        if self.estimate_bias or self.bias_weight > 0:
+            force = force_sensitivity(self.regressor, self.delta, self._P @ x)
+        K = None
+        if self.estimate_bias:  # the θ block: rows projected off the nuisance columns
+            assert force is not None
+            A, K = project_out(A, force[0].reshape(M * n, 3))
         U, s, Vt = np.linalg.svd(A, full_matrices=False)
         if s[-1] <= 1e-12 * s[0]:
-            value, c = 1e6, np.zeros((3 * n, M))
+            value, C = 1e6, np.zeros_like(A)
         elif self.criterion == "d-optimal":
             value = -float(2.0 * np.sum(np.log(s)) - s.size * np.log(M))
-            G = (U / s) @ Vt  # A (AᵀA)⁻¹, so d log det = 2 tr((AᵀA)⁻¹ Aᵀ dA)
-            c = -2.0 * np.einsum("kjb,skjb->sk", G.reshape(M, n, -1), Db)
-            if self.bias_weight > 0:
-                extra, c_extra = self._bias_term(x, Wb, Db, (Vt.T / s**2) @ Vt)
-                value += extra
-                c = c + c_extra
+            C = -2.0 * (U / s) @ Vt  # d log det = 2 tr((AᵀA)⁻¹ Aᵀ dA)
         else:
             value = float(np.log(s[0] / s[-1]))
-            u1, un = U[:, 0].reshape(M, n), U[:, -1].reshape(M, n)
-            c = (np.einsum("kj,skjb,b->sk", u1, Db, Vt[0]) / s[0]
-                 - np.einsum("kj,skjb,b->sk", un, Db, Vt[-1]) / s[-1])
+            C = np.outer(U[:, 0], Vt[0]) / s[0] - np.outer(U[:, -1], Vt[-1]) / s[-1]
+        C3 = C.reshape(M, n, -1)
+        if K is not None and force is not None:
+            c = projected_partials(C3, K, Db, force[1])
+        else:
+            c = np.einsum("kjb,skjb->sk", C3, Db)
+        if self.bias_weight > 0 and self.criterion == "d-optimal" and value < 1e6:
+            assert force is not None
+            extra, c_extra = propagated_bias_term(Wb, Db, *force, (Vt.T / s**2) @ Vt,
+                                                  self.bias_weight)
+            value += extra
+            c = c + c_extra
         grad = np.einsum("sk,ski->i", c, self._J)
         finite = np.isfinite(self.limits.effort)
         e = self.limits.effort[finite]
@@ -197,35 +217,6 @@ class LimbProblem:
         jac = np.einsum("skm,ski->kmi", dtau, self._J).reshape(-1, x.size)
         effort = np.concatenate([(1.0 - tau).ravel(), (1.0 + tau).ravel()])
         return value, grad, effort, np.vstack([-jac, jac])
-
-    def _bias_term(self, x: FloatArray, Wb: FloatArray, Db: FloatArray, A_inv: FloatArray
-                   ) -> tuple[float, FloatArray]:
-        """log det(I + κ bᵀA⁻¹b) and its partials c (3n, M) in the samples' q, q̇, q̈: the
-        accelerometer bias β moves the estimate by A⁻¹bβ, b = Σ_k W_kᵀ ∂τ_k/∂f (∂τ/∂f depends
-        on q only); log det(σ_τ²A⁻¹ + σ_β²A⁻¹bbᵀA⁻¹) = log det(σ_τ²A⁻¹) + this (κ: __init__)."""
-        q = self._P @ x
-        M, n = q.shape
-        steps = [np.zeros(n)] + [_FD_STEP * np.eye(n)[j] for j in range(n)]
-        qs = np.vstack([np.tile(q + h, (3, 1)) for h in steps])  # (B·3·M, n)
-        force = np.repeat(np.eye(3), M, axis=0)
-        motion = BaseMotion(np.zeros((qs.shape[0], 3)), np.zeros((qs.shape[0], 3)),
-                            np.tile(force, (len(steps), 1)))
-        zero = np.zeros_like(qs)
-        tau = self.regressor.inverse_dynamics(qs, zero, zero, motion) @ self.delta
-        tau = tau.reshape(len(steps), 3, M, n).transpose(0, 2, 3, 1)  # (B, M, n, 3)
-        J, DJ = tau[0], (tau[1:] - tau[0]) / _FD_STEP  # (M, n, 3), (n, M, n, 3)
-        b = np.einsum("kjb,kja->ba", Wb, J)
-        G = b.T @ A_inv @ b
-        kappa = self.bias_weight
-        _, logdet = np.linalg.slogdet(np.eye(3) + kappa * G)
-        P = np.linalg.inv(np.eye(3) / kappa + G)
-        Q = A_inv @ b @ P
-        R = Q @ b.T @ A_inv
-        dW = 2.0 * np.einsum("kja,ba->kjb", J, Q) - 2.0 * np.einsum("kjb,bc->kjc", Wb, R)
-        dJ = 2.0 * np.einsum("kjb,ba->kja", Wb, Q)
-        c = np.einsum("kjb,skjb->sk", dW, Db)
-        c[:n] += np.einsum("kja,skja->sk", dJ, DJ)
-        return float(logdet), c
 
     def objective(self, x: FloatArray) -> float:
         return self._evaluate(x)[0]

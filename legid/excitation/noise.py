@@ -20,6 +20,7 @@ joints and the IMU alike; the IMU's sample rate is the joints'.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +28,8 @@ import scipy.signal
 from numpy.typing import NDArray
 
 from legid.base_parameters import BaseParameters
-from legid.options import DEFAULT_MIN_SPEED
+from legid.bias_solve import ESTIMATE_BELOW
+from legid.options import DEFAULT_MIN_SPEED, AccelBiasMode
 from legid.regressors import BaseMotion, LimbRegressor
 from legid.sample_selection import (
     CROSS_MARGIN_FRACTION,
@@ -191,12 +193,17 @@ def sensor_covariance(
     noise: SensorNoise | None = None,
     *,
     stride: int = 5,
+    accel_bias: AccelBiasMode = "off",
 ) -> FloatArray:
     """(n_b, n_b) predicted covariance of ``direct``'s base parameters from the exact motion
     (q, q̇, q̈ (N, n) [rad, rad/s, rad/s²] and ``motion`` on a regular grid of ``rate_hz``),
     identified from the rows ``kept`` (N,) or per joint (N, n), with true base parameters
     ``theta`` (n_b,).
-    The products Wᵀ J (smooth in time) are computed every ``stride`` samples and interpolated."""
+    The products Wᵀ J (smooth in time) are computed every ``stride`` samples and interpolated.
+    ``accel_bias`` (the analysis' option): ``on`` the accelerometer's bias estimated with θ
+    (nuisance columns −∂τ/∂f, the θ block of their sandwich; its constant error then leaves θ),
+    ``auto`` along the directions the sandwich gives a standard error ≤
+    :data:`legid.bias_solve.ESTIMATE_BELOW` × ``noise.accel_bias``, ``off`` none."""
     noise = noise or SensorNoise()
     N = q.shape[0]
     coarse = np.unique(np.concatenate([np.arange(0, N, stride), [N - 1]]))
@@ -214,8 +221,30 @@ def sensor_covariance(
 
     mask = kept[:, None] if kept.ndim == 1 else kept
     W = fine(Wc) * mask[:, :, None]  # (N, n, n_b), each joint's rows where it is kept
+    n_b = W.shape[-1]
+    if accel_bias == "off":
+        return _sandwich(W, J, mask, fine, noise, rate_hz)
+    # the bias estimated: nuisance columns −J_f (the analysis' −G_k θ), the θ block kept
+    Jf = np.stack([fine(J[f"f{a}"]) for a in range(3)], axis=-1) * mask[:, :, None]
+    full = _sandwich(np.concatenate([W, -Jf], axis=-1), J, mask, fine, noise, rate_hz)
+    if accel_bias == "on" or noise.accel_bias <= 0:
+        return np.asarray(full[:n_b, :n_b])
+    lam, V = np.linalg.eigh(full[n_b:, n_b:])  # "auto": the directions it determines well
+    keep = np.sqrt(np.maximum(lam, 0.0)) <= ESTIMATE_BELOW * noise.accel_bias
+    if keep.all():
+        return np.asarray(full[:n_b, :n_b])
+    U = V[:, keep]
+    Z = np.concatenate([W, -np.einsum("kja,am->kjm", Jf, U)], axis=-1)
+    return np.asarray(_sandwich(Z, J, mask, fine, noise, rate_hz)[:n_b, :n_b])
+
+
+def _sandwich(W: FloatArray, J: dict[str, FloatArray], mask: NDArray[np.bool_],
+              fine: Callable[[FloatArray], FloatArray], noise: SensorNoise, rate_hz: float
+              ) -> FloatArray:
+    """A⁻¹ S A⁻¹ of the kept rows W (N, n, p) (the base rows, and any nuisance columns) with
+    the channels' sensitivities J on the coarse samples (``fine`` interpolates them)."""
     A = np.einsum("knb,knc->bc", W, W)
-    u = {key: np.einsum("knb,kn->kb", W, fine(value)) for key, value in J.items()}  # (N, n_b)
+    u = {key: np.einsum("knb,kn->kb", W, fine(value)) for key, value in J.items()}  # (N, p)
     h = _kernels(noise, rate_hz)
 
     def spread(terms: list[tuple[FloatArray, FloatArray]]) -> FloatArray:
@@ -224,9 +253,9 @@ def sensor_covariance(
                 for ui, hi in terms)
         return np.asarray(np.einsum("mb,mc->bc", c, c))
 
-    n_b = A.shape[0]
-    S = np.zeros((n_b, n_b))
-    for j in range(q.shape[1]):
+    p = A.shape[0]
+    S = np.zeros((p, p))
+    for j in range(W.shape[1]):
         S += noise.torque**2 * spread([(W[:, j, :], h["smooth"])])
         if noise.encoder_variance > 0:
             S += noise.encoder_variance * spread([(u[f"dq{j}"], h["dq"]),

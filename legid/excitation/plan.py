@@ -27,6 +27,7 @@ from legid.excitation.design import (
 from legid.excitation.fourier import FourierSeries, RestingFourier
 from legid.excitation.limits import JointLimits
 from legid.excitation.noise import SensorNoise, analysis_kept, filtered, sensor_covariance
+from legid.excitation.nuisance import force_sensitivity
 from legid.excitation.prediction import (
     DEFAULT_HOLDOUT,
     REALISTIC_TORQUE_NOISE,
@@ -35,6 +36,7 @@ from legid.excitation.prediction import (
 )
 from legid.excitation.reversals import ReversalPlan
 from legid.model import RobotModel
+from legid.options import ACCEL_BIAS_MODES, AccelBiasMode
 from legid.regressors import BaseMotion, LimbRegressor
 from legid.schema import STANDARD_GRAVITY
 
@@ -63,9 +65,11 @@ class ExcitationSettings:
             (:mod:`legid.excitation.reversals`); False: free series (reversing anywhere).
         rate_hz: output sample rate [Hz]. torque_noise: σ_τ of the predictions [N·m];
         holdout: share of the log the analysis holds out (the rest identifies).
-        accel_bias: 1σ of the accelerometer's residual bias per axis [m/s²] that the
-            ``d-optimal`` criterion counts (its error does not average out; 0: torque noise
-            only).
+        accel_bias: what the analysis will do with the accelerometer's constant bias
+            (``legid-analyze``'s option): ``auto``/``on`` estimated with the parameters, so the
+            criterion and the predictions are of the θ block with the nuisance columns
+            (``nuisance``); ``off``: its 1σ ``accel_bias_std`` per axis [m/s²] propagated (the
+            ``d-optimal`` criterion counts it; 0: torque noise only).
     """
 
     duration_s: float = 20.0
@@ -80,7 +84,8 @@ class ExcitationSettings:
     min_speed: float = ReversalPlan.min_speed
     rate_hz: float = 1000.0
     torque_noise: float = REALISTIC_TORQUE_NOISE
-    accel_bias: float = SensorNoise.accel_bias
+    accel_bias: AccelBiasMode = "auto"
+    accel_bias_std: float = SensorNoise.accel_bias
     holdout: float = DEFAULT_HOLDOUT
 
     def validate(self) -> None:
@@ -98,7 +103,9 @@ class ExcitationSettings:
              "a rate > 0 Hz giving at least 2 samples"),
             ("torque_noise", self.torque_noise > 0, "a noise > 0 N·m"),
             ("min_speed", self.min_speed > 0, "a speed > 0 rad/s"),
-            ("accel_bias", self.accel_bias >= 0, "a bias ≥ 0 m/s²"),
+            ("accel_bias", self.accel_bias in ACCEL_BIAS_MODES,
+             f"one of {', '.join(ACCEL_BIAS_MODES)}"),
+            ("accel_bias_std", self.accel_bias_std >= 0, "a bias ≥ 0 m/s²"),
         )
         for option, ok, expected in checks:
             if not ok:
@@ -107,6 +114,11 @@ class ExcitationSettings:
                                 .get(option, option))
                 raise OptionError(f"`{option}` must be {expected}; found {value}",
                                   option=option, value=value)
+
+    @property
+    def estimate_bias(self) -> bool:
+        """The analysis estimates the accelerometer's bias (``accel_bias`` not ``off``)."""
+        return self.accel_bias != "off"
 
     @property
     def reversals(self) -> ReversalPlan | None:
@@ -186,7 +198,9 @@ class Excitation:
             "noise_model": {"torque_noise_nm": s.torque_noise,
                             "identification_samples": s.identification_samples,
                             "holdout": s.holdout,
-                            "bound": "Cramér–Rao bound of torque-sensor noise only"},
+                            "bound": "Cramér–Rao bound of torque-sensor noise only",
+                            "accel_bias": s.accel_bias,
+                            "accel_bias_std_m_s2": s.accel_bias_std},
             "reversals": (s.reversals.describe() if s.reversals is not None
                           else "free (no reversal pattern)"),
             "rest_posture": dict(self.rest),
@@ -255,7 +269,8 @@ def design_excitation(
         fourier = RestingFourier(len(limb.joints), settings.harmonics, f)
         problem = LimbProblem(regressor, base, limits, fourier, body,
                               criterion=settings.criterion, reversals=settings.reversals,
-                              accel_bias=settings.accel_bias,
+                              accel_bias_std=settings.accel_bias_std,
+                              estimate_bias=settings.estimate_bias,
                               identification_samples=settings.identification_samples,
                               torque_noise=settings.torque_noise)
         if progress is not None:
@@ -304,7 +319,19 @@ def _predict_series(regressor: LimbRegressor, base: BaseParameters, series: Four
                                                           periodic=True).any(axis=1)))
     return predict(W_b, values,
                    identification_samples=any_share * settings.identification_samples,
-                   torque_noise=settings.torque_noise, kept_share=share)
+                   torque_noise=settings.torque_noise, kept_share=share,
+                   nuisance=_nuisance(regressor, q[rows], mask, settings))
+
+
+def _nuisance(regressor: LimbRegressor, q: FloatArray, mask: NDArray[np.bool_],
+              settings: ExcitationSettings) -> FloatArray | None:
+    """The bias' nuisance columns J (K, n, 3) on rows at ``q`` (K, n) kept per ``mask``, or
+    None when the analysis will not estimate the bias."""
+    if not settings.estimate_bias:
+        return None
+    standard = regressor.model.standard_parameters()
+    delta = np.array([standard.get(p, 0.0) for p in regressor.parameter_names])
+    return force_sensitivity(regressor, delta, q, partials=False)[0] * mask[:, :, None]
 
 
 def _checked(regressor: LimbRegressor, delta: FloatArray, limits: JointLimits,
@@ -361,6 +388,7 @@ def predict_motion(
         out[name] = predict(base.reduce(W), base.values(delta),
                             identification_samples=any_share * settings.identification_samples,
                             torque_noise=settings.torque_noise, kept_share=share,
+                            nuisance=_nuisance(regressor, q[rows], mask, settings),
                             sensor_errors=(sensor_errors(model, name, base, trajectory,
                                                          settings, body)
                                            if sensors else None))
@@ -382,7 +410,9 @@ def sensor_errors(model: RobotModel, limb: str, base: BaseParameters, trajectory
     delta = np.array([standard.get(p, 0.0) for p in regressor.parameter_names])
     cov = sensor_covariance(regressor, base, base.values(delta), q, dq, ddq,
                             body(trajectory.t_s[:n_id]), analysis_kept(dq, rate), rate,
-                            SensorNoise(torque=settings.torque_noise))
+                            SensorNoise(torque=settings.torque_noise,
+                                        accel_bias=settings.accel_bias_std),
+                            accel_bias=settings.accel_bias)
     return np.sqrt(np.clip(np.diag(cov), 0.0, None))
 
 

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from legid.base_parameters import BaseParameters
+from legid.excitation.nuisance import project_out
 
 FloatArray = NDArray[np.float64]
 
@@ -85,6 +86,7 @@ def predict(
     torque_noise: float = REALISTIC_TORQUE_NOISE,
     kept_share: float = 1.0,
     sensor_errors: FloatArray | None = None,
+    nuisance: FloatArray | None = None,
 ) -> Prediction:
     """The prediction of rows W_b (M, n, n_b) standing for ``identification_samples`` samples.
 
@@ -94,9 +96,15 @@ def predict(
         identification_samples: N, the samples the analysis identifies from.
         torque_noise: σ_τ [N·m], white, every joint.
         kept_share: recorded in the prediction (the rows are those kept already).
+        nuisance: (M, n, 3) the accelerometer bias' columns J = ∂τ/∂f when the analysis
+            estimates it: the log det, condition number and standard errors are then those of
+            the θ block, rows projected off J (``nuisance``, the Schur complement).
     """
     M = W_b.shape[0]
     A = W_b.reshape(-1, W_b.shape[-1])
+    if nuisance is not None:
+        A, _ = project_out(A, nuisance.reshape(-1, 3))
+        W_b = A.reshape(W_b.shape)
     log_det_m, cond = log_det_and_condition(W_b)
     scale = identification_samples / M / torque_noise**2
     n_b = A.shape[1]
