@@ -59,9 +59,10 @@ class Row:
     optimization_s: float | None = None
 
 
-def _design(model: RobotModel, folder: Path, name: str, criterion: str
+def _design(model: RobotModel, folder: Path, name: str, criterion: str, accel_bias: str
             ) -> tuple[Path, float, dict[str, Prediction]]:
-    settings = ExcitationSettings(duration_s=DURATION_S, criterion=criterion)  # type: ignore[arg-type]
+    settings = ExcitationSettings(duration_s=DURATION_S, criterion=criterion,  # type: ignore[arg-type]
+                                  accel_bias=accel_bias)  # type: ignore[arg-type]
     start = time.perf_counter()
     excitation = design_excitation(model, settings)
     total = time.perf_counter() - start
@@ -69,8 +70,8 @@ def _design(model: RobotModel, folder: Path, name: str, criterion: str
     path = folder / f"{name}.csv"
     path.write_text(csv_text(excitation.trajectory), encoding="utf-8")
     predictions = {limb: e.prediction for limb, e in excitation.limbs.items()}
-    log(f"  designed {name} ({criterion}): optimization {seconds:.0f} s, with the predictions "
-        f"{total:.0f} s")
+    log(f"  designed {name} ({criterion}, bias {accel_bias}): optimization {seconds:.0f} s, "
+        f"with the predictions {total:.0f} s")
     return path, seconds, predictions
 
 
@@ -107,6 +108,8 @@ def _metrics(row: Row) -> dict[str, float]:
     within = np.abs(err) <= np.maximum(REL_TOL * np.abs(true), ABS_TOL)
     held = np.array([a.methods["direct"].holdout_rms / a.torque_rms for a in row.analyses])
     cond = np.median([a.methods["direct"].result.condition_numbers[0] for a in row.analyses])
+    bias = [a.accel_bias.get("inverse_dynamics") for a in row.analyses]
+    estimated = [b.estimated for b in bias if b is not None]
     rmse = np.sqrt(np.mean(err**2, axis=0))
     ratio = np.median(rmse / row.predicted.standard_errors)  # same base parameters
     sensors = row.predicted.sensor_errors
@@ -123,6 +126,7 @@ def _metrics(row: Row) -> dict[str, float]:
         "within": float(np.mean(within)),
         "held_median": float(np.median(np.median(held, axis=0))),
         "held_worst": float(np.max(held)),
+        "bias_dirs": float(np.median(estimated)) if estimated else 0.0,
     }
 
 
@@ -132,8 +136,8 @@ def _table(robot: str, rows: list[Row], seeds: int) -> str:
         "",
         "| excitation | kept (predicted) | condition (predicted / analysis) | σ CRB | σ sensors "
         "| RMS error | σ reported | RMS / CRB | RMS / σ sensors | rel. error median | p90 "
-        "| within tolerance | held-out median / worst | optimization |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| within tolerance | held-out median / worst | b estimated (axes) | optimization |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         m = _metrics(row)
@@ -144,7 +148,7 @@ def _table(robot: str, rows: list[Row], seeds: int) -> str:
             f"{m['rmse']:.2g} | {m['se_reported']:.2g} | {m['rmse_over_pred']:.1f} | "
             f"{m['rmse_over_sensors']:.2f} | "
             f"{m['median']:.2%} | {m['p90']:.1%} | {m['within']:.1%} | "
-            f"{m['held_median']:.2%} / {m['held_worst']:.2%} | {opt} |")
+            f"{m['held_median']:.2%} / {m['held_worst']:.2%} | {m['bias_dirs']:.0f} | {opt} |")
     return "\n".join(lines) + "\n"
 
 
@@ -160,14 +164,18 @@ def robot_rows(folder: Path, name: str, urdf: Path | None, limb: str, seeds: lis
         pred = predict_motion(model, exact, [limb], settings,
                               bases={limb: analyses[0].base})[limb]
         rows.append(Row(label, pred, analyses, None))
-    for criterion in criteria:
-        path, seconds, _preds = _design(model, folder, f"{name}_{criterion}", criterion)
-        log(f"{name}: optimized ({criterion})")
-        analyses, exact = _runs(folder, f"{name}_{criterion}", seeds, limb, urdf,
+    for spec in criteria:
+        criterion, _, accel_bias = spec.partition(":")
+        accel_bias = accel_bias or "auto"
+        tag = f"{criterion}_{accel_bias}"
+        path, seconds, _preds = _design(model, folder, f"{name}_{tag}", criterion, accel_bias)
+        log(f"{name}: optimized ({spec})")
+        analyses, exact = _runs(folder, f"{name}_{tag}", seeds, limb, urdf,
                                 excitation="file", excitation_file=path)
         pred = predict_motion(model, exact, [limb], settings,
                               bases={limb: analyses[0].base})[limb]
-        rows.append(Row(f"optimized ({criterion})", pred, analyses, seconds))
+        what = "b estimated" if accel_bias != "off" else "σ_β propagated"
+        rows.append(Row(f"optimized ({criterion}, {what})", pred, analyses, seconds))
     return rows
 
 
@@ -178,7 +186,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--unitree-seeds", type=int, default=None,
                         help="seeds of the Unitree robot (default: --seeds; 0: skip it)")
     parser.add_argument("--criteria", default="d-optimal,condition",
-                        help="designs of paper16 (comma-separated criteria; default: both)")
+                        help="designs of paper16 (comma-separated criteria, each with the "
+                        "design's `accel_bias` after a colon, e.g. d-optimal:off, main's "
+                        "σ_β-propagating criterion; default auto: both criteria)")
+    parser.add_argument("--no-references", action="store_true",
+                        help="the designs only (not Table II, multisine, recorder fourier)")
     parser.add_argument("--robot", choices=("both", "paper16", "go1"), default="both",
                         help="which robot (run the two in separate processes side by side)")
     args = parser.parse_args(argv)
@@ -192,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
         folder = Path(tmp)
         if args.robot in ("both", "paper16"):
             rows = robot_rows(folder, "paper16", None, "LF", seeds,
+                              {} if args.no_references else
                               {"Table II": {"excitation": "table2"},
                                "multisine": {"excitation": "multisine"}},
                               criteria)
@@ -199,8 +212,10 @@ def main(argv: list[str] | None = None) -> int:
             log(sections[-1])
         if UNITREE.is_file() and useeds and args.robot in ("both", "go1"):
             rows = robot_rows(folder, "go1", UNITREE.resolve(), "FL", useeds,
+                              {} if args.no_references else
                               {"recorder fourier": {"excitation": "fourier"}},
-                              ("d-optimal",))
+                              tuple(c for c in criteria if c.startswith("d-optimal"))
+                              or ("d-optimal",))
             sections.append(_table("Unitree go1 FL", rows, len(useeds)))
             log(sections[-1])
     wall = time.perf_counter() - start
