@@ -118,3 +118,69 @@ def test_criterion_gradient_matches_finite_differences(robot: str, criterion: st
         h = 1e-5
         numeric = (problem.objective(x + h * d) - problem.objective(x - h * d)) / (2 * h)
         assert grad @ d == pytest.approx(numeric, rel=2e-3, abs=1e-6 * np.abs(grad) @ np.abs(d))
+
+
+def _smooth_motion() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """6 s of paper16 LF moving one way per joint at varied speed (no reversal)."""
+    t = np.arange(6000) / 1000.0
+    v = np.array([0.3, -0.35, 0.4, -0.3])
+    w = np.array([2.5, 3.1, 1.7, 2.2])
+    q = v * t[:, None] + 0.04 * np.sin(w * t[:, None] + np.arange(4)) \
+        + 0.015 * np.sin(2.7 * w * t[:, None]) + np.array([-0.9, 0.9, -0.3, 0.0])
+    dq = v + 0.04 * w * np.cos(w * t[:, None] + np.arange(4)) \
+        + 0.015 * 2.7 * w * np.cos(2.7 * w * t[:, None])
+    ddq = -0.04 * w**2 * np.sin(w * t[:, None] + np.arange(4)) \
+        - 0.015 * (2.7 * w) ** 2 * np.sin(2.7 * w * t[:, None])
+    return t, q, dq, ddq
+
+
+def test_estimated_bias_leaves_the_sensor_prediction() -> None:
+    """An accelerometer bias alone moves `direct` by A⁻¹bβ when it is not estimated, and not at
+    all when it is (its columns are in the augmented rows); with the torque noise alone the
+    estimated-bias sandwich is σ² of the augmented inverse's θ block (pinocchio's ∂τ/∂f)."""
+    from legid.excitation.noise import SensorNoise, sensor_covariance
+
+    model = RobotModel.from_urdf_file(PAPER16)
+    t, q, dq, ddq = _smooth_motion()
+    regressor = LimbRegressor(model, "LF")
+    base = structural_base_parameters(regressor, moving_base=False)
+    standard = model.standard_parameters()
+    theta = base.values(np.array([standard.get(p, 0.0) for p in regressor.parameter_names]))
+    motion = hang(model)(t)
+    kept = np.zeros(t.size, dtype=bool)
+    kept[500:-500] = True
+    quiet = {"encoder_bits": 0, "gyro_density": 0.0, "accel_density": 0.0, "gyro_bias": 0.0}
+    bias_only = SensorNoise(torque=0.0, accel_bias=0.0098, **quiet)  # type: ignore[arg-type]
+
+    def se(noise: SensorNoise, mode: str) -> np.ndarray:
+        cov = sensor_covariance(regressor, base, theta, q, dq, ddq, motion, kept, 1000.0,
+                                noise, accel_bias=mode)  # type: ignore[arg-type]
+        return np.sqrt(np.clip(np.diag(cov), 0.0, None))
+
+    off, on = se(bias_only, "off"), se(bias_only, "on")
+    assert np.median(off) > 1e-4
+    # round-off of A⁻¹SA⁻¹ (cond(A) ~ 1e7) leaves ~1e-4 of the bias' effect, not more
+    assert np.max(on / np.maximum(off, 1e-12)) < 1e-3
+    torque_only = SensorNoise(torque=0.05, accel_bias=0.0, **quiet)  # type: ignore[arg-type]
+    # ∂τ/∂f from pinocchio's RNEA (gravity −R e_k, v = a = 0) on the kept rows
+    pm = model.pinocchio_model
+    data = pm.createData()
+    ids = [pm.getJointId(j) for j in regressor.limb.joints]
+    idx_q = [pm.joints[i].idx_q for i in ids]
+    idx_v = [pm.joints[i].idx_v for i in ids]
+    rest = np.clip(0.0, pm.lowerPositionLimit, pm.upperPositionLimit)
+    rows = np.flatnonzero(kept)[::10]
+    J = np.zeros((rows.size, 4, 3))
+    for k in range(3):
+        pm.gravity = pin.Motion(np.concatenate([-model.imu_rotation_in_base[:, k], np.zeros(3)]))
+        for m, i in enumerate(rows):
+            x = rest.copy()
+            x[idx_q] = q[i]
+            J[m, :, k] = pin.rnea(pm, data, x, np.zeros(pm.nv), np.zeros(pm.nv))[idx_v]
+    W = base.reduce(regressor.inverse_dynamics(q[rows], dq[rows], ddq[rows],
+                                               hang(model)(t[rows])))
+    Z = np.concatenate([W, -J], axis=-1).reshape(-1, W.shape[-1] + 3)
+    n_b = W.shape[-1]
+    bound = 0.05 * np.sqrt(np.diag(np.linalg.inv(Z.T @ Z))[:n_b] / 10.0)
+    assert se(torque_only, "on") == pytest.approx(bound, rel=0.1)
+    assert np.median(se(torque_only, "on") / se(torque_only, "off")) > 1.0
