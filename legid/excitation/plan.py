@@ -410,10 +410,19 @@ def sensor_errors(model: RobotModel, limb: str, base: BaseParameters, trajectory
     delta = np.array([standard.get(p, 0.0) for p in regressor.parameter_names])
     cov = sensor_covariance(regressor, base, base.values(delta), q, dq, ddq,
                             body(trajectory.t_s[:n_id]), analysis_kept(dq, rate), rate,
-                            SensorNoise(torque=settings.torque_noise,
-                                        accel_bias=settings.accel_bias_std),
+                            _sensors(settings, still=_is_fixed(body)),
                             accel_bias=settings.accel_bias)
     return np.sqrt(np.clip(np.diag(cov), 0.0, None))
+
+
+def _sensors(settings: ExcitationSettings, *, still: bool) -> SensorNoise:
+    """The `realistic` sensors of the predictions. A still body (welded): `legid-analyze` takes
+    the gravity once from the whole log, so the gyro enters no equation and the
+    accelerometer's white noise averages out (what is left of it is constant: a bias)."""
+    noise = SensorNoise(torque=settings.torque_noise, accel_bias=settings.accel_bias_std)
+    if still:
+        noise = dataclasses.replace(noise, gyro_density=0.0, gyro_bias=0.0, accel_density=0.0)
+    return noise
 
 
 def analysis_rows(dq: FloatArray, rate_hz: float, most: int, *, periodic: bool
