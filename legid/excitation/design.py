@@ -429,7 +429,9 @@ def optimize_limb(
     if best_x is None:
         raise ModelError(
             f"limb {name}: no motion found within the joint limits (the rest posture's torque "
-            f"exceeds {EFFORT_SHARE:.0%} of an effort limit?); check the URDF's <limit> values"
+            f"exceeds {EFFORT_SHARE:.0%} of an effort limit, or the |q̈| bound is too tight for "
+            f"the period and harmonics?); check the URDF's <limit> values, or raise "
+            f"`max_acceleration`, `harmonics` or lower `base_frequency`"
         )
     design = LimbDesign(
         series=fourier.series(best_x), criterion_value=float(best_value),
