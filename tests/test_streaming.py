@@ -47,16 +47,19 @@ def test_time_ranges_read_exactly_the_messages_in_them(log: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("settings", [
-    SavgolSettings(window_s=0.051, polyorder=7),
-    settings_for_bandwidth(8.0, 1000.0, kind="kalman", noise_std=1e-5),
-], ids=["savgol", "kalman"])
-def test_a_stream_of_blocks_gives_the_whole_log_answer(log: Path, settings: FilterSettings
-                                                       ) -> None:
+@pytest.mark.parametrize(("settings", "accel_bias", "rtol"), [
+    (SavgolSettings(window_s=0.051, polyorder=7), "auto", 1e-9),
+    (settings_for_bandwidth(8.0, 1000.0, kind="kalman", noise_std=1e-5), "off", 1e-9),
+    # The accelerometer bias estimated (every direction, σ_b = 0.02): the corrected normal
+    # equations of the augmented problem square its larger condition number; measured 1.1e-9.
+    (settings_for_bandwidth(8.0, 1000.0, kind="kalman", noise_std=1e-5), "auto", 1e-8),
+], ids=["savgol", "kalman-off", "kalman-auto"])
+def test_a_stream_of_blocks_gives_the_whole_log_answer(log: Path, settings: FilterSettings,
+                                                       accel_bias: str, rtol: float) -> None:
     # filter_settings is the joints' filter; the IMU's is fixed too (by its cutoff), so that
     # the stream's first block and the whole log do not each choose their own.
     common = dict(limbs=LIMBS, filter_settings=settings, imu_bias_std=(1e-3, 0.02),
-                  filter_cutoff_hz={"imu": 3.0})
+                  filter_cutoff_hz={"imu": 3.0}, accel_bias=accel_bias)
     whole = analyze(log, AnalysisOptions(stream="off", **common))  # type: ignore[arg-type]
     streamed = analyze(log, AnalysisOptions(stream="on", block_samples=4096,
                                             **common))  # type: ignore[arg-type]
@@ -75,8 +78,8 @@ def test_a_stream_of_blocks_gives_the_whole_log_answer(log: Path, settings: Filt
         for method, outcome in a.methods.items():
             other = b.methods[method]
             se = outcome.result.std_errors
-            assert np.max(np.abs(outcome.result.estimates - other.result.estimates) / se) < 1e-9
-            np.testing.assert_allclose(other.result.std_errors, se, rtol=1e-9)
+            assert np.max(np.abs(outcome.result.estimates - other.result.estimates) / se) < rtol
+            np.testing.assert_allclose(other.result.std_errors, se, rtol=rtol)
             assert outcome.holdout_rms is not None and other.holdout_rms is not None
             np.testing.assert_allclose(other.holdout_rms, outcome.holdout_rms, rtol=1e-9)
 
