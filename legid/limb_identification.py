@@ -102,7 +102,8 @@ class LimbIdentifier:
         # The accelerometer's bias: from the wide rows (``legid.accel_bias``), estimated or
         # propagated; several pooled logs (``deferred``) keep one shifted run per axis.
         self.wide: WideColumns | None = None
-        if imu and not deferred and (options.accel_bias == "on" or self.accel_sigma):
+        # Without an IMU, "on" estimates the base's tilt from the upright model (a mount tilt).
+        if not deferred and (options.accel_bias == "on" or (imu and self.accel_sigma)):
             self.wide = WideColumns.of(dynamics.base)
         if imu:
             # A still body's model takes ω = 0 whatever the gyro reads: only the
