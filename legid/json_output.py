@@ -69,6 +69,7 @@ def to_document(
             "imu_bias_std": list(options.imu_bias_std) if options.imu_bias_std else None,
             "filter_cutoff_hz": dict(options.filter_cutoff_hz or {}) or None,
             "still_body": setup.motion.still,  # as used (the option's "auto" decided)
+            "accel_bias": options.accel_bias,  # the choice per limb: limbs.*.accelerometer_bias
             "prior_urdf": (None if options.prior_urdf is None
                            else Path(options.prior_urdf).name),
         },

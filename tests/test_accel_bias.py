@@ -107,3 +107,25 @@ def test_the_estimates_do_not_depend_on_the_linearization_point(hang20: Path) ->
     x1, _, b1 = solve(theta * scale)
     assert np.max(np.abs(x1 - x0) / s0) < 0.05
     assert np.max(np.abs(b1 - b0)) < 1e-4  # m/s², against σ_b ≈ 1e-2
+
+
+def test_the_command_line_reports_the_bias_beside_not_among_the_parameters(
+        realistic_hang: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from legid.cli import run
+
+    out = tmp_path / "o.json"
+    assert run([str(realistic_hang), "--limb", "LF", "--methods", "direct,eb", "--no-rrd",
+                "--accel-bias", "on", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "inverse-dynamics rows: accelerometer bias (" in printed
+    document = json.loads(out.read_text())
+    limb = document["limbs"]["LF"]
+    entry = limb["accelerometer_bias"]["inverse_dynamics"]
+    assert entry["mode"] == "on" and entry["estimated_directions"] == 3
+    assert len(entry["value_m_s2"]) == len(entry["std_m_s2"]) == 3
+    assert document["options"]["accel_bias"] == "on"
+    names = [p["name"] for p in limb["base_parameters"]]
+    assert not any("accel_bias" in n for n in names)
+    assert all(len(m["estimates"]) == len(names) for m in limb["methods"].values())
+    assert run([str(realistic_hang), "--accel-bias", "maybe", "--no-rrd"]) == 2
+    assert "--accel-bias" in capsys.readouterr().err
