@@ -74,18 +74,24 @@ def _design(model: RobotModel, folder: Path, name: str, criterion: str
     return path, seconds, predictions
 
 
+#: ``--accel-bias``: the analysis's choices each log is analyzed with (rows side by side).
+ACCEL_BIAS: tuple[str, ...] = ("auto",)
+
+
 def _runs(folder: Path, name: str, seeds: list[int], limb: str, urdf: Path | None,
-          **config: object) -> tuple[list[LimbAnalysis], Trajectory]:
-    out = []
+          **config: object) -> tuple[dict[str, list[LimbAnalysis]], Trajectory]:
+    out: dict[str, list[LimbAnalysis]] = {mode: [] for mode in ACCEL_BIAS}
     for seed in seeds:
         path = folder / f"{name}_{seed}.mcap"
         start = time.perf_counter()
         record(ScenarioConfig(scenario="hang", profile="realistic", seed=seed,
                               duration_s=DURATION_S, urdf=urdf, **config),  # type: ignore[arg-type]
                path)
-        analysis = analyze(path, AnalysisOptions(limbs=(limb,), methods=("direct",),
-                                                 imu_bias_std=IMU_BIAS))
-        out.append(analysis.limbs[limb])
+        for mode in ACCEL_BIAS:
+            analysis = analyze(path, AnalysisOptions(
+                limbs=(limb,), methods=("direct",), imu_bias_std=IMU_BIAS,
+                accel_bias=mode))  # type: ignore[arg-type]
+            out[mode].append(analysis.limbs[limb])
         path.unlink()
         log(f"  {name} seed {seed}: recorded and analyzed in {time.perf_counter() - start:.0f} s")
     # The exact motion (simulator truth) of the ideal profile, for the predictions.
@@ -148,6 +154,10 @@ def _table(robot: str, rows: list[Row], seeds: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _label(label: str, mode: str) -> str:
+    return label if len(ACCEL_BIAS) == 1 else f"{label}, accel bias {mode}"
+
+
 def robot_rows(folder: Path, name: str, urdf: Path | None, limb: str, seeds: list[int],
                references: dict[str, dict[str, object]], criteria: tuple[str, ...]
                ) -> list[Row]:
@@ -156,18 +166,20 @@ def robot_rows(folder: Path, name: str, urdf: Path | None, limb: str, seeds: lis
     rows: list[Row] = []
     for label, config in references.items():
         log(f"{name}: {label}")
-        analyses, exact = _runs(folder, f"{name}_{label}", seeds, limb, urdf, **config)
-        pred = predict_motion(model, exact, [limb], settings,
-                              bases={limb: analyses[0].base})[limb]
-        rows.append(Row(label, pred, analyses, None))
+        runs, exact = _runs(folder, f"{name}_{label}", seeds, limb, urdf, **config)
+        for mode, analyses in runs.items():
+            pred = predict_motion(model, exact, [limb], settings,
+                                  bases={limb: analyses[0].base})[limb]
+            rows.append(Row(_label(label, mode), pred, analyses, None))
     for criterion in criteria:
         path, seconds, _preds = _design(model, folder, f"{name}_{criterion}", criterion)
         log(f"{name}: optimized ({criterion})")
-        analyses, exact = _runs(folder, f"{name}_{criterion}", seeds, limb, urdf,
-                                excitation="file", excitation_file=path)
-        pred = predict_motion(model, exact, [limb], settings,
-                              bases={limb: analyses[0].base})[limb]
-        rows.append(Row(f"optimized ({criterion})", pred, analyses, seconds))
+        runs, exact = _runs(folder, f"{name}_{criterion}", seeds, limb, urdf,
+                            excitation="file", excitation_file=path)
+        for mode, analyses in runs.items():
+            pred = predict_motion(model, exact, [limb], settings,
+                                  bases={limb: analyses[0].base})[limb]
+            rows.append(Row(_label(f"optimized ({criterion})", mode), pred, analyses, seconds))
     return rows
 
 
@@ -181,7 +193,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="designs of paper16 (comma-separated criteria; default: both)")
     parser.add_argument("--robot", choices=("both", "paper16", "go1"), default="both",
                         help="which robot (run the two in separate processes side by side)")
+    parser.add_argument("--accel-bias", default="auto",
+                        help="the analysis's accel_bias choices, side by side (e.g. off,auto)")
     args = parser.parse_args(argv)
+    global ACCEL_BIAS
+    ACCEL_BIAS = tuple(args.accel_bias.split(","))
     seeds = list(range(1, 1 + (args.seeds or (3 if args.quick else 20))))
     n_unitree = len(seeds) if args.unitree_seeds is None else args.unitree_seeds
     useeds = list(range(1, 1 + n_unitree))
