@@ -26,6 +26,7 @@ from legid.sampling import StructureValues
 from legid.schema import VelocityConvention
 from legid.setup import (
     ablated_motion,
+    accel_bias_mode,
     check_excitation,
     encoder_noise,
     every_joint_levels,
@@ -127,7 +128,7 @@ def survey_log(path: str | os.PathLike[str], options: AnalysisOptions) -> Survey
     source = open_source(path, options)
     first = source.first
     bias, bias_warnings = imu_bias_std(first.recording, options)
-    options = dataclasses.replace(options, imu_bias_std=bias)
+    options = accel_bias_mode(dataclasses.replace(options, imu_bias_std=bias))
     model = robot_model(first.recording, options)
     prior = prior_parameters(model, options, prior_text)
     limbs = selected_limbs(model, options) if options.methods else ()  # unknown names fail

@@ -24,7 +24,7 @@ from legid.encoder_noise import (
 )
 from legid.errors import IdentificationError, ModelError, OptionError, RecordingError, SignalError
 from legid.model import Limb, RobotModel
-from legid.options import AnalysisOptions
+from legid.options import ACCEL_BIAS_MODES, AnalysisOptions
 from legid.recording import Recording
 from legid.sample_selection import (
     Counts,
@@ -125,6 +125,35 @@ def filter_cutoffs(options: AnalysisOptions) -> dict[str, float]:
         out.update({str(k): float(v) for k, v in (value or {}).items()})
     out.update(options.filter_cutoff_hz or {})
     return out
+
+
+def accel_bias_mode(options: AnalysisOptions) -> AnalysisOptions:
+    """``options`` with ``accel_bias`` from the ``[imu]`` table of ``options.topics_file``
+    (``accel_bias = "auto" | "on" | "off"``) when the option is left at ``"auto"``.
+
+    Raises:
+        OptionError: the value is not one of those (option ``topics_file``).
+    """
+    if options.topics_file is None or options.accel_bias != "auto":
+        return options
+    import tomllib
+
+    path = options.topics_file
+    try:
+        data = tomllib.loads(read_text_file(path, option="topics_file",
+                                            what="a TOML file of topic names"))
+    except tomllib.TOMLDecodeError as err:
+        raise OptionError(f"{path} is not valid TOML: {err}", option="topics_file",
+                          value=str(path)) from err
+    table = data.get("imu", {})
+    value = table.get("accel_bias") if isinstance(table, dict) else None
+    if value is None:
+        return options
+    if value not in ACCEL_BIAS_MODES:
+        raise OptionError(f"{path}: [imu] accel_bias must be one of "
+                          f"{', '.join(ACCEL_BIAS_MODES)}, got {value!r}",
+                          option="topics_file", value=str(path))
+    return dataclasses.replace(options, accel_bias=value)
 
 
 def imu_bias_std(recording: Recording, options: AnalysisOptions

@@ -129,3 +129,17 @@ def test_the_command_line_reports_the_bias_beside_not_among_the_parameters(
     assert all(len(m["estimates"]) == len(names) for m in limb["methods"].values())
     assert run([str(realistic_hang), "--accel-bias", "maybe", "--no-rrd"]) == 2
     assert "--accel-bias" in capsys.readouterr().err
+
+
+def test_the_settings_file_chooses_when_the_option_is_left_at_auto(tmp_path: Path) -> None:
+    from legid.errors import OptionError
+    from legid.setup import accel_bias_mode
+
+    toml = tmp_path / "settings.toml"
+    toml.write_text('[topics]\n[imu]\naccel_bias = "off"\n', encoding="utf-8")
+    assert accel_bias_mode(AnalysisOptions(topics_file=str(toml))).accel_bias == "off"
+    assert accel_bias_mode(AnalysisOptions(topics_file=str(toml), accel_bias="on")
+                           ).accel_bias == "on"
+    toml.write_text('[topics]\n[imu]\naccel_bias = "yes"\n', encoding="utf-8")
+    with pytest.raises(OptionError, match=r"\[imu\] accel_bias must be one of auto, on, off"):
+        accel_bias_mode(AnalysisOptions(topics_file=str(toml)))
