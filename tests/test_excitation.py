@@ -328,3 +328,44 @@ def test_sensor_prediction_reduces_to_the_torque_noise_bound() -> None:
     full = np.sqrt(np.diag(sensor_covariance(regressor, base, theta, q, dq, ddq, motion, kept,
                                              1000.0)))
     assert np.all(full >= se[1] * (1 - 1e-9))
+
+
+def test_the_bias_aware_criterion_is_the_nuisance_marginal_and_its_gradient_is_exact() -> None:
+    """The d-optimal criterion with the accelerometer bias: its value is log det of θ's marginal
+    covariance with β estimated (the Schur complement of the augmented information, computed
+    here from the stacked columns), and its analytic gradient matches central differences."""
+    from legid.base_parameters import structural_base_parameters
+    from legid.excitation.design import LimbProblem
+    from legid.excitation.fourier import random_start
+    from legid.excitation.limits import JointLimits
+    from legid.excitation.plan import hang
+    from legid.regressors import BaseMotion, LimbRegressor
+
+    model = _model(PAPER16)
+    limb = model.limbs[0]
+    regressor = LimbRegressor(model, limb.name)
+    base = structural_base_parameters(regressor, moving_base=False, seed=1)
+    limits = JointLimits.from_model(model, limb.joints, max_acceleration=5.0)
+    fourier = RestingFourier(len(limb.joints), 3, 0.5)
+    problem = LimbProblem(regressor, base, limits, fourier, hang(model), accel_bias=0.0098,
+                          samples=60)
+    x = random_start(fourier, limits.centre, 0.3 * np.ones(len(limb.joints)),
+                     np.random.default_rng(2))
+    W, _ = problem._rows_and_partials(x)
+    A = base.reduce(W).reshape(-1, len(base.names))
+    q = problem._P @ x
+    M = q.shape[0]
+    J = np.stack([regressor.inverse_dynamics(q, np.zeros_like(q), np.zeros_like(q), BaseMotion(
+        np.zeros((M, 3)), np.zeros((M, 3)), np.tile(e, (M, 1)))) @ problem.delta
+        for e in np.eye(3)], axis=-1).reshape(-1, 3)
+    info = np.block([[A.T @ A, A.T @ J], [J.T @ A, J.T @ J + np.eye(3) / problem.bias_weight]])
+    marginal = np.linalg.inv(np.linalg.inv(info)[: A.shape[1], : A.shape[1]])
+    expected = -(np.linalg.slogdet(marginal)[1] - A.shape[1] * np.log(M))
+    assert problem.objective(x) == pytest.approx(expected, rel=1e-9, abs=1e-8)
+    grad = problem.gradient(x)
+    h = 1e-6
+    for i in np.random.default_rng(0).choice(x.size, 6, replace=False):
+        e = np.zeros_like(x)
+        e[i] = h
+        fd = (problem.objective(x + e) - problem.objective(x - e)) / (2 * h)
+        assert fd == pytest.approx(grad[i], rel=2e-3, abs=2e-3 * np.max(np.abs(grad)))

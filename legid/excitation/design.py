@@ -200,9 +200,13 @@ class LimbProblem:
 
     def _bias_term(self, x: FloatArray, Wb: FloatArray, Db: FloatArray, A_inv: FloatArray
                    ) -> tuple[float, FloatArray]:
-        """log det(I + κ bᵀA⁻¹b) and its partials c (3n, M) in the samples' q, q̇, q̈: the
-        accelerometer bias β moves the estimate by A⁻¹bβ, b = Σ_k W_kᵀ ∂τ_k/∂f (∂τ/∂f depends
-        on q only); log det(σ_τ²A⁻¹ + σ_β²A⁻¹bbᵀA⁻¹) = log det(σ_τ²A⁻¹) + this (κ: __init__)."""
+        """The accelerometer bias β as a nuisance parameter estimated with θ (``legid-analyze
+        --accel-bias``), with its prior σ_β: log det(C + I/κ) − log det(C + I/κ − bᵀA⁻¹b) and
+        its partials c (3n, M) in the samples' q, q̇, q̈. J_k = ∂τ_k/∂f (n, 3, from q only) are
+        β's columns, C = Σ_k J_kᵀJ_k, b = Σ_k W_kᵀJ_k: the marginal covariance of θ̂ is
+        σ_τ²(A − b(C + I/κ)⁻¹bᵀ)⁻¹, so log det of it = log det(σ_τ²A⁻¹) + this (κ: __init__).
+        When the data do not determine β (C ≪ I/κ) it is log det(I + κ bᵀA⁻¹b) to first
+        order: the σ_β² term of a bias that is only propagated."""
         q = self._P @ x
         M, n = q.shape
         steps = [np.zeros(n)] + [_FD_STEP * np.eye(n)[j] for j in range(n)]
@@ -216,16 +220,18 @@ class LimbProblem:
         J, DJ = tau[0], (tau[1:] - tau[0]) / _FD_STEP  # (M, n, 3), (n, M, n, 3)
         b = np.einsum("kjb,kja->ba", Wb, J)
         G = b.T @ A_inv @ b
-        kappa = self.bias_weight
-        _, logdet = np.linalg.slogdet(np.eye(3) + kappa * G)
-        P = np.linalg.inv(np.eye(3) / kappa + G)
-        Q = A_inv @ b @ P
+        prior = np.eye(3) / self.bias_weight
+        C = np.einsum("kja,kjc->ac", J, J)
+        _, outer = np.linalg.slogdet(C + prior)
+        _, inner = np.linalg.slogdet(C + prior - G)
+        P1, P2 = np.linalg.inv(C + prior), np.linalg.inv(C + prior - G)
+        Q = A_inv @ b @ P2
         R = Q @ b.T @ A_inv
         dW = 2.0 * np.einsum("kja,ba->kjb", J, Q) - 2.0 * np.einsum("kjb,bc->kjc", Wb, R)
-        dJ = 2.0 * np.einsum("kjb,ba->kja", Wb, Q)
+        dJ = 2.0 * np.einsum("kjb,ba->kja", Wb, Q) + 2.0 * np.einsum("kja,ac->kjc", J, P1 - P2)
         c = np.einsum("kjb,skjb->sk", dW, Db)
         c[:n] += np.einsum("kja,skja->sk", dJ, DJ)
-        return float(logdet), c
+        return float(outer - inner), c
 
     def objective(self, x: FloatArray) -> float:
         return self._evaluate(x)[0]
