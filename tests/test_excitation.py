@@ -8,6 +8,7 @@ motion from the PyBullet simulation.
 
 from __future__ import annotations
 
+import dataclasses
 from importlib import resources
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from legid.excitation.fourier import RestingFourier, random_start
 from legid.excitation.plan import Excitation, ExcitationSettings, Trajectory, design_excitation
 from legid.excitation.trajectory_file import csv_text, read_trajectory, write_mcap_file
 from legid.model import RobotModel
+from legid.regressors import BaseMotion
 from legid.schema import STANDARD_GRAVITY
 
 PAPER16 = Path(str(resources.files("recorder") / "robots" / "paper16.urdf"))
@@ -328,6 +330,22 @@ def test_sensor_prediction_reduces_to_the_torque_noise_bound() -> None:
     full = np.sqrt(np.diag(sensor_covariance(regressor, base, theta, q, dq, ddq, motion, kept,
                                              1000.0)))
     assert np.all(full >= se[1] * (1 - 1e-9))
+    # A bias estimated with θ under a vague prior: the marginal of the augmented least squares
+    # (its columns ∂τ/∂f stacked here), whatever its σ; propagated, it grows with σ.
+    vague = dataclasses.replace(torque_only, accel_bias=100.0)
+    W_all = base.reduce(regressor.inverse_dynamics(q, dq, ddq, motion))
+    J = np.stack([base.reduce(regressor.inverse_dynamics(q, dq, ddq, BaseMotion(
+        motion.angular_velocity, motion.angular_acceleration, motion.specific_force + e)))
+        @ theta for e in np.eye(3)], axis=-1) - (W_all @ theta)[..., None]
+    rows = np.concatenate([W_all, J], axis=-1)[kept].reshape(-1, len(base.names) + 3)
+    marginal = np.sqrt(np.diag(0.05**2 * np.linalg.inv(rows.T @ rows))[: len(base.names)])
+    estimated = np.sqrt(np.diag(sensor_covariance(regressor, base, theta, q, dq, ddq, motion,
+                                                  kept, 1000.0, vague, stride=1)))
+    assert estimated == pytest.approx(marginal, rel=0.1)
+    propagated = np.sqrt(np.diag(sensor_covariance(
+        regressor, base, theta, q, dq, ddq, motion, kept, 1000.0, vague, stride=1,
+        estimate_accel_bias=False)))
+    assert np.median(propagated / estimated) > 10
 
 
 def test_the_bias_aware_criterion_is_the_nuisance_marginal_and_its_gradient_is_exact() -> None:

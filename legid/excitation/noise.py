@@ -191,12 +191,16 @@ def sensor_covariance(
     noise: SensorNoise | None = None,
     *,
     stride: int = 5,
+    estimate_accel_bias: bool = True,
 ) -> FloatArray:
     """(n_b, n_b) predicted covariance of ``direct``'s base parameters from the exact motion
     (q, q̇, q̈ (N, n) [rad, rad/s, rad/s²] and ``motion`` on a regular grid of ``rate_hz``),
     identified from the rows ``kept`` (N,) or per joint (N, n), with true base parameters
     ``theta`` (n_b,).
-    The products Wᵀ J (smooth in time) are computed every ``stride`` samples and interpolated."""
+    The products Wᵀ J (smooth in time) are computed every ``stride`` samples and interpolated.
+    ``estimate_accel_bias``: the accelerometer's bias is estimated with θ (``legid-analyze
+    --accel-bias``): three more columns ∂τ/∂f with its prior σ_β (ridge λ = σ_τ²/σ_β²), and the
+    result is θ's block of the augmented sandwich; False: it is only propagated."""
     noise = noise or SensorNoise()
     N = q.shape[0]
     coarse = np.unique(np.concatenate([np.arange(0, N, stride), [N - 1]]))
@@ -204,6 +208,10 @@ def sensor_covariance(
                      motion.specific_force[coarse])
     Wc = base.reduce(regressor.inverse_dynamics(q[coarse], dq[coarse], ddq[coarse], sub))
     J = _sensitivities(regressor, base, theta, q[coarse], dq[coarse], ddq[coarse], sub)
+    n_theta = Wc.shape[-1]
+    augmented = estimate_accel_bias and noise.accel_bias > 0
+    if augmented:  # the bias's columns: the torque per unit specific force (q only)
+        Wc = np.concatenate([Wc, np.stack([J[f"f{a}"] for a in range(3)], axis=-1)], axis=-1)
     k = np.arange(N)
 
     def fine(x: FloatArray) -> FloatArray:
@@ -239,6 +247,14 @@ def sensor_covariance(
         bias_w = u[f"w{a}"].sum(axis=0)
         bias_f = u[f"f{a}"].sum(axis=0)
         S += noise.gyro_bias**2 * np.outer(bias_w, bias_w)
-        S += noise.accel_bias**2 * np.outer(bias_f, bias_f)
-    A_inv = np.linalg.pinv(A, hermitian=True)
-    return np.asarray(A_inv @ S @ A_inv)
+        if not augmented:
+            S += noise.accel_bias**2 * np.outer(bias_f, bias_f)
+    if augmented:
+        # Estimated, the bias enters θ̂ only through its prior (ridge λ): the error is
+        # −A⁻¹[0; λβ], exactly the columns' share (no cancellation of σ_β²·bbᵀ terms).
+        ridge = (noise.torque / noise.accel_bias) ** 2
+        A[n_theta:, n_theta:] += ridge * np.eye(3)
+        S[n_theta:, n_theta:] += ridge**2 * noise.accel_bias**2 * np.eye(3)
+    scale = np.sqrt(np.maximum(np.diag(A), np.finfo(float).tiny))  # columns to unit norm
+    A_inv = np.linalg.pinv(A / np.outer(scale, scale), hermitian=True) / np.outer(scale, scale)
+    return np.asarray((A_inv @ S @ A_inv)[:n_theta, :n_theta])
