@@ -57,17 +57,9 @@ class WideColumns:
         return self.n_base + 3 * self.force.size
 
     def widen(self, W_b: FloatArray, G: FloatArray) -> FloatArray:
-        """(K, n, n_wide) wide rows of base rows ``W_b`` (K, n, n_b) and ``G`` (3, K, n, n_b),
-        the rows' change per unit specific force along each IMU axis."""
-        parts = [W_b, *(G[k][..., self.force] for k in range(3))]
-        return np.concatenate(parts, axis=-1)
-
-    def pad_errors(self, errors: FloatArray) -> FloatArray:
-        """Error rows (K, n, n_b, m) of the base columns, zero on the G columns (G depends on
-        q only, whose error is the encoder's step: negligible against q̈'s)."""
-        out = np.zeros((*errors.shape[:2], self.n_wide, errors.shape[3]))
-        out[:, :, : self.n_base] = errors
-        return out
+        """(K, n, n_wide) wide rows of base rows ``W_b`` (K, n, n_b) and ``G`` (3, K, n, s),
+        the rows' change per unit specific force along each IMU axis on the columns S."""
+        return np.concatenate([W_b, *G], axis=-1)
 
     def _base_block(self, offset: FloatArray) -> FloatArray:
         T = np.zeros((self.n_wide, self.n_base))

@@ -207,7 +207,6 @@ class LimbIdentifier:
             if self.wide is not None:
                 G = self.shifted.force_rows(block, idx)
                 W_nominal = self.wide.widen(W_b, G)
-                errors = None if errors is None else self.wide.pad_errors(errors)
             nominal.accumulators["inverse_dynamics"].add(W_nominal, tau[idx], errors, mask=mask)
             self.shifted.add_inverse_dynamics(block, idx, W_b, tau[idx], mask, G)
 
@@ -226,8 +225,10 @@ class LimbIdentifier:
         sub = idx[pick]
         q, dq, ddq, _ = self.dynamics.joint_signals(block.signals, sub)
         motion = self.dynamics.motion.motion(block.signals, sub)
-        out = np.zeros((*W_kept.shape, 2 * W_kept.shape[1]))
-        out[pick] = np.sqrt(stride) * error_rows(
+        K, n, p = W_kept.shape
+        width = p if self.wide is None else self.wide.n_wide  # zero on the wide G columns
+        out = np.zeros((K, n, width, 2 * n))
+        out[pick, :, :p] = np.sqrt(stride) * error_rows(
             self.dynamics.regressor, self.dynamics.base, q, dq, ddq, motion, W_kept[pick],
             self.variance, encoder.gain[list(self.dynamics.columns)],
             velocity_terms=ERROR_VELOCITY_TERMS,
@@ -314,8 +315,11 @@ class LimbIdentifier:
         prediction, taken out of the held-out predictions of this log (not of another's)."""
         if self.results is None or not any(np.any(b) for b in self._bias_used.values()):
             return {}
+        assert self.wide is not None
         G = self.shifted.force_rows(block, idx)
-        return {name: np.einsum("k,knsp,p->ns", b, G, self.results[name].fitted_parameters)
+        force = self.wide.force
+        return {name: np.einsum("k,knsp,p->ns", b, G,
+                                self.results[name].fitted_parameters[force])
                 for name, b in self._bias_used.items() if np.any(b)}
 
     # ------------------------------------------------------------------ solving

@@ -78,6 +78,9 @@ class ShiftedRows:
         self.wide = wide
         self.added = [v for v in variants[1:] if v.shift is not None
                       and v.shift.specific_force_offset() is not None]
+        base = dynamics.base
+        self._force_columns = (base.independent if wide is None
+                               else base.independent[wide.force])
         self.offsets = (np.eye(3) if wide is not None else np.array(
             [v.shift.specific_force_offset() for v in self.added if v.shift is not None]
         ).reshape(-1, 3))
@@ -112,11 +115,12 @@ class ShiftedRows:
         return self.dynamics.base_rows(block.signals, idx, motion)
 
     def force_rows(self, block: Block, idx: IntArray) -> FloatArray:
-        """(3, K, n, n_b) the base rows' change per unit specific force along each IMU axis at
-        the block's local samples ``idx``."""
+        """(3, K, n, s) the base rows' change per unit specific force along each IMU axis at
+        the block's local samples ``idx``, on the columns a uniform force acts on
+        (``WideColumns.force``)."""
+        assert self.wide is not None
         q = self.dynamics.joint_signals(block.signals, idx)[0]
-        return self.dynamics.regressor.specific_force_rows(q, np.eye(3),
-                                                           self.dynamics.base.independent)
+        return self.dynamics.regressor.specific_force_rows(q, np.eye(3), self._force_columns)
 
     def _widen(self, W: FloatArray, G: FloatArray | None) -> FloatArray:
         if self.wide is None:
@@ -168,7 +172,7 @@ class ShiftedRows:
         changes = specific_force_offsets(regressor, t_s, q, self.offsets, window_s=window_s,
                                          chunk=CHUNK_SAMPLES,
                                          trapezoid=not self.backward_velocity,
-                                         columns=dynamics.base.independent)
+                                         columns=self._force_columns)
         evaluated = [self.nominal, *self.gyro]
         valid = window_rows(moving, window_boundaries(t_s, window_s))
         if not self.share:
