@@ -200,13 +200,8 @@ class LimbProblem:
 
     def _bias_term(self, x: FloatArray, Wb: FloatArray, Db: FloatArray, A_inv: FloatArray
                    ) -> tuple[float, FloatArray]:
-        """The accelerometer bias β as a nuisance parameter estimated with θ (``legid-analyze
-        --accel-bias``), with its prior σ_β: log det(C + I/κ) − log det(C + I/κ − bᵀA⁻¹b) and
-        its partials c (3n, M) in the samples' q, q̇, q̈. J_k = ∂τ_k/∂f (n, 3, from q only) are
-        β's columns, C = Σ_k J_kᵀJ_k, b = Σ_k W_kᵀJ_k: the marginal covariance of θ̂ is
-        σ_τ²(A − b(C + I/κ)⁻¹bᵀ)⁻¹, so log det of it = log det(σ_τ²A⁻¹) + this (κ: __init__).
-        When the data do not determine β (C ≪ I/κ) it is log det(I + κ bᵀA⁻¹b) to first
-        order: the σ_β² term of a bias that is only propagated."""
+        """log det(C + I/κ) − log det(C + I/κ − bᵀA⁻¹b), partials c (3n, M): β estimated with
+        θ under its prior (κ), J_k = ∂τ_k/∂f, C = Σ J_kᵀJ_k, b = Σ W_kᵀJ_k (excitation.md)."""
         q = self._P @ x
         M, n = q.shape
         steps = [np.zeros(n)] + [_FD_STEP * np.eye(n)[j] for j in range(n)]
@@ -222,8 +217,7 @@ class LimbProblem:
         G = b.T @ A_inv @ b
         prior = np.eye(3) / self.bias_weight
         C = np.einsum("kja,kjc->ac", J, J)
-        _, outer = np.linalg.slogdet(C + prior)
-        _, inner = np.linalg.slogdet(C + prior - G)
+        (_, outer), (_, inner) = np.linalg.slogdet(C + prior), np.linalg.slogdet(C + prior - G)
         P1, P2 = np.linalg.inv(C + prior), np.linalg.inv(C + prior - G)
         Q = A_inv @ b @ P2
         R = Q @ b.T @ A_inv
