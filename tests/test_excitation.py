@@ -8,6 +8,7 @@ motion from the PyBullet simulation.
 
 from __future__ import annotations
 
+import dataclasses
 from importlib import resources
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from legid.excitation.fourier import RestingFourier, random_start
 from legid.excitation.plan import Excitation, ExcitationSettings, Trajectory, design_excitation
 from legid.excitation.trajectory_file import csv_text, read_trajectory, write_mcap_file
 from legid.model import RobotModel
+from legid.regressors import BaseMotion
 from legid.schema import STANDARD_GRAVITY
 
 PAPER16 = Path(str(resources.files("recorder") / "robots" / "paper16.urdf"))
@@ -330,3 +332,60 @@ def test_sensor_prediction_reduces_to_the_torque_noise_bound() -> None:
     full = np.sqrt(np.diag(sensor_covariance(regressor, base, theta, q, dq, ddq, motion, kept,
                                              1000.0)))
     assert np.all(full >= se[1] * (1 - 1e-9))
+    # A bias estimated with θ under a vague prior: the marginal of the augmented least squares
+    # (its columns ∂τ/∂f stacked here), whatever its σ; propagated, it grows with σ.
+    vague = dataclasses.replace(torque_only, accel_bias=100.0)
+    W_all = base.reduce(regressor.inverse_dynamics(q, dq, ddq, motion))
+    J = np.stack([base.reduce(regressor.inverse_dynamics(q, dq, ddq, BaseMotion(
+        motion.angular_velocity, motion.angular_acceleration, motion.specific_force + e)))
+        @ theta for e in np.eye(3)], axis=-1) - (W_all @ theta)[..., None]
+    rows = np.concatenate([W_all, J], axis=-1)[kept].reshape(-1, len(base.names) + 3)
+    marginal = np.sqrt(np.diag(0.05**2 * np.linalg.inv(rows.T @ rows))[: len(base.names)])
+    estimated = np.sqrt(np.diag(sensor_covariance(regressor, base, theta, q, dq, ddq, motion,
+                                                  kept, 1000.0, vague, stride=1)))
+    assert estimated == pytest.approx(marginal, rel=0.1)
+    propagated = np.sqrt(np.diag(sensor_covariance(
+        regressor, base, theta, q, dq, ddq, motion, kept, 1000.0, vague, stride=1,
+        estimate_accel_bias=False)))
+    assert np.median(propagated / estimated) > 10
+
+
+def test_the_bias_aware_criterion_is_the_nuisance_marginal_and_its_gradient_is_exact() -> None:
+    """The d-optimal criterion with the accelerometer bias: its value is log det of θ's marginal
+    covariance with β estimated (the Schur complement of the augmented information, computed
+    here from the stacked columns), and its analytic gradient matches central differences."""
+    from legid.base_parameters import structural_base_parameters
+    from legid.excitation.design import LimbProblem
+    from legid.excitation.fourier import random_start
+    from legid.excitation.limits import JointLimits
+    from legid.excitation.plan import hang
+    from legid.regressors import BaseMotion, LimbRegressor
+
+    model = _model(PAPER16)
+    limb = model.limbs[0]
+    regressor = LimbRegressor(model, limb.name)
+    base = structural_base_parameters(regressor, moving_base=False, seed=1)
+    limits = JointLimits.from_model(model, limb.joints, max_acceleration=5.0)
+    fourier = RestingFourier(len(limb.joints), 3, 0.5)
+    problem = LimbProblem(regressor, base, limits, fourier, hang(model), accel_bias=0.0098,
+                          samples=60)
+    x = random_start(fourier, limits.centre, 0.3 * np.ones(len(limb.joints)),
+                     np.random.default_rng(2))
+    W, _ = problem._rows_and_partials(x)
+    A = base.reduce(W).reshape(-1, len(base.names))
+    q = problem._P @ x
+    M = q.shape[0]
+    J = np.stack([regressor.inverse_dynamics(q, np.zeros_like(q), np.zeros_like(q), BaseMotion(
+        np.zeros((M, 3)), np.zeros((M, 3)), np.tile(e, (M, 1)))) @ problem.delta
+        for e in np.eye(3)], axis=-1).reshape(-1, 3)
+    info = np.block([[A.T @ A, A.T @ J], [J.T @ A, J.T @ J + np.eye(3) / problem.bias_weight]])
+    marginal = np.linalg.inv(np.linalg.inv(info)[: A.shape[1], : A.shape[1]])
+    expected = -(np.linalg.slogdet(marginal)[1] - A.shape[1] * np.log(M))
+    assert problem.objective(x) == pytest.approx(expected, rel=1e-9, abs=1e-8)
+    grad = problem.gradient(x)
+    h = 1e-6
+    for i in np.random.default_rng(0).choice(x.size, 6, replace=False):
+        e = np.zeros_like(x)
+        e[i] = h
+        fd = (problem.objective(x + e) - problem.objective(x - e)) / (2 * h)
+        assert fd == pytest.approx(grad[i], rel=2e-3, abs=2e-3 * np.max(np.abs(grad)))

@@ -29,8 +29,8 @@ GO1 = Path(__file__).resolve().parents[1] / ".." / "shared" / "external" / "unit
 ROBOTS = {"paper16": PAPER16, "go1": GO1}
 
 
-def _problem(robot: str, criterion: str, *, estimate: bool, accel_bias_std: float = 0.0
-             ) -> tuple[LimbProblem, np.ndarray]:
+def _problem(robot: str, criterion: str, *, estimate: bool, accel_bias_std: float = 0.0,
+             mode: str | None = None) -> tuple[LimbProblem, np.ndarray]:
     path = ROBOTS[robot]
     if not path.is_file():
         pytest.skip(f"{path} is not available")
@@ -43,8 +43,8 @@ def _problem(robot: str, criterion: str, *, estimate: bool, accel_bias_std: floa
     plan = ReversalPlan().for_period(2.0)
     problem = LimbProblem(regressor, base, limits, fourier, hang(model),
                           criterion=criterion,  # type: ignore[arg-type]
-                          reversals=plan, estimate_bias=estimate,
-                          accel_bias_std=accel_bias_std, samples=60)
+                          reversals=plan, accel_bias=accel_bias_std, samples=60,
+                          bias_mode=mode or ("on" if estimate else "off"))  # type: ignore[arg-type]
     rng = np.random.default_rng(3)
     problem.set_directions(rng.choice([-1.0, 1.0], size=fourier.n_joints))
     reach = np.minimum(0.35 * 0.5 * (limits.upper - limits.lower), 0.6)
@@ -102,14 +102,15 @@ def test_schur_criterion_is_the_theta_block_of_the_augmented_inverse(robot: str)
     assert cond_problem.objective(x) == pytest.approx(np.log(s[0] / s[-1]), rel=1e-6)
 
 
-@pytest.mark.parametrize("robot, criterion, estimate, std", [
-    ("paper16", "d-optimal", True, 0.0), ("paper16", "condition", True, 0.0),
-    ("go1", "d-optimal", True, 0.0), ("go1", "condition", True, 0.0),
-    ("paper16", "d-optimal", False, 0.0098),
+@pytest.mark.parametrize("robot, criterion, mode, std", [
+    ("paper16", "d-optimal", "on", 0.0), ("paper16", "condition", "on", 0.0),
+    ("go1", "d-optimal", "on", 0.0), ("go1", "condition", "on", 0.0),
+    ("paper16", "d-optimal", "off", 0.0098), ("go1", "d-optimal", "auto", 0.0098),
+    ("go1", "condition", "auto", 0.0098),
 ])
 def test_criterion_gradient_matches_finite_differences(robot: str, criterion: str,
-                                                       estimate: bool, std: float) -> None:
-    problem, x = _problem(robot, criterion, estimate=estimate, accel_bias_std=std)
+                                                       mode: str, std: float) -> None:
+    problem, x = _problem(robot, criterion, estimate=False, accel_bias_std=std, mode=mode)
     grad = problem.gradient(x)
     rng = np.random.default_rng(7)
     scale = np.maximum(np.abs(x), 1e-2)

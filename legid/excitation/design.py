@@ -28,12 +28,14 @@ from legid.excitation.fourier import FourierSeries, RestingFourier, random_start
 from legid.excitation.limits import EFFORT_SHARE, JointLimits
 from legid.excitation.nuisance import (
     force_sensitivity,
+    marginal_bias_term,
     project_out,
     projected_partials,
     propagated_bias_term,
 )
 from legid.excitation.prediction import log_det_and_condition
 from legid.excitation.reversals import ReversalPlan, reversal_start
+from legid.options import AccelBiasMode
 from legid.regressors import BaseMotion, LimbRegressor
 
 FloatArray = NDArray[np.float64]
@@ -89,8 +91,8 @@ class LimbProblem:
         *,
         criterion: Criterion = "d-optimal",
         reversals: ReversalPlan | None = None,
-        accel_bias_std: float = 0.0,
-        estimate_bias: bool = False,
+        accel_bias: float = 0.0,
+        bias_mode: AccelBiasMode = "auto",
         identification_samples: float = 15000.0,
         torque_noise: float = 0.05,
         samples: int = 120,
@@ -101,12 +103,15 @@ class LimbProblem:
         self.reversals = reversals
         period = 1.0 / fourier.frequency_hz
         self.t = criterion_times(period, samples, reversals)
-        # b estimated: the θ block (Schur complement); else κ of the propagated σ_β term,
-        # (N / M) σ_β² / σ_τ² (``nuisance.propagated_bias_term``).
-        self.estimate_bias = estimate_bias
+        # The accelerometer bias b (σ ``accel_bias`` per axis) as the analysis' ``bias_mode``
+        # treats it (``nuisance``): "on" estimated (the θ block, rows projected off its
+        # columns), "auto" estimated under its prior, "off" propagated; κ = (N/M) σ_β²/σ_τ².
+        self.bias_mode: AccelBiasMode = bias_mode
         kept = reversals.kept_share(period) if reversals is not None else 1.0
-        self.bias_weight = 0.0 if estimate_bias else (
-            kept * identification_samples / samples * (accel_bias_std / torque_noise) ** 2)
+        self.bias_weight = (kept * identification_samples / samples
+                            * (accel_bias / torque_noise) ** 2)
+        self.project_bias = bias_mode == "on" or (criterion == "condition"
+                                                  and bias_mode == "auto" and accel_bias > 0)
         self.body = body(self.t)
         self._P, self._V, self._A = fourier.linear_maps(self.t)
         # ∂(q_j, q̇_j, q̈_j)(t_k)/∂x as (3n, M, size), s = kind·n + j as in the partials.
@@ -183,10 +188,10 @@ class LimbProblem:
         Wb, Db = self.base.reduce(W), self.base.reduce(D)
         A = Wb.reshape(M * n, -1)
         force: tuple[FloatArray, FloatArray] | None = None
-        if self.estimate_bias or self.bias_weight > 0:
+        if self.project_bias or self.bias_weight > 0:
             force = force_sensitivity(self.regressor, self.delta, self._P @ x)
         K = None
-        if self.estimate_bias:  # the θ block: rows projected off the nuisance columns
+        if self.project_bias:  # the θ block: rows projected off the nuisance columns
             assert force is not None
             A, K = project_out(A, force[0].reshape(M * n, 3))
         U, s, Vt = np.linalg.svd(A, full_matrices=False)
@@ -203,10 +208,11 @@ class LimbProblem:
             c = projected_partials(C3, K, Db, force[1])
         else:
             c = np.einsum("kjb,skjb->sk", C3, Db)
-        if self.bias_weight > 0 and self.criterion == "d-optimal" and value < 1e6:
+        if (self.bias_weight > 0 and self.criterion == "d-optimal" and value < 1e6
+                and not self.project_bias):
             assert force is not None
-            extra, c_extra = propagated_bias_term(Wb, Db, *force, (Vt.T / s**2) @ Vt,
-                                                  self.bias_weight)
+            term = marginal_bias_term if self.bias_mode == "auto" else propagated_bias_term
+            extra, c_extra = term(Wb, Db, *force, (Vt.T / s**2) @ Vt, self.bias_weight)
             value += extra
             c = c + c_extra
         grad = np.einsum("sk,ski->i", c, self._J)

@@ -193,7 +193,7 @@ def sensor_covariance(
     noise: SensorNoise | None = None,
     *,
     stride: int = 5,
-    accel_bias: AccelBiasMode = "off",
+    accel_bias: AccelBiasMode = "auto",
 ) -> FloatArray:
     """(n_b, n_b) predicted covariance of ``direct``'s base parameters from the exact motion
     (q, q̇, q̈ (N, n) [rad, rad/s, rad/s²] and ``motion`` on a regular grid of ``rate_hz``),
@@ -202,8 +202,9 @@ def sensor_covariance(
     The products Wᵀ J (smooth in time) are computed every ``stride`` samples and interpolated.
     ``accel_bias`` (the analysis' option): ``on`` the accelerometer's bias estimated with θ
     (nuisance columns −∂τ/∂f, the θ block of their sandwich; its constant error then leaves θ),
-    ``auto`` along the directions the sandwich gives a standard error ≤
-    :data:`legid.bias_solve.ESTIMATE_BELOW` × ``noise.accel_bias``, ``off`` none."""
+    ``auto`` (default) along the directions the sandwich gives a standard error ≤
+    :data:`legid.bias_solve.ESTIMATE_BELOW` × ``noise.accel_bias`` (none when that σ is 0),
+    ``off`` none: its σ propagated."""
     noise = noise or SensorNoise()
     N = q.shape[0]
     coarse = np.unique(np.concatenate([np.arange(0, N, stride), [N - 1]]))
@@ -222,12 +223,12 @@ def sensor_covariance(
     mask = kept[:, None] if kept.ndim == 1 else kept
     W = fine(Wc) * mask[:, :, None]  # (N, n, n_b), each joint's rows where it is kept
     n_b = W.shape[-1]
-    if accel_bias == "off":
+    if accel_bias == "off" or (accel_bias == "auto" and noise.accel_bias <= 0):
         return _sandwich(W, J, mask, fine, noise, rate_hz)
     # the bias estimated: nuisance columns −J_f (the analysis' −G_k θ), the θ block kept
     Jf = np.stack([fine(J[f"f{a}"]) for a in range(3)], axis=-1) * mask[:, :, None]
     full = _sandwich(np.concatenate([W, -Jf], axis=-1), J, mask, fine, noise, rate_hz)
-    if accel_bias == "on" or noise.accel_bias <= 0:
+    if accel_bias == "on":
         return np.asarray(full[:n_b, :n_b])
     lam, V = np.linalg.eigh(full[n_b:, n_b:])  # "auto": the directions it determines well
     keep = np.sqrt(np.maximum(lam, 0.0)) <= ESTIMATE_BELOW * noise.accel_bias
@@ -269,5 +270,6 @@ def _sandwich(W: FloatArray, J: dict[str, FloatArray], mask: NDArray[np.bool_],
         bias_f = u[f"f{a}"].sum(axis=0)
         S += noise.gyro_bias**2 * np.outer(bias_w, bias_w)
         S += noise.accel_bias**2 * np.outer(bias_f, bias_f)
-    A_inv = np.linalg.pinv(A, hermitian=True)
+    scale = np.sqrt(np.maximum(np.diag(A), np.finfo(float).tiny))  # columns to unit norm
+    A_inv = np.linalg.pinv(A / np.outer(scale, scale), hermitian=True) / np.outer(scale, scale)
     return np.asarray(A_inv @ S @ A_inv)

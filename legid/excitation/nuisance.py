@@ -90,5 +90,34 @@ def propagated_bias_term(Wb: FloatArray, Db: FloatArray, J: FloatArray, DJ: Floa
     return float(logdet), np.asarray(c)
 
 
-__all__ = ["force_sensitivity", "project_out", "projected_partials", "propagated_bias_term",
-           "schur_information"]
+def marginal_bias_term(Wb: FloatArray, Db: FloatArray, J: FloatArray, DJ: FloatArray,
+                       A_inv: FloatArray, kappa: float) -> tuple[float, FloatArray]:
+    """log det(C + I/κ) − log det(C + I/κ − bᵀA⁻¹b) and its partials c (3n, M): b estimated
+    with θ under its prior σ_β (κ as :func:`propagated_bias_term`), C = Σ J_kᵀJ_k. Added to
+    −log det(A/M) it is −log det of θ's marginal information; where the motion determines b
+    (C ≫ I/κ) that is the Schur complement's, where it does not (C ≪ I/κ) the propagated
+    term's: the smooth form of the analysis' ``auto`` choice."""
+    n = DJ.shape[0]
+    b = np.einsum("kjb,kja->ba", Wb, J)
+    G = b.T @ A_inv @ b
+    prior = np.eye(3) / kappa
+    C = np.einsum("kja,kjc->ac", J, J)
+    (_, outer), (_, inner) = np.linalg.slogdet(C + prior), np.linalg.slogdet(C + prior - G)
+    P1, P2 = np.linalg.inv(C + prior), np.linalg.inv(C + prior - G)
+    Q = A_inv @ b @ P2
+    R = Q @ b.T @ A_inv
+    dW = 2.0 * np.einsum("kja,ba->kjb", J, Q) - 2.0 * np.einsum("kjb,bc->kjc", Wb, R)
+    dJ = 2.0 * np.einsum("kjb,ba->kja", Wb, Q) + 2.0 * np.einsum("kja,ac->kjc", J, P1 - P2)
+    c = np.einsum("kjb,skjb->sk", dW, Db)
+    c[:n] += np.einsum("kja,skja->sk", dJ, DJ)
+    return float(outer - inner), np.asarray(c)
+
+
+__all__ = [
+    "force_sensitivity",
+    "marginal_bias_term",
+    "project_out",
+    "projected_partials",
+    "propagated_bias_term",
+    "schur_information",
+]

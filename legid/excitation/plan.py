@@ -270,8 +270,8 @@ def design_excitation(
         fourier = RestingFourier(len(limb.joints), settings.harmonics, f)
         problem = LimbProblem(regressor, base, limits, fourier, body,
                               criterion=settings.criterion, reversals=settings.reversals,
-                              accel_bias_std=settings.accel_bias_std,
-                              estimate_bias=settings.estimate_bias,
+                              accel_bias=settings.accel_bias_std,
+                              bias_mode=settings.accel_bias,
                               identification_samples=settings.identification_samples,
                               torque_noise=settings.torque_noise)
         if progress is not None:
