@@ -346,7 +346,7 @@ def test_sensor_prediction_reduces_to_the_torque_noise_bound() -> None:
     assert estimated == pytest.approx(marginal, rel=0.1)
     propagated = np.sqrt(np.diag(sensor_covariance(
         regressor, base, theta, q, dq, ddq, motion, kept, 1000.0, vague, stride=1,
-        estimate_accel_bias=False)))
+        accel_bias="off")))
     assert np.median(propagated / estimated) > 10
 
 

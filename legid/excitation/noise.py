@@ -20,6 +20,7 @@ joints and the IMU alike; the IMU's sample rate is the joints'.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -227,7 +228,9 @@ def sensor_covariance(
         return _sandwich(W, J, mask, fine, noise, rate_hz)
     # the bias estimated: nuisance columns −J_f (the analysis' −G_k θ), the θ block kept
     Jf = np.stack([fine(J[f"f{a}"]) for a in range(3)], axis=-1) * mask[:, :, None]
-    full = _sandwich(np.concatenate([W, -Jf], axis=-1), J, mask, fine, noise, rate_hz)
+    # b̂'s error, not b̂ (σ_β leaves θ's block along estimated directions: it is in their span)
+    full = _sandwich(np.concatenate([W, -Jf], axis=-1), J, mask, fine,
+                     dataclasses.replace(noise, accel_bias=0.0), rate_hz)
     if accel_bias == "on":
         return np.asarray(full[:n_b, :n_b])
     lam, V = np.linalg.eigh(full[n_b:, n_b:])  # "auto": the directions it determines well
