@@ -23,6 +23,7 @@ rows arrive in does not matter; the measured rows keep theirs.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,11 +32,11 @@ from numpy.typing import NDArray
 from legid.accel_bias import WideColumns
 from legid.blocks import Block
 from legid.discrete_momentum import specific_force_offsets, step_terms, windowed_sums
-from legid.identification import LimbAccumulator
+from legid.identification import LimbAccumulator, MethodResult
 from legid.imu_bias import ImuBiasShift
 from legid.limb_dynamics import LimbDynamics
 from legid.methods import Form
-from legid.options import CHUNK_SAMPLES
+from legid.options import CHUNK_SAMPLES, MethodName
 from legid.regressors import BaseMotion, window_boundaries
 from legid.sample_selection import window_rows
 
@@ -121,6 +122,18 @@ class ShiftedRows:
         assert self.wide is not None
         q = self.dynamics.joint_signals(block.signals, idx)[0]
         return self.dynamics.regressor.specific_force_rows(q, np.eye(3), self._force_columns)
+
+    def bias_torques(self, block: Block, idx: IntArray,
+                     results: Mapping[MethodName, MethodResult],
+                     used: Mapping[MethodName, FloatArray]) -> dict[str, FloatArray]:
+        """Per method whose rows had an accelerometer bias b̂ (``used``) taken out,
+        ``Σ_k b̂_k G_k θ̂`` (K, n) at the local samples ``idx``: the bias's share of the
+        measured-motion prediction, taken out of the held-out predictions of this log only."""
+        if self.wide is None or not any(np.any(b) for b in used.values()):
+            return {}
+        G, force = self.force_rows(block, idx), self.wide.force
+        return {name: np.einsum("k,knsp,p->ns", b, G, results[name].fitted_parameters[force])
+                for name, b in used.items() if np.any(b)}
 
     def _widen(self, W: FloatArray, G: FloatArray | None) -> FloatArray:
         if self.wide is None:
