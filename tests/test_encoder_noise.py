@@ -144,20 +144,24 @@ def realistic_log(realistic_hang: Path) -> Path:
 def test_imu_biases_widen_the_standard_errors_they_concern(realistic_log: Path) -> None:
     """A 1 mg accelerometer bias tilts gravity by 1e-3 rad: the first moments' standard errors
     must grow over a zero bias; by default the log's own σ (the recorder's realistic profile:
-    0.05 °/s, 1 mg) is used (issue 14 item 5)."""
+    0.05 °/s, 1 mg) is used (issue 14 item 5). Propagated, not estimated (``accel_bias="off"``;
+    estimated: ``tests/test_accel_bias.py``)."""
     plain = analyze(realistic_log, AnalysisOptions(
-        limbs=("LF",), methods=("direct", "eb"), imu_bias_std=(0.0, 0.0))).limbs["LF"]
+        limbs=("LF",), methods=("direct", "eb"), imu_bias_std=(0.0, 0.0),
+        accel_bias="off")).limbs["LF"]
     default = analyze(realistic_log, AnalysisOptions(
-        limbs=("LF",), methods=("direct", "eb"))).limbs["LF"]
+        limbs=("LF",), methods=("direct", "eb"), accel_bias="off")).limbs["LF"]
     biased = analyze(realistic_log, AnalysisOptions(
-        limbs=("LF",), methods=("direct", "eb"),
+        limbs=("LF",), methods=("direct", "eb"), accel_bias="off",
         imu_bias_std=(0.05 * np.pi / 180, 1e-3 * 9.80665))).limbs["LF"]
     for method in ("direct", "eb"):
         se0 = plain.methods[method].result.std_errors
         se = biased.methods[method].result.std_errors
         np.testing.assert_allclose(default.methods[method].result.std_errors, se, rtol=1e-12)
-        np.testing.assert_array_equal(biased.methods[method].result.estimates,
-                                      plain.methods[method].result.estimates)
+        # the same estimate: with a σ the measured rows are a column map of the wide
+        # accumulator (``legid.accel_bias``), equal to round-off (was bitwise)
+        moved = biased.methods[method].result.estimates - plain.methods[method].result.estimates
+        assert np.max(np.abs(moved) / se0) < 1e-8
         assert np.all(se >= se0 - 1e-15)
         assert np.max(se / se0) > 2.0, method
 
