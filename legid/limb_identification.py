@@ -141,6 +141,7 @@ class LimbIdentifier:
         self._error_sq_all: dict[str, FloatArray] = {}
         self._n_holdout_all = 0
         self.holdout = LimbAccumulator(n, p) if deferred else None
+        self.friction_offset: dict[str, object] | None = None  # legid.friction_offset's test
 
     # ------------------------------------------------------------------ feeding
     def feed(self, block: Block) -> None:
@@ -281,7 +282,8 @@ class LimbIdentifier:
             if self.cache is not None:
                 assert W_all is not None
                 self.cache.put(block.global_slice(rows), W_all)
-            bias = self._bias_torques(block, np.arange(rows.start, rows.stop))
+            bias = ({} if self.results is None else self.shifted.bias_torques(
+                block, np.arange(rows.start, rows.stop), self.results, self._bias_used))
             if every and W_all is not None and self.results is not None:
                 self._n_holdout_all += rows.stop - rows.start
                 self._tau_sq_all += np.sum(tau[rows] ** 2, axis=0)
@@ -308,19 +310,6 @@ class LimbIdentifier:
                     predicted = predicted - bias[name][keep]
                 error = np.where(mask, tau[idx] - predicted, 0.0)
                 self._error_sq[name] = self._error_sq.get(name, 0.0) + np.sum(error**2, axis=0)
-
-    def _bias_torques(self, block: Block, idx: IntArray) -> dict[str, FloatArray]:
-        """Per method whose rows had an accelerometer bias b̂ taken out, ``Σ_k b̂_k G_k θ̂``
-        (K, n) at the local samples ``idx``: the bias's share of the measured-motion
-        prediction, taken out of the held-out predictions of this log (not of another's)."""
-        if self.results is None or not any(np.any(b) for b in self._bias_used.values()):
-            return {}
-        assert self.wide is not None
-        G = self.shifted.force_rows(block, idx)
-        force = self.wide.force
-        return {name: np.einsum("k,knsp,p->ns", b, G,
-                                self.results[name].fitted_parameters[force])
-                for name, b in self._bias_used.items() if np.any(b)}
 
     # ------------------------------------------------------------------ solving
     def _solve(self) -> dict[MethodName, MethodResult]:
@@ -381,6 +370,7 @@ class LimbIdentifier:
             joint_moving_fraction=self._moving / max(1, setup.n_samples),
             warnings=tuple(self.warnings), torque_rms_all=torque_rms_all,
             torque_noise_floor=self.noise_floor(), accel_bias=dict(self.accel_bias),
+            friction_offset=self.friction_offset,
         )
 
     def noise_floor(self) -> FloatArray | None:
