@@ -70,6 +70,7 @@ def to_document(
             "imu_bias_std": list(options.imu_bias_std) if options.imu_bias_std else None,
             "filter_cutoff_hz": dict(options.filter_cutoff_hz or {}) or None,
             "still_body": setup.motion.still,  # as used (the option's "auto" decided)
+            "accel_bias": options.accel_bias,  # the choice per limb: limbs.*.accelerometer_bias
             "prior_urdf": (None if options.prior_urdf is None
                            else Path(options.prior_urdf).name),
         },
@@ -158,6 +159,9 @@ def _limb_document(limb: LimbAnalysis) -> dict[str, Any]:
         "torque_rms_holdout_all": _floats(limb.torque_rms_all),
         "torque_noise_floor": _floats(limb.torque_noise_floor),
         "samples_used": _floats(limb.joint_moving_fraction),
+        # what was done with the accelerometer's constant bias, per row form (not a base
+        # parameter: it belongs to this log's IMU)
+        "accelerometer_bias": {form: b.to_dict() for form, b in limb.accel_bias.items()},
         "methods": methods,
     }
 

@@ -14,21 +14,22 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
+from legid.accel_bias import BiasEstimate, WideColumns
 from legid.analysis import LimbAnalysis, MethodOutcome, Setup
-from legid.base_parameters import BaseParameters
 from legid.blocks import Block, acceleration_free_segments
 from legid.encoder_noise import error_rows
 from legid.errors import IdentificationError
 from legid.identification import LimbAccumulator, MethodResult, predict
-from legid.imu_bias import ImuBiasShift, add_bias_covariance, bias_shifts
+from legid.imu_bias import ImuBiasShift, bias_shifts
 from legid.limb_dynamics import LimbDynamics, RowCache, chunks
-from legid.methods import METHODS, SolveContext, forms, solve_all
+from legid.methods import METHODS, forms
 from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
 from legid.regressors import DEFAULT_WINDOW_S, window_boundaries
 from legid.sample_selection import Levels, SelectionLevel, usable_samples
 from legid.signals import FilterSettings
 from legid.torque_noise import at_noise_floor, floor_warning
 from legid.variant_rows import ShiftedRows, Variant
+from legid.variant_solve import limb_prior, solve_variants, solve_wide
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -96,16 +97,28 @@ class LimbIdentifier:
         n, p = len(self.limb.joints), len(dynamics.base.names)
         needed = forms(options.methods)
         shifts: list[ImuBiasShift | None] = [None]
-        if options.use_imu and setup.log.has_imu:
+        imu = options.use_imu and setup.log.has_imu
+        self.accel_sigma = options.imu_bias_std[1] if options.imu_bias_std else None
+        # The accelerometer's bias: from the wide rows (``legid.accel_bias``), estimated or
+        # propagated; several pooled logs (``deferred``) keep one shifted run per axis.
+        self.wide: WideColumns | None = None
+        # Without an IMU, "on" estimates the base's tilt from the upright model (a mount tilt).
+        if not deferred and (options.accel_bias == "on" or (imu and self.accel_sigma)):
+            self.wide = WideColumns.of(dynamics.base)
+        if imu:
             # A still body's model takes ω = 0 whatever the gyro reads: only the
             # accelerometer's bias (in the whole-log mean) moves its estimates.
             shifts += [shift for shift in bias_shifts(options.imu_bias_std)
-                       if not setup.motion.still or shift.sensor == "accelerometer"]
+                       if (not setup.motion.still or shift.sensor == "accelerometer")
+                       and not (self.wide is not None and shift.sensor == "accelerometer")]
         # The shifted runs give estimates only (``solve_variants``): no batches.
-        self.variants = [Variant(shift, {form: LimbAccumulator(n, p, batches=shift is None)
+        width = p if self.wide is None else self.wide.n_wide
+        self.variants = [Variant(shift, {form: LimbAccumulator(n, width, batches=shift is None)
                                          for form in needed}) for shift in shifts]
-        self.shifted = ShiftedRows(dynamics, self.variants,
+        self.shifted = ShiftedRows(dynamics, self.variants, wide=self.wide,
                                    backward_velocity=setup.backward_velocity)
+        self.accel_bias: dict[str, BiasEstimate] = {}
+        self._bias_used: dict[MethodName, FloatArray] = {}
         self.prior: FloatArray | None = None
         if "consistent" in options.methods:
             self.prior = limb_prior(setup, dynamics)
@@ -190,9 +203,14 @@ class LimbIdentifier:
             errors, error_samples = None, None
             if self.variance is not None:
                 errors, error_samples = self._error_rows(block, idx, W_b)
-            nominal.accumulators["inverse_dynamics"].add(W_b, tau[idx], errors, mask=mask,
+            G = None
+            W_nominal = W_b
+            if self.wide is not None:
+                G = self.shifted.force_rows(block, idx)
+                W_nominal = self.wide.widen(W_b, G)
+            nominal.accumulators["inverse_dynamics"].add(W_nominal, tau[idx], errors, mask=mask,
                                                          error_samples=error_samples)
-            self.shifted.add_inverse_dynamics(block, idx, W_b, tau[idx], mask)
+            self.shifted.add_inverse_dynamics(block, idx, W_b, tau[idx], mask, G)
 
     def _error_rows(self, block: Block, idx: IntArray, W_kept: FloatArray
                     ) -> tuple[FloatArray, IntArray]:
@@ -215,6 +233,10 @@ class LimbIdentifier:
             self.variance, encoder.gain[list(self.dynamics.columns)],
             velocity_terms=ERROR_VELOCITY_TERMS,
         )
+        if self.wide is not None:  # zero on the wide G columns
+            wide = np.zeros((*rows.shape[:2], self.wide.n_wide, rows.shape[3]))
+            wide[:, :, : rows.shape[2]] = rows
+            rows = wide
         return rows, pick
 
     def _acceleration_free_spans(self, block: Block, moving: BoolArray
@@ -263,11 +285,15 @@ class LimbIdentifier:
             if self.cache is not None:
                 assert W_all is not None
                 self.cache.put(block.global_slice(rows), W_all)
+            bias = ({} if self.results is None else self.shifted.bias_torques(
+                block, np.arange(rows.start, rows.stop), self.results, self._bias_used))
             if every and W_all is not None and self.results is not None:
                 self._n_holdout_all += rows.stop - rows.start
                 self._tau_sq_all += np.sum(tau[rows] ** 2, axis=0)
                 for name, result in self.results.items():
                     error = tau[rows] - predict(W_all, result.fitted_parameters)
+                    if name in bias:
+                        error = error + bias[name]
                     self._error_sq_all[name] = (self._error_sq_all.get(name, 0.0)
                                                 + np.sum(error**2, axis=0))
             if not keep.any():
@@ -282,11 +308,22 @@ class LimbIdentifier:
                 continue
             assert self.results is not None
             for name, result in self.results.items():
-                error = np.where(mask, tau[idx] - predict(W_b, result.fitted_parameters), 0.0)
+                predicted = predict(W_b, result.fitted_parameters)
+                if name in bias:
+                    predicted = predicted - bias[name][keep]
+                error = np.where(mask, tau[idx] - predicted, 0.0)
                 self._error_sq[name] = self._error_sq.get(name, 0.0) + np.sum(error**2, axis=0)
 
     # ------------------------------------------------------------------ solving
     def _solve(self) -> dict[MethodName, MethodResult]:
+        if self.wide is not None:
+            base = self.dynamics.base
+            theta0 = base.values(limb_prior(self.setup, self.dynamics))
+            results, self.accel_bias, self._bias_used = solve_wide(
+                self.variants, self.setup.options.methods, base, self.wide,
+                mode=self.setup.options.accel_bias, sigma=self.accel_sigma, theta0=theta0,
+                prior=self.prior)
+            return results
         return solve_variants(self.variants, self.setup.options.methods, self.dynamics.base,
                               errors_in_variables=self.variance is not None, prior=self.prior)
 
@@ -335,7 +372,8 @@ class LimbIdentifier:
             moving_fraction=float(np.mean(self._moving)) / max(1, setup.n_samples),
             joint_moving_fraction=self._moving / max(1, setup.n_samples),
             warnings=tuple(self.warnings), torque_rms_all=torque_rms_all,
-            torque_noise_floor=self.noise_floor(), friction_offset=self.friction_offset,
+            torque_noise_floor=self.noise_floor(), accel_bias=dict(self.accel_bias),
+            friction_offset=self.friction_offset,
         )
 
     def noise_floor(self) -> FloatArray | None:
@@ -390,48 +428,6 @@ class LimbIdentifier:
             assert floor is not None
             self.warnings.append(floor_warning(at_floor, self.limb.joints, torque_rms, floor))
         return torque_rms, errors
-
-
-def limb_prior(setup: Setup, dynamics: LimbDynamics) -> FloatArray:
-    """(p,) the limb's prior standard parameters (``Setup.prior``, else the model's URDF
-    values), in ``dynamics.base.standard_names`` order."""
-    from legid.identification.consistent import prior_parameters
-
-    values = setup.prior if setup.prior is not None else setup.model.standard_parameters()
-    return prior_parameters(tuple(dynamics.base.standard_names), dict(values))
-
-
-def _solve_variant(variant: Variant, methods: tuple[MethodName, ...], base: BaseParameters,
-                   context: SolveContext) -> dict[MethodName, MethodResult]:
-    out: dict[MethodName, MethodResult] = {}
-    for form, acc in variant.accumulators.items():
-        out.update(solve_all(methods, form, acc, base, context))
-    return out
-
-
-def solve_variants(variants: list[Variant], methods: tuple[MethodName, ...],
-                   base: BaseParameters, *, errors_in_variables: bool,
-                   prior: FloatArray | None = None) -> dict[MethodName, MethodResult]:
-    """Every method's result from the accumulators of the measured motion (``variants[0]``),
-    with the IMU-bias covariance from the shifted ones; ``prior`` (p,) is ``consistent``'s."""
-    results = _solve_variant(variants[0], methods, base,
-                             SolveContext(corrected=True, prior=prior))
-    if len(variants) == 1:
-        return results
-    # The sensitivity of the corrected and of the plain direct estimate differ by
-    # O(E[ΔWᵀΔW] / WᵀW) (< 2 % on a realistic log): the shifted runs are plain, and so is
-    # their reference. ``consistent`` is refitted at its nominal weight (first order).
-    reference = dict(results)
-    if errors_in_variables:
-        nominal = variants[0].accumulators
-        context = SolveContext(corrected=False, prior=prior, nominal=results, point_only=True)
-        for name in results:
-            method = METHODS[name]
-            if method.corrects_errors_in_variables:
-                reference[name] = method.solve(nominal[method.form], base, context)
-    shifted_context = SolveContext(corrected=True, prior=prior, nominal=results, point_only=True)
-    shifted = [_solve_variant(v, methods, base, shifted_context) for v in variants[1:]]
-    return add_bias_covariance(results, reference, shifted)
 
 
 def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | None
