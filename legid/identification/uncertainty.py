@@ -23,7 +23,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from legid.identification.accumulator import merge_factors
+from legid.identification.factors import merge_factors
 
 FloatArray = NDArray[np.float64]
 
