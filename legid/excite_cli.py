@@ -61,8 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", type=int, default=3, help="random starts per limb (default: 3)")
     p.add_argument("--time-budget", type=float, default=75.0,
                    help="[s] for the whole optimization (default: 75)")
-    p.add_argument("--max-acceleration", type=float, default=2.0,
-                   help="[rad/s²] bound on every joint's acceleration (default: 2; the "
+    p.add_argument("--max-acceleration", type=float, default=3.0,
+                   help="[rad/s²] bound on every joint's acceleration (default: 3; the "
                    "analysis' torque filter distorts faster motions)")
     p.add_argument("--min-speed", type=float, default=0.05,
                    help="[rad/s] every joint at least this fast outside the short windows "

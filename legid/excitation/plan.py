@@ -45,8 +45,9 @@ FloatArray = NDArray[np.float64]
 #: joint filter but computes the regressor from the filtered signals, so a fast, wide motion
 #: leaves a torque error of its own (0.5 N·m on paper16's HAA without a bound, 0.03 N·m at
 #: 3 rad/s², docs/results.md §8). With the accelerometer bias estimated that error is what is
-#: left on an ideal log: 2 rad/s² gave the best designs of paper16 (docs/results.md §8, 2026-12-17).
-DEFAULT_MAX_ACCELERATION = 2.0
+#: left on an ideal log: 2–3 rad/s² gave the best designs of paper16, and 3 loses less than 2 on
+#: go1, whose error is torque noise that faster motions average (docs/results.md §8, 2026-12-17).
+DEFAULT_MAX_ACCELERATION = 3.0
 _PREDICTION_ROWS = 2000  # rows of a sampled motion the prediction uses (evenly spread)
 
 
