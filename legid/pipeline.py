@@ -11,6 +11,7 @@ held-out validation). Every figure it returns is computed from the log; nothing 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable
 
@@ -70,9 +71,31 @@ def analyze(
                                    predictions=options.keep_predictions)
     else:
         analyses = streamed_limbs(log.blocks, limb_identifiers, jobs=jobs)
-    for analysis in analyses:
+    if options.accel_bias != "auto" or len(limb_identifiers) < 2:
+        for analysis in analyses:
+            _collect(analysis, results, warnings, on_limb)
+        return Analysis(setup, results, tuple(warnings), whole)
+    done = list(analyses)  # the limbs' b̂ are checked against each other first
+    reason = _bias_disagreement(done)
+    if reason is not None:
+        again = analyze(path, dataclasses.replace(options, accel_bias="off"), on_limb=on_limb,
+                        jobs=jobs)
+        return dataclasses.replace(again, warnings=(reason, *again.warnings))
+    for analysis in done:
         _collect(analysis, results, warnings, on_limb)
     return Analysis(setup, results, tuple(warnings), whole)
+
+
+def _bias_disagreement(analyses: list[LimbAnalysis]) -> str | None:
+    """Why the limbs' accelerometer-bias estimates disagree in some row form, or None."""
+    from legid.bias_agreement import disagreement
+
+    forms = {form for analysis in analyses for form in analysis.accel_bias}
+    for form in sorted(forms):
+        reason = disagreement(a.accel_bias[form] for a in analyses if form in a.accel_bias)
+        if reason is not None:
+            return reason
+    return None
 
 
 def _collect(analysis: LimbAnalysis, results: dict[str, LimbAnalysis], warnings: list[str],
