@@ -71,7 +71,7 @@ def analyze(
                                    predictions=options.keep_predictions)
     else:
         analyses = streamed_limbs(log.blocks, limb_identifiers, jobs=jobs)
-    if options.accel_bias != "auto" or len(limb_identifiers) < 2:
+    if setup.options.accel_bias != "auto" or len(limb_identifiers) < 2:  # as resolved
         for analysis in analyses:
             _collect(analysis, results, warnings, on_limb)
         return Analysis(setup, results, tuple(warnings), whole)

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 import numpy as np
+import pytest
 
 from legid.accel_bias import BiasEstimate
 from legid.bias_agreement import disagreement
@@ -51,3 +55,26 @@ def test_nothing_to_compare() -> None:
     c = np.eye(3) * 1e-6
     assert disagreement([_estimate(np.zeros(3), c)]) is None
     assert disagreement([_estimate(np.zeros(3), c, 2), _estimate(np.ones(3), c, 2)]) is None
+
+
+def test_a_disagreement_analyzes_the_log_again_with_the_sigma_propagated(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """When the limbs' b̂ disagree, ``analyze`` answers with ``accel_bias='off'`` and says why
+    (the disagreement itself is forced here: a log that shows it takes an hour to record)."""
+    import legid.bias_agreement as agreement
+    from legid import AnalysisOptions, analyze
+
+    log = Path(__file__).parent.parent / "recordings" / "paper16_hang_realistic.mcap"
+    options = AnalysisOptions(limbs=("LF", "RF"), methods=("direct",))
+    kept = analyze(log, options)
+    assert all(L.accel_bias["inverse_dynamics"].mode == "auto" for L in kept.limbs.values())
+    assert not any("disagree" in w for w in kept.warnings)
+    monkeypatch.setattr(agreement, "disagreement",
+                        lambda estimates: "the limbs' accelerometer-bias estimates disagree")
+    again = analyze(log, options)
+    assert again.warnings[0] == "the limbs' accelerometer-bias estimates disagree"
+    assert all(L.accel_bias["inverse_dynamics"].mode == "off" for L in again.limbs.values())
+    off = analyze(log, dataclasses.replace(options, accel_bias="off"))
+    for name, limb in again.limbs.items():
+        np.testing.assert_array_equal(limb.methods["direct"].result.estimates,
+                                      off.limbs[name].methods["direct"].result.estimates)
