@@ -78,6 +78,7 @@ def analyze(
     done = list(analyses)  # the limbs' b̂ are checked against each other first
     reason = _bias_disagreement(done)
     if reason is not None:
+        del log, whole, done, analyses, limb_identifiers  # the second analysis reads it anew
         again = analyze(path, dataclasses.replace(options, accel_bias="off"), on_limb=on_limb,
                         jobs=jobs)
         return dataclasses.replace(again, warnings=(reason, *again.warnings))
