@@ -92,6 +92,22 @@ def condition_explained(recording: Recording, **kwargs: Any) -> ConditionedSigna
         raise SignalError(f"{err} (the reader: {'; '.join(recording.warnings)})") from err
 
 
+def _settings_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The topics/settings TOML file at ``path``, parsed.
+
+    Raises:
+        OptionError: unreadable, or not valid TOML (option ``topics_file``).
+    """
+    import tomllib
+
+    try:
+        return tomllib.loads(read_text_file(path, option="topics_file",
+                                            what="a TOML file of topic names"))
+    except tomllib.TOMLDecodeError as err:
+        raise OptionError(f"{path} is not valid TOML: {err}", option="topics_file",
+                          value=str(path)) from err
+
+
 def filter_cutoffs(options: AnalysisOptions) -> dict[str, float]:
     """The cutoffs [Hz] given by hand: the ``[filter]`` table's ``cutoff_hz`` of
     ``options.topics_file`` (a number: every joint; a table: key -> Hz), then
@@ -103,16 +119,8 @@ def filter_cutoffs(options: AnalysisOptions) -> dict[str, float]:
     """
     out: dict[str, float] = {}
     if options.topics_file is not None:
-        import tomllib
-
         path = options.topics_file
-        try:
-            data = tomllib.loads(read_text_file(path, option="topics_file",
-                                                what="a TOML file of topic names"))
-        except tomllib.TOMLDecodeError as err:
-            raise OptionError(f"{path} is not valid TOML: {err}", option="topics_file",
-                              value=str(path)) from err
-        table = data.get("filter", {})
+        table = _settings_toml(path).get("filter", {})
         value = table.get("cutoff_hz") if isinstance(table, dict) else None
         if isinstance(value, int | float) and not isinstance(value, bool):
             value = {"joints": value}
@@ -136,16 +144,8 @@ def accel_bias_mode(options: AnalysisOptions) -> AnalysisOptions:
     """
     if options.topics_file is None or options.accel_bias != "auto":
         return options
-    import tomllib
-
     path = options.topics_file
-    try:
-        data = tomllib.loads(read_text_file(path, option="topics_file",
-                                            what="a TOML file of topic names"))
-    except tomllib.TOMLDecodeError as err:
-        raise OptionError(f"{path} is not valid TOML: {err}", option="topics_file",
-                          value=str(path)) from err
-    table = data.get("imu", {})
+    table = _settings_toml(path).get("imu", {})
     value = table.get("accel_bias") if isinstance(table, dict) else None
     if value is None:
         return options
