@@ -16,8 +16,6 @@ before it was written) in b̂'s standard errors.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import json
 import tempfile
 from pathlib import Path
@@ -26,22 +24,10 @@ import numpy as np
 from mcap.reader import make_reader
 
 from benchmarks.bench_robots import ROBOTS
-from legid.cli import run
+from benchmarks.bench_still_body import METHODS, analyze_json, method_figures
 from legid.schema import TRUTH_ACCEL_BIAS, TRUTH_METADATA_NAME
 from recorder import sensors
 from recorder.scenarios import ScenarioConfig, record
-
-METHODS = ("direct", "eb")
-
-
-def _analyze(log: Path, out: Path, extra: list[str]) -> dict[str, object]:
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        code = run([str(log), "--json", str(out), "--no-rrd", "--quiet", "--force",
-                    "--methods", ",".join(METHODS), *extra])
-    if code != 0:
-        raise RuntimeError(f"legid-analyze {log.name} {' '.join(extra)}: exit {code}")
-    document: dict[str, object] = json.loads(out.read_text())
-    return document
 
 
 def drawn_bias(log: Path) -> np.ndarray | None:
@@ -61,20 +47,6 @@ def drawn_bias(log: Path) -> np.ndarray | None:
     return stream.accel_bias
 
 
-def _figures(document: dict[str, object], method: str) -> dict[str, np.ndarray]:
-    limbs = document["limbs"]
-    assert isinstance(limbs, dict)
-    truth, est, se, holdout = [], [], [], []
-    for limb in limbs.values():
-        entry = limb["methods"][method]
-        truth += [np.nan if p["true"] is None else p["true"] for p in limb["base_parameters"]]
-        est += [np.nan if v is None else v for v in entry["estimates"]]
-        se += [np.nan if v is None else v for v in entry["std_errors"]]
-        holdout.append(max(v for v in entry["holdout_relative"] if v is not None))
-    return {"truth": np.array(truth, float), "est": np.array(est, float),
-            "se": np.array(se, float), "holdout": np.array(holdout, float)}
-
-
 def _cells(f: dict[str, np.ndarray], ok: np.ndarray) -> str:
     t, e, s = f["truth"][ok], f["est"][ok], f["se"][ok]
     z = (e - t) / s
@@ -87,11 +59,11 @@ def _cells(f: dict[str, np.ndarray], ok: np.ndarray) -> str:
 
 def compare(log: Path, folder: Path) -> tuple[list[str], list[str]]:
     """Markdown rows per method, and one row per limb about b̂."""
-    off = _analyze(log, folder / f"{log.stem}.off.json", ["--accel-bias", "off"])
-    auto = _analyze(log, folder / f"{log.stem}.auto.json", [])
+    off = analyze_json(log, folder / f"{log.stem}.off.json", ["--accel-bias", "off"])
+    auto = analyze_json(log, folder / f"{log.stem}.auto.json", [])
     rows = []
     for method in METHODS:
-        a, b = _figures(off, method), _figures(auto, method)
+        a, b = method_figures(off, method), method_figures(auto, method)
         ok = np.isfinite(a["truth"]) & np.isfinite(a["se"]) & np.isfinite(b["se"])
         rows.append(f"| {log.stem} | {method} | {_cells(a, ok)} | {_cells(b, ok)} |")
     truth = drawn_bias(log)

@@ -28,9 +28,10 @@ from recorder.scenarios import ScenarioConfig, record
 METHODS = ("direct", "eb")
 
 
-def _analyze(log: Path, out: Path, extra: list[str]) -> dict[str, object]:
+def analyze_json(log: Path, out: Path, extra: list[str]) -> dict[str, object]:
+    """``legid-analyze LOG --json OUT`` (quiet, ``METHODS``, ``extra`` options) and its JSON."""
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        code = run([str(log), "--json", str(out), "--no-rrd", "--quiet",
+        code = run([str(log), "--json", str(out), "--no-rrd", "--quiet", "--force",
                     "--methods", ",".join(METHODS), *extra])
     if code != 0:
         raise RuntimeError(f"legid-analyze {log.name} {' '.join(extra)}: exit {code}")
@@ -38,7 +39,9 @@ def _analyze(log: Path, out: Path, extra: list[str]) -> dict[str, object]:
     return document
 
 
-def _figures(document: dict[str, object], method: str) -> dict[str, np.ndarray]:
+def method_figures(document: dict[str, object], method: str) -> dict[str, np.ndarray]:
+    """Truth, estimates and standard errors over every limb of ``method``, and each limb's worst
+    held-out relative error."""
     limbs = document["limbs"]
     assert isinstance(limbs, dict)
     truth, est, se, holdout = [], [], [], []
@@ -58,13 +61,13 @@ def compare(robot: str, seed: int, duration_s: float, folder: Path) -> list[str]
     log = folder / f"{robot.split()[0]}_{seed}.mcap"
     record(ScenarioConfig(scenario="hang", profile="realistic", seed=seed,
                           duration_s=duration_s, urdf=urdf), log)
-    off = _analyze(log, log.with_suffix(".off.json"), ["--still-body", "off"])
-    auto = _analyze(log, log.with_suffix(".auto.json"), [])
+    off = analyze_json(log, log.with_suffix(".off.json"), ["--still-body", "off"])
+    auto = analyze_json(log, log.with_suffix(".auto.json"), [])
     options = auto["options"]
     assert isinstance(options, dict)
     rows = []
     for method in METHODS:
-        a, b = _figures(off, method), _figures(auto, method)
+        a, b = method_figures(off, method), method_figures(auto, method)
         ok = np.isfinite(a["truth"]) & np.isfinite(a["se"]) & np.isfinite(b["se"])
 
         def cells(f: dict[str, np.ndarray], ok: np.ndarray = ok) -> str:
