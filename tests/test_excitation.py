@@ -23,6 +23,7 @@ from legid.excitation.trajectory_file import csv_text, read_trajectory, write_mc
 from legid.model import RobotModel
 from legid.regressors import BaseMotion
 from legid.schema import STANDARD_GRAVITY
+from tests.smooth_motion import smooth_motion
 
 PAPER16 = Path(str(resources.files("recorder") / "robots" / "paper16.urdf"))
 GO1 = Path(__file__).resolve().parents[1] / ".." / "shared" / "external" / "unitree-urdfs" / \
@@ -302,16 +303,7 @@ def test_sensor_prediction_reduces_to_the_torque_noise_bound() -> None:
     from legid.regressors import LimbRegressor
 
     model = _model(PAPER16)
-    t = np.arange(6000) / 1000.0
-    # every joint moving one way (no reversal: the Coulomb columns stay smooth), varied speed
-    v = np.array([0.3, -0.35, 0.4, -0.3])
-    w = np.array([2.5, 3.1, 1.7, 2.2])
-    q = v * t[:, None] + 0.04 * np.sin(w * t[:, None] + np.arange(4)) \
-        + 0.015 * np.sin(2.7 * w * t[:, None]) + np.array([-0.9, 0.9, -0.3, 0.0])
-    dq = v + 0.04 * w * np.cos(w * t[:, None] + np.arange(4)) \
-        + 0.015 * 2.7 * w * np.cos(2.7 * w * t[:, None])
-    ddq = -0.04 * w**2 * np.sin(w * t[:, None] + np.arange(4)) \
-        - 0.015 * (2.7 * w) ** 2 * np.sin(2.7 * w * t[:, None])
+    t, q, dq, ddq = smooth_motion()
     regressor = LimbRegressor(model, "LF")
     base = structural_base_parameters(regressor, moving_base=False)
     standard = model.standard_parameters()

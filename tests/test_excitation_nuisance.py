@@ -22,6 +22,7 @@ from legid.excitation.prediction import predict
 from legid.excitation.reversals import ReversalPlan, reversal_start
 from legid.model import RobotModel
 from legid.regressors import LimbRegressor
+from tests.smooth_motion import smooth_motion
 
 PAPER16 = Path(str(resources.files("recorder") / "robots" / "paper16.urdf"))
 GO1 = Path(__file__).resolve().parents[1] / ".." / "shared" / "external" / "unitree-urdfs" / \
@@ -121,20 +122,6 @@ def test_criterion_gradient_matches_finite_differences(robot: str, criterion: st
         assert grad @ d == pytest.approx(numeric, rel=2e-3, abs=1e-6 * np.abs(grad) @ np.abs(d))
 
 
-def _smooth_motion() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """6 s of paper16 LF moving one way per joint at varied speed (no reversal)."""
-    t = np.arange(6000) / 1000.0
-    v = np.array([0.3, -0.35, 0.4, -0.3])
-    w = np.array([2.5, 3.1, 1.7, 2.2])
-    q = v * t[:, None] + 0.04 * np.sin(w * t[:, None] + np.arange(4)) \
-        + 0.015 * np.sin(2.7 * w * t[:, None]) + np.array([-0.9, 0.9, -0.3, 0.0])
-    dq = v + 0.04 * w * np.cos(w * t[:, None] + np.arange(4)) \
-        + 0.015 * 2.7 * w * np.cos(2.7 * w * t[:, None])
-    ddq = -0.04 * w**2 * np.sin(w * t[:, None] + np.arange(4)) \
-        - 0.015 * (2.7 * w) ** 2 * np.sin(2.7 * w * t[:, None])
-    return t, q, dq, ddq
-
-
 def test_estimated_bias_leaves_the_sensor_prediction() -> None:
     """An accelerometer bias alone moves `direct` by A⁻¹bβ when it is not estimated, and not at
     all when it is (its columns are in the augmented rows); with the torque noise alone the
@@ -142,7 +129,7 @@ def test_estimated_bias_leaves_the_sensor_prediction() -> None:
     from legid.excitation.noise import SensorNoise, sensor_covariance
 
     model = RobotModel.from_urdf_file(PAPER16)
-    t, q, dq, ddq = _smooth_motion()
+    t, q, dq, ddq = smooth_motion()
     regressor = LimbRegressor(model, "LF")
     base = structural_base_parameters(regressor, moving_base=False)
     standard = model.standard_parameters()
