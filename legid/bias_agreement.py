@@ -6,18 +6,22 @@ absorbed an error of the model that is the same in every batch of rows (no resid
 standard error sees it): on a 60-minute realistic paper16 hang the four legs' b̂ differed by up
 to 40σ and direct's median |estimate − truth| / σ was 13 (``docs/results.md`` §2), where the
 σ-shift propagation gives 1.0–1.4. :func:`disagreement` tests the agreement (χ² of every limb's
-b̂ about their weighted mean, each limb's covariance, the limbs independent); the pipeline then
-analyzes the log again with the bias's σ propagated instead, and says so.
+b̂ about their weighted mean, each limb's covariance, the limbs independent); when they disagree
+every limb is solved again with the bias's σ propagated instead (``accel_bias="off"``), from the
+accumulators already filled, and the analysis says so (:class:`Agreement`: the limbs wait for it
+once their identification rows are in, before their held-out rows, ``legid.limb_parallel``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.special
 
 from legid.accel_bias import BiasEstimate
+from legid.options import AccelBiasMode
 
 #: The agreement is rejected below this probability of a χ² as large for limbs that agree.
 REJECT_BELOW = 1e-3
@@ -49,4 +53,21 @@ def disagreement(estimates: Iterable[BiasEstimate]) -> str | None:
             "(`accel_bias='off'`)")
 
 
-__all__ = ["REJECT_BELOW", "disagreement"]
+@dataclass
+class Agreement:
+    """The limbs' b̂ compared once every limb is solved (``accel_bias="auto"``, two limbs or
+    more): the mode they are all finished with, and why it changed (:attr:`reason`)."""
+
+    reason: str | None = None
+
+    def mode(self, estimates: Sequence[Mapping[str, BiasEstimate]]) -> AccelBiasMode:
+        """``"off"`` when the limbs' b̂ (one mapping per limb: row form -> its estimate)
+        disagree in some row form, else ``"auto"``."""
+        for form in sorted({form for limb in estimates for form in limb}):
+            self.reason = disagreement(limb[form] for limb in estimates if form in limb)
+            if self.reason is not None:
+                return "off"
+        return "auto"
+
+
+__all__ = ["REJECT_BELOW", "Agreement", "disagreement"]

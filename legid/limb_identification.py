@@ -9,8 +9,6 @@ held-out part's squared torques and prediction errors are summed.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -23,7 +21,7 @@ from legid.identification import LimbAccumulator, MethodResult, predict
 from legid.imu_bias import ImuBiasShift, bias_shifts
 from legid.limb_dynamics import LimbDynamics, RowCache, chunks
 from legid.methods import METHODS, forms
-from legid.options import CHUNK_SAMPLES, METHOD_NAMES, MethodName
+from legid.options import CHUNK_SAMPLES, METHOD_NAMES, AccelBiasMode, MethodName
 from legid.regressors import DEFAULT_WINDOW_S, window_boundaries
 from legid.sample_selection import Levels, SelectionLevel, usable_samples
 from legid.signals import FilterSettings
@@ -44,10 +42,6 @@ POOR_HOLDOUT_FRACTION = 0.1
 ACCELERATION_FREE_PER_JOINT = False
 #: Shortest run of moving samples the acceleration-free form integrates over [s].
 MIN_SEGMENT_S = 0.05
-#: Largest store (bytes, per limb) of the base-regressor rows that the identification and the
-#: validation evaluate anyway, kept so that every-sample predictions cost a matrix product
-#: instead of a second regressor evaluation. Longer logs evaluate the regressor again.
-PREDICTION_STORE_BYTES = 256 * 2**20
 #: Every how many samples the encoder's error rows are evaluated: their Gram is a sum of a smooth
 #: function of the trajectory. With :data:`ERROR_VELOCITY_TERMS` off, against every sample with
 #: both terms, direct's estimates move by 0.008 standard error and its standard errors by 0.5 % on
@@ -57,15 +51,6 @@ ERROR_ROW_STRIDE = 16
 #: regressor evaluations per joint). The q̇ error of a 19-bit encoder through the filter
 #: (~2e-4 rad/s) moves torques ~100× less than its q̈ error (see :data:`ERROR_ROW_STRIDE`).
 ERROR_VELOCITY_TERMS = False
-
-
-def row_cache(setup: Setup, dynamics: LimbDynamics) -> RowCache | None:
-    """A cache of the limb's base-regressor rows for every-sample predictions, when they fit in
-    :data:`PREDICTION_STORE_BYTES` (None otherwise: the predictions evaluate them again)."""
-    n, p = len(dynamics.columns), len(dynamics.base.names)
-    if setup.n_samples * n * p * 8 > PREDICTION_STORE_BYTES:
-        return None
-    return RowCache(setup.n_samples, n, p)
 
 
 class LimbIdentifier:
@@ -142,6 +127,11 @@ class LimbIdentifier:
         self._n_holdout_all = 0
         self.holdout = LimbAccumulator(n, p) if deferred else None
         self.friction_offset: dict[str, object] | None = None  # legid.friction_offset's test
+        #: The accelerometer-bias mode the limb is solved with; with :attr:`awaits_mode` its
+        #: held-out rows wait, once solved, for :meth:`decide` (the limbs' b̂ compared).
+        self.mode: AccelBiasMode = options.accel_bias
+        self.awaits_mode = False
+        self._pending: tuple[Block, BoolArray, int, int] | None = None
 
     # ------------------------------------------------------------------ feeding
     def feed(self, block: Block) -> None:
@@ -167,10 +157,33 @@ class LimbIdentifier:
             self._add_inverse_dynamics(block, moving, g0, ident_end)
             for span in spans:
                 self.shifted.integrate(block, span, free_moving[span], window_s)
+        if self.awaiting:
+            raise IdentificationError(f"limb {self.limb.name}: fed a block before `decide`")
         if g1 >= setup.n_identification and self.results is None and not self.deferred:
             self.results = self._solve()
+            if self.awaits_mode:  # the held-out rows wait for the limbs' b̂ compared
+                self._pending = (block, moving, max(g0, setup.n_identification), g1)
+                return
         if g1 > setup.n_identification:
             self._add_holdout(block, moving, max(g0, setup.n_identification), g1)
+
+    @property
+    def awaiting(self) -> bool:
+        """Solved with :attr:`mode`, waiting for :meth:`decide` (:attr:`awaits_mode`)."""
+        return self.awaits_mode and self.results is not None
+
+    def decide(self, mode: AccelBiasMode) -> None:
+        """Solve again with ``mode`` when it is not :attr:`mode` (from the same accumulators:
+        the limbs' b̂ disagreed, ``legid.bias_agreement``), then evaluate the held-out rows of the
+        block the identification part ended in."""
+        assert self.awaiting, "decide() follows the identification part"
+        self.awaits_mode = False
+        if mode != self.mode:
+            self.mode = mode
+            self.results = self._solve()
+        pending, self._pending = self._pending, None
+        if pending is not None and pending[3] > self.setup.n_identification:
+            self._add_holdout(*pending)
 
     def _rows(self, block: Block, rows: slice | IntArray, variant: Variant) -> FloatArray:
         """(K, n, n_b) base-regressor rows of the block's local ``rows``."""
@@ -321,7 +334,7 @@ class LimbIdentifier:
             theta0 = base.values(limb_prior(self.setup, self.dynamics))
             results, self.accel_bias, self._bias_used = solve_wide(
                 self.variants, self.setup.options.methods, base, self.wide,
-                mode=self.setup.options.accel_bias, sigma=self.accel_sigma, theta0=theta0,
+                mode=self.mode, sigma=self.accel_sigma, theta0=theta0,
                 prior=self.prior)
             return results
         return solve_variants(self.variants, self.setup.options.methods, self.dynamics.base,
@@ -350,7 +363,7 @@ class LimbIdentifier:
     def result(self) -> LimbAnalysis:
         """The limb's analysis, once every block was fed."""
         setup = self.setup
-        if self.results is None:
+        if self.results is None or self.awaiting:
             raise IdentificationError(
                 f"limb {self.limb.name}: the identification part was not fed completely; feed "
                 "every block of the log in order"
@@ -430,13 +443,4 @@ class LimbIdentifier:
         return torque_rms, errors
 
 
-def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | None
-                     ) -> LimbAnalysis:
-    """The limb's analysis with every method's (and the truth's) prediction on every sample of
-    a whole-log ``block``."""
-    predicted = analysis.dynamics.predict(block.signals, analysis.prediction_parameters(),
-                                          cache=cache)
-    return dataclasses.replace(analysis, predictions=predicted)
-
-
-__all__ = ["LimbIdentifier", "Variant", "row_cache", "solve_variants", "with_predictions"]
+__all__ = ["LimbIdentifier", "Variant", "solve_variants"]

@@ -25,8 +25,9 @@ from legid.friction_offset import (
     offset_test,
 )
 from legid.limb_dynamics import LimbDynamics, MotionPolicy
-from legid.limb_identification import LimbIdentifier, row_cache
+from legid.limb_identification import LimbIdentifier
 from legid.options import AnalysisOptions
+from legid.predictions import row_cache
 from legid.regressors import LimbRegressor
 from legid.sample_selection import SelectionLevel
 from legid.sampling import StructureValues

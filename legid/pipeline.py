@@ -63,40 +63,25 @@ def analyze(
     results: dict[str, LimbAnalysis] = {}
     if not limb_identifiers:
         return Analysis(setup, results, tuple(warnings), whole)
+    from legid.bias_agreement import Agreement
     from legid.limb_parallel import streamed_limbs, whole_log_limbs
 
+    # The limbs' b̂ are checked against each other once they are solved, before their held-out
+    # rows: when they disagree every limb is solved again with `accel_bias='off'`.
+    check = setup.options.accel_bias == "auto" and len(limb_identifiers) >= 2  # as resolved
+    agreement = Agreement() if check else None
     if whole is not None:
         block = next(iter(log.blocks()))  # a whole log is one block
         analyses = whole_log_limbs(block, limb_identifiers, jobs=jobs,
-                                   predictions=options.keep_predictions)
+                                   predictions=options.keep_predictions, agreement=agreement)
     else:
-        analyses = streamed_limbs(log.blocks, limb_identifiers, jobs=jobs)
-    if setup.options.accel_bias != "auto" or len(limb_identifiers) < 2:  # as resolved
-        for analysis in analyses:
-            _collect(analysis, results, warnings, on_limb)
-        return Analysis(setup, results, tuple(warnings), whole)
-    done = list(analyses)  # the limbs' b̂ are checked against each other first
-    reason = _bias_disagreement(done)
-    if reason is not None:
-        del log, whole, done, analyses, limb_identifiers  # the second analysis reads it anew
-        again = analyze(path, dataclasses.replace(options, accel_bias="off"), on_limb=on_limb,
-                        jobs=jobs)
-        return dataclasses.replace(again, warnings=(reason, *again.warnings))
-    for analysis in done:
+        analyses = streamed_limbs(log.blocks, limb_identifiers, jobs=jobs, agreement=agreement)
+    for analysis in analyses:
         _collect(analysis, results, warnings, on_limb)
-    return Analysis(setup, results, tuple(warnings), whole)
-
-
-def _bias_disagreement(analyses: list[LimbAnalysis]) -> str | None:
-    """Why the limbs' accelerometer-bias estimates disagree in some row form, or None."""
-    from legid.bias_agreement import disagreement
-
-    forms = {form for analysis in analyses for form in analysis.accel_bias}
-    for form in sorted(forms):
-        reason = disagreement(a.accel_bias[form] for a in analyses if form in a.accel_bias)
-        if reason is not None:
-            return reason
-    return None
+    if agreement is None or agreement.reason is None:
+        return Analysis(setup, results, tuple(warnings), whole)
+    off = dataclasses.replace(setup, options=dataclasses.replace(setup.options, accel_bias="off"))
+    return Analysis(off, results, (agreement.reason, *warnings), whole)
 
 
 def _collect(analysis: LimbAnalysis, results: dict[str, LimbAnalysis], warnings: list[str],

@@ -11,6 +11,7 @@ chunks. Both the ``.rrd`` writer (:mod:`legid.diagnostics`) and the static repor
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
@@ -19,6 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from legid.analysis import TRUTH, Analysis, Conditioned, LimbAnalysis, Setup
+from legid.blocks import Block
+from legid.limb_dynamics import LimbDynamics, RowCache
 from legid.options import CHUNK_SAMPLES
 
 FloatArray = NDArray[np.float64]
@@ -34,6 +37,10 @@ SERIES_COLORS: dict[str, str] = {
     TRUTH: "#9467bd",
 }
 FALLBACK_COLOR = "#7f7f7f"
+#: Largest store (bytes, per limb) of the base-regressor rows that the identification and the
+#: validation evaluate anyway, kept so that every-sample predictions cost a matrix product
+#: instead of a second regressor evaluation. Longer logs evaluate the regressor again.
+PREDICTION_STORE_BYTES = 256 * 2**20
 
 
 def series_color(series: str) -> str:
@@ -121,11 +128,33 @@ def predict_limb(setup: Setup, inputs: Conditioned, limb: LimbAnalysis, *,
     )
 
 
+def row_cache(setup: Setup, dynamics: LimbDynamics) -> RowCache | None:
+    """A cache of the limb's base-regressor rows for every-sample predictions, when they fit in
+    :data:`PREDICTION_STORE_BYTES` (None otherwise: the predictions evaluate them again)."""
+    n, p = len(dynamics.columns), len(dynamics.base.names)
+    if setup.n_samples * n * p * 8 > PREDICTION_STORE_BYTES:
+        return None
+    return RowCache(setup.n_samples, n, p)
+
+
+
+def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | None
+                     ) -> LimbAnalysis:
+    """The limb's analysis with every method's (and the truth's) prediction on every sample of
+    a whole-log ``block``."""
+    predicted = analysis.dynamics.predict(block.signals, analysis.prediction_parameters(),
+                                          cache=cache)
+    return dataclasses.replace(analysis, predictions=predicted)
+
+
 __all__ = [
+    "PREDICTION_STORE_BYTES",
     "SERIES_COLORS",
     "TRUTH",
     "LimbPredictions",
     "predict_limb",
     "predict_torques",
+    "row_cache",
     "series_color",
+    "with_predictions",
 ]
