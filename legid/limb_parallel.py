@@ -273,10 +273,15 @@ class _Exchange:
 
 def _send_blocks(blocks: Iterable[Block], conns: list[Connection], exchange: _Exchange | None,
                  n_identification: int) -> None:
-    """Send every block to every worker (pickled once); after the block that completes the
-    identification part, the b̂ ``exchange``; a worker's error is raised as soon as it is seen."""
+    """Send every block to every worker (pickled once); once the identification part is sent,
+    the b̂ ``exchange`` before the next block (read and conditioned while the workers solve); a
+    worker's error is raised as soon as it is seen."""
+    solved = False  # the workers' limbs are solved (or solving) and wait for the mode
     for block in blocks:
         data = pickle.dumps(block, protocol=pickle.HIGHEST_PROTOCOL)
+        if solved and exchange is not None:
+            exchange()
+            exchange = None
         for conn in conns:
             if conn.poll():  # a worker answers before the end only with an error
                 _reply(conn)
@@ -286,9 +291,9 @@ def _send_blocks(blocks: Iterable[Block], conns: list[Connection], exchange: _Ex
                 _reply(conn)
                 raise
         del data
-        if exchange is not None and block.global_core[1] >= n_identification:
-            exchange()  # the workers' limbs are solved and wait for the mode
-            exchange = None
+        solved = solved or block.global_core[1] >= n_identification
+    if solved and exchange is not None:
+        exchange()
     for conn in conns:
         conn.send_bytes(_END)
 
