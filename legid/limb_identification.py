@@ -158,7 +158,7 @@ class LimbIdentifier:
             for span in spans:
                 self.shifted.integrate(block, span, free_moving[span], window_s)
         if self.awaiting:
-            raise IdentificationError(f"limb {self.limb.name}: fed a block before `decide`")
+            raise RuntimeError(f"limb {self.limb.name}: fed a block before decide()")
         if g1 >= setup.n_identification and self.results is None and not self.deferred:
             self.results = self._solve()
             if self.awaits_mode:  # the held-out rows wait for the limbs' b̂ compared
