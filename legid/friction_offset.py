@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from legid.friction import FrictionModel
+from legid.identification.factors import triangular
 from legid.regressors import BaseMotion, LimbRegressor
 from legid.sampling import StructureValues
 
@@ -82,23 +83,37 @@ class OffsetTest:
                 "of the torque RMS)")
 
 
-def _joint_rss(W: FloatArray, tau: FloatArray, used: NDArray[np.bool_], x: FloatArray
-               ) -> FloatArray:
-    residual = np.where(used, tau - W @ x, 0.0)
-    return np.asarray(np.sum(residual**2, axis=0))
+def _joint_factors(W: FloatArray, tau: FloatArray, used: NDArray[np.bool_]) -> FloatArray:
+    """(n, c + 1, c + 1) each joint's triangular factor of ``[W_s | τ_s]`` on its used rows
+    (``W`` (K, n, c), ``tau`` (K, n)): ``||W_s x − τ_s||² = ||R_s [x; −1]||²`` for every x, and
+    for every subset of the columns (x zero off it), so that each fit below is a small problem.
+    """
+    n, c = tau.shape[1], W.shape[-1]
+    out = np.zeros((n, c + 1, c + 1))
+    for s in range(n):
+        rows = np.concatenate([W[used[:, s], s], tau[used[:, s], s, None]], axis=1)
+        if rows.shape[0]:
+            out[s] = triangular(rows)
+    return out
 
 
-def _fit(W: FloatArray, tau: FloatArray, used: NDArray[np.bool_]) -> FloatArray:
-    """Two-step weighted least squares of (K, n, p) rows, (K, n) targets on the used rows."""
-    rows = np.maximum(used.sum(axis=0), 1)
-    weights: FloatArray = np.ones(tau.shape[1])
-    x = np.zeros(W.shape[-1])
+def _joint_rss(R: FloatArray, columns: list[int], x: FloatArray) -> FloatArray:
+    """(n,) each joint's residual sum of squares at ``x`` (on ``columns``) from its factor."""
+    residual = R[:, :, columns] @ x - R[:, :, -1]
+    return np.asarray(np.sum(residual**2, axis=1))
+
+
+def _fit(R: FloatArray, columns: list[int], rows: NDArray[np.int64]) -> FloatArray:
+    """Two-step weighted least squares on ``columns`` of the joints' factors ``R``
+    (:func:`_joint_factors`; ``rows`` (n,) their used rows): each joint's rows weighted by
+    the inverse of its residual σ of the step before."""
+    weights: FloatArray = np.ones(R.shape[0])
+    x = np.zeros(len(columns))
     for _ in range(2):
-        mask = used * weights[None, :]
-        A = (W * mask[:, :, None]).reshape(-1, W.shape[-1])
-        b = (tau * mask).reshape(-1)
+        A = (R[:, :, columns] * weights[:, None, None]).reshape(-1, len(columns))
+        b = (R[:, :, -1] * weights[:, None]).reshape(-1)
         x = np.asarray(np.linalg.lstsq(A, b, rcond=_RCOND)[0], dtype=np.float64)
-        sigma = np.sqrt(_joint_rss(W, tau, used, x) / rows)
+        sigma = np.sqrt(_joint_rss(R, columns, x) / rows)
         top = float(np.max(sigma))
         if top <= 0.0:
             break
@@ -132,18 +147,20 @@ def offset_test(regressor: LimbRegressor, values: StructureValues, *, body_rotat
     fo_cols = [names.index(f"{joint}.fo") for joint in with_fo.limb.joints]
     others = [c for c in range(len(names)) if c not in set(fo_cols)]
     used, tau = values.used, values.tau
+    rows = np.maximum(used.sum(axis=0), 1)
     # A bias of the specific force (the accelerometer's, or a base mounted out of level) is the
     # other constant-like error of a limb's torques: both fits carry its three directions,
     # linearized about the fit without them, so that fo answers only what they do not.
-    first = _fit(W[:, :, others], tau, used)
+    first = _fit(_joint_factors(W[:, :, others], tau, used), list(range(len(others))), rows)
     tilt = with_fo.specific_force_rows(values.q, np.eye(3)) @ _padded(first, others, W.shape[-1])
     W = np.concatenate([W, np.moveaxis(tilt, 0, -1)], axis=-1)
     keep = [*others, *range(len(names), len(names) + 3)]
-    x1 = _fit(W, tau, used)
-    x0 = _padded(_fit(W[:, :, keep], tau, used), keep, W.shape[-1])
-    rss1, rss0 = _joint_rss(W, tau, used, x1), _joint_rss(W, tau, used, x0)
+    every = list(range(W.shape[-1]))
+    R = _joint_factors(W, tau, used)
+    x1 = _fit(R, every, rows)
+    x0 = _padded(_fit(R, keep, rows), keep, W.shape[-1])
+    rss1, rss0 = _joint_rss(R, every, x1), _joint_rss(R, every, x0)
     share = np.where(rss0 > 0, (rss0 - rss1) / np.where(rss0 > 0, rss0, 1.0), 0.0)
-    rows = np.maximum(used.sum(axis=0), 1)
     torque_rms = np.sqrt(np.sum(np.where(used, tau, 0.0) ** 2, axis=0) / rows)
     offset = x1[fo_cols]
     shown = (share >= OFFSET_SHARE) & (np.abs(offset) >= OFFSET_OF_TORQUE * torque_rms)
