@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from legid.errors import IdentificationError
 from legid.identification.factors import merge_factors
 from legid.identification.factors import triangular as _triangular
+from legid.identification.factors import triangular_transposed as _triangular_transposed
 from legid.identification.factors import updated_factor as _updated_factor
 
 FloatArray = NDArray[np.float64]
@@ -48,6 +49,36 @@ _AUTO_FIRST_BLOCK_ROWS = 16
 _AUTO_MAX_BLOCKS = 40
 #: Most batches a pooled accumulator keeps (those of 8 logs at the adaptive maximum).
 POOLED_MAX_BLOCKS = 8 * _AUTO_MAX_BLOCKS
+
+
+def _augmented(W: FloatArray, y: FloatArray, keep: NDArray[np.bool_] | None, lo: int, hi: int
+               ) -> FloatArray:
+    """(n, n_b + 1, hi − lo): ``[W_s | y_s]`` of the samples lo .. hi − 1 per joint, stored
+    transposed (``factors.triangular_transposed``), masked rows zero."""
+    n, p = W.shape[1], W.shape[2]
+    out = np.empty((n, p + 1, hi - lo))
+    out[:, :p] = np.transpose(W[lo:hi], (1, 2, 0))
+    out[:, p] = y[lo:hi].T
+    if keep is not None and not keep[lo:hi].all():
+        np.swapaxes(out, 1, 2)[~keep[lo:hi].T] = 0.0
+    return out
+
+
+def _transposed_batches(W: FloatArray, y: FloatArray, keep: NDArray[np.bool_] | None,
+                        lo: int, count: int, size: int) -> FloatArray:
+    """(count, n, n_b + 1, size): ``[W_s | y_s]`` of ``count`` batches of ``size`` samples from
+    ``lo``, each joint's batch transposed (``factors.triangular_transposed``), masked rows zero."""
+    n, p = W.shape[1], W.shape[2]
+    if count == 0:
+        return np.empty((0, n, p + 1, 0))
+    hi = lo + count * size
+    out = np.empty((count, n, p + 1, size))
+    out[:, :, :p] = np.transpose(W[lo:hi].reshape(count, size, n, p), (0, 2, 3, 1))
+    out[:, :, p] = np.transpose(y[lo:hi].reshape(count, size, n), (0, 2, 1))
+    if keep is not None and not keep[lo:hi].all():
+        dropped = ~np.transpose(keep[lo:hi].reshape(count, size, n), (0, 2, 1))
+        np.swapaxes(out, 2, 3)[dropped] = 0.0
+    return out
 
 
 class LimbAccumulator:
@@ -146,13 +177,19 @@ class LimbAccumulator:
         if not self._batched and errors is None:
             self._add_to_factor(W, y, keep)
             return
-        # [W_s | y_s] per joint, masked-out rows zero: one copy of the rows.
-        aug = np.empty((n, N, p + 1))
-        aug[:, :, :p] = np.transpose(W, (1, 0, 2))
-        aug[:, :, p] = y.T
-        if keep is not None and not keep.all():
-            aug[~keep.T] = 0.0
-        if not np.all(np.isfinite(aug)):
+        # The batch length and the open batch's rows once this chunk is in (_double_blocks).
+        size, blocks, current = self._block_rows, len(self._blocks), self._current_rows
+        while self._auto and (self._n_samples + N) > _AUTO_MAX_BLOCKS * size:
+            current += size * (blocks % 2)
+            blocks, size = blocks // 2, 2 * size
+        # [W_s | y_s] per joint, masked-out rows zero, stored transposed as LAPACK factors them
+        # (``triangular_transposed``): one copy of the rows.
+        start = min(N, size - current) if self._batched and current else 0
+        full = (N - start) // size if self._batched else 0
+        stop = start + full * size
+        head, tail = _augmented(W, y, keep, 0, start), _augmented(W, y, keep, stop, N)
+        batches = _transposed_batches(W, y, keep, start, full, size)
+        if not all(np.all(np.isfinite(part)) for part in (head, batches, tail)):
             raise IdentificationError(
                 "regressor rows or targets contain NaN or inf; trim or mask the samples "
                 "where the signals are undefined (filter start-up, gaps) before identifying"
@@ -190,17 +227,16 @@ class LimbAccumulator:
 
         while self._auto and (self._n_samples + N) > _AUTO_MAX_BLOCKS * self._block_rows:
             self._double_blocks()
+        assert (self._block_rows, self._current_rows) == (size, current) or not self._batched
         if not self._batched:
-            self._add_augmented(aug)
+            self._add_augmented(np.swapaxes(tail, 1, 2))
             self._current_error = self._current_error + gram(0, N)
             self._n_samples += N
             self._joint_rows += N if keep is None else keep.sum(axis=0)
             return
-        k, size = p + 1, self._block_rows
-        start = 0
-        if self._current_rows > 0:  # top up the open batch
-            start = min(N, size - self._current_rows)
-            self._current = _triangular(np.concatenate([self._current, aug[:, :start]], axis=1))
+        if start:  # top up the open batch
+            self._current = _triangular_transposed(
+                np.concatenate([np.swapaxes(self._current, 1, 2), head], axis=2))
             self._current_error = self._current_error + gram(0, start)
             self._current_rows += start
             if self._current_rows == size:
@@ -209,17 +245,14 @@ class LimbAccumulator:
                 self._current = np.zeros_like(self._current)
                 self._current_error = np.zeros((n, p, p))
                 self._current_rows = 0
-        full = (N - start) // size
-        if full:  # whole batches in one batched factorization
-            rows = aug[:, start : start + full * size].reshape(n, full, size, k)
-            self._blocks.extend(_triangular(np.transpose(rows, (1, 0, 2, 3))))
+        if full:  # whole batches, each factored where it lies
+            self._blocks.extend(_triangular_transposed(batches))
             for b in range(full):
                 self._error_blocks.append(gram(start + b * size, start + (b + 1) * size))
-            start += full * size
-        if start < N:  # the open batch is empty here
-            self._current = _triangular(aug[:, start:])
-            self._current_error = gram(start, N)
-            self._current_rows = N - start
+        if stop < N:  # the open batch is empty here
+            self._current = _triangular_transposed(tail)
+            self._current_error = gram(stop, N)
+            self._current_rows = N - stop
         self._n_samples += N
         self._joint_rows += N if keep is None else keep.sum(axis=0)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dpotrf, dtrcon, dtrtri
+from scipy.linalg.lapack import dgeqrf, dgeqrf_lwork, dpotrf, dtrcon, dtrtri
 
 FloatArray = NDArray[np.float64]
 
@@ -20,6 +20,24 @@ def triangular(stacked: FloatArray) -> FloatArray:
     return np.ascontiguousarray(r)
 
 
+def triangular_transposed(columns: FloatArray) -> FloatArray:
+    """:func:`triangular` of matrices stored transposed: ``columns`` (..., k, m) C-contiguous
+    holds each (m, k) matrix column by column, as LAPACK reads it, so ``dgeqrf`` factors it
+    in place without the copy ``np.linalg.qr`` makes of row-major matrices (the same LAPACK
+    call on the same numbers: the same factor, bit for bit). Returns (..., k, k)."""
+    *lead, k, m = columns.shape
+    flat = np.ascontiguousarray(columns).reshape(-1, k, m)
+    out = np.zeros((flat.shape[0], k, k))
+    if m == 0:
+        return out.reshape(*lead, k, k)
+    lwork = max(1, int(dgeqrf_lwork(m, k)[0]))
+    top = min(m, k)
+    for i, matrix in enumerate(flat):
+        factored = dgeqrf(matrix.T, lwork=lwork, overwrite_a=1)[0]
+        out[i, :top] = np.triu(factored[:top])
+    return out.reshape(*lead, k, k)
+
+
 #: Largest condition number of stacked rows (columns scaled to unit norm) that
 #: :func:`updated_factor` factors by Cholesky QR 2 (exact to round-off below ε^(-1/2) ≈ 7e7,
 #: Yamamoto et al. 2015; two Gram products, BLAS 3, about three times faster than Householder
@@ -30,8 +48,7 @@ CHOLESKY_QR_MAX_CONDITION = 1e6
 def merge_factors(factors: FloatArray) -> FloatArray:
     """Combine triangular factors (B, n, k, k) of consecutive row sets into one (n, k, k)."""
     n, k = factors.shape[1], factors.shape[-1]
-    stacked = np.transpose(factors, (1, 0, 2, 3)).reshape(n, -1, k)
-    return triangular(stacked)
+    return triangular_transposed(np.transpose(factors, (1, 3, 0, 2)).reshape(n, k, -1))
 
 
 def updated_factor(factor: FloatArray, rows: FloatArray, gram: FloatArray,
@@ -72,4 +89,5 @@ def updated_factor(factor: FloatArray, rows: FloatArray, gram: FloatArray,
     return out
 
 
-__all__ = ["CHOLESKY_QR_MAX_CONDITION", "merge_factors", "triangular", "updated_factor"]
+__all__ = ["CHOLESKY_QR_MAX_CONDITION", "merge_factors", "triangular", "triangular_transposed",
+           "updated_factor"]
