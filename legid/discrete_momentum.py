@@ -28,6 +28,7 @@ def rows(
     *,
     window_s: float,
     chunk: int,
+    columns: NDArray[np.intp] | None = None,
 ) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
     """The acceleration-free form discretized for backward-difference velocities.
 
@@ -43,11 +44,12 @@ def rows(
 
     Args: the regressor, then checked (N,) times [s] and (N, n) q, q̇, τ (``dq`` and the gyro
     are backward-difference velocities; ``base.angular_acceleration`` is not used), the
-    window [s] and the chunk [samples]. Yields: (row slice, K, ∫τ) as
-    :meth:`LimbRegressor.iter_acceleration_free`.
+    window [s] and the chunk [samples] (``columns``: K of these standard columns only).
+    Yields: (row slice, K, ∫τ) as :meth:`LimbRegressor.iter_acceleration_free`.
     """
     for terms_slice, bounds, terms, torques in step_terms(regressor, t, q, dq, tau, [base],
-                                                          window_s=window_s, chunk=chunk):
+                                                          window_s=window_s, chunk=chunk,
+                                                          columns=columns):
         yield terms_slice, windowed_sums(terms[0], bounds), windowed_sums(torques, bounds)
 
 
@@ -61,11 +63,12 @@ def step_terms(
     *,
     window_s: float,
     chunk: int,
+    columns: NDArray[np.intp] | None = None,
 ) -> Iterator[tuple[slice, NDArray[np.intp], list[FloatArray], FloatArray]]:
     """The terms :func:`rows` sums, per chunk of whole windows: (slice of the samples
     start .. stop − 1, the windows' boundaries within it (W + 1,), dt_k·H_k (L, n, p) for each
     of ``bases`` (versions of the body's motion, the joints' the same) and dt_k·τ_k (L, n)).
-    Other arguments as :func:`rows`."""
+    Other arguments as :func:`rows` (``columns``: H of these standard columns only)."""
     bounds = window_boundaries(t, window_s)
     for w, last in window_groups(bounds, chunk):
         start, stop = int(bounds[w]), int(bounds[last])
@@ -77,7 +80,7 @@ def step_terms(
             omega = base.angular_velocity[start:stop + 1]
             steps.append(BaseMotion(omega[:-1], np.diff(omega, axis=0) / dt[:, None],
                                     base.specific_force[k]))
-        rows = regressor.inverse_dynamics_many(q[k], dq[k], ddq_fwd, steps)
+        rows = regressor.inverse_dynamics_many(q[k], dq[k], ddq_fwd, steps, columns)
         yield (k, bounds[w:last + 1] - start, [dt[:, None, None] * H for H in rows],
                dt[:, None] * tau[k])
 

@@ -183,8 +183,13 @@ class LimbDynamics:
 
     def base_rows(self, signals: ConditionedSignals, rows: Rows,
                   motion: BaseMotion | None = None) -> FloatArray:
-        """(K, n, n_b) base-parameter regressor rows at ``rows``."""
-        return self.base.reduce(self.standard_rows(signals, rows, motion))
+        """(K, n, n_b) base-parameter regressor rows at ``rows``: ``base.reduce`` of
+        :meth:`standard_rows`, its columns evaluated alone."""
+        q, dq, ddq, _ = self.joint_signals(signals, rows)
+        if motion is None:
+            motion = self.motion.motion(signals, rows)
+        return self.regressor.inverse_dynamics_many(q, dq, ddq, [motion],
+                                                    columns=self.base.independent)[0]
 
     def predict(self, signals: ConditionedSignals, parameters: Mapping[str, FloatArray], *,
                 cache: RowCache | None = None, chunk: int = CHUNK_SAMPLES

@@ -87,6 +87,35 @@ def _symmetric(u: FloatArray, x: FloatArray) -> FloatArray:
                      u[0] * x[2] + u[2] * x[0], u[1] * x[2] + u[2] * x[1], u[2] * x[2]])
 
 
+class ColumnLayout:
+    """Where a limb's numpy row values go among selected standard columns (e.g. the base
+    parameters' independent ones, ``BaseParameters.reduce``).
+
+    Attributes:
+        width: the selected columns.
+        source, joint, column: (S,) for each selected inertial column of each (joint, body)
+            pair: its index in the flattened (10 · P) values, the joint and the output column.
+        terms: friction term -> (joints, output columns) of the joints whose column is selected.
+    """
+
+    def __init__(self, pair_joint: NDArray[np.intp], pair_body: NDArray[np.intp],
+                 inertial_index: NDArray[np.intp], term_index: dict[str, NDArray[np.intp]],
+                 columns: NDArray[np.intp]) -> None:
+        position = {int(c): o for o, c in enumerate(columns)}
+        self.width = len(position)
+        pairs = len(pair_joint)
+        found = [(c * pairs + k, int(j), position[int(inertial_index[10 * i + c])])
+                 for k, (j, i) in enumerate(zip(pair_joint, pair_body, strict=True))
+                 for c in range(10) if int(inertial_index[10 * i + c]) in position]
+        self.source, self.joint, self.column = (np.array([f[m] for f in found], dtype=np.intp)
+                                                for m in range(3))
+        self.terms = {term: (np.array([j for j, c in enumerate(index) if int(c) in position],
+                                      dtype=np.intp),
+                             np.array([position[int(c)] for c in index if int(c) in position],
+                                      dtype=np.intp))
+                      for term, index in term_index.items()}
+
+
 class LimbTorqueRows(UniformForceRows):
     """The limb's inertial joint-torque rows, as ``pin.computeJointTorqueRegressor`` gives them
     for the limb joints and bodies.
@@ -108,6 +137,7 @@ class LimbTorqueRows(UniformForceRows):
         #: several motions at the same positions one after the other: measured, shifted,
         #: the encoder's error rows).
         self._recent: list[tuple[FloatArray, Geometry]] = []
+        self._layouts: dict[bytes, ColumnLayout] = {}
         self._rodrigues = []
         for u in self._axis:
             K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
@@ -207,6 +237,42 @@ class LimbTorqueRows(UniformForceRows):
               u: FloatArray, e: FloatArray, dq: FloatArray, ddq: FloatArray, omega: FloatArray,
               omega_dot: FloatArray, a_origin: FloatArray) -> FloatArray:
         n = len(self._ids)
+        values = self._values(n_samples, Ri, P, Z, u, e, dq, ddq, omega, omega_dot, a_origin)
+        out = np.zeros((n_samples, n, n, 10))
+        out[:, self._pair_joint, self._pair_body, :] = values.transpose(2, 1, 0)
+        return out.reshape(n_samples, n, 10 * n)
+
+    def selected_many(self, q: FloatArray, dq: FloatArray, ddq: FloatArray,
+                      bases: list[tuple[FloatArray, FloatArray, FloatArray]],
+                      layout: ColumnLayout, friction: dict[str, FloatArray]) -> list[FloatArray]:
+        """:meth:`inertial_many` placed straight in the (N, n, len(columns)) rows of
+        ``layout``'s standard columns, with the (N, n) ``friction`` columns of its terms: the
+        same numbers as the full rows' columns, without the full rows."""
+        n_samples = q.shape[0]
+        Ri, P, Z, u, e = self._geometry(q)
+        out = []
+        for base in bases:
+            values = self._values(n_samples, Ri, P, Z, u, e, dq, ddq, *base)
+            rows = np.zeros((n_samples, len(self._ids), layout.width))
+            rows[:, layout.joint, layout.column] = values.reshape(-1, n_samples)[layout.source].T
+            for term, (joints, columns) in layout.terms.items():
+                rows[:, joints, columns] = friction[term][:, joints]
+            out.append(rows)
+        return out
+
+    def layout(self, inertial_index: NDArray[np.intp], term_index: dict[str, NDArray[np.intp]],
+               columns: NDArray[np.intp]) -> ColumnLayout:
+        """The :class:`ColumnLayout` of ``columns`` (kept: a limb uses one or two)."""
+        key = np.asarray(columns, dtype=np.intp).tobytes()
+        if key not in self._layouts:
+            self._layouts[key] = ColumnLayout(self._pair_joint, self._pair_body, inertial_index,
+                                              term_index, columns)
+        return self._layouts[key]
+
+    def _values(self, n_samples: int, Ri: FloatArray, P: FloatArray, Z: FloatArray,
+                u: FloatArray, e: FloatArray, dq: FloatArray, ddq: FloatArray,
+                omega: FloatArray, omega_dot: FloatArray, a_origin: FloatArray) -> FloatArray:
+        """(10, P, N) each pair's (joint j, body i) row in body i's 10 inertial columns."""
         w_root, dw_root = np.ascontiguousarray(omega.T), np.ascontiguousarray(omega_dot.T)
         r0 = np.broadcast_to(self._root_p[:, None], (3, n_samples))
         acc_root = a_origin.T + cross(dw_root, r0) + cross(w_root, cross(w_root, r0))
@@ -234,14 +300,11 @@ class LimbTorqueRows(UniformForceRows):
         w = _transpose_times(Ri, np.stack(w_all, axis=1)[:, ii])  # body i's frame
         dw = _transpose_times(Ri, np.stack(dw_all, axis=1)[:, ii])
         acc = _transpose_times(Ri, np.stack(acc_all, axis=1)[:, ii])
-        values = np.concatenate([
+        return np.concatenate([
             (e[0] * acc[0] + e[1] * acc[1] + e[2] * acc[2])[None],
             cross(e, dw) + cross(w, cross(w, e)) + cross(acc, u),
             _symmetric(u, dw) - _symmetric(cross(w, u), w),
-        ])  # (10, P, N)
-        out = np.zeros((n_samples, n, n, 10))
-        out[:, self._pair_joint, ii, :] = values.transpose(2, 1, 0)
-        return out.reshape(n_samples, n, 10 * n)
+        ])
 
 
-__all__ = ["LimbTorqueRows", "cross"]
+__all__ = ["ColumnLayout", "LimbTorqueRows", "cross"]

@@ -79,14 +79,8 @@ class LimbRegressor:
         link_of_parameter: (p,) 1-based link index of each parameter (joint k <-> link k).
     """
 
-    def __init__(
-        self,
-        model: RobotModel,
-        limb: str,
-        *,
-        friction: FrictionModel | None = None,
-        rotation: bool = True,
-    ) -> None:
+    def __init__(self, model: RobotModel, limb: str, *, friction: FrictionModel | None = None,
+                 rotation: bool = True) -> None:
         self.model = model
         self.limb = model.limb(limb)
         self.friction = friction if friction is not None else FrictionModel()
@@ -115,7 +109,7 @@ class LimbRegressor:
         self._inertial_index = np.concatenate(
             [k * per_link + np.arange(10) for k in range(n)]
         )
-        self._term_index = {
+        self._term_index: dict[str, NDArray[np.intp]] = {
             term: np.array([k * per_link + 10 + i for k in range(n)], dtype=np.intp)
             for i, term in enumerate(terms)
         }
@@ -238,21 +232,27 @@ class LimbRegressor:
         return self.inverse_dynamics_many(q, dq, ddq, [base])[0]
 
     def inverse_dynamics_many(self, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike,
-                              bases: list[BaseMotion]) -> list[FloatArray]:
+                              bases: list[BaseMotion], columns: NDArray[np.intp] | None = None
+                              ) -> list[FloatArray]:
         """:meth:`inverse_dynamics` for several base motions, one joint motion (the limb's
-        kinematics computed once)."""
+        kinematics computed once); ``columns``: of these standard columns only."""
         q_ = self.check_samples("q", q)
         n = q_.shape[0]
         dq_, ddq_ = self.check_samples("dq", dq, n), self.check_samples("ddq", ddq, n)
         for base in bases:
             self._check_base(base, n)
         motions = [self.base_in_base_frame(base) for base in bases]
+        terms: dict[str, FloatArray] = {"fv": dq_, "fc": np.sign(dq_), "fo": np.ones_like(dq_),
+                                        "ia": ddq_}
+        if self._numpy_rows is not None and columns is not None:  # the columns placed directly
+            layout = self._numpy_rows.layout(self._inertial_index, self._term_index, columns)
+            return self._numpy_rows.selected_many(q_, dq_, ddq_, motions, layout, terms)
         if self._numpy_rows is not None:
             inertial = self._numpy_rows.inertial_many(q_, dq_, ddq_, motions)
         else:
             inertial = [self._limb_rows(q_, w, dw, a0, dq_, ddq_) for w, dw, a0 in motions]
-        columns = {"fv": dq_, "fc": np.sign(dq_), "fo": np.ones_like(dq_), "ia": ddq_}
-        return [self._assemble(rows, columns) for rows in inertial]
+        rows = [self._assemble(part, terms) for part in inertial]
+        return rows if columns is None else [part[..., columns] for part in rows]
 
     def momentum(self, q: ArrayLike, dq: ArrayLike, base: BaseMotion) -> FloatArray:
         """Generalized-momentum regressor: rows of ``(M ν)_limb`` with ν = (0, ω, q̇).
@@ -376,13 +376,14 @@ class LimbRegressor:
         *,
         window_s: float,
         chunk: int = DEFAULT_CHUNK,
+        columns: NDArray[np.intp] | None = None,
     ) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
         """The acceleration-free form for backward-difference velocities, as
         :meth:`iter_acceleration_free` yields: see :func:`legid.discrete_momentum.rows`."""
         from legid.discrete_momentum import rows
 
         inputs = self.integration_inputs(t_s, q, dq, tau, base)
-        return rows(self, *inputs, base, window_s=window_s, chunk=chunk)
+        return rows(self, *inputs, base, window_s=window_s, chunk=chunk, columns=columns)
 
     def _integrate(
         self,

@@ -23,11 +23,11 @@ rows arrive in does not matter; the measured rows keep theirs.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from legid.accel_bias import WideColumns
 from legid.blocks import Block
@@ -59,6 +59,10 @@ class Variant:
 
     def shifted(self, motion: BaseMotion) -> BaseMotion:
         return motion if self.shift is None else self.shift.apply(motion)
+
+
+def _identity(rows: ArrayLike) -> FloatArray:
+    return np.asarray(rows, dtype=np.float64)
 
 
 class ShiftedRows:
@@ -181,18 +185,24 @@ class ShiftedRows:
         q, dq, _, tau = dynamics.joint_signals(block.signals, span)
         t_s = block.signals.t_s[span]
         motion = dynamics.motion.motion(block.signals, span)
-        reduce = dynamics.base.reduce
+        reduce: Callable[[ArrayLike], FloatArray] = dynamics.base.reduce
         changes = specific_force_offsets(regressor, t_s, q, self.offsets, window_s=window_s,
                                          chunk=CHUNK_SAMPLES,
                                          trapezoid=not self.backward_velocity,
                                          columns=self._force_columns)
         evaluated = [self.nominal, *self.gyro]
         valid = window_rows(moving, window_boundaries(t_s, window_s))
+        independent = dynamics.base.independent  # the base columns, evaluated alone
         if not self.share:
-            rows_of = (regressor.iter_discrete_momentum if self.backward_velocity
-                       else regressor.iter_acceleration_free)
-            streams = [rows_of(t_s, q, dq, tau, v.shifted(motion), window_s=window_s,
-                               chunk=CHUNK_SAMPLES) for v in evaluated]
+            if self.backward_velocity:
+                streams = [regressor.iter_discrete_momentum(
+                    t_s, q, dq, tau, v.shifted(motion), window_s=window_s, chunk=CHUNK_SAMPLES,
+                    columns=independent) for v in evaluated]
+                reduce = _identity
+            else:
+                streams = [regressor.iter_acceleration_free(
+                    t_s, q, dq, tau, v.shifted(motion), window_s=window_s, chunk=CHUNK_SAMPLES)
+                    for v in evaluated]
             for parts in zip(*streams, strict=True):
                 mask = valid[parts[0][0]]
                 some = mask.any(axis=1)
@@ -207,11 +217,11 @@ class ShiftedRows:
             return
         assert self._covered is not None
         terms = step_terms(regressor, t_s, q, dq, tau, [v.shifted(motion) for v in evaluated],
-                           window_s=window_s, chunk=CHUNK_SAMPLES)
+                           window_s=window_s, chunk=CHUNK_SAMPLES, columns=independent)
         tau_all = block.signals.tau[:, dynamics.columns]
         dt_all = np.diff(t_s)
         for k, bounds, T_all, T_tau in terms:
-            T0 = reduce(T_all[0])  # a choice of columns: it commutes with the sums
+            T0 = T_all[0]  # the base columns: a choice of columns commutes with the sums
             Y = windowed_sums(T_tau, bounds)
             K0 = windowed_sums(T0, bounds)
             mask = valid[k]
@@ -230,8 +240,7 @@ class ShiftedRows:
             dt = dt_all[k][pick][:, None, None]
             G_def = (self.force_rows(block, deferred) if self.wide is not None and deferred.size
                      else None)
-            for variant, T_std in zip(self.gyro, T_all[1:], strict=True):
-                T = reduce(T_std)
+            for variant, T in zip(self.gyro, T_all[1:], strict=True):
                 if some.any():
                     variant.accumulators["acceleration_free"].add(
                         self._widen(windowed_sums(T, bounds)[some], dK_some), Y[some],

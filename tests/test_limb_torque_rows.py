@@ -54,3 +54,26 @@ def test_rows_equal_pinocchio(path: Path) -> None:
         got = rows.inertial(q, dq, ddq, w, dw, a0)
         assert got.shape == expected.shape
         assert np.max(np.abs(got - expected)) <= 1e-12 * np.max(np.abs(expected))
+
+
+@pytest.mark.parametrize("path", [PAPER16, ANYMAL_C, PYBULLET_DATA / "cartpole.urdf"],
+                         ids=lambda p: p.name)
+def test_selected_columns_are_the_full_rows_columns(path: Path) -> None:
+    # The base rows are evaluated in their columns alone (``columns``): the same numbers as
+    # the full standard rows' columns, friction columns included, for several base motions.
+    from legid.friction import FrictionModel
+    from legid.regressors import BaseMotion
+
+    model = RobotModel.from_urdf_file(robot_file(path))
+    rng = np.random.default_rng(7)
+    for limb in model.limbs:
+        reg = LimbRegressor(model, limb.name, friction=FrictionModel(offset=True, armature=True))
+        n = 40
+        q, dq, ddq = rng.normal(size=(3, n, reg.n_joints))
+        bases = [BaseMotion(*rng.normal(size=(3, n, 3))) for _ in range(2)]
+        columns = np.sort(rng.choice(reg.n_parameters, size=reg.n_parameters // 2,
+                                     replace=False))
+        full = reg.inverse_dynamics_many(q, dq, ddq, bases)
+        selected = reg.inverse_dynamics_many(q, dq, ddq, bases, columns)
+        for f, s in zip(full, selected, strict=True):
+            assert np.array_equal(s, f[..., columns])
