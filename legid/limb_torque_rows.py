@@ -214,6 +214,27 @@ class LimbTorqueRows(UniformForceRows):
             out[j][:, self._pair_joint, self._pair_body, :] = values.transpose(2, 1, 0)
         return out.reshape(acc.shape[0], n_samples, n, 4 * n)
 
+    def rows(self, q: FloatArray, offsets: FloatArray,
+             columns: NDArray[np.intp] | None = None) -> FloatArray:
+        """:meth:`UniformForceRows.rows` from these kinematics; of ``columns`` only, placed
+        straight in them (the same numbers as the full rows' columns)."""
+        if columns is None:
+            return super().rows(q, offsets, columns)
+        n_samples, pairs = q.shape[0], len(self._pair_joint)
+        regressor = self._regressor
+        layout = self.layout(regressor.inertial_index, regressor.term_index, columns)
+        force = layout.source < 4 * pairs  # m and m c: a uniform force loads no other column
+        source, joint, column = layout.source[force], layout.joint[force], layout.column[force]
+        Ri, _, _, u, e = self._geometry(q)
+        acc = np.asarray(offsets, dtype=np.float64) @ self._imu_rotation.T  # (m, 3) base frame
+        out = np.zeros((acc.shape[0], n_samples, len(self._ids), layout.width))
+        for j, a in enumerate(acc):
+            local = _transpose_times(Ri, np.broadcast_to(a[:, None, None], (3, *Ri.shape[2:])))
+            values = np.concatenate([(e[0] * local[0] + e[1] * local[1]
+                                      + e[2] * local[2])[None], cross(local, u)])  # (4, P, N)
+            out[j][:, joint, column] = values.reshape(-1, n_samples)[source].T
+        return out
+
     def _geometry(self, q: FloatArray) -> Geometry:
         """Per pair (joint j, body i below it): R_i (3, 3, P, N), and u, e (3, P, N) in body
         i's frame (u = z_j, e = z_j × (p_i − p_j) for a revolute joint j; u = 0, e = z_j for a

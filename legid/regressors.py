@@ -77,6 +77,7 @@ class LimbRegressor:
         rotation: False to ignore ω and ω̇ (the paper's §2 simplification).
         parameter_names: (p,) standard parameter names, in vector order.
         link_of_parameter: (p,) 1-based link index of each parameter (joint k <-> link k).
+        inertial_index, term_index: the standard columns of the (10 n) inertial and of each term.
     """
 
     def __init__(self, model: RobotModel, limb: str, *, friction: FrictionModel | None = None,
@@ -106,10 +107,10 @@ class LimbRegressor:
         self.parameter_names: tuple[str, ...] = tuple(names)
         self.link_of_parameter: IntArray = np.asarray(links, dtype=np.int64)
         per_link = 10 + len(terms)
-        self._inertial_index = np.concatenate(
+        self.inertial_index = np.concatenate(
             [k * per_link + np.arange(10) for k in range(n)]
         )
-        self._term_index: dict[str, NDArray[np.intp]] = {
+        self.term_index: dict[str, NDArray[np.intp]] = {
             term: np.array([k * per_link + 10 + i for k in range(n)], dtype=np.intp)
             for i, term in enumerate(terms)
         }
@@ -205,9 +206,9 @@ class LimbRegressor:
         """Place (N, n, 10n) inertial rows and per-joint (N, n) friction columns in (N, n, p)."""
         n_samples = inertial.shape[0]
         out = np.zeros((n_samples, self.n_joints, self.n_parameters))
-        out[:, :, self._inertial_index] = inertial
+        out[:, :, self.inertial_index] = inertial
         diag = np.arange(self.n_joints)
-        for term, index in self._term_index.items():
+        for term, index in self.term_index.items():
             if term in columns:
                 out[:, diag, index] = columns[term]
         return out
@@ -245,7 +246,7 @@ class LimbRegressor:
         terms: dict[str, FloatArray] = {"fv": dq_, "fc": np.sign(dq_), "fo": np.ones_like(dq_),
                                         "ia": ddq_}
         if self._numpy_rows is not None and columns is not None:  # the columns placed directly
-            layout = self._numpy_rows.layout(self._inertial_index, self._term_index, columns)
+            layout = self._numpy_rows.layout(self.inertial_index, self.term_index, columns)
             return self._numpy_rows.selected_many(q_, dq_, ddq_, motions, layout, terms)
         if self._numpy_rows is not None:
             inertial = self._numpy_rows.inertial_many(q_, dq_, ddq_, motions)
@@ -398,8 +399,8 @@ class LimbRegressor:
         momentum = self.momentum(q, dq, base)
         integrand = -self.lagrangian_gradient(q, dq, base)
         sgn = np.sign(dq)
-        if "fc" in self._term_index:
-            integrand[:, np.arange(self.n_joints), self._term_index["fc"]] = sgn
+        if "fc" in self.term_index:
+            integrand[:, np.arange(self.n_joints), self.term_index["fc"]] = sgn
         half_dt = 0.5 * np.diff(t)
         k_steps = half_dt[:, None, None] * (integrand[1:] + integrand[:-1])
         y_steps = half_dt[:, None] * (tau[1:] + tau[:-1])
@@ -411,10 +412,10 @@ class LimbRegressor:
             samples = slice(int(b0) + 1, int(b1) + 1)
             k_rows[rows] = np.cumsum(k_steps[rows], axis=0) + momentum[samples] - momentum[b0]
             y_rows[rows] = np.cumsum(y_steps[rows], axis=0)
-            if "fv" in self._term_index:
-                k_rows[rows][:, diag, self._term_index["fv"]] = q[samples] - q[b0]
-            if "fo" in self._term_index:
-                k_rows[rows][:, diag, self._term_index["fo"]] = (t[samples] - t[b0])[:, None]
+            if "fv" in self.term_index:
+                k_rows[rows][:, diag, self.term_index["fv"]] = q[samples] - q[b0]
+            if "fo" in self.term_index:
+                k_rows[rows][:, diag, self.term_index["fo"]] = (t[samples] - t[b0])[:, None]
         return k_rows, y_rows
 
     # ------------------------------------------------------------------ foot kinematics

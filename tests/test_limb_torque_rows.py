@@ -60,7 +60,8 @@ def test_rows_equal_pinocchio(path: Path) -> None:
                          ids=lambda p: p.name)
 def test_selected_columns_are_the_full_rows_columns(path: Path) -> None:
     # The base rows are evaluated in their columns alone (``columns``): the same numbers as
-    # the full standard rows' columns, friction columns included, for several base motions.
+    # the full standard rows' columns, friction columns included, for several base motions;
+    # and the rows' change per unit specific force (``specific_force_rows``) likewise.
     from legid.friction import FrictionModel
     from legid.regressors import BaseMotion
 
@@ -77,3 +78,6 @@ def test_selected_columns_are_the_full_rows_columns(path: Path) -> None:
         selected = reg.inverse_dynamics_many(q, dq, ddq, bases, columns)
         for f, s in zip(full, selected, strict=True):
             assert np.array_equal(s, f[..., columns])
+        offsets = rng.normal(size=(3, 3))  # the specific-force columns too
+        assert np.array_equal(reg.specific_force_rows(q, offsets, columns),
+                              reg.specific_force_rows(q, offsets)[..., columns])
