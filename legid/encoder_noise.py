@@ -152,17 +152,19 @@ def error_rows(
     """
     n = q.shape[1]
     out = np.zeros((*W_b.shape, 2 * n))
+
+    def rows(dq_: FloatArray, ddq_: FloatArray) -> FloatArray:  # the base columns alone
+        return regressor.inverse_dynamics_many(q, dq_, ddq_, [motion], base.independent)[0]
+
     for j in range(n):
         if variance[j] <= 0:
             continue
         unit = np.zeros(n)
         unit[j] = 1.0
-        d_ddq = base.reduce(regressor.inverse_dynamics(q, dq, ddq + unit, motion)) - W_b
+        d_ddq = rows(dq, ddq + unit) - W_b
         if velocity_terms:
-            d_dq = (
-                base.reduce(regressor.inverse_dynamics(q, dq + DQ_STEP * unit, ddq, motion))
-                - base.reduce(regressor.inverse_dynamics(q, dq - DQ_STEP * unit, ddq, motion))
-            ) / (2.0 * DQ_STEP)
+            step = DQ_STEP * unit
+            d_dq = (rows(dq + step, ddq) - rows(dq - step, ddq)) / (2.0 * DQ_STEP)
         else:
             d_dq = np.zeros_like(d_ddq)
         cov = variance[j] * (gain[j] if gain.ndim == 3 else gain)
