@@ -197,18 +197,19 @@ class LimbTorqueRows(UniformForceRows):
         """:meth:`inertial` for several base motions (ω, ω̇, a_origin) at the same joint
         motion: the kinematics are computed once."""
         # Joint j's row of body i's columns is u·n + e·f, moment n and force f of body i.
-        Ri, P, Z, u, e = self._geometry(q)
-        return [self._rows(q.shape[0], Ri, P, Z, u, e, dq, ddq, *base) for base in bases]
+        R, P, Z, u, e = self._geometry(q)
+        return [self._rows(q.shape[0], R, P, Z, u, e, dq, ddq, *base) for base in bases]
 
     def inertial_rows(self, q: FloatArray, offsets: FloatArray) -> FloatArray:
         """:meth:`UniformForceRows.inertial_rows` (m, N, n, 4 n) from these kinematics: a
         uniform acceleration a gives the columns e·a of m and a × u of m c (no ω, no ω̇)."""
         n_samples, n = q.shape[0], len(self._ids)
-        Ri, _, _, u, e = self._geometry(q)
+        R, _, _, u, e = self._geometry(q)
         acc = np.asarray(offsets, dtype=np.float64) @ self._imu_rotation.T  # (m, 3) base frame
         out = np.zeros((acc.shape[0], n_samples, n, n, 4))
-        for j, a in enumerate(acc):
-            local = _transpose_times(Ri, np.broadcast_to(a[:, None, None], (3, *Ri.shape[2:])))
+        for j, a in enumerate(acc):  # a in each body's frame, then per pair
+            local = _transpose_times(R, np.broadcast_to(a[:, None, None], (3, *R.shape[2:])))
+            local = local[:, self._pair_body]
             values = np.concatenate([(e[0] * local[0] + e[1] * local[1]
                                       + e[2] * local[2])[None], cross(local, u)])  # (4, P, N)
             out[j][:, self._pair_joint, self._pair_body, :] = values.transpose(2, 1, 0)
@@ -225,21 +226,22 @@ class LimbTorqueRows(UniformForceRows):
         layout = self.layout(regressor.inertial_index, regressor.term_index, columns)
         force = layout.source < 4 * pairs  # m and m c: a uniform force loads no other column
         source, joint, column = layout.source[force], layout.joint[force], layout.column[force]
-        Ri, _, _, u, e = self._geometry(q)
+        R, _, _, u, e = self._geometry(q)
         acc = np.asarray(offsets, dtype=np.float64) @ self._imu_rotation.T  # (m, 3) base frame
         out = np.zeros((acc.shape[0], n_samples, len(self._ids), layout.width))
-        for j, a in enumerate(acc):
-            local = _transpose_times(Ri, np.broadcast_to(a[:, None, None], (3, *Ri.shape[2:])))
+        for j, a in enumerate(acc):  # a in each body's frame, then per pair
+            local = _transpose_times(R, np.broadcast_to(a[:, None, None], (3, *R.shape[2:])))
+            local = local[:, self._pair_body]
             values = np.concatenate([(e[0] * local[0] + e[1] * local[1]
                                       + e[2] * local[2])[None], cross(local, u)])  # (4, P, N)
             out[j][:, joint, column] = values.reshape(-1, n_samples)[source].T
         return out
 
     def _geometry(self, q: FloatArray) -> Geometry:
-        """Per pair (joint j, body i below it): R_i (3, 3, P, N), and u, e (3, P, N) in body
-        i's frame (u = z_j, e = z_j × (p_i − p_j) for a revolute joint j; u = 0, e = z_j for a
-        prismatic one); and the frames' (3, n, N) origins P and axes Z. Kept for the last
-        :data:`RECENT` position arrays (compared by value)."""
+        """The joints' frames: (3, 3, n, N) rotations R, (3, n, N) origins P and axes Z; per
+        pair (joint j, body i below it) u, e (3, P, N) in body i's frame (u = z_j,
+        e = z_j × (p_i − p_j) for a revolute joint j; u = 0, e = z_j for a prismatic one). Kept
+        for the last :data:`RECENT` position arrays (compared by value)."""
         for key, value in self._recent:
             if key.shape == q.shape and np.array_equal(key, q):
                 return value
@@ -250,15 +252,15 @@ class LimbTorqueRows(UniformForceRows):
         Zj = Z[:, jj]
         u = _transpose_times(Ri, np.where(revolute, Zj, 0.0))
         e = _transpose_times(Ri, np.where(revolute, cross(Zj, P[:, ii] - P[:, jj]), Zj))
-        geometry: Geometry = (Ri, P, Z, u, e)
+        geometry: Geometry = (R, P, Z, u, e)
         self._recent = [(q.copy(), geometry), *self._recent[:RECENT - 1]]
         return geometry
 
-    def _rows(self, n_samples: int, Ri: FloatArray, P: FloatArray, Z: FloatArray,
+    def _rows(self, n_samples: int, R: FloatArray, P: FloatArray, Z: FloatArray,
               u: FloatArray, e: FloatArray, dq: FloatArray, ddq: FloatArray, omega: FloatArray,
               omega_dot: FloatArray, a_origin: FloatArray) -> FloatArray:
         n = len(self._ids)
-        values = self._values(n_samples, Ri, P, Z, u, e, dq, ddq, omega, omega_dot, a_origin)
+        values = self._values(n_samples, R, P, Z, u, e, dq, ddq, omega, omega_dot, a_origin)
         out = np.zeros((n_samples, n, n, 10))
         out[:, self._pair_joint, self._pair_body, :] = values.transpose(2, 1, 0)
         return out.reshape(n_samples, n, 10 * n)
@@ -270,10 +272,10 @@ class LimbTorqueRows(UniformForceRows):
         ``layout``'s standard columns, with the (N, n) ``friction`` columns of its terms: the
         same numbers as the full rows' columns, without the full rows."""
         n_samples = q.shape[0]
-        Ri, P, Z, u, e = self._geometry(q)
+        R, P, Z, u, e = self._geometry(q)
         out = []
         for base in bases:
-            values = self._values(n_samples, Ri, P, Z, u, e, dq, ddq, *base)
+            values = self._values(n_samples, R, P, Z, u, e, dq, ddq, *base)
             rows = np.zeros((n_samples, len(self._ids), layout.width))
             rows[:, layout.joint, layout.column] = values.reshape(-1, n_samples)[layout.source].T
             for term, (joints, columns) in layout.terms.items():
@@ -290,7 +292,7 @@ class LimbTorqueRows(UniformForceRows):
                                               term_index, columns)
         return self._layouts[key]
 
-    def _values(self, n_samples: int, Ri: FloatArray, P: FloatArray, Z: FloatArray,
+    def _values(self, n_samples: int, R: FloatArray, P: FloatArray, Z: FloatArray,
                 u: FloatArray, e: FloatArray, dq: FloatArray, ddq: FloatArray,
                 omega: FloatArray, omega_dot: FloatArray, a_origin: FloatArray) -> FloatArray:
         """(10, P, N) each pair's (joint j, body i) row in body i's 10 inertial columns."""
@@ -317,10 +319,10 @@ class LimbTorqueRows(UniformForceRows):
             w_all.append(w)
             dw_all.append(dw)
             acc_all.append(acc)
-        ii = self._pair_body
-        w = _transpose_times(Ri, np.stack(w_all, axis=1)[:, ii])  # body i's frame
-        dw = _transpose_times(Ri, np.stack(dw_all, axis=1)[:, ii])
-        acc = _transpose_times(Ri, np.stack(acc_all, axis=1)[:, ii])
+        ii = self._pair_body  # each body's motion in its frame, then per pair
+        w = _transpose_times(R, np.stack(w_all, axis=1))[:, ii]
+        dw = _transpose_times(R, np.stack(dw_all, axis=1))[:, ii]
+        acc = _transpose_times(R, np.stack(acc_all, axis=1))[:, ii]
         return np.concatenate([
             (e[0] * acc[0] + e[1] * acc[1] + e[2] * acc[2])[None],
             cross(e, dw) + cross(w, cross(w, e)) + cross(acc, u),
