@@ -33,7 +33,7 @@ from legid.identification.common import (
     weak_warnings,
     with_fallback_warning,
 )
-from legid.identification.linear import RANK_RTOL, LstsqSolution, solve_lstsq
+from legid.identification.linear import RANK_RTOL, LstsqSolution, lstsq_estimate, solve_lstsq
 from legid.identification.result import MethodResult
 
 FloatArray = NDArray[np.float64]
@@ -173,10 +173,10 @@ def solve_direct(
     def estimator(f: FloatArray, error_gram: FloatArray | None = None) -> FloatArray:
         if error_gram is not None:
             try:
-                return solve_lstsq(*corrected_system(f, error_gram, weights), rank=rank).x
+                return lstsq_estimate(*corrected_system(f, error_gram, weights), rank=rank)
             except np.linalg.LinAlgError:
                 fallbacks[0] += 1  # this replicate's corrected Gram is not definite
-        return solve_lstsq(*stacked_system(f, weights), rank=rank).x
+        return lstsq_estimate(*stacked_system(f, weights), rank=rank)
 
     columns = list(range(p))
     warnings += weak_warnings(labels, columns, solution.weak_directions, method)

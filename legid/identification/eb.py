@@ -46,7 +46,7 @@ from legid.identification.common import (
     weak_warnings,
     with_fallback_warning,
 )
-from legid.identification.linear import RANK_RTOL, solve_lstsq
+from legid.identification.linear import RANK_RTOL, lstsq_estimate, solve_lstsq
 from legid.identification.result import MethodResult
 
 FloatArray = NDArray[np.float64]
@@ -103,7 +103,7 @@ def _corrected_step(
     d = np.sqrt(np.clip(np.diag(G), 0.0, None))
     d = np.where(d > 0, d, 1.0)
     A = np.linalg.cholesky(G / np.outer(d, d)).T * d[None, :]
-    return solve_lstsq(A, np.linalg.solve(A.T, rhs), rank=step.rank).x
+    return lstsq_estimate(A, np.linalg.solve(A.T, rhs), rank=step.rank)
 
 
 class _Fallbacks:
@@ -129,7 +129,7 @@ def _replay(factors: FloatArray, plan: Sequence[_Step], p: int,
                 if fallbacks is not None:
                     fallbacks.count += 1
         A, b = _step_system(factors[step.joint], step, x)
-        x[list(step.unknown)] = solve_lstsq(A, b, rank=step.rank).x
+        x[list(step.unknown)] = lstsq_estimate(A, b, rank=step.rank)
     return x
 
 

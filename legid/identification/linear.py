@@ -60,6 +60,18 @@ def condition_number(A: FloatArray) -> float:
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
 
+def lstsq_estimate(A: FloatArray, b: FloatArray, *, rank: int) -> FloatArray:
+    """``solve_lstsq(A, b, rank=rank).x`` alone, computed the same way (the same numbers),
+    without the condition numbers and the weak directions: for the jackknife's replicates."""
+    m, p = A.shape
+    norms = np.linalg.norm(A, axis=0)
+    scale = np.where(norms > 0, norms, 1.0)
+    U, s, Vt = np.linalg.svd(A / scale, full_matrices=m < p)
+    Vr = Vt[:rank].T / scale[:, None]
+    x: FloatArray = ((Vr / s[:rank]) @ U[:, :rank].T) @ b
+    return x
+
+
 def solve_lstsq(
     A: FloatArray, b: FloatArray, *, rank: int | None = None, rank_rtol: float = RANK_RTOL
 ) -> LstsqSolution:
