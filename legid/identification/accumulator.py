@@ -236,7 +236,7 @@ class LimbAccumulator:
             return
         if start:  # top up the open batch
             self._current = _triangular_transposed(
-                np.concatenate([np.swapaxes(self._current, 1, 2), head], axis=2))
+                np.concatenate([np.swapaxes(self._current, 1, 2), head], axis=2), scratch=True)
             self._current_error = self._current_error + gram(0, start)
             self._current_rows += start
             if self._current_rows == size:
@@ -246,11 +246,11 @@ class LimbAccumulator:
                 self._current_error = np.zeros((n, p, p))
                 self._current_rows = 0
         if full:  # whole batches, each factored where it lies
-            self._blocks.extend(_triangular_transposed(batches))
+            self._blocks.extend(_triangular_transposed(batches, scratch=True))
             for b in range(full):
                 self._error_blocks.append(gram(start + b * size, start + (b + 1) * size))
         if stop < N:  # the open batch is empty here
-            self._current = _triangular_transposed(tail)
+            self._current = _triangular_transposed(tail, scratch=True)
             self._current_error = gram(stop, N)
             self._current_rows = N - stop
         self._n_samples += N

@@ -12,29 +12,27 @@ FloatArray = NDArray[np.float64]
 
 def triangular(stacked: FloatArray) -> FloatArray:
     """Batched R factor of ``stacked`` (..., m, k), padded with zero rows to (..., k, k)."""
-    k = stacked.shape[-1]
-    r: FloatArray = np.asarray(np.linalg.qr(stacked, mode="r"))
-    if r.shape[-2] < k:
-        pad = np.zeros((*r.shape[:-2], k - r.shape[-2], k))
-        r = np.concatenate([r, pad], axis=-2)
-    return np.ascontiguousarray(r)
+    return triangular_transposed(np.swapaxes(stacked, -1, -2))
 
 
-def triangular_transposed(columns: FloatArray) -> FloatArray:
-    """:func:`triangular` of matrices stored transposed: ``columns`` (..., k, m) C-contiguous
-    holds each (m, k) matrix column by column, as LAPACK reads it, so ``dgeqrf`` factors it
-    in place without the copy ``np.linalg.qr`` makes of row-major matrices (the same LAPACK
-    call on the same numbers: the same factor, bit for bit). Returns (..., k, k)."""
+def triangular_transposed(columns: FloatArray, *, scratch: bool = False) -> FloatArray:
+    """:func:`triangular` of matrices stored transposed: ``columns`` (..., k, m) holds each
+    (m, k) matrix column by column, as LAPACK reads it, so ``dgeqrf`` factors it in place
+    without the copy ``np.linalg.qr`` makes of row-major matrices (the same LAPACK call on the
+    same numbers: the same factor, bit for bit). ``scratch``: ``columns`` (C-contiguous) may
+    be overwritten, no copy. Returns (..., k, k)."""
     *lead, k, m = columns.shape
-    flat = np.ascontiguousarray(columns).reshape(-1, k, m)
+    in_place = scratch and columns.flags.c_contiguous
+    flat = (columns if in_place else np.array(columns, order="C")).reshape(-1, k, m)
     out = np.zeros((flat.shape[0], k, k))
     if m == 0:
         return out.reshape(*lead, k, k)
     lwork = max(1, int(dgeqrf_lwork(m, k)[0]))
     top = min(m, k)
     for i, matrix in enumerate(flat):
-        factored = dgeqrf(matrix.T, lwork=lwork, overwrite_a=1)[0]
-        out[i, :top] = np.triu(factored[:top])
+        out[i, :top] = dgeqrf(matrix.T, lwork=lwork, overwrite_a=1)[0][:top]
+    below = np.tril_indices(top, -1, k)  # the reflectors dgeqrf leaves there: what triu clears
+    out[:, below[0], below[1]] = 0.0
     return out.reshape(*lead, k, k)
 
 
@@ -48,7 +46,8 @@ CHOLESKY_QR_MAX_CONDITION = 1e6
 def merge_factors(factors: FloatArray) -> FloatArray:
     """Combine triangular factors (B, n, k, k) of consecutive row sets into one (n, k, k)."""
     n, k = factors.shape[1], factors.shape[-1]
-    return triangular_transposed(np.transpose(factors, (1, 3, 0, 2)).reshape(n, k, -1))
+    return triangular_transposed(np.transpose(factors, (1, 3, 0, 2)).reshape(n, k, -1),
+                                 scratch=True)
 
 
 def updated_factor(factor: FloatArray, rows: FloatArray, gram: FloatArray,
