@@ -69,6 +69,21 @@ def step_terms(
     start .. stop − 1, the windows' boundaries within it (W + 1,), dt_k·H_k (L, n, p) for each
     of ``bases`` (versions of the body's motion, the joints' the same) and dt_k·τ_k (L, n)).
     Other arguments as :func:`rows` (``columns``: H of these standard columns only)."""
+    for k, bounds, dt, ddq_fwd, steps in step_inputs(t, q, dq, bases, window_s=window_s,
+                                                     chunk=chunk):
+        rows = regressor.inverse_dynamics_many(q[k], dq[k], ddq_fwd, steps, columns)
+        yield k, bounds, [dt[:, None, None] * H for H in rows], dt[:, None] * tau[k]
+
+
+#: One window group's inputs (:func:`step_inputs`).
+StepInputs = tuple[slice, NDArray[np.intp], FloatArray, FloatArray, list[BaseMotion]]
+
+
+def step_inputs(t: FloatArray, q: FloatArray, dq: FloatArray, bases: list[BaseMotion], *,
+                window_s: float, chunk: int) -> Iterator[StepInputs]:
+    """What :func:`step_terms` evaluates, per chunk of whole windows: (the terms' samples
+    start .. stop − 1, the windows' boundaries within them, dt_k (L,), Δq̇_k / dt_k (L, n), and
+    for each of ``bases`` the step's motion)."""
     bounds = window_boundaries(t, window_s)
     for w, last in window_groups(bounds, chunk):
         start, stop = int(bounds[w]), int(bounds[last])
@@ -80,9 +95,72 @@ def step_terms(
             omega = base.angular_velocity[start:stop + 1]
             steps.append(BaseMotion(omega[:-1], np.diff(omega, axis=0) / dt[:, None],
                                     base.specific_force[k]))
-        rows = regressor.inverse_dynamics_many(q[k], dq[k], ddq_fwd, steps, columns)
-        yield (k, bounds[w:last + 1] - start, [dt[:, None, None] * H for H in rows],
-               dt[:, None] * tau[k])
+        yield k, bounds[w:last + 1] - start, dt, ddq_fwd, steps
+
+
+#: One span's inputs to :func:`batched_step_terms`: (N,) times, (N, n) q, q̇, τ, the motions.
+SpanInputs = tuple[FloatArray, FloatArray, FloatArray, FloatArray, list[BaseMotion]]
+
+
+def batched_step_terms(
+    regressor: LimbRegressor,
+    spans: list[SpanInputs],
+    *,
+    window_s: float,
+    chunk: int,
+    columns: NDArray[np.intp] | None,
+    offsets: FloatArray,
+    force_columns: NDArray[np.intp] | None,
+) -> Iterator[tuple[int, slice, NDArray[np.intp], list[FloatArray], FloatArray,
+                    FloatArray | None]]:
+    """:func:`step_terms` of several spans, and the changes :func:`specific_force_offsets`
+    (left-point rule) gives for the (m, 3) ``offsets``, with the rows of consecutive window
+    groups evaluated together, about ``chunk`` samples per evaluation (a log's short runs of
+    moving samples would each be a small evaluation; the numbers are the same).
+
+    Yields per window group, in order: (span index, terms' samples, windows' boundaries,
+    dt_k·H_k per base, dt_k·τ_k, the (m, L, n, s) windowed specific-force changes or None).
+    """
+    batch: list[tuple[int, StepInputs]] = []
+    size = 0
+    groups = ((i, g) for i, (t, q, dq, _, bases) in enumerate(spans)
+              for g in step_inputs(t, q, dq, bases, window_s=window_s, chunk=chunk))
+    for i, group in itertools.chain(groups, [(-1, None)]):
+        if group is not None:
+            batch.append((i, group))
+            size += group[0].stop - group[0].start
+        if batch and (group is None or size >= chunk):
+            yield from _evaluated(regressor, spans, batch, columns, offsets, force_columns)
+            batch, size = [], 0
+
+
+def _evaluated(regressor: LimbRegressor, spans: list[SpanInputs],
+               batch: list[tuple[int, StepInputs]], columns: NDArray[np.intp] | None,
+               offsets: FloatArray, force_columns: NDArray[np.intp] | None
+               ) -> Iterator[tuple[int, slice, NDArray[np.intp], list[FloatArray], FloatArray,
+                                   FloatArray | None]]:
+    """The window groups of ``batch`` evaluated in one call, split back."""
+    q = np.concatenate([spans[i][1][g[0]] for i, g in batch])
+    dq = np.concatenate([spans[i][2][g[0]] for i, g in batch])
+    ddq = np.concatenate([g[3] for _, g in batch])
+    steps = [BaseMotion(*(np.concatenate([getattr(g[4][j], name) for _, g in batch])
+                          for name in ("angular_velocity", "angular_acceleration",
+                                       "specific_force")))
+             for j in range(len(batch[0][1][4]))]
+    rows = regressor.inverse_dynamics_many(q, dq, ddq, steps, columns)
+    G = regressor.specific_force_rows(q, offsets, force_columns) if len(offsets) else None
+    at = 0
+    for i, (k, bounds, dt, _, _) in batch:
+        part = slice(at, at + k.stop - k.start)
+        at = part.stop
+        changes = None
+        if G is not None:
+            terms = dt[None, :, None, None] * G[:, part]
+            changes = np.empty_like(terms)
+            for b0, b1 in itertools.pairwise(bounds):
+                changes[:, int(b0):int(b1)] = np.cumsum(terms[:, int(b0):int(b1)], axis=1)
+        yield (i, k, bounds, [dt[:, None, None] * H[part] for H in rows],
+               dt[:, None] * spans[i][3][k], changes)
 
 
 def windowed_sums(terms: FloatArray, bounds: NDArray[np.intp]) -> FloatArray:

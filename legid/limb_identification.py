@@ -165,8 +165,7 @@ class LimbIdentifier:
             window_s = setup.options.window_s or DEFAULT_WINDOW_S
             self.shifted.prepare(block, kept, moving, spans, window_s)
             self._add_inverse_dynamics(block, moving, g0, ident_end)
-            for span in spans:
-                self.shifted.integrate(block, span, free_moving[span], window_s)
+            self.shifted.integrate_spans(block, spans, free_moving, window_s)
         if g1 >= setup.n_identification and self.results is None and not self.deferred:
             self.results = self._solve()
         if g1 > setup.n_identification:

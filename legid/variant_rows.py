@@ -31,7 +31,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from legid.accel_bias import WideColumns
 from legid.blocks import Block
-from legid.discrete_momentum import specific_force_offsets, step_terms, windowed_sums
+from legid.discrete_momentum import (
+    SpanInputs,
+    batched_step_terms,
+    specific_force_offsets,
+    step_terms,
+    windowed_sums,
+)
 from legid.identification import LimbAccumulator, MethodResult
 from legid.imu_bias import ImuBiasShift
 from legid.limb_dynamics import LimbDynamics
@@ -175,6 +181,41 @@ class ShiftedRows:
             for variant, H in zip(self.gyro, rows, strict=True):
                 variant.accumulators["inverse_dynamics"].add(
                     self._widen(dynamics.base.reduce(H), G_here), tau[here], mask=mask[here])
+
+    def integrate_spans(self, block: Block, spans: list[slice], moving: BoolArray,
+                        window_s: float) -> None:
+        """:meth:`integrate` of every span in order (``moving`` (L, n) of the whole block);
+        with backward-difference velocities and nothing deferred to them, the rows of
+        consecutive spans' window groups evaluated together (``batched_step_terms``)."""
+        if self.share or not self.backward_velocity:
+            for span in spans:
+                self.integrate(block, span, moving[span], window_s)
+            return
+        dynamics, regressor = self.dynamics, self.dynamics.regressor
+        evaluated = [self.nominal, *self.gyro]
+        inputs: list[SpanInputs] = []
+        valid: list[BoolArray] = []
+        for span in spans:
+            q, dq, _, tau = dynamics.joint_signals(block.signals, span)
+            t_s = block.signals.t_s[span]
+            motion = dynamics.motion.motion(block.signals, span)
+            inputs.append((*regressor.integration_inputs(t_s, q, dq, tau, motion),
+                           [v.shifted(motion) for v in evaluated]))
+            valid.append(window_rows(moving[span], window_boundaries(t_s, window_s)))
+        for i, k, bounds, terms, torques, dK in batched_step_terms(
+                regressor, inputs, window_s=window_s, chunk=CHUNK_SAMPLES,
+                columns=dynamics.base.independent, offsets=self.offsets,
+                force_columns=self._force_columns):
+            mask = valid[i][k]
+            some = mask.any(axis=1)
+            Y = windowed_sums(torques, bounds)
+            K = [windowed_sums(T, bounds) for T in terms]
+            for variant, K_rows in zip(evaluated, K, strict=True):
+                if some.any():
+                    variant.accumulators["acceleration_free"].add(
+                        self._widen(K_rows[some], None if dK is None else dK[:, some]),
+                        Y[some], mask=mask[some])
+            self._add_offsets(dK, K[0], Y, mask)
 
     def integrate(self, block: Block, span: slice, moving: BoolArray, window_s: float) -> None:
         """Every variant's acceleration-free rows of ``span`` (local samples; joint s's rows

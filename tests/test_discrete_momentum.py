@@ -50,3 +50,45 @@ def test_discrete_momentum_equals_summed_inverse_dynamics_rows() -> None:
     ddq = np.diff(dq, axis=0) / 1e-3
     W = regressor.inverse_dynamics(q[:-1], dq[:-1], ddq, base.take(slice(0, q.shape[0] - 1)))
     np.testing.assert_allclose(K, 1e-3 * np.cumsum(W, axis=0), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("robot", ["paper16", "go1"])
+def test_spans_evaluated_together_give_each_spans_terms(robot: str) -> None:
+    # ``batched_step_terms`` evaluates the window groups of several runs of moving samples in
+    # one call: each group's terms and specific-force changes are those of ``step_terms`` and
+    # ``specific_force_offsets`` on its own span, number for number.
+    from legid.discrete_momentum import batched_step_terms, specific_force_offsets, step_terms
+    from tests.robot_files import GO1, robot_file
+
+    if robot == "paper16":
+        model = RobotModel.from_urdf(simulate(ScenarioConfig(duration_s=0.05)).urdf,
+                                     imu_link="imu")
+    else:
+        model = RobotModel.from_urdf_file(robot_file(GO1))
+    limb = model.limbs[0].name
+    regressor = LimbRegressor(model, limb)
+    rng = np.random.default_rng(8)
+    n, offsets = regressor.n_joints, np.eye(3)
+    spans = []
+    for length in (37, 900, 5000, 260, 3):  # runs of moving samples, short and long
+        t = np.cumsum(rng.uniform(0.9e-3, 1.1e-3, size=length))
+        q, dq, tau = rng.normal(size=(3, length, n))
+        bases = [BaseMotion(*rng.normal(size=(3, length, 3))) for _ in range(2)]
+        spans.append((t, q, dq, tau, bases))
+    columns = np.arange(0, regressor.n_parameters, 2)
+    got = list(batched_step_terms(regressor, spans, window_s=0.25, chunk=4096,
+                                  columns=columns, offsets=offsets, force_columns=columns))
+    expected = []
+    for i, (t, q, dq, tau, bases) in enumerate(spans):
+        changes = specific_force_offsets(regressor, t, q, offsets, window_s=0.25, chunk=4096,
+                                         trapezoid=False, columns=columns)
+        for (k, bounds, terms, torques), (_, dK) in zip(
+                step_terms(regressor, t, q, dq, tau, bases, window_s=0.25, chunk=4096,
+                           columns=columns), changes, strict=True):
+            expected.append((i, k, bounds, terms, torques, dK))
+    assert len(got) == len(expected) > len(spans)
+    for g, e in zip(got, expected, strict=True):
+        assert g[:2] == e[:2] and np.array_equal(g[2], e[2])
+        for a, b in zip(g[3], e[3], strict=True):
+            assert np.array_equal(a, b)
+        assert np.array_equal(g[4], e[4]) and np.array_equal(g[5], e[5])
