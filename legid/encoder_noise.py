@@ -156,12 +156,25 @@ def error_rows(
     def rows(dq_: FloatArray, ddq_: FloatArray) -> FloatArray:  # the base columns alone
         return regressor.inverse_dynamics_many(q, dq_, ddq_, [motion], base.independent)[0]
 
-    for j in range(n):
-        if variance[j] <= 0:
-            continue
+    # The rows with q̈ + e_j for every joint j at once: the samples repeated once per joint,
+    # one evaluation (the same numbers as one per joint).
+    active = [j for j in range(n) if variance[j] > 0]
+    copies = len(active)
+    if not copies:
+        return out
+
+    def tiled(x: FloatArray) -> FloatArray:
+        return np.tile(x, (copies, 1))
+
+    shifted = regressor.inverse_dynamics_many(
+        tiled(q), tiled(dq), (ddq[None] + np.eye(n)[active][:, None, :]).reshape(-1, n),
+        [BaseMotion(tiled(motion.angular_velocity), tiled(motion.angular_acceleration),
+                    tiled(motion.specific_force))], base.independent)[0]
+    shifted = shifted.reshape(copies, *W_b.shape)
+    for a, j in enumerate(active):
         unit = np.zeros(n)
         unit[j] = 1.0
-        d_ddq = rows(dq, ddq + unit) - W_b
+        d_ddq = shifted[a] - W_b
         if velocity_terms:
             step = DQ_STEP * unit
             d_dq = (rows(dq + step, ddq) - rows(dq - step, ddq)) / (2.0 * DQ_STEP)
