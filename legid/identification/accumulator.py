@@ -385,7 +385,7 @@ class LimbAccumulator:
         out = LimbAccumulator(self.n_joints, m, batches=self._batched)
         out.__dict__.update(self.__dict__)
         out.n_params = m
-        out._blocks = [factor(b) for b in self._blocks]
+        out._blocks = list(factor(np.stack(self._blocks))) if self._blocks else []
         out._current = factor(self._current)
         out._error_blocks = [gram(d) for d in self._error_blocks]
         out._current_error = gram(self._current_error)

@@ -3,6 +3,8 @@ update of a factor by new rows (``legid.identification.accumulator``'s building 
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dgeqrf, dgeqrf_lwork, dpotrf, dtrcon, dtrtri
@@ -13,6 +15,12 @@ FloatArray = NDArray[np.float64]
 def triangular(stacked: FloatArray) -> FloatArray:
     """Batched R factor of ``stacked`` (..., m, k), padded with zero rows to (..., k, k)."""
     return triangular_transposed(np.swapaxes(stacked, -1, -2))
+
+
+@functools.lru_cache(maxsize=256)
+def _lwork(m: int, k: int) -> int:
+    """dgeqrf's optimal workspace for an (m, k) matrix (the query ``np.linalg.qr`` makes)."""
+    return max(1, int(dgeqrf_lwork(m, k)[0]))
 
 
 def triangular_transposed(columns: FloatArray, *, scratch: bool = False) -> FloatArray:
@@ -27,7 +35,7 @@ def triangular_transposed(columns: FloatArray, *, scratch: bool = False) -> Floa
     out = np.zeros((flat.shape[0], k, k))
     if m == 0:
         return out.reshape(*lead, k, k)
-    lwork = max(1, int(dgeqrf_lwork(m, k)[0]))
+    lwork = _lwork(m, k)
     top = min(m, k)
     for i, matrix in enumerate(flat):
         out[i, :top] = dgeqrf(matrix.T, lwork=lwork, overwrite_a=1)[0][:top]
