@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from legid.errors import IdentificationError
-from legid.identification.factors import merge_factors
+from legid.identification.factors import merge_factors, merge_pairs
 from legid.identification.factors import triangular as _triangular
 from legid.identification.factors import triangular_transposed as _triangular_transposed
 from legid.identification.factors import updated_factor as _updated_factor
@@ -301,9 +301,7 @@ class LimbAccumulator:
             self._current = merge_factors(np.stack([last, self._current]))
             self._current_error = self._error_blocks.pop() + self._current_error
             self._current_rows += self._block_rows
-        self._blocks = [
-            merge_factors(np.stack(self._blocks[i : i + 2])) for i in range(0, len(self._blocks), 2)
-        ]
+        self._blocks = list(merge_pairs(np.stack(self._blocks))) if self._blocks else []
         self._error_blocks = [
             self._error_blocks[i] + self._error_blocks[i + 1]
             for i in range(0, len(self._error_blocks), 2)

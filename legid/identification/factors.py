@@ -51,6 +51,14 @@ def triangular_transposed(columns: FloatArray, *, scratch: bool = False) -> Floa
 CHOLESKY_QR_MAX_CONDITION = 1e6
 
 
+def merge_pairs(factors: FloatArray) -> FloatArray:
+    """:func:`merge_factors` of each pair of ``factors`` (2P, n, k, k): (P, n, k, k), in one
+    call (the same factors as pair by pair)."""
+    pairs, n, k = factors.shape[0] // 2, factors.shape[1], factors.shape[-1]
+    stacked = np.transpose(factors.reshape(pairs, 2, n, k, k), (0, 2, 4, 1, 3))
+    return triangular_transposed(stacked.reshape(pairs, n, k, 2 * k), scratch=True)
+
+
 def merge_factors(factors: FloatArray) -> FloatArray:
     """Combine triangular factors (B, n, k, k) of consecutive row sets into one (n, k, k)."""
     n, k = factors.shape[1], factors.shape[-1]
@@ -96,5 +104,5 @@ def updated_factor(factor: FloatArray, rows: FloatArray, gram: FloatArray,
     return out
 
 
-__all__ = ["CHOLESKY_QR_MAX_CONDITION", "merge_factors", "triangular", "triangular_transposed",
-           "updated_factor"]
+__all__ = ["CHOLESKY_QR_MAX_CONDITION", "merge_factors", "merge_pairs", "triangular",
+           "triangular_transposed", "updated_factor"]
