@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from legid.identification import LimbAccumulator
-from legid.identification.factors import merge_factors, triangular_transposed
+from legid.identification.factors import merge_factors, merge_pairs, triangular_transposed
 
 N_JOINTS, N_PARAMS, BATCH = 3, 9, 64
 
@@ -51,6 +51,7 @@ def test_transposed_factors_and_merges_equal_numpy_qr() -> None:
     rng = np.random.default_rng(5)
     for m, k in [(200, 7), (7, 7), (3, 7)]:  # tall, square, fewer rows than columns
         A = rng.normal(size=(2, m, k))
+        A[1, :, [0, 4]] = 0.0  # columns without a term (a body outside a joint's subtree)
         got = triangular_transposed(np.ascontiguousarray(np.swapaxes(A, 1, 2)))
         for a, r in zip(A, got, strict=True):
             expected = np.zeros((k, k))
@@ -61,3 +62,8 @@ def test_transposed_factors_and_merges_equal_numpy_qr() -> None:
     for s in range(2):
         expected = np.linalg.qr(np.concatenate(list(parts[:, s])), mode="r")
         assert np.allclose(_signed(merged[s]), _signed(expected), rtol=0, atol=1e-12)
+    pairs = merge_pairs(np.concatenate([parts[:2], parts[1:]]))  # (0, 1) and (1, 2)
+    for pair, (a, b) in zip(pairs, [(0, 1), (1, 2)], strict=True):
+        for s in range(2):
+            expected = np.linalg.qr(np.concatenate([parts[a, s], parts[b, s]]), mode="r")
+            assert np.allclose(_signed(pair[s]), _signed(expected), rtol=0, atol=1e-12)
