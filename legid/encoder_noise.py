@@ -175,16 +175,16 @@ def error_rows(
         unit = np.zeros(n)
         unit[j] = 1.0
         d_ddq = shifted[a] - W_b
-        if velocity_terms:
-            step = DQ_STEP * unit
-            d_dq = (rows(dq + step, ddq) - rows(dq - step, ddq)) / (2.0 * DQ_STEP)
-        else:
-            d_dq = np.zeros_like(d_ddq)
         cov = variance[j] * (gain[j] if gain.ndim == 3 else gain)
         # A factor L with L Lᵀ = cov; eigh keeps a singular gain (q̇ from a separate sensor) valid.
         w, V = np.linalg.eigh(cov)
         L = V * np.sqrt(np.clip(w, 0.0, None))
-        out[..., 2 * j : 2 * j + 2] = np.stack([d_dq, d_ddq], axis=-1) @ L
+        if velocity_terms:
+            step = DQ_STEP * unit
+            d_dq = (rows(dq + step, ddq) - rows(dq - step, ddq)) / (2.0 * DQ_STEP)
+            out[..., 2 * j : 2 * j + 2] = np.stack([d_dq, d_ddq], axis=-1) @ L
+        else:  # [0, d] @ L = d · L[1]
+            out[..., 2 * j : 2 * j + 2] = d_ddq[..., None] * L[1]
     return out
 
 
