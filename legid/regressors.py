@@ -162,7 +162,9 @@ class LimbRegressor:
         the base origin [m/s²]. ω and ω̇ are zero when ``rotation`` is False."""
         rot = self._imu_rotation
         f = base.specific_force @ rot.T
-        if not self.rotation:
+        # A still body (ω = ω̇ = 0, ``legid.still_body``): the lever-arm terms are zero.
+        still = not (base.angular_velocity.any() or base.angular_acceleration.any())
+        if not self.rotation or still:
             zeros = np.zeros_like(f)
             return zeros, zeros.copy(), f
         w = base.angular_velocity @ rot.T
@@ -367,18 +369,10 @@ class LimbRegressor:
             )
             yield slice(int(bounds[w]), int(bounds[last])), k_rows, y_rows
 
-    def iter_discrete_momentum(
-        self,
-        t_s: ArrayLike,
-        q: ArrayLike,
-        dq: ArrayLike,
-        tau: ArrayLike,
-        base: BaseMotion,
-        *,
-        window_s: float,
-        chunk: int = DEFAULT_CHUNK,
-        columns: NDArray[np.intp] | None = None,
-    ) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
+    def iter_discrete_momentum(self, t_s: ArrayLike, q: ArrayLike, dq: ArrayLike, tau: ArrayLike,
+                               base: BaseMotion, *, window_s: float, chunk: int = DEFAULT_CHUNK,
+                               columns: NDArray[np.intp] | None = None
+                               ) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
         """The acceleration-free form for backward-difference velocities, as
         :meth:`iter_acceleration_free` yields: see :func:`legid.discrete_momentum.rows`."""
         from legid.discrete_momentum import rows
