@@ -142,7 +142,7 @@ class ShiftedRows:
         if self.wide is None or not any(np.any(b) for b in used.values()):
             return {}
         G, force = self.force_rows(block, idx), self.wide.force
-        return {name: np.einsum("k,knsp,p->ns", b, G, results[name].fitted_parameters[force])
+        return {name: np.tensordot(b, G, axes=1) @ results[name].fitted_parameters[force]
                 for name, b in used.items() if np.any(b)}
 
     def _widen(self, W: FloatArray, G: FloatArray | None) -> FloatArray:
