@@ -23,6 +23,13 @@ def _lwork(m: int, k: int) -> int:
     return max(1, int(dgeqrf_lwork(m, k)[0]))
 
 
+@functools.lru_cache(maxsize=256)
+def _below_diagonal(m: int, k: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The indices of an (m, k) matrix's entries below its diagonal."""
+    rows, cols = np.tril_indices(m, -1, k)
+    return rows, cols
+
+
 def triangular_transposed(columns: FloatArray, *, scratch: bool = False) -> FloatArray:
     """:func:`triangular` of matrices stored transposed: ``columns`` (..., k, m) holds each
     (m, k) matrix column by column, as LAPACK reads it, so ``dgeqrf`` factors it in place
@@ -39,8 +46,8 @@ def triangular_transposed(columns: FloatArray, *, scratch: bool = False) -> Floa
     top = min(m, k)
     for i, matrix in enumerate(flat):
         out[i, :top] = dgeqrf(matrix.T, lwork=lwork, overwrite_a=1)[0][:top]
-    below = np.tril_indices(top, -1, k)  # the reflectors dgeqrf leaves there: what triu clears
-    out[:, below[0], below[1]] = 0.0
+    rows, cols = _below_diagonal(top, k)  # the reflectors dgeqrf leaves: what triu clears
+    out[:, rows, cols] = 0.0
     return out.reshape(*lead, k, k)
 
 
