@@ -152,24 +152,39 @@ def error_rows(
     """
     n = q.shape[1]
     out = np.zeros((*W_b.shape, 2 * n))
-    for j in range(n):
-        if variance[j] <= 0:
-            continue
+
+    def rows(dq_: FloatArray, ddq_: FloatArray) -> FloatArray:  # the base columns alone
+        return regressor.inverse_dynamics_many(q, dq_, ddq_, [motion], base.independent)[0]
+
+    # The rows with q̈ + e_j for every joint j at once: the samples repeated once per joint,
+    # one evaluation (the same numbers as one per joint).
+    active = [j for j in range(n) if variance[j] > 0]
+    copies = len(active)
+    if not copies:
+        return out
+
+    def tiled(x: FloatArray) -> FloatArray:
+        return np.tile(x, (copies, 1))
+
+    shifted = regressor.inverse_dynamics_many(
+        tiled(q), tiled(dq), (ddq[None] + np.eye(n)[active][:, None, :]).reshape(-1, n),
+        [BaseMotion(tiled(motion.angular_velocity), tiled(motion.angular_acceleration),
+                    tiled(motion.specific_force))], base.independent)[0]
+    shifted = shifted.reshape(copies, *W_b.shape)
+    for a, j in enumerate(active):
         unit = np.zeros(n)
         unit[j] = 1.0
-        d_ddq = base.reduce(regressor.inverse_dynamics(q, dq, ddq + unit, motion)) - W_b
-        if velocity_terms:
-            d_dq = (
-                base.reduce(regressor.inverse_dynamics(q, dq + DQ_STEP * unit, ddq, motion))
-                - base.reduce(regressor.inverse_dynamics(q, dq - DQ_STEP * unit, ddq, motion))
-            ) / (2.0 * DQ_STEP)
-        else:
-            d_dq = np.zeros_like(d_ddq)
+        d_ddq = shifted[a] - W_b
         cov = variance[j] * (gain[j] if gain.ndim == 3 else gain)
         # A factor L with L Lᵀ = cov; eigh keeps a singular gain (q̇ from a separate sensor) valid.
         w, V = np.linalg.eigh(cov)
         L = V * np.sqrt(np.clip(w, 0.0, None))
-        out[..., 2 * j : 2 * j + 2] = np.stack([d_dq, d_ddq], axis=-1) @ L
+        if velocity_terms:
+            step = DQ_STEP * unit
+            d_dq = (rows(dq + step, ddq) - rows(dq - step, ddq)) / (2.0 * DQ_STEP)
+            out[..., 2 * j : 2 * j + 2] = np.stack([d_dq, d_ddq], axis=-1) @ L
+        else:  # [0, d] @ L = d · L[1]
+            out[..., 2 * j : 2 * j + 2] = d_ddq[..., None] * L[1]
     return out
 
 

@@ -138,6 +138,8 @@ class LimbIdentifier:
         """Add the block's core (blocks in order, each core starting at a multiple of
         :data:`CHUNK_SAMPLES`)."""
         setup = self.setup
+        if self.awaiting:
+            raise RuntimeError(f"limb {self.limb.name}: fed a block before decide()")
         g0, g1 = block.global_core
         if g0 % CHUNK_SAMPLES:
             raise IdentificationError(
@@ -155,10 +157,7 @@ class LimbIdentifier:
             window_s = setup.options.window_s or DEFAULT_WINDOW_S
             self.shifted.prepare(block, kept, moving, spans, window_s)
             self._add_inverse_dynamics(block, moving, g0, ident_end)
-            for span in spans:
-                self.shifted.integrate(block, span, free_moving[span], window_s)
-        if self.awaiting:
-            raise RuntimeError(f"limb {self.limb.name}: fed a block before decide()")
+            self.shifted.integrate_spans(block, spans, free_moving, window_s)
         if g1 >= setup.n_identification and self.results is None and not self.deferred:
             self.results = self._solve()
             if self.awaits_mode:  # the held-out rows wait for the limbs' b̂ compared

@@ -23,15 +23,21 @@ rows arrive in does not matter; the measured rows keep theirs.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from legid.accel_bias import WideColumns
 from legid.blocks import Block
-from legid.discrete_momentum import specific_force_offsets, step_terms, windowed_sums
+from legid.discrete_momentum import (
+    SpanInputs,
+    batched_step_terms,
+    specific_force_offsets,
+    step_terms,
+    windowed_sums,
+)
 from legid.identification import LimbAccumulator, MethodResult
 from legid.imu_bias import ImuBiasShift
 from legid.limb_dynamics import LimbDynamics
@@ -59,6 +65,10 @@ class Variant:
 
     def shifted(self, motion: BaseMotion) -> BaseMotion:
         return motion if self.shift is None else self.shift.apply(motion)
+
+
+def _identity(rows: ArrayLike) -> FloatArray:
+    return np.asarray(rows, dtype=np.float64)
 
 
 class ShiftedRows:
@@ -132,7 +142,7 @@ class ShiftedRows:
         if self.wide is None or not any(np.any(b) for b in used.values()):
             return {}
         G, force = self.force_rows(block, idx), self.wide.force
-        return {name: np.einsum("k,knsp,p->ns", b, G, results[name].fitted_parameters[force])
+        return {name: np.tensordot(b, G, axes=1) @ results[name].fitted_parameters[force]
                 for name, b in used.items() if np.any(b)}
 
     def _widen(self, W: FloatArray, G: FloatArray | None) -> FloatArray:
@@ -172,6 +182,41 @@ class ShiftedRows:
                 variant.accumulators["inverse_dynamics"].add(
                     self._widen(dynamics.base.reduce(H), G_here), tau[here], mask=mask[here])
 
+    def integrate_spans(self, block: Block, spans: list[slice], moving: BoolArray,
+                        window_s: float) -> None:
+        """:meth:`integrate` of every span in order (``moving`` (L, n) of the whole block);
+        with backward-difference velocities and nothing deferred to them, the rows of
+        consecutive spans' window groups evaluated together (``batched_step_terms``)."""
+        if self.share or not self.backward_velocity:
+            for span in spans:
+                self.integrate(block, span, moving[span], window_s)
+            return
+        dynamics, regressor = self.dynamics, self.dynamics.regressor
+        evaluated = [self.nominal, *self.gyro]
+        inputs: list[SpanInputs] = []
+        valid: list[BoolArray] = []
+        for span in spans:
+            q, dq, _, tau = dynamics.joint_signals(block.signals, span)
+            t_s = block.signals.t_s[span]
+            motion = dynamics.motion.motion(block.signals, span)
+            inputs.append((*regressor.integration_inputs(t_s, q, dq, tau, motion),
+                           [v.shifted(motion) for v in evaluated]))
+            valid.append(window_rows(moving[span], window_boundaries(t_s, window_s)))
+        for i, k, bounds, terms, torques, dK in batched_step_terms(
+                regressor, inputs, window_s=window_s, chunk=CHUNK_SAMPLES,
+                columns=dynamics.base.independent, offsets=self.offsets,
+                force_columns=self._force_columns):
+            mask = valid[i][k]
+            some = mask.any(axis=1)
+            Y = windowed_sums(torques, bounds)
+            K = [windowed_sums(T, bounds) for T in terms]
+            for variant, K_rows in zip(evaluated, K, strict=True):
+                if some.any():
+                    variant.accumulators["acceleration_free"].add(
+                        self._widen(K_rows[some], None if dK is None else dK[:, some]),
+                        Y[some], mask=mask[some])
+            self._add_offsets(dK, K[0], Y, mask)
+
     def integrate(self, block: Block, span: slice, moving: BoolArray, window_s: float) -> None:
         """Every variant's acceleration-free rows of ``span`` (local samples; joint s's rows
         where its window's samples all have ``moving`` (len, n) true), and the shifted
@@ -181,18 +226,24 @@ class ShiftedRows:
         q, dq, _, tau = dynamics.joint_signals(block.signals, span)
         t_s = block.signals.t_s[span]
         motion = dynamics.motion.motion(block.signals, span)
-        reduce = dynamics.base.reduce
+        reduce: Callable[[ArrayLike], FloatArray] = dynamics.base.reduce
         changes = specific_force_offsets(regressor, t_s, q, self.offsets, window_s=window_s,
                                          chunk=CHUNK_SAMPLES,
                                          trapezoid=not self.backward_velocity,
                                          columns=self._force_columns)
         evaluated = [self.nominal, *self.gyro]
         valid = window_rows(moving, window_boundaries(t_s, window_s))
+        independent = dynamics.base.independent  # the base columns, evaluated alone
         if not self.share:
-            rows_of = (regressor.iter_discrete_momentum if self.backward_velocity
-                       else regressor.iter_acceleration_free)
-            streams = [rows_of(t_s, q, dq, tau, v.shifted(motion), window_s=window_s,
-                               chunk=CHUNK_SAMPLES) for v in evaluated]
+            if self.backward_velocity:
+                streams = [regressor.iter_discrete_momentum(
+                    t_s, q, dq, tau, v.shifted(motion), window_s=window_s, chunk=CHUNK_SAMPLES,
+                    columns=independent) for v in evaluated]
+                reduce = _identity
+            else:
+                streams = [regressor.iter_acceleration_free(
+                    t_s, q, dq, tau, v.shifted(motion), window_s=window_s, chunk=CHUNK_SAMPLES)
+                    for v in evaluated]
             for parts in zip(*streams, strict=True):
                 mask = valid[parts[0][0]]
                 some = mask.any(axis=1)
@@ -207,11 +258,11 @@ class ShiftedRows:
             return
         assert self._covered is not None
         terms = step_terms(regressor, t_s, q, dq, tau, [v.shifted(motion) for v in evaluated],
-                           window_s=window_s, chunk=CHUNK_SAMPLES)
+                           window_s=window_s, chunk=CHUNK_SAMPLES, columns=independent)
         tau_all = block.signals.tau[:, dynamics.columns]
         dt_all = np.diff(t_s)
         for k, bounds, T_all, T_tau in terms:
-            T0 = reduce(T_all[0])  # a choice of columns: it commutes with the sums
+            T0 = T_all[0]  # the base columns: a choice of columns commutes with the sums
             Y = windowed_sums(T_tau, bounds)
             K0 = windowed_sums(T0, bounds)
             mask = valid[k]
@@ -230,8 +281,7 @@ class ShiftedRows:
             dt = dt_all[k][pick][:, None, None]
             G_def = (self.force_rows(block, deferred) if self.wide is not None and deferred.size
                      else None)
-            for variant, T_std in zip(self.gyro, T_all[1:], strict=True):
-                T = reduce(T_std)
+            for variant, T in zip(self.gyro, T_all[1:], strict=True):
                 if some.any():
                     variant.accumulators["acceleration_free"].add(
                         self._widen(windowed_sums(T, bounds)[some], dK_some), Y[some],
