@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from legid.errors import SimulationError, UsageError
 from recorder import excitation as exc
 from recorder.blocks import JointFriction, StepBlock
+from recorder.sensors import ActuatorNoise, profile
 from recorder.sim import Simulation
 
 if TYPE_CHECKING:
@@ -70,8 +71,12 @@ class AttachedRun:
         self.commanded_speed = self._drive.peak_speed()
 
     def blocks(self, size: int) -> Iterator[StepBlock]:
-        """Simulate, ``size`` samples per block (the helper closes when the run ends)."""
+        """Simulate, ``size`` samples per block (the helper closes when the run ends).
+
+        The drives apply their torque plus the profile's actuator noise; the block's ``tau``
+        is the torque applied (what the torque sensor measures)."""
         config, (text, folder, paths) = self._config, self._urdf
+        actuator = ActuatorNoise(profile(config.profile), config.seed, len(self.names))
         n, dt, f = self._n, self._dt, self._friction
         fixed = config.scenario == "hang"
         origin = self._origin
@@ -102,9 +107,12 @@ class AttachedRun:
                         target_p[:], target_r[:] = origin, np.eye(3)
                     drive, joint_state, base_sample = self._drive.torque, sim.joint_state, \
                         sim.base_sample
+                    noise = actuator.block(m)
                     for i in range(m):
                         t = (k0 + i) * dt
                         tau[i] = drive(k0 + i, t, q[i], dq[i])
+                        if noise is not None:
+                            tau[i] += noise[i]
                         if fixed and f.substeps == 1:  # the common case, without a call layer
                             v = dq[i]
                             if explicit_fc is None:

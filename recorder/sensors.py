@@ -99,6 +99,10 @@ class SensorProfile:
         torque_noise: joint-torque sensor white noise, standard deviation [N·m].
         gyro_noise_density: [rad/s/√Hz]; gyro_bias: 1σ of a constant per-axis bias [rad/s].
         accel_noise_density: [m/s²/√Hz]; accel_bias: 1σ of a constant per-axis bias [m/s²].
+        actuator_noise: white noise of the torque the drives apply, standard deviation [N·m]
+            (``hang`` and ``shake``): it moves the robot and the torque sensor measures it, so
+            the analyzer's model stays exact, but the motion of a periodic excitation no longer
+            repeats to within an encoder step (``docs/sensors.md``).
     """
 
     name: str
@@ -109,6 +113,7 @@ class SensorProfile:
     gyro_bias: float = 0.0
     accel_noise_density: float = 0.0
     accel_bias: float = 0.0
+    actuator_noise: float = 0.0
 
     @property
     def is_ideal(self) -> bool:
@@ -133,6 +138,7 @@ _PROFILES: dict[str, SensorProfile] = {
         gyro_bias=0.05 * _DEG,
         accel_noise_density=175e-6 * _G,
         accel_bias=1e-3 * _G,
+        actuator_noise=0.05,
     ),
 }
 PROFILES: dict[str, SensorProfile] = {
@@ -278,3 +284,26 @@ class SensorStream:
             accel = accel + self._accel_rng.normal(
                 0.0, prof.accel_noise_density * np.sqrt(self._rate), accel.shape)
         return gyro, accel
+
+
+class ActuatorNoise:
+    """The drives' torque noise of a profile, block by block (same draws whatever the blocks).
+
+    Its generator is the fifth child of ``SeedSequence(seed)`` (the four of
+    :class:`SensorStream` keep their draws).
+
+    Args:
+        prof: the profile (``actuator_noise`` [N·m]). seed: the recording's seed.
+        joints: J, the number of joints.
+    """
+
+    def __init__(self, prof: SensorProfile, seed: int, joints: int) -> None:
+        self._sigma = prof.actuator_noise
+        self._joints = joints
+        self._rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(5)[4])
+
+    def block(self, m: int) -> FloatArray | None:
+        """(m, J) the noise of the next ``m`` samples' applied torques [N·m]; None without."""
+        if self._sigma <= 0.0:
+            return None
+        return self._rng.normal(0.0, self._sigma, size=(m, self._joints))
