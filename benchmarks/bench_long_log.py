@@ -28,18 +28,20 @@ from pathlib import Path
 import numpy as np
 
 from legid import AnalysisOptions, analyze
+from legid.options import MethodName
 from legid.signals import SavgolSettings
 from recorder import sensors
 from recorder.scenarios import ScenarioConfig, record
 
 LIMBS = ("LF", "RF")
-METHODS = ("direct", "direct_accfree")
+METHODS: tuple[MethodName, ...] = ("direct", "direct_accfree")
 FILTER = SavgolSettings(window_s=0.077, polyorder=7)  # the hour's joint filter
 STEP = 2.0 * np.pi / 2**19  # [rad] the realistic encoder's step
 # (limb, method, base parameter index, label) shown one by one
-SHOWN = (("LF", "direct", 4, "LF_HAA.fc"), ("LF", "direct", 3, "LF_HAA.fv"),
-         ("RF", "direct", 4, "RF_HAA.fc"), ("LF", "direct_accfree", 16, "LF b17"),
-         ("RF", "direct_accfree", 19, "RF b20"))
+SHOWN: tuple[tuple[str, MethodName, int, str], ...] = (
+    ("LF", "direct", 4, "LF_HAA.fc"), ("LF", "direct", 3, "LF_HAA.fv"),
+    ("RF", "direct", 4, "RF_HAA.fc"), ("LF", "direct_accfree", 16, "LF b17"),
+    ("RF", "direct_accfree", 19, "RF b20"))
 PROFILES = ("realistic-0", "quantized", "quantized+offset", "realistic")
 
 
@@ -81,7 +83,7 @@ def row(profile: str, duration_s: float, folder: Path) -> str:
         record(ScenarioConfig(scenario="hang", profile=name, seed=1, duration_s=duration_s), log)
     result = analyze(log, AnalysisOptions(limbs=LIMBS, methods=METHODS, filter_settings=FILTER,
                                           accel_bias="off"))
-    errors: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {}
+    errors: dict[tuple[str, MethodName], tuple[np.ndarray, np.ndarray]] = {}
     for limb in LIMBS:
         analysis = result.limbs[limb]
         truth = analysis.true_values
