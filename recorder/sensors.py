@@ -138,7 +138,7 @@ _PROFILES: dict[str, SensorProfile] = {
         gyro_bias=0.05 * _DEG,
         accel_noise_density=175e-6 * _G,
         accel_bias=1e-3 * _G,
-        actuator_noise=0.05,
+        actuator_noise=0.005,
     ),
 }
 PROFILES: dict[str, SensorProfile] = {

@@ -110,7 +110,8 @@ def test_a_light_knees_held_out_error_is_called_the_sensor_noise_floor(
             assert limb.torque_noise_floor[k] / gain == pytest.approx(sigma, rel=0.05)
         knee = limb.limb.joints[int(np.argmin(limb.torque_rms))]
         notes = " | ".join(limb.warnings)
-        assert f"noise floor on {knee} (direct" in notes, notes
+        # the knee among the joints the warning lists (another light joint may join it)
+        assert "noise floor on " in notes and f" {knee} (direct" in notes, notes
         assert "poorly" not in notes, notes
 
 
