@@ -74,7 +74,7 @@ class AttachedRun:
         """Simulate, ``size`` samples per block (the helper closes when the run ends).
 
         The drives apply their torque plus the profile's actuator noise; the block's ``tau``
-        is the torque applied (what the torque sensor measures)."""
+        is the torque applied (what the torque sensor measures), its ``command`` the drives'."""
         config, (text, folder, paths) = self._config, self._urdf
         actuator = ActuatorNoise(profile(config.profile), config.seed, len(self.names))
         n, dt, f = self._n, self._dt, self._friction
@@ -108,10 +108,12 @@ class AttachedRun:
                     drive, joint_state, base_sample = self._drive.torque, sim.joint_state, \
                         sim.base_sample
                     noise = actuator.block(m)
+                    command = None if noise is None else np.empty((m, j))
                     for i in range(m):
                         t = (k0 + i) * dt
                         tau[i] = drive(k0 + i, t, q[i], dq[i])
-                        if noise is not None:
+                        if command is not None and noise is not None:
+                            command[i] = tau[i]
                             tau[i] += noise[i]
                         if fixed and f.substeps == 1:  # the common case, without a call layer
                             v = dq[i]
@@ -134,7 +136,8 @@ class AttachedRun:
                     if fixed:  # a welded base does not move: its state is the first one
                         rows[1:] = rows[0]
                     q_prev, dq_prev, row_prev = q[m], dq[m], rows[m]
-                    yield StepBlock(k0, q, dq, tau, sim.base_states(rows), target_p, target_r, {})
+                    yield StepBlock(k0, q, dq, tau, sim.base_states(rows), target_p, target_r, {},
+                                    command)
         finally:
             self._helper.close()
 

@@ -56,6 +56,8 @@ class StepBlock:
         states: m + 1 base states.
         target_position: (m, 3) / target_rotation: (m, 3, 3) prescribed base pose.
         contacts: foot -> ((m, 3) force [N], (m, 3) torque [N·m]) in the world frame.
+        command: (m, J) the drives' commanded torques [N·m] when they differ from ``tau`` (the
+            profile's actuator noise), else None.
     """
 
     k0: int
@@ -66,6 +68,7 @@ class StepBlock:
     target_position: FloatArray
     target_rotation: FloatArray
     contacts: dict[str, tuple[FloatArray, FloatArray]]
+    command: FloatArray | None = None
 
     @property
     def size(self) -> int:

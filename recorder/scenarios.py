@@ -60,7 +60,8 @@ class SimulationResult:
     Attributes:
         joints: measured joint states (after the sensor profile); effort = measured τ_motor.
         imu: measured IMU samples (after the sensor profile).
-        commanded: the exact motor torques τ_motor.
+        commanded: the drives' commanded motor torques (τ_motor without the profile's actuator
+            noise), with the exact q and q̇.
         base_pose: world_from_base (URDF base link) at every joint sample.
         q, dq, ddq: (N, J) exact joint position [rad], velocity [rad/s], acceleration [rad/s²]
             with ddq[k] = (dq[k+1] − dq[k]) / dt.
@@ -183,7 +184,7 @@ class _Plan:
                 JointSamples(t_ns, names, q_m, dq_m, tau_m),
                 ImuSamples(t_ns[rows], imu_link, truth.orientation_xyzw[rows], gyro, accel),
                 JointSamples(t_ns, names, block.q[:m].copy(), block.dq[:m].copy(),
-                             block.tau.copy()),
+                             (block.tau if block.command is None else block.command).copy()),
                 PoseSamples(t_ns, "world", model.base_link, states.position[:m].copy(),
                             states.rotation_xyzw[:m].copy()),
                 {foot: WrenchSamples(t_ns, "world", force, torque)

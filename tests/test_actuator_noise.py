@@ -54,6 +54,9 @@ def test_the_applied_torque_is_the_drive_torque_plus_white_noise(drive_noise_onl
     lag1 = np.mean([np.corrcoef(c[1:], c[:-1])[0, 1] for c in noise.T])
     assert abs(lag1) < 5.0 / np.sqrt(noise.shape[0])  # white
     assert np.max(np.abs(noisy.q - exact.q)) > 2 * np.pi / 2**19  # it moves the robot
+    # /commands/joint_torque keeps the drive's command, without the noise
+    assert noisy.commanded.effort is not None
+    np.testing.assert_array_equal(noisy.commanded.effort, exact.tau)
     # the ideal profile has none: its motion is the exact one
     assert sensors.PROFILES["ideal"].actuator_noise == 0.0
 
