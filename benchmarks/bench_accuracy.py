@@ -9,7 +9,8 @@ carries (``legid.truth``):
    depend on the seed; the multisine phases do). Every limb, every method: the worst
    |error| / max(1 %·|true|, 1e-3) and the number of base parameters beyond that tolerance,
    the Coulomb coefficients separately.
-2. *realistic hang*, 20 s logs, S seeds (sensor noise differs, the motion does not), limb LF,
+2. *realistic hang*, 20 s logs, S seeds (sensor noise differs, the motion only by the drives'
+   0.005 N·m torque noise), limb LF,
    both filters: coverage (truth within 3 reported standard errors), std of z = error / standard
    error, relative errors, held-out torque RMS relative to each joint's torque RMS, and how much
    of the error is systematic (|mean over seeds| / std over seeds).
