@@ -231,13 +231,14 @@ def realistic_section(runs: Sequence[SeedRun]) -> str:
     lines = [
         f"## 2. Realistic hang: {n_seeds} seeds, {REALISTIC_DURATION_S:g} s logs, limb LF",
         "",
-        "Same Table II motion for every seed; the sensor noise differs (`realistic` profile, "
-        "calibrated IMU). *coverage*: share of seed × parameter with |error| ≤ 3 reported "
-        "standard errors (target ≥ 95 %); *std z*: standard deviation of error / standard error "
-        "(1 when calibrated); *rel. error*: |error| / max(|true|, 1e-3), median and 90th "
-        "percentile over seeds × parameters; *systematic*: median over parameters of "
-        "|mean error over seeds| / (std of the error over seeds) — above ~1 the error is a bias "
-        "that repeats with every seed, which no residual-based standard error can reveal.",
+        "Same Table II torques for every seed; the sensor noise and the drives' small torque "
+        "noise differ (`realistic` profile, calibrated IMU). *coverage*: share of seed × "
+        "parameter with |error| ≤ 3 reported standard errors (target ≥ 95 %); *std z*: standard"
+        " deviation of error / standard error (1 when calibrated); *rel. error*: |error| / "
+        "max(|true|, 1e-3), median and 90th percentile over seeds × parameters; *systematic*: "
+        "median over parameters of |mean error over seeds| / (std of the error over seeds) — "
+        "above ~1 the error is a bias that repeats with every seed, which no residual-based "
+        "standard error can reveal.",
         "",
         "| filter | method | coverage | std z | rel. error median | rel. error p90 | "
         "systematic | within tolerance |",
