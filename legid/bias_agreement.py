@@ -2,12 +2,14 @@
 
 Every limb of a robot sees the same IMU, so the biases b̂ the limbs estimate
 (``legid.accel_bias``) must agree within their standard errors. When they do not, b̂ has
-absorbed an error of the model that is the same in every batch of rows (no residual-based
-standard error sees it): on a 60-minute realistic paper16 hang the four legs' b̂ differed by up
-to 40σ and direct's median |estimate − truth| / σ was 13 (``docs/results.md`` §2), where the
-σ-shift propagation gives 1.0–1.4. :func:`disagreement` tests the agreement (χ² of every limb's
-b̂ about their weighted mean, each limb's covariance, the limbs independent); the pipeline then
-analyzes the log again with the bias's σ propagated instead, and says so.
+absorbed an error that is the same in every batch of rows (no residual-based standard error
+sees it): on a 60-minute realistic paper16 hang recorded before the drives' torque noise, whose
+motion repeated every 2 s to within an encoder step (one period's quantization error in every
+batch), the four legs' b̂ differed by up to 40σ and direct's median |estimate − truth| / σ was
+13 (``docs/results.md`` §2), where the σ-shift propagation gives 1.0–1.4.
+:func:`disagreement` tests the agreement (χ² of every limb's b̂ about their weighted mean, each
+limb's covariance, the limbs independent); the pipeline then analyzes the log again with the
+bias's σ propagated instead, and says so.
 """
 
 from __future__ import annotations
