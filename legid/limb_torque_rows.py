@@ -87,6 +87,35 @@ def _symmetric(u: FloatArray, x: FloatArray) -> FloatArray:
                      u[0] * x[2] + u[2] * x[0], u[1] * x[2] + u[2] * x[1], u[2] * x[2]])
 
 
+class ColumnLayout:
+    """Where a limb's numpy row values go among selected standard columns (e.g. the base
+    parameters' independent ones, ``BaseParameters.reduce``).
+
+    Attributes:
+        width: the selected columns.
+        source, joint, column: (S,) for each selected inertial column of each (joint, body)
+            pair: its index in the flattened (10 · P) values, the joint and the output column.
+        terms: friction term -> (joints, output columns) of the joints whose column is selected.
+    """
+
+    def __init__(self, pair_joint: NDArray[np.intp], pair_body: NDArray[np.intp],
+                 inertial_index: NDArray[np.intp], term_index: dict[str, NDArray[np.intp]],
+                 columns: NDArray[np.intp]) -> None:
+        position = {int(c): o for o, c in enumerate(columns)}
+        self.width = len(position)
+        pairs = len(pair_joint)
+        found = [(c * pairs + k, int(j), position[int(inertial_index[10 * i + c])])
+                 for k, (j, i) in enumerate(zip(pair_joint, pair_body, strict=True))
+                 for c in range(10) if int(inertial_index[10 * i + c]) in position]
+        self.source, self.joint, self.column = (np.array([f[m] for f in found], dtype=np.intp)
+                                                for m in range(3))
+        self.terms = {term: (np.array([j for j, c in enumerate(index) if int(c) in position],
+                                      dtype=np.intp),
+                             np.array([position[int(c)] for c in index if int(c) in position],
+                                      dtype=np.intp))
+                      for term, index in term_index.items()}
+
+
 class LimbTorqueRows(UniformForceRows):
     """The limb's inertial joint-torque rows, as ``pin.computeJointTorqueRegressor`` gives them
     for the limb joints and bodies.
@@ -108,6 +137,7 @@ class LimbTorqueRows(UniformForceRows):
         #: several motions at the same positions one after the other: measured, shifted,
         #: the encoder's error rows).
         self._recent: list[tuple[FloatArray, Geometry]] = []
+        self._layouts: dict[bytes, ColumnLayout] = {}
         self._rodrigues = []
         for u in self._axis:
             K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
@@ -167,28 +197,51 @@ class LimbTorqueRows(UniformForceRows):
         """:meth:`inertial` for several base motions (ω, ω̇, a_origin) at the same joint
         motion: the kinematics are computed once."""
         # Joint j's row of body i's columns is u·n + e·f, moment n and force f of body i.
-        Ri, P, Z, u, e = self._geometry(q)
-        return [self._rows(q.shape[0], Ri, P, Z, u, e, dq, ddq, *base) for base in bases]
+        R, P, Z, u, e = self._geometry(q)
+        return [self._rows(q.shape[0], R, P, Z, u, e, dq, ddq, *base) for base in bases]
 
     def inertial_rows(self, q: FloatArray, offsets: FloatArray) -> FloatArray:
         """:meth:`UniformForceRows.inertial_rows` (m, N, n, 4 n) from these kinematics: a
         uniform acceleration a gives the columns e·a of m and a × u of m c (no ω, no ω̇)."""
         n_samples, n = q.shape[0], len(self._ids)
-        Ri, _, _, u, e = self._geometry(q)
+        R, _, _, u, e = self._geometry(q)
         acc = np.asarray(offsets, dtype=np.float64) @ self._imu_rotation.T  # (m, 3) base frame
         out = np.zeros((acc.shape[0], n_samples, n, n, 4))
-        for j, a in enumerate(acc):
-            local = _transpose_times(Ri, np.broadcast_to(a[:, None, None], (3, *Ri.shape[2:])))
+        for j, a in enumerate(acc):  # a in each body's frame, then per pair
+            local = _transpose_times(R, np.broadcast_to(a[:, None, None], (3, *R.shape[2:])))
+            local = local[:, self._pair_body]
             values = np.concatenate([(e[0] * local[0] + e[1] * local[1]
                                       + e[2] * local[2])[None], cross(local, u)])  # (4, P, N)
             out[j][:, self._pair_joint, self._pair_body, :] = values.transpose(2, 1, 0)
         return out.reshape(acc.shape[0], n_samples, n, 4 * n)
 
+    def rows(self, q: FloatArray, offsets: FloatArray,
+             columns: NDArray[np.intp] | None = None) -> FloatArray:
+        """:meth:`UniformForceRows.rows` from these kinematics; of ``columns`` only, placed
+        straight in them (the same numbers as the full rows' columns)."""
+        if columns is None:
+            return super().rows(q, offsets, columns)
+        n_samples, pairs = q.shape[0], len(self._pair_joint)
+        regressor = self._regressor
+        layout = self.layout(regressor.inertial_index, regressor.term_index, columns)
+        force = layout.source < 4 * pairs  # m and m c: a uniform force loads no other column
+        source, joint, column = layout.source[force], layout.joint[force], layout.column[force]
+        R, _, _, u, e = self._geometry(q)
+        acc = np.asarray(offsets, dtype=np.float64) @ self._imu_rotation.T  # (m, 3) base frame
+        out = np.zeros((acc.shape[0], n_samples, len(self._ids), layout.width))
+        for j, a in enumerate(acc):  # a in each body's frame, then per pair
+            local = _transpose_times(R, np.broadcast_to(a[:, None, None], (3, *R.shape[2:])))
+            local = local[:, self._pair_body]
+            values = np.concatenate([(e[0] * local[0] + e[1] * local[1]
+                                      + e[2] * local[2])[None], cross(local, u)])  # (4, P, N)
+            out[j][:, joint, column] = values.reshape(-1, n_samples)[source].T
+        return out
+
     def _geometry(self, q: FloatArray) -> Geometry:
-        """Per pair (joint j, body i below it): R_i (3, 3, P, N), and u, e (3, P, N) in body
-        i's frame (u = z_j, e = z_j × (p_i − p_j) for a revolute joint j; u = 0, e = z_j for a
-        prismatic one); and the frames' (3, n, N) origins P and axes Z. Kept for the last
-        :data:`RECENT` position arrays (compared by value)."""
+        """The joints' frames: (3, 3, n, N) rotations R, (3, n, N) origins P and axes Z; per
+        pair (joint j, body i below it) u, e (3, P, N) in body i's frame (u = z_j,
+        e = z_j × (p_i − p_j) for a revolute joint j; u = 0, e = z_j for a prismatic one). Kept
+        for the last :data:`RECENT` position arrays (compared by value)."""
         for key, value in self._recent:
             if key.shape == q.shape and np.array_equal(key, q):
                 return value
@@ -199,14 +252,50 @@ class LimbTorqueRows(UniformForceRows):
         Zj = Z[:, jj]
         u = _transpose_times(Ri, np.where(revolute, Zj, 0.0))
         e = _transpose_times(Ri, np.where(revolute, cross(Zj, P[:, ii] - P[:, jj]), Zj))
-        geometry: Geometry = (Ri, P, Z, u, e)
+        geometry: Geometry = (R, P, Z, u, e)
         self._recent = [(q.copy(), geometry), *self._recent[:RECENT - 1]]
         return geometry
 
-    def _rows(self, n_samples: int, Ri: FloatArray, P: FloatArray, Z: FloatArray,
+    def _rows(self, n_samples: int, R: FloatArray, P: FloatArray, Z: FloatArray,
               u: FloatArray, e: FloatArray, dq: FloatArray, ddq: FloatArray, omega: FloatArray,
               omega_dot: FloatArray, a_origin: FloatArray) -> FloatArray:
         n = len(self._ids)
+        values = self._values(n_samples, R, P, Z, u, e, dq, ddq, omega, omega_dot, a_origin)
+        out = np.zeros((n_samples, n, n, 10))
+        out[:, self._pair_joint, self._pair_body, :] = values.transpose(2, 1, 0)
+        return out.reshape(n_samples, n, 10 * n)
+
+    def selected_many(self, q: FloatArray, dq: FloatArray, ddq: FloatArray,
+                      bases: list[tuple[FloatArray, FloatArray, FloatArray]],
+                      layout: ColumnLayout, friction: dict[str, FloatArray]) -> list[FloatArray]:
+        """:meth:`inertial_many` placed straight in the (N, n, len(columns)) rows of
+        ``layout``'s standard columns, with the (N, n) ``friction`` columns of its terms: the
+        same numbers as the full rows' columns, without the full rows."""
+        n_samples = q.shape[0]
+        R, P, Z, u, e = self._geometry(q)
+        out = []
+        for base in bases:
+            values = self._values(n_samples, R, P, Z, u, e, dq, ddq, *base)
+            rows = np.zeros((n_samples, len(self._ids), layout.width))
+            rows[:, layout.joint, layout.column] = values.reshape(-1, n_samples)[layout.source].T
+            for term, (joints, columns) in layout.terms.items():
+                rows[:, joints, columns] = friction[term][:, joints]
+            out.append(rows)
+        return out
+
+    def layout(self, inertial_index: NDArray[np.intp], term_index: dict[str, NDArray[np.intp]],
+               columns: NDArray[np.intp]) -> ColumnLayout:
+        """The :class:`ColumnLayout` of ``columns`` (kept: a limb uses one or two)."""
+        key = np.asarray(columns, dtype=np.intp).tobytes()
+        if key not in self._layouts:
+            self._layouts[key] = ColumnLayout(self._pair_joint, self._pair_body, inertial_index,
+                                              term_index, columns)
+        return self._layouts[key]
+
+    def _values(self, n_samples: int, R: FloatArray, P: FloatArray, Z: FloatArray,
+                u: FloatArray, e: FloatArray, dq: FloatArray, ddq: FloatArray,
+                omega: FloatArray, omega_dot: FloatArray, a_origin: FloatArray) -> FloatArray:
+        """(10, P, N) each pair's (joint j, body i) row in body i's 10 inertial columns."""
         w_root, dw_root = np.ascontiguousarray(omega.T), np.ascontiguousarray(omega_dot.T)
         r0 = np.broadcast_to(self._root_p[:, None], (3, n_samples))
         acc_root = a_origin.T + cross(dw_root, r0) + cross(w_root, cross(w_root, r0))
@@ -230,18 +319,15 @@ class LimbTorqueRows(UniformForceRows):
             w_all.append(w)
             dw_all.append(dw)
             acc_all.append(acc)
-        ii = self._pair_body
-        w = _transpose_times(Ri, np.stack(w_all, axis=1)[:, ii])  # body i's frame
-        dw = _transpose_times(Ri, np.stack(dw_all, axis=1)[:, ii])
-        acc = _transpose_times(Ri, np.stack(acc_all, axis=1)[:, ii])
-        values = np.concatenate([
+        ii = self._pair_body  # each body's motion in its frame, then per pair
+        w = _transpose_times(R, np.stack(w_all, axis=1))[:, ii]
+        dw = _transpose_times(R, np.stack(dw_all, axis=1))[:, ii]
+        acc = _transpose_times(R, np.stack(acc_all, axis=1))[:, ii]
+        return np.concatenate([
             (e[0] * acc[0] + e[1] * acc[1] + e[2] * acc[2])[None],
             cross(e, dw) + cross(w, cross(w, e)) + cross(acc, u),
             _symmetric(u, dw) - _symmetric(cross(w, u), w),
-        ])  # (10, P, N)
-        out = np.zeros((n_samples, n, n, 10))
-        out[:, self._pair_joint, ii, :] = values.transpose(2, 1, 0)
-        return out.reshape(n_samples, n, 10 * n)
+        ])
 
 
-__all__ = ["LimbTorqueRows", "cross"]
+__all__ = ["ColumnLayout", "LimbTorqueRows", "cross"]

@@ -77,16 +77,11 @@ class LimbRegressor:
         rotation: False to ignore ω and ω̇ (the paper's §2 simplification).
         parameter_names: (p,) standard parameter names, in vector order.
         link_of_parameter: (p,) 1-based link index of each parameter (joint k <-> link k).
+        inertial_index, term_index: the standard columns of the (10 n) inertial and of each term.
     """
 
-    def __init__(
-        self,
-        model: RobotModel,
-        limb: str,
-        *,
-        friction: FrictionModel | None = None,
-        rotation: bool = True,
-    ) -> None:
+    def __init__(self, model: RobotModel, limb: str, *, friction: FrictionModel | None = None,
+                 rotation: bool = True) -> None:
         self.model = model
         self.limb = model.limb(limb)
         self.friction = friction if friction is not None else FrictionModel()
@@ -112,10 +107,10 @@ class LimbRegressor:
         self.parameter_names: tuple[str, ...] = tuple(names)
         self.link_of_parameter: IntArray = np.asarray(links, dtype=np.int64)
         per_link = 10 + len(terms)
-        self._inertial_index = np.concatenate(
+        self.inertial_index = np.concatenate(
             [k * per_link + np.arange(10) for k in range(n)]
         )
-        self._term_index = {
+        self.term_index: dict[str, NDArray[np.intp]] = {
             term: np.array([k * per_link + 10 + i for k in range(n)], dtype=np.intp)
             for i, term in enumerate(terms)
         }
@@ -167,7 +162,9 @@ class LimbRegressor:
         the base origin [m/s²]. ω and ω̇ are zero when ``rotation`` is False."""
         rot = self._imu_rotation
         f = base.specific_force @ rot.T
-        if not self.rotation:
+        # A still body (ω = ω̇ = 0, ``legid.still_body``): the lever-arm terms are zero.
+        still = not (base.angular_velocity.any() or base.angular_acceleration.any())
+        if not self.rotation or still:
             zeros = np.zeros_like(f)
             return zeros, zeros.copy(), f
         w = base.angular_velocity @ rot.T
@@ -211,9 +208,9 @@ class LimbRegressor:
         """Place (N, n, 10n) inertial rows and per-joint (N, n) friction columns in (N, n, p)."""
         n_samples = inertial.shape[0]
         out = np.zeros((n_samples, self.n_joints, self.n_parameters))
-        out[:, :, self._inertial_index] = inertial
+        out[:, :, self.inertial_index] = inertial
         diag = np.arange(self.n_joints)
-        for term, index in self._term_index.items():
+        for term, index in self.term_index.items():
             if term in columns:
                 out[:, diag, index] = columns[term]
         return out
@@ -238,21 +235,27 @@ class LimbRegressor:
         return self.inverse_dynamics_many(q, dq, ddq, [base])[0]
 
     def inverse_dynamics_many(self, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike,
-                              bases: list[BaseMotion]) -> list[FloatArray]:
+                              bases: list[BaseMotion], columns: NDArray[np.intp] | None = None
+                              ) -> list[FloatArray]:
         """:meth:`inverse_dynamics` for several base motions, one joint motion (the limb's
-        kinematics computed once)."""
+        kinematics computed once); ``columns``: of these standard columns only."""
         q_ = self.check_samples("q", q)
         n = q_.shape[0]
         dq_, ddq_ = self.check_samples("dq", dq, n), self.check_samples("ddq", ddq, n)
         for base in bases:
             self._check_base(base, n)
         motions = [self.base_in_base_frame(base) for base in bases]
+        terms: dict[str, FloatArray] = {"fv": dq_, "fc": np.sign(dq_), "fo": np.ones_like(dq_),
+                                        "ia": ddq_}
+        if self._numpy_rows is not None and columns is not None:  # the columns placed directly
+            layout = self._numpy_rows.layout(self.inertial_index, self.term_index, columns)
+            return self._numpy_rows.selected_many(q_, dq_, ddq_, motions, layout, terms)
         if self._numpy_rows is not None:
             inertial = self._numpy_rows.inertial_many(q_, dq_, ddq_, motions)
         else:
             inertial = [self._limb_rows(q_, w, dw, a0, dq_, ddq_) for w, dw, a0 in motions]
-        columns = {"fv": dq_, "fc": np.sign(dq_), "fo": np.ones_like(dq_), "ia": ddq_}
-        return [self._assemble(rows, columns) for rows in inertial]
+        rows = [self._assemble(part, terms) for part in inertial]
+        return rows if columns is None else [part[..., columns] for part in rows]
 
     def momentum(self, q: ArrayLike, dq: ArrayLike, base: BaseMotion) -> FloatArray:
         """Generalized-momentum regressor: rows of ``(M ν)_limb`` with ν = (0, ω, q̇).
@@ -366,23 +369,16 @@ class LimbRegressor:
             )
             yield slice(int(bounds[w]), int(bounds[last])), k_rows, y_rows
 
-    def iter_discrete_momentum(
-        self,
-        t_s: ArrayLike,
-        q: ArrayLike,
-        dq: ArrayLike,
-        tau: ArrayLike,
-        base: BaseMotion,
-        *,
-        window_s: float,
-        chunk: int = DEFAULT_CHUNK,
-    ) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
+    def iter_discrete_momentum(self, t_s: ArrayLike, q: ArrayLike, dq: ArrayLike, tau: ArrayLike,
+                               base: BaseMotion, *, window_s: float, chunk: int = DEFAULT_CHUNK,
+                               columns: NDArray[np.intp] | None = None
+                               ) -> Iterator[tuple[slice, FloatArray, FloatArray]]:
         """The acceleration-free form for backward-difference velocities, as
         :meth:`iter_acceleration_free` yields: see :func:`legid.discrete_momentum.rows`."""
         from legid.discrete_momentum import rows
 
         inputs = self.integration_inputs(t_s, q, dq, tau, base)
-        return rows(self, *inputs, base, window_s=window_s, chunk=chunk)
+        return rows(self, *inputs, base, window_s=window_s, chunk=chunk, columns=columns)
 
     def _integrate(
         self,
@@ -397,8 +393,8 @@ class LimbRegressor:
         momentum = self.momentum(q, dq, base)
         integrand = -self.lagrangian_gradient(q, dq, base)
         sgn = np.sign(dq)
-        if "fc" in self._term_index:
-            integrand[:, np.arange(self.n_joints), self._term_index["fc"]] = sgn
+        if "fc" in self.term_index:
+            integrand[:, np.arange(self.n_joints), self.term_index["fc"]] = sgn
         half_dt = 0.5 * np.diff(t)
         k_steps = half_dt[:, None, None] * (integrand[1:] + integrand[:-1])
         y_steps = half_dt[:, None] * (tau[1:] + tau[:-1])
@@ -410,10 +406,10 @@ class LimbRegressor:
             samples = slice(int(b0) + 1, int(b1) + 1)
             k_rows[rows] = np.cumsum(k_steps[rows], axis=0) + momentum[samples] - momentum[b0]
             y_rows[rows] = np.cumsum(y_steps[rows], axis=0)
-            if "fv" in self._term_index:
-                k_rows[rows][:, diag, self._term_index["fv"]] = q[samples] - q[b0]
-            if "fo" in self._term_index:
-                k_rows[rows][:, diag, self._term_index["fo"]] = (t[samples] - t[b0])[:, None]
+            if "fv" in self.term_index:
+                k_rows[rows][:, diag, self.term_index["fv"]] = q[samples] - q[b0]
+            if "fo" in self.term_index:
+                k_rows[rows][:, diag, self.term_index["fo"]] = (t[samples] - t[b0])[:, None]
         return k_rows, y_rows
 
     # ------------------------------------------------------------------ foot kinematics

@@ -3,21 +3,52 @@ update of a factor by new rows (``legid.identification.accumulator``'s building 
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dpotrf, dtrcon, dtrtri
+from scipy.linalg.lapack import dgeqrf, dgeqrf_lwork, dpotrf, dtrcon, dtrtri
 
 FloatArray = NDArray[np.float64]
 
 
 def triangular(stacked: FloatArray) -> FloatArray:
     """Batched R factor of ``stacked`` (..., m, k), padded with zero rows to (..., k, k)."""
-    k = stacked.shape[-1]
-    r: FloatArray = np.asarray(np.linalg.qr(stacked, mode="r"))
-    if r.shape[-2] < k:
-        pad = np.zeros((*r.shape[:-2], k - r.shape[-2], k))
-        r = np.concatenate([r, pad], axis=-2)
-    return np.ascontiguousarray(r)
+    return triangular_transposed(np.swapaxes(stacked, -1, -2))
+
+
+@functools.lru_cache(maxsize=256)
+def _lwork(m: int, k: int) -> int:
+    """dgeqrf's optimal workspace for an (m, k) matrix (the query ``np.linalg.qr`` makes)."""
+    return max(1, int(dgeqrf_lwork(m, k)[0]))
+
+
+@functools.lru_cache(maxsize=256)
+def _below_diagonal(m: int, k: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The indices of an (m, k) matrix's entries below its diagonal."""
+    rows, cols = np.tril_indices(m, -1, k)
+    return rows, cols
+
+
+def triangular_transposed(columns: FloatArray, *, scratch: bool = False) -> FloatArray:
+    """:func:`triangular` of matrices stored transposed: ``columns`` (..., k, m) holds each
+    (m, k) matrix column by column, as LAPACK reads it, so ``dgeqrf`` factors it in place
+    without the copy ``np.linalg.qr`` makes of row-major matrices (the same LAPACK call on the
+    same numbers: the same factor, bit for bit). ``scratch``: ``columns`` (C-contiguous) may
+    be overwritten, no copy. Returns (..., k, k)."""
+    *lead, k, m = columns.shape
+    in_place = scratch and columns.flags.c_contiguous
+    flat = (columns if in_place else np.array(columns, order="C")).reshape(-1, k, m)
+    out = np.zeros((flat.shape[0], k, k))
+    if m == 0:
+        return out.reshape(*lead, k, k)
+    lwork = _lwork(m, k)
+    top = min(m, k)
+    for i, matrix in enumerate(flat):
+        out[i, :top] = dgeqrf(matrix.T, lwork=lwork, overwrite_a=1)[0][:top]
+    rows, cols = _below_diagonal(top, k)  # the reflectors dgeqrf leaves: what triu clears
+    out[:, rows, cols] = 0.0
+    return out.reshape(*lead, k, k)
 
 
 #: Largest condition number of stacked rows (columns scaled to unit norm) that
@@ -27,11 +58,19 @@ def triangular(stacked: FloatArray) -> FloatArray:
 CHOLESKY_QR_MAX_CONDITION = 1e6
 
 
+def merge_pairs(factors: FloatArray) -> FloatArray:
+    """:func:`merge_factors` of each pair of ``factors`` (2P, n, k, k): (P, n, k, k), in one
+    call (the same factors as pair by pair)."""
+    pairs, n, k = factors.shape[0] // 2, factors.shape[1], factors.shape[-1]
+    stacked = np.transpose(factors.reshape(pairs, 2, n, k, k), (0, 2, 4, 1, 3))
+    return triangular_transposed(stacked.reshape(pairs, n, k, 2 * k), scratch=True)
+
+
 def merge_factors(factors: FloatArray) -> FloatArray:
     """Combine triangular factors (B, n, k, k) of consecutive row sets into one (n, k, k)."""
     n, k = factors.shape[1], factors.shape[-1]
-    stacked = np.transpose(factors, (1, 0, 2, 3)).reshape(n, -1, k)
-    return triangular(stacked)
+    return triangular_transposed(np.transpose(factors, (1, 3, 0, 2)).reshape(n, k, -1),
+                                 scratch=True)
 
 
 def updated_factor(factor: FloatArray, rows: FloatArray, gram: FloatArray,
@@ -72,4 +111,5 @@ def updated_factor(factor: FloatArray, rows: FloatArray, gram: FloatArray,
     return out
 
 
-__all__ = ["CHOLESKY_QR_MAX_CONDITION", "merge_factors", "triangular", "updated_factor"]
+__all__ = ["CHOLESKY_QR_MAX_CONDITION", "merge_factors", "merge_pairs", "triangular",
+           "triangular_transposed", "updated_factor"]
