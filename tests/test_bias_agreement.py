@@ -60,7 +60,9 @@ def test_nothing_to_compare() -> None:
 
 
 FORCED = "the limbs' accelerometer-bias estimates disagree (forced)"
-LIMBS = ("LF", "RF", "LH")  # each estimates b along all three axes on the 12 s realistic hang
+#: On the 12 s realistic hang LF and RF estimate b along all three axes (the two compared), LH
+#: along two.
+LIMBS = ("LF", "RF", "LH")
 
 
 def test_limbs_that_agree_keep_their_estimates(realistic_hang: Path) -> None:
@@ -76,7 +78,7 @@ def test_limbs_that_agree_keep_their_estimates(realistic_hang: Path) -> None:
     assert not any("disagree" in w for w in kept.warnings)
     for name, limb in kept.limbs.items():
         bias = limb.accel_bias["inverse_dynamics"]
-        assert bias.mode == "auto" and bias.estimated == 3
+        assert bias.mode == "auto" and bias.estimated == (2 if name == "LH" else 3)
         a = limb.methods["direct"].result
         b = off.limbs[name].methods["direct"].result
         assert np.max(np.abs(a.estimates - b.estimates) / b.std_errors) > 1e-3
