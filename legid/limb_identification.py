@@ -166,6 +166,11 @@ class LimbIdentifier:
         if g1 > setup.n_identification:
             self._add_holdout(block, moving, max(g0, setup.n_identification), g1)
 
+    def bias_torques(self, block: Block, idx: IntArray) -> dict[str, FloatArray]:
+        """Per method that took out a bias b̂: its (K, n) torque [N·m] at local samples ``idx``."""
+        assert self.results is not None
+        return self.shifted.bias_torques(block, idx, self.results, self._bias_used)
+
     @property
     def awaiting(self) -> bool:
         """Solved with :attr:`mode`, waiting for :meth:`decide` (:attr:`awaits_mode`)."""

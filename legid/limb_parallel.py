@@ -55,7 +55,9 @@ def _finished(identifier: LimbIdentifier, block: Block | None) -> LimbAnalysis:
     """The limb's analysis, with every method's prediction on ``block`` when given."""
     analysis = identifier.result()
     if block is not None:
-        analysis = with_predictions(analysis, block, identifier.cache)
+        kept = block
+        analysis = with_predictions(analysis, block, identifier.cache,
+                                    lambda idx: identifier.bias_torques(kept, idx))
     return analysis
 
 

@@ -12,7 +12,7 @@ chunks. Both the ``.rrd`` writer (:mod:`legid.diagnostics`) and the static repor
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Literal
 
@@ -21,11 +21,13 @@ from numpy.typing import NDArray
 
 from legid.analysis import TRUTH, Analysis, Conditioned, LimbAnalysis, Setup
 from legid.blocks import Block
-from legid.limb_dynamics import LimbDynamics, RowCache
+from legid.limb_dynamics import LimbDynamics, RowCache, chunks
 from legid.options import CHUNK_SAMPLES
 
 FloatArray = NDArray[np.float64]
 Part = Literal["identification", "holdout"]
+#: Local sample indices (K,) -> method -> (K, n) torque [N·m] of its estimated accelerometer bias.
+BiasTorques = Callable[[NDArray[np.int64]], Mapping[str, FloatArray]]
 
 #: One colour per prediction series (sRGB hex), the same in the ``.rrd`` and the report.
 SERIES_COLORS: dict[str, str] = {
@@ -101,7 +103,8 @@ def predict_torques(
         analysis: what :func:`legid.analyze` returned (a whole log).
         chunk: samples per regressor evaluation (bounds memory to (chunk, n, p) floats).
         reuse: take ``LimbAnalysis.predictions`` where the analysis kept them (False: always
-            evaluate the regressor again).
+            evaluate the regressor again, without the accelerometer bias b̂ a method estimated:
+            only the kept predictions take it out, as the held-out errors do).
     Returns:
         limb name -> :class:`LimbPredictions`, in the analysis's limb order.
     Raises:
@@ -138,12 +141,17 @@ def row_cache(setup: Setup, dynamics: LimbDynamics) -> RowCache | None:
 
 
 
-def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | None
-                     ) -> LimbAnalysis:
+def with_predictions(analysis: LimbAnalysis, block: Block, cache: RowCache | None,
+                     bias: BiasTorques | None = None) -> LimbAnalysis:
     """The limb's analysis with every method's (and the truth's) prediction on every sample of
-    a whole-log ``block``."""
+    a whole-log ``block``; ``bias`` gives, per method that estimated the accelerometer's bias,
+    its share of the prediction at local samples (taken out, as the held-out errors do)."""
     predicted = analysis.dynamics.predict(block.signals, analysis.prediction_parameters(),
                                           cache=cache)
+    if bias is not None:
+        for rows in chunks(0, block.signals.t_s.shape[0]):
+            for name, torque in bias(np.arange(rows.start, rows.stop)).items():
+                predicted[name][rows] -= torque
     return dataclasses.replace(analysis, predictions=predicted)
 
 
