@@ -23,7 +23,7 @@ from legid.excitation.trajectory_file import csv_text, read_trajectory, write_mc
 from legid.model import RobotModel
 from legid.regressors import BaseMotion
 from legid.schema import STANDARD_GRAVITY
-from tests.smooth_motion import smooth_motion
+from tests.smooth_motion import hang_case
 
 PAPER16 = Path(str(resources.files("recorder") / "robots" / "paper16.urdf"))
 GO1 = Path(__file__).resolve().parents[1] / ".." / "shared" / "external" / "unitree-urdfs" / \
@@ -297,20 +297,12 @@ def test_sensor_prediction_reduces_to_the_torque_noise_bound() -> None:
     """With the torque sensor as the only noise, the filtered sandwich equals σ²(WᵀW)⁻¹ (the
     smoothing kernel sums to one and the rows are smooth), and it does not depend on the
     interpolation stride."""
-    from legid.base_parameters import structural_base_parameters
     from legid.excitation.noise import SensorNoise, sensor_covariance
-    from legid.excitation.plan import hang
-    from legid.regressors import LimbRegressor
 
-    model = _model(PAPER16)
-    t, q, dq, ddq = smooth_motion()
-    regressor = LimbRegressor(model, "LF")
-    base = structural_base_parameters(regressor, moving_base=False)
-    standard = model.standard_parameters()
-    theta = base.values(np.array([standard.get(p, 0.0) for p in regressor.parameter_names]))
-    motion = hang(model)(t)
-    kept = np.zeros(t.size, dtype=bool)
-    kept[500:-500] = True  # the filter's edges left out, as the analysis trims them
+    case = hang_case(_model(PAPER16))
+    regressor, base, theta, motion, kept = (case.regressor, case.base, case.theta, case.motion,
+                                            case.kept)
+    q, dq, ddq = case.q, case.dq, case.ddq
     assert np.min(np.abs(dq)) > 0.02
     W = base.reduce(regressor.inverse_dynamics(q, dq, ddq, motion))[kept]
     A = np.einsum("knb,knc->bc", W, W)

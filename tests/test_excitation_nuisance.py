@@ -22,7 +22,7 @@ from legid.excitation.prediction import predict
 from legid.excitation.reversals import ReversalPlan, reversal_start
 from legid.model import RobotModel
 from legid.regressors import LimbRegressor
-from tests.smooth_motion import smooth_motion
+from tests.smooth_motion import hang_case
 
 PAPER16 = Path(str(resources.files("recorder") / "robots" / "paper16.urdf"))
 GO1 = Path(__file__).resolve().parents[1] / ".." / "shared" / "external" / "unitree-urdfs" / \
@@ -129,14 +129,10 @@ def test_estimated_bias_leaves_the_sensor_prediction() -> None:
     from legid.excitation.noise import SensorNoise, sensor_covariance
 
     model = RobotModel.from_urdf_file(PAPER16)
-    t, q, dq, ddq = smooth_motion()
-    regressor = LimbRegressor(model, "LF")
-    base = structural_base_parameters(regressor, moving_base=False)
-    standard = model.standard_parameters()
-    theta = base.values(np.array([standard.get(p, 0.0) for p in regressor.parameter_names]))
-    motion = hang(model)(t)
-    kept = np.zeros(t.size, dtype=bool)
-    kept[500:-500] = True
+    case = hang_case(model)
+    regressor, base, theta, motion, kept = (case.regressor, case.base, case.theta, case.motion,
+                                            case.kept)
+    t, q, dq, ddq = case.t, case.q, case.dq, case.ddq
     quiet = {"encoder_bits": 0, "gyro_density": 0.0, "accel_density": 0.0, "gyro_bias": 0.0}
     bias_only = SensorNoise(torque=0.0, accel_bias=0.0098, **quiet)  # type: ignore[arg-type]
 
